@@ -1,0 +1,128 @@
+"""Small broadcasting functions on unit quaternions stored as ``(..., 4)`` arrays.
+
+Layout is scipy's scalar-last ``(x, y, z, w)`` so arrays pass straight to
+``scipy.spatial.transform.Rotation.from_quat``. Conversions to and from Euler
+angles and matrices go through ``Rotation``; the products below are written
+out because forward kinematics and the per-frame optimiser call them many
+thousand times on small arrays, where building ``Rotation`` objects costs more
+than the arithmetic itself.
+"""
+
+import warnings
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+IDENTITY = np.array([0.0, 0.0, 0.0, 1.0])
+
+
+def mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton product ``a * b`` (apply ``b`` first, then ``a``)."""
+    ax, ay, az, aw = np.moveaxis(a, -1, 0)
+    bx, by, bz, bw = np.moveaxis(b, -1, 0)
+    return np.stack(
+        [
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+            aw * bw - ax * bx - ay * by - az * bz,
+        ],
+        axis=-1,
+    )
+
+
+def inv(q: np.ndarray) -> np.ndarray:
+    """Inverse of a unit quaternion (its conjugate)."""
+    return q * np.array([-1.0, -1.0, -1.0, 1.0])
+
+
+def rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Rotate vectors ``v`` (..., 3) by unit quaternions ``q`` (..., 4)."""
+    u = q[..., :3]
+    w = q[..., 3:4]
+    t = 2.0 * np.cross(u, v)
+    return v + w * t + np.cross(u, t)
+
+
+def normalize(q: np.ndarray) -> np.ndarray:
+    """Scale quaternions to unit length."""
+    return q / np.linalg.norm(q, axis=-1, keepdims=True)
+
+
+def canonical(q: np.ndarray) -> np.ndarray:
+    """The representative of ``q`` / ``-q`` with non-negative ``w``."""
+    return np.where(q[..., 3:4] < 0.0, -q, q)
+
+
+def slerp(a: np.ndarray, b: np.ndarray, t) -> np.ndarray:
+    """Spherical interpolation from ``a`` (t=0) to ``b`` (t=1), shortest arc.
+
+    ``t`` broadcasts against the leading axes of ``a`` and ``b``.
+    """
+    t = np.asarray(t, dtype=float)[..., None]
+    dot = np.sum(a * b, axis=-1, keepdims=True)
+    b = np.where(dot < 0.0, -b, b)
+    dot = np.abs(dot)
+    theta = np.arccos(np.clip(dot, -1.0, 1.0))
+    sin = np.sin(theta)
+    small = sin < 1e-8
+    safe = np.where(small, 1.0, sin)
+    wa = np.where(small, 1.0 - t, np.sin((1.0 - t) * theta) / safe)
+    wb = np.where(small, t, np.sin(t * theta) / safe)
+    return normalize(wa * a + wb * b)
+
+
+def angle(q: np.ndarray) -> np.ndarray:
+    """Rotation angle of unit quaternions, radians in [0, pi]."""
+    return 2.0 * np.arctan2(np.linalg.norm(q[..., :3], axis=-1), np.abs(q[..., 3]))
+
+
+def from_euler(order: str, angles_deg: np.ndarray) -> np.ndarray:
+    """Quaternions from intrinsic Euler angles in degrees, BVH style.
+
+    ``order`` is the BVH channel order as upper-case axes (``"ZXY"`` for
+    ``Zrotation Xrotation Yrotation``), applied intrinsically, so the
+    rotation is ``Rz @ Rx @ Ry``. ``angles_deg`` is ``(..., 3)`` in that order.
+    """
+    shape = angles_deg.shape[:-1]
+    r = Rotation.from_euler(order, angles_deg.reshape(-1, 3), degrees=True)
+    return r.as_quat().reshape(*shape, 4)
+
+
+def euler_candidates(order: str, q: np.ndarray) -> np.ndarray:
+    """Both intrinsic Euler triples (degrees) of each rotation, shape (2, ..., 3).
+
+    A Tait-Bryan order has two triples in (-180, 180]: scipy's canonical one
+    (middle angle within +-90) and ``(a + 180, 180 - b, c + 180)``.
+    """
+    shape = q.shape[:-1]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # gimbal lock: any valid triple will do
+        e = Rotation.from_quat(q.reshape(-1, 4)).as_euler(order, degrees=True)
+    e = e.reshape(*shape, 3)
+    alt = np.stack([e[..., 0] + 180.0, 180.0 - e[..., 1], e[..., 2] + 180.0], axis=-1)
+    return np.stack([e, alt], axis=0)
+
+
+def nearest_euler(candidates: np.ndarray, reference: np.ndarray) -> np.ndarray:
+    """Of the two triples in ``candidates`` (2, ..., 3), each shifted by whole
+    turns, the one nearest to ``reference`` (..., 3), degrees."""
+    shifted = candidates + 360.0 * np.round((reference - candidates) / 360.0)
+    dist = np.sum((shifted - reference) ** 2, axis=-1)
+    return np.where((dist[0] <= dist[1])[..., None], shifted[0], shifted[1])
+
+
+def to_euler(order: str, q: np.ndarray, reference: np.ndarray | None = None) -> np.ndarray:
+    """Intrinsic Euler angles in degrees (inverse of :func:`from_euler`).
+
+    With ``reference`` (..., 3), the equivalent triple nearest to it (which
+    reproduces the angles a file was read with); without, scipy's canonical one.
+    """
+    cands = euler_candidates(order, q)
+    return cands[0] if reference is None else nearest_euler(cands, reference)
+
+
+def yaw_rotation(angle_rad, up: np.ndarray) -> np.ndarray:
+    """Quaternions for rotations by ``angle_rad`` about the unit ``up`` axis."""
+    half = 0.5 * np.asarray(angle_rad, dtype=float)[..., None]
+    return np.concatenate([np.sin(half) * up, np.cos(half)], axis=-1)

@@ -1,0 +1,230 @@
+"""Finding the body parts stepping needs (pelvis, legs, feet) on any skeleton.
+
+Joint names differ between capture sources (``LeftFoot``, ``LeftAnkle``,
+``Foot_L``, ``foot.L``, ``mixamorig:LeftFoot``), so names are split into
+lower-case word tokens and matched on side and part; the leg chain is then
+read off the hierarchy (ankle -> its parent the knee -> its parent the hip).
+A JSON joint map overrides any of it. The up axis and the file's unit are
+inferred from the pose and the leg length, and may be overridden too.
+"""
+
+import json
+import re
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import StepcliError
+from . import kinematics
+
+SIDES = ("left", "right")
+ANKLE_WORDS = {"foot", "ankle"}
+TOE_WORDS = {"toe", "toes", "ball", "toebase"}
+# Typical adult hip-to-ankle length, metres: used only to name the file's unit.
+TYPICAL_LEG_M = 0.85
+UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001, "in": 0.0254}
+
+
+@dataclass(frozen=True)
+class Leg:
+    """Joint indices of one leg; ``toe`` is None on skeletons without toes."""
+
+    hip: int
+    knee: int
+    ankle: int
+    toe: int | None
+
+
+@dataclass(frozen=True)
+class Body:
+    """Where the stepping-relevant parts are, and how the file measures space.
+
+    pelvis:  index of the joint both legs hang from (the one the optimiser moves).
+    legs:    {"left": Leg, "right": Leg}.
+    up_axis: 0, 1 or 2, the world axis pointing up (Y for most BVH).
+    metres_per_unit: file units to metres.
+    unit:    "m", "cm", "mm", "in", or "unknown" when the leg length fits none
+             and ``metres_per_unit`` was inferred from a typical leg length.
+    leg_length: hip-to-ankle bone length (thigh + shin), file units, mean of both legs.
+    """
+
+    pelvis: int
+    legs: dict
+    up_axis: int
+    metres_per_unit: float
+    unit: str
+    leg_length: float
+
+    @property
+    def ground_axes(self) -> tuple:
+        """The two world axes spanning the floor, in increasing order (x, z for Y-up)."""
+        return tuple(a for a in range(3) if a != self.up_axis)
+
+    @property
+    def up(self) -> np.ndarray:
+        """Unit up vector in world coordinates."""
+        return np.eye(3)[self.up_axis]
+
+    def ground(self, points: np.ndarray) -> np.ndarray:
+        """Project (..., 3) world points onto the floor's two axes, (..., 2)."""
+        return points[..., list(self.ground_axes)]
+
+    def from_ground(self, xy: np.ndarray, height) -> np.ndarray:
+        """World points (..., 3) from floor coordinates (..., 2) and a height along up."""
+        out = np.empty(xy.shape[:-1] + (3,))
+        out[..., list(self.ground_axes)] = xy
+        out[..., self.up_axis] = height
+        return out
+
+
+def tokens(name: str) -> list:
+    """Lower-case word tokens of a joint name: ``LHipJoint`` -> [l, hip, joint]."""
+    name = name.split(":")[-1]
+    words = re.findall(r"[A-Z]+(?=[A-Z][a-z]|[^A-Za-z]|$)|[A-Z]?[a-z]+|[A-Z]", name)
+    return [w.lower() for w in words]
+
+
+def side_of(name: str) -> str | None:
+    """"left", "right" or None, from the tokens of a joint name."""
+    t = set(tokens(name))
+    left = bool(t & {"left", "l"})
+    right = bool(t & {"right", "r"})
+    if left == right:
+        return None
+    return "left" if left else "right"
+
+
+def find_body(motion, joint_map: dict | None = None, up: str | None = None, units=None) -> Body:
+    """Map a motion's skeleton to a :class:`Body`.
+
+    joint_map: optional {"pelvis": name, "left_ankle": name, "right_ankle": name,
+               "left_knee"/"left_hip"/"left_toe" ...: name} overriding the search.
+    up:        "x", "y" or "z" to force the up axis; default: inferred from frame 0.
+    units:     "m", "cm", "mm", "in" or metres-per-unit as a number; default:
+               inferred from the leg length.
+    Raises StepcliError naming the parts it could not find.
+    """
+    skeleton = motion.skeleton
+    joint_map = dict(joint_map or {})
+    _check_map_names(skeleton, joint_map)
+    legs, missing = {}, []
+    for side in SIDES:
+        try:
+            legs[side] = _find_leg(skeleton, side, joint_map)
+        except LookupError as e:
+            missing.append(str(e))
+    if missing:
+        raise StepcliError(
+            "cannot find " + "; ".join(missing) + " (give them with --joint-map FILE.json)"
+        )
+    pelvis = _index(skeleton, joint_map["pelvis"]) if "pelvis" in joint_map else _common_ancestor(
+        skeleton, legs["left"].hip, legs["right"].hip
+    )
+    rest = motion.translations[0]
+    leg_length = float(np.mean([
+        np.linalg.norm(rest[leg.knee]) + np.linalg.norm(rest[leg.ankle]) for leg in legs.values()
+    ]))
+    if leg_length <= 0:
+        raise StepcliError("the legs have zero length")
+    up_axis = _up_axis(motion, pelvis, legs, up)
+    unit, scale = _units(leg_length, units)
+    return Body(pelvis, legs, up_axis, scale, unit, leg_length)
+
+
+def load_joint_map(path) -> dict:
+    """Read a joint-map JSON file: an object of part name to joint name."""
+    try:
+        with open(path) as f:
+            data = json.load(f)
+    except (OSError, ValueError) as e:
+        raise StepcliError(f"{path}: cannot read joint map: {e}") from None
+    if not isinstance(data, dict) or not all(isinstance(v, str) for v in data.values()):
+        raise StepcliError(f"{path}: a joint map is a JSON object of part -> joint name")
+    return data
+
+
+def _check_map_names(skeleton, joint_map):
+    unknown = sorted(v for v in joint_map.values() if v not in skeleton.names)
+    if unknown:
+        raise StepcliError("joint map names joints the skeleton lacks: " + ", ".join(unknown))
+
+
+def _index(skeleton, name):
+    return skeleton.index(name)
+
+
+def _find_leg(skeleton, side, joint_map) -> Leg:
+    key = f"{side}_ankle"
+    if key in joint_map:
+        ankle = _index(skeleton, joint_map[key])
+    else:
+        found = [
+            j for j, n in enumerate(skeleton.names)
+            if side_of(n) == side and set(tokens(n)) & ANKLE_WORDS and not set(tokens(n)) & TOE_WORDS
+        ]
+        found = [j for j in found if _depth(skeleton, j) >= 2]
+        if not found:
+            raise LookupError(f"the {side} ankle (a joint named like {side.title()}Foot or foot.{side[0].upper()})")
+        ankle = min(found, key=lambda j: _depth(skeleton, j))
+    knee = _index(skeleton, joint_map[f"{side}_knee"]) if f"{side}_knee" in joint_map else int(skeleton.parents[ankle])
+    hip = _index(skeleton, joint_map[f"{side}_hip"]) if f"{side}_hip" in joint_map else int(skeleton.parents[knee])
+    if knee < 0 or hip < 0:
+        raise LookupError(f"the {side} knee and hip above '{skeleton.names[ankle]}'")
+    if f"{side}_toe" in joint_map:
+        toe = _index(skeleton, joint_map[f"{side}_toe"])
+    else:
+        kids = skeleton.children(ankle)
+        toe = kids[0] if kids else None
+    return Leg(hip, knee, ankle, toe)
+
+
+def _depth(skeleton, j) -> int:
+    d = 0
+    while skeleton.parents[j] >= 0:
+        j = skeleton.parents[j]
+        d += 1
+    return d
+
+
+def _ancestors(skeleton, j) -> list:
+    out = []
+    while j >= 0:
+        out.append(j)
+        j = int(skeleton.parents[j])
+    return out
+
+
+def _common_ancestor(skeleton, a, b) -> int:
+    up_a = _ancestors(skeleton, a)
+    for j in _ancestors(skeleton, b):
+        if j in up_a:
+            return j
+    raise StepcliError("the two legs do not hang from one joint")
+
+
+def _up_axis(motion, pelvis, legs, up) -> int:
+    if up is not None:
+        if up.lower() not in ("x", "y", "z"):
+            raise StepcliError(f"--up must be x, y or z, not '{up}'", 2)
+        return "xyz".index(up.lower())
+    _, pos = kinematics.forward(motion.skeleton.parents, motion.rotations[0], motion.translations[0])
+    down = np.mean([pos[leg.ankle] for leg in legs.values()], axis=0) - pos[pelvis]
+    axis = int(np.argmax(np.abs(down)))
+    return axis
+
+
+def _units(leg_length, units) -> tuple:
+    if units is not None:
+        if isinstance(units, str) and units in UNITS:
+            return units, UNITS[units]
+        try:
+            scale = float(units)
+        except (TypeError, ValueError):
+            raise StepcliError(f"--units must be one of {', '.join(UNITS)} or metres per unit, not '{units}'", 2) from None
+        if not scale > 0:
+            raise StepcliError("--units must be positive", 2)
+        return "custom", scale
+    for name, scale in UNITS.items():
+        if 0.45 <= leg_length * scale <= 1.2:
+            return name, scale
+    return "unknown", TYPICAL_LEG_M / leg_length

@@ -1,0 +1,341 @@
+"""BVH reading and writing, exact to the written precision.
+
+The reader is a vectorised numpy parse rather than bvhio: bvhio's hierarchy
+API rewrites rotation orders and End Sites, its flat reader loops forever on a
+``Frames:`` count larger than the motion lines and ignores surplus lines, and
+it is several times slower (``make bench``). The tests check this reader
+against bvhio on every shared capture.
+
+The writer keeps the input's channel layout, rotation orders, End Sites and
+joint names because the :class:`~stepcli.body.motion.Skeleton` carries them.
+"""
+
+import math
+
+import numpy as np
+
+from ..body import quat
+from ..body.motion import POSITION_CHANNELS, ROTATION_CHANNELS, Motion, Skeleton
+from ..errors import BVHError
+from .atomic import atomic_write_text
+
+KNOWN_CHANNELS = POSITION_CHANNELS + ROTATION_CHANNELS
+VALUE_FORMAT = "%.6f"
+
+
+def read(path) -> Motion:
+    """Read a BVH file into a Motion (file units, seconds, local quaternions).
+
+    Raises BVHError naming the file and line for anything malformed.
+    """
+    try:
+        with open(path, "rb") as f:
+            data = f.read()
+    except OSError as e:
+        raise BVHError(path, None, f"cannot read file: {e.strerror}") from None
+    try:
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError as e:
+        line = data[: e.start].count(b"\n") + 1
+        raise BVHError(path, line, "not UTF-8 text") from None
+    return parse(text, path)
+
+
+def parse(text: str, path="<string>") -> Motion:
+    """Parse BVH text; ``path`` only names the source in error messages."""
+    lines = text.splitlines()
+    skeleton, motion_line = _parse_hierarchy(lines, path)
+    return _parse_motion(lines, motion_line, skeleton, path)
+
+
+def _parse_hierarchy(lines, path):
+    """Parse HIERARCHY up to MOTION; returns (Skeleton, index of the MOTION line)."""
+    names, parents, offsets, channels, end_sites = [], [], [], [], []
+    stack = []  # open blocks: joint index, or "end" for an End Site
+    pending = None  # joint (or "end") declared, waiting for its "{"
+    i = _next_content(lines, 0)
+    if i is None or lines[i].strip() != "HIERARCHY":
+        raise BVHError(path, None if i is None else i + 1, "missing HIERARCHY")
+    i += 1
+    while True:
+        i = _next_content(lines, i)
+        if i is None:
+            raise BVHError(path, len(lines), "file ends inside HIERARCHY (missing MOTION)")
+        lineno = i + 1
+        words = lines[i].split()
+        key = words[0]
+        if key in ("ROOT", "JOINT"):
+            if pending is not None:
+                raise BVHError(path, lineno, "expected '{'")
+            if key == "ROOT" and stack:
+                raise BVHError(path, lineno, "ROOT inside another joint")
+            if key == "JOINT" and (not stack or stack[-1] == "end"):
+                raise BVHError(path, lineno, "JOINT outside a joint block")
+            name = lines[i].strip()[len(key):].strip()
+            if not name:
+                raise BVHError(path, lineno, f"{key} without a name")
+            if name in names:
+                raise BVHError(path, lineno, f"duplicate joint name '{name}'")
+            names.append(name)
+            parents.append(stack[-1] if stack else -1)
+            offsets.append(None)
+            channels.append(None)
+            end_sites.append(None)
+            pending = len(names) - 1
+            words = []
+        elif key == "End" and len(words) >= 2 and words[1] == "Site":
+            if not stack or stack[-1] == "end" or pending is not None:
+                raise BVHError(path, lineno, "End Site outside a joint block")
+            pending = "end"
+            words = words[2:]
+        elif key == "{":
+            if pending is None:
+                raise BVHError(path, lineno, "unexpected '{'")
+            stack.append(pending)
+            pending = None
+            words = words[1:]
+        elif key == "}":
+            if not stack:
+                raise BVHError(path, lineno, "unmatched '}'")
+            top = stack.pop()
+            if top != "end":
+                if offsets[top] is None:
+                    raise BVHError(path, lineno, f"joint '{names[top]}' has no OFFSET")
+                if channels[top] is None:
+                    channels[top] = ()
+            words = words[1:]
+        elif key == "OFFSET":
+            if not stack or pending is not None:
+                raise BVHError(path, lineno, "OFFSET outside a joint block")
+            off = _floats(words[1:], 3, path, lineno, "OFFSET")
+            if stack[-1] == "end":
+                end_sites[stack[-2]] = off
+            else:
+                offsets[stack[-1]] = off
+            words = []
+        elif key == "CHANNELS":
+            if not stack or stack[-1] == "end" or pending is not None:
+                raise BVHError(path, lineno, "CHANNELS outside a joint block")
+            channels[stack[-1]] = _channels(words[1:], path, lineno)
+            words = []
+        elif key == "MOTION":
+            if pending is not None or stack:
+                raise BVHError(path, lineno, "MOTION before the hierarchy is closed")
+            if not names:
+                raise BVHError(path, lineno, "HIERARCHY has no joints")
+            break
+        else:
+            raise BVHError(path, lineno, f"unexpected '{key}' in HIERARCHY")
+        if words:
+            raise BVHError(path, lineno, f"unexpected '{words[0]}'")
+        i += 1
+    skeleton = Skeleton(
+        names=tuple(names),
+        parents=np.array(parents, dtype=int),
+        offsets=np.array(offsets, dtype=float).reshape(-1, 3),
+        channels=tuple(channels),
+        end_sites=tuple(end_sites),
+    )
+    return skeleton, i
+
+
+def _parse_motion(lines, i, skeleton, path) -> Motion:
+    """Parse the MOTION section starting at line index ``i`` (the MOTION line)."""
+    i = _next_content(lines, i + 1)
+    frames = _header_value(lines, i, "Frames:", path)
+    if not frames.isdigit():
+        raise BVHError(path, i + 1, f"'Frames:' must be a whole number, not '{frames}'")
+    num_frames = int(frames)
+    if num_frames < 1:
+        raise BVHError(path, i + 1, "'Frames:' must be at least 1")
+    i = _next_content(lines, i + 1)
+    frame_time = _header_value(lines, i, "Frame Time:", path)
+    try:
+        frame_time = float(frame_time)
+    except ValueError:
+        raise BVHError(path, i + 1, f"'Frame Time:' is not a number: '{frame_time}'") from None
+    if not math.isfinite(frame_time) or frame_time <= 0.0:
+        raise BVHError(path, i + 1, f"'Frame Time:' must be positive, not {frame_time}")
+    first = i + 1
+    body = [(n, line) for n, line in enumerate(lines[first:], start=first + 1) if line.strip()]
+    num_channels = sum(len(c) for c in skeleton.channels)
+    if len(body) != num_frames:
+        where = body[num_frames][0] if len(body) > num_frames else len(lines)
+        raise BVHError(
+            path, where,
+            f"'Frames: {num_frames}' but the file has {len(body)} frame lines",
+        )
+    counts = np.fromiter((len(line.split()) for _, line in body), dtype=int, count=len(body))
+    bad = np.flatnonzero(counts != num_channels)
+    if bad.size:
+        n = bad[0]
+        raise BVHError(
+            path, body[n][0],
+            f"{counts[n]} values on a frame line, the hierarchy has {num_channels} channels",
+        )
+    try:
+        values = np.array(" ".join(line for _, line in body).split(), dtype=float)
+    except ValueError:
+        for n, line in body:
+            for word in line.split():
+                try:
+                    float(word)
+                except ValueError:
+                    raise BVHError(path, n, f"not a number: '{word[:20]}'") from None
+        raise
+    values = values.reshape(num_frames, num_channels)
+    finite = np.isfinite(values).all(axis=1)
+    if not finite.all():
+        n = int(np.argmin(finite))
+        raise BVHError(path, body[n][0], "NaN or infinite value")
+    return _motion_from_channels(skeleton, values, frame_time)
+
+
+def _motion_from_channels(skeleton: Skeleton, values: np.ndarray, frame_time: float) -> Motion:
+    """Build a Motion from the (F, C) channel matrix in file order."""
+    num_frames = values.shape[0]
+    num_joints = skeleton.num_joints
+    rotations = np.tile(quat.IDENTITY, (num_frames, num_joints, 1))
+    translations = np.tile(skeleton.offsets, (num_frames, 1, 1))
+    hint = np.zeros((num_frames, num_joints, 3))
+    column = 0
+    for j, chans in enumerate(skeleton.channels):
+        cols = {name: column + k for k, name in enumerate(chans)}
+        column += len(chans)
+        if skeleton.has_position(j):
+            translations[:, j] = values[:, [cols[c] for c in POSITION_CHANNELS]]
+        order = skeleton.rotation_order(j)
+        if order:
+            angles = values[:, [cols[a + "rotation"] for a in order]]
+            rotations[:, j] = quat.from_euler(order, angles)
+            hint[:, j] = angles
+    return Motion(skeleton, rotations, translations, frame_time, euler_hint=hint)
+
+
+def channel_values(motion: Motion) -> np.ndarray:
+    """The (F, C) channel matrix in file order: positions in file units, angles in degrees.
+
+    Euler angles follow the motion's hint where it has one; otherwise each
+    frame takes the triple nearest the previous frame's, so curves stay
+    continuous (no 360-degree jumps).
+    """
+    skeleton = motion.skeleton
+    num_frames = motion.num_frames
+    columns = []
+    for j, chans in enumerate(skeleton.channels):
+        order = skeleton.rotation_order(j)
+        euler = _joint_euler(motion, j, order) if order else None
+        for name in chans:
+            if name in POSITION_CHANNELS:
+                columns.append(motion.translations[:, j, POSITION_CHANNELS.index(name)])
+            else:
+                columns.append(euler[:, order.index(name[0])])
+    if not columns:
+        return np.zeros((num_frames, 0))
+    return np.stack(columns, axis=1)
+
+
+def _joint_euler(motion: Motion, j: int, order: str) -> np.ndarray:
+    """Euler angles (F, 3) in degrees for joint ``j`` in ``order``."""
+    cands = quat.euler_candidates(order, motion.rotations[:, j])
+    if motion.euler_hint is not None:
+        return quat.nearest_euler(cands, motion.euler_hint[:, j])
+    out = np.empty(cands.shape[1:])
+    out[0] = cands[0, 0]
+    for f in range(1, out.shape[0]):
+        out[f] = quat.nearest_euler(cands[:, f], out[f - 1])
+    return out
+
+
+def format_bvh(motion: Motion) -> str:
+    """The BVH text of a motion (tab-indented, ``%.6f`` values, LF line ends)."""
+    skeleton = motion.skeleton
+    out = ["HIERARCHY"]
+    _write_joint(skeleton, 0, 0, out)
+    for root in np.flatnonzero(skeleton.parents < 0)[1:]:
+        _write_joint(skeleton, int(root), 0, out)
+    values = np.round(channel_values(motion), 6) + 0.0  # + 0.0 turns -0.0 into 0.0
+    out.append("MOTION")
+    out.append(f"Frames: {motion.num_frames}")
+    out.append(f"Frame Time: {np.format_float_positional(motion.frame_time, trim='-')}")
+    row = " ".join([VALUE_FORMAT] * values.shape[1])
+    out.extend(row % tuple(v) for v in values.tolist())
+    return "\n".join(out) + "\n"
+
+
+def _write_joint(skeleton: Skeleton, j: int, depth: int, out: list):
+    tab = "\t" * depth
+    out.append(f"{tab}{'ROOT' if skeleton.parents[j] < 0 else 'JOINT'} {skeleton.names[j]}")
+    out.append(f"{tab}{{")
+    out.append(f"{tab}\tOFFSET {_vec(skeleton.offsets[j])}")
+    if skeleton.channels[j]:
+        out.append(f"{tab}\tCHANNELS {len(skeleton.channels[j])} {' '.join(skeleton.channels[j])}")
+    for c in skeleton.children(j):
+        _write_joint(skeleton, c, depth + 1, out)
+    if skeleton.end_sites[j] is not None:
+        out.append(f"{tab}\tEnd Site")
+        out.append(f"{tab}\t{{")
+        out.append(f"{tab}\t\tOFFSET {_vec(skeleton.end_sites[j])}")
+        out.append(f"{tab}\t}}")
+    out.append(f"{tab}}}")
+
+
+def _vec(v) -> str:
+    return " ".join(VALUE_FORMAT % (x + 0.0) for x in np.round(np.asarray(v, float), 6))
+
+
+def write(motion: Motion, path) -> None:
+    """Write a motion as BVH to ``path`` (atomically: temp file, then rename)."""
+    atomic_write_text(path, format_bvh(motion))
+
+
+def _next_content(lines, i):
+    """Index of the first non-blank line at or after ``i``, or None."""
+    while i < len(lines):
+        if lines[i].strip():
+            return i
+        i += 1
+    return None
+
+
+def _header_value(lines, i, label, path) -> str:
+    if i is None:
+        raise BVHError(path, len(lines), f"file ends before '{label}'")
+    line = lines[i].strip()
+    if not line.startswith(label):
+        raise BVHError(path, i + 1, f"expected '{label}'")
+    return line[len(label):].strip()
+
+
+def _floats(words, count, path, lineno, what):
+    if len(words) != count:
+        raise BVHError(path, lineno, f"{what} needs {count} numbers, found {len(words)}")
+    try:
+        vals = [float(w) for w in words]
+    except ValueError:
+        raise BVHError(path, lineno, f"{what} has a value that is not a number") from None
+    if not all(math.isfinite(v) for v in vals):
+        raise BVHError(path, lineno, f"{what} has a NaN or infinite value")
+    return np.array(vals)
+
+
+def _channels(words, path, lineno) -> tuple:
+    if not words or not words[0].isdigit():
+        raise BVHError(path, lineno, "CHANNELS needs a count")
+    count = int(words[0])
+    names = tuple(words[1:])
+    if len(names) != count:
+        raise BVHError(path, lineno, f"CHANNELS {count} lists {len(names)} channels")
+    for name in names:
+        if name not in KNOWN_CHANNELS:
+            raise BVHError(path, lineno, f"unknown channel '{name}'")
+    if len(set(names)) != len(names):
+        raise BVHError(path, lineno, "a channel is listed twice")
+    npos = sum(n in POSITION_CHANNELS for n in names)
+    nrot = sum(n in ROTATION_CHANNELS for n in names)
+    if npos not in (0, 3) or nrot not in (0, 3):
+        raise BVHError(path, lineno, "channels must be 3 positions and/or 3 rotations")
+    return names
+
+
+__all__ = ["read", "parse", "write", "format_bvh", "channel_values"]
