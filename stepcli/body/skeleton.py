@@ -1,4 +1,5 @@
-"""Finding the body parts stepping needs (pelvis, legs, feet) on any skeleton.
+"""Finding the body parts stepping needs (pelvis, legs, feet, and the spine,
+arms and head the centre-of-mass model weighs) on any skeleton.
 
 Joint names differ between capture sources (``LeftFoot``, ``LeftAnkle``,
 ``Foot_L``, ``foot.L``, ``mixamorig:LeftFoot``), so names are split into
@@ -10,7 +11,7 @@ inferred from the pose and the leg length, and may be overridden too.
 
 import json
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -20,6 +21,9 @@ from . import kinematics
 SIDES = ("left", "right")
 ANKLE_WORDS = {"foot", "ankle"}
 TOE_WORDS = {"toe", "toes", "ball", "toebase"}
+WRIST_WORDS = {"hand", "wrist"}
+ELBOW_WORDS = {"forearm", "elbow", "lowerarm"}
+HEAD_WORDS = {"head", "face", "skull"}
 # Typical adult hip-to-ankle length, metres: used only to name the file's unit.
 TYPICAL_LEG_M = 0.85
 UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001, "in": 0.0254}
@@ -36,6 +40,19 @@ class Leg:
 
 
 @dataclass(frozen=True)
+class Arm:
+    """Joint indices of one arm: the shoulder, elbow and wrist joint centres.
+
+    ``wrist`` is None on skeletons without hands, where the wrist is the
+    elbow joint's End Site (ReActIdle ``forearm.L``).
+    """
+
+    shoulder: int
+    elbow: int
+    wrist: int | None
+
+
+@dataclass(frozen=True)
 class Body:
     """Where the stepping-relevant parts are, and how the file measures space.
 
@@ -46,6 +63,10 @@ class Body:
     unit:    "m", "cm", "mm", "in", or "unknown" when the leg length fits none
              and ``metres_per_unit`` was inferred from a typical leg length.
     leg_length: hip-to-ankle bone length (thigh + shin), file units, mean of both legs.
+    arms:    {"left": Arm, "right": Arm}, or {} when the skeleton has no arms.
+    spine:   joint indices from the pelvis up to the chest joint the arms (or,
+             without arms, the head) branch from, pelvis first.
+    head:    index of the head joint, or None.
     """
 
     pelvis: int
@@ -54,6 +75,9 @@ class Body:
     metres_per_unit: float
     unit: str
     leg_length: float
+    arms: dict = field(default_factory=dict)
+    spine: tuple = ()
+    head: int | None = None
 
     @property
     def ground_axes(self) -> tuple:
@@ -98,7 +122,9 @@ def find_body(motion, joint_map: dict | None = None, up: str | None = None, unit
     """Map a motion's skeleton to a :class:`Body`.
 
     joint_map: optional {"pelvis": name, "left_ankle": name, "right_ankle": name,
-               "left_knee"/"left_hip"/"left_toe" ...: name} overriding the search.
+               "left_knee"/"left_hip"/"left_toe" ...: name, "left_wrist"/
+               "left_elbow"/"left_shoulder" ...: name, "head": name}
+               overriding the search.
     up:        "x", "y" or "z" to force the up axis; default: inferred from frame 0.
     units:     "m", "cm", "mm", "in" or metres-per-unit as a number; default:
                inferred from the leg length.
@@ -128,7 +154,11 @@ def find_body(motion, joint_map: dict | None = None, up: str | None = None, unit
         raise StepcliError("the legs have zero length")
     up_axis = _up_axis(motion, pelvis, legs, up)
     unit, scale = _units(leg_length, units)
-    return Body(pelvis, legs, up_axis, scale, unit, leg_length)
+    arms = {side: _find_arm(skeleton, side, joint_map) for side in SIDES}
+    arms = arms if all(arms.values()) else {}
+    head = _find_head(skeleton, joint_map)
+    spine = _spine(skeleton, pelvis, arms, head)
+    return Body(pelvis, legs, up_axis, scale, unit, leg_length, arms, spine, head)
 
 
 def load_joint_map(path) -> dict:
@@ -176,6 +206,62 @@ def _find_leg(skeleton, side, joint_map) -> Leg:
         kids = skeleton.children(ankle)
         toe = kids[0] if kids else None
     return Leg(hip, knee, ankle, toe)
+
+
+def _named(skeleton, words, side=None) -> list:
+    """Joints whose name has one of ``words`` as a token, on ``side`` if given."""
+    return [
+        j for j, n in enumerate(skeleton.names)
+        if set(tokens(n)) & words and (side is None or side_of(n) == side)
+    ]
+
+
+def _find_arm(skeleton, side, joint_map) -> Arm | None:
+    """The arm on ``side``, found from the wrist (or, without hands, the elbow) upward."""
+    get = lambda part: _index(skeleton, joint_map[f"{side}_{part}"]) if f"{side}_{part}" in joint_map else None
+    wrist, elbow = get("wrist"), get("elbow")
+    if wrist is None and elbow is None:
+        wrists = [j for j in _named(skeleton, WRIST_WORDS, side) if _depth(skeleton, j) >= 3]
+        if wrists:
+            wrist = min(wrists, key=lambda j: _depth(skeleton, j))
+        else:
+            elbows = [j for j in _named(skeleton, ELBOW_WORDS, side) if skeleton.end_sites[j] is not None]
+            elbows += [
+                j for j, n in enumerate(skeleton.names)
+                if {"lower", "arm"} <= set(tokens(n)) and side_of(n) == side and skeleton.end_sites[j] is not None
+            ]
+            if not elbows:
+                return None
+            elbow = min(elbows, key=lambda j: _depth(skeleton, j))
+    if elbow is None:
+        elbow = int(skeleton.parents[wrist])
+    shoulder = get("shoulder")
+    if shoulder is None:
+        shoulder = int(skeleton.parents[elbow]) if elbow >= 0 else -1
+    if elbow < 0 or shoulder < 0:
+        return None
+    return Arm(shoulder, elbow, wrist)
+
+
+def _find_head(skeleton, joint_map) -> int | None:
+    if "head" in joint_map:
+        return _index(skeleton, joint_map["head"])
+    heads = [j for j in _named(skeleton, HEAD_WORDS) if side_of(skeleton.names[j]) is None]
+    return min(heads, key=lambda j: _depth(skeleton, j)) if heads else None
+
+
+def _spine(skeleton, pelvis, arms, head) -> tuple:
+    """Pelvis-to-chest joint path; the chest is where both shoulders (else the head) branch off."""
+    if arms:
+        top = _common_ancestor(skeleton, arms["left"].shoulder, arms["right"].shoulder)
+    elif head is not None:
+        top = int(skeleton.parents[head])
+    else:
+        return (pelvis,)
+    path = _ancestors(skeleton, top)
+    if pelvis not in path:
+        return (pelvis,)
+    return tuple(reversed(path[: path.index(pelvis) + 1]))
 
 
 def _depth(skeleton, j) -> int:
