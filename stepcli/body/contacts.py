@@ -1,0 +1,187 @@
+"""Foot contacts and steps, from foot heights above the floor and foot speeds.
+
+A foot is in contact on a frame when its ankle or its toe (the toe joint, or
+the ankle's End Site on skeletons without toes) is both near its own grounded
+height and nearly still. Every threshold is a fraction of the leg length per
+second or of the leg length, so units do not matter; contacts enter and leave
+through separate thresholds (hysteresis), and too-short contacts or gaps are
+dropped, so one noisy frame does not split a contact. See docs/contacts.md.
+
+Heights are along the body's up axis and speeds in the world frame, file
+units; frame indices count from 0.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import kinematics
+
+# Thresholds, as fractions of the leg length (hip-to-ankle), and times in seconds.
+HEIGHT_ON = 0.05     # a point this far above its grounded height may be in contact ...
+HEIGHT_OFF = 0.08    # ... and stays in contact until it rises this far
+SPEED_ON = 0.30      # leg lengths per second, to enter a contact ...
+SPEED_OFF = 0.50     # ... and to leave it
+SPEED_STILL = 0.12   # both feet this still count as "at rest"
+FLOOR_PERCENTILE = 5.0
+SMOOTH_S = 0.05      # speeds are averaged over this window against capture noise
+MIN_CONTACT_S = 0.10
+MIN_GAP_S = 0.10
+REST_S = 0.20        # double stance this long around a step makes it "from rest"
+SIDES = ("left", "right")
+
+
+@dataclass(frozen=True)
+class Step:
+    """One step: a foot leaves the floor while the other stays down, and lands.
+
+    side:         "left" or "right", the stepping foot.
+    lift_off:     first frame the stepping foot is off the floor.
+    landing:      first frame it is back in contact.
+    from_rest:    the double stances before lift-off and after landing each
+                  hold both feet still for at least REST_S on end.
+    stance_before: (start, end) frames, end exclusive, of the double stance
+                  that ends at lift-off.
+    stance_after: (start, end) frames, end exclusive, of the double stance
+                  that starts at landing.
+    distance:     ground-plane displacement of the stepping ankle from the
+                  last frame before lift-off to landing, file units.
+    """
+
+    side: str
+    lift_off: int
+    landing: int
+    from_rest: bool
+    stance_before: tuple
+    stance_after: tuple
+    distance: float
+
+
+def foot_points(motion, body) -> dict:
+    """World positions of each foot's ankle and toe: side -> (F, 2, 3), file units.
+
+    The toe is the toe joint, else the ankle's End Site, else the ankle again.
+    """
+    world_rot, world_pos = kinematics.motion_forward(motion)
+    sites = kinematics.end_site_positions(motion, world_rot, world_pos)
+    out = {}
+    for side, leg in body.legs.items():
+        ankle = world_pos[:, leg.ankle]
+        if leg.toe is not None:
+            toe = world_pos[:, leg.toe]
+        else:
+            toe = sites.get(leg.ankle, ankle)
+        out[side] = np.stack([ankle, toe], axis=1)
+    return out
+
+
+def floor_heights(points: dict, body) -> np.ndarray:
+    """Grounded heights (2,) of the ankle and of the toe, file units along up.
+
+    A low percentile over both feet and all frames: robust to a few frames of
+    marker noise below the floor, and to the feet being off the floor most
+    of the time as long as each is down in some frames.
+    """
+    heights = np.concatenate([p[..., body.up_axis] for p in points.values()], axis=0)
+    return np.percentile(heights, FLOOR_PERCENTILE, axis=0)
+
+
+def speeds(points: np.ndarray, frame_time: float) -> np.ndarray:
+    """Smoothed speed of points (F, ...) , (F, ...) per second, central differences."""
+    velocity = np.gradient(points, frame_time, axis=0)
+    speed = np.linalg.norm(velocity, axis=-1)
+    width = max(1, int(round(SMOOTH_S / frame_time)) | 1)
+    if width == 1 or speed.shape[0] < width:
+        return speed
+    kernel = np.ones(width) / width
+    pad = width // 2
+    padded = np.pad(speed, [(pad, pad)] + [(0, 0)] * (speed.ndim - 1), mode="edge")
+    return np.apply_along_axis(lambda s: np.convolve(s, kernel, mode="valid"), 0, padded)
+
+
+def hysteresis(on: np.ndarray, stay: np.ndarray) -> np.ndarray:
+    """(F,) bool: true from a frame where ``on`` holds for as long as ``stay`` holds.
+
+    ``on`` implies ``stay``; runs of ``stay`` containing no ``on`` frame are dropped.
+    """
+    out = np.zeros_like(stay)
+    for start, end in runs(stay):
+        hits = np.flatnonzero(on[start:end])
+        if hits.size:
+            out[start + hits[0]:end] = True
+    return out
+
+
+def runs(mask: np.ndarray) -> list:
+    """(start, end) index pairs, end exclusive, of the runs of True in a (F,) bool array."""
+    edges = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
+    return list(zip(np.flatnonzero(edges == 1).tolist(), np.flatnonzero(edges == -1).tolist()))
+
+
+def clean(mask: np.ndarray, min_run: int, min_gap: int) -> np.ndarray:
+    """Fill False gaps shorter than ``min_gap`` inside, then drop True runs shorter than ``min_run``."""
+    out = mask.copy()
+    for start, end in runs(~out):
+        if 0 < start and end < len(out) and end - start < min_gap:
+            out[start:end] = True
+    for start, end in runs(out):
+        if end - start < min_run:
+            out[start:end] = False
+    return out
+
+
+def foot_contacts(motion, body, points: dict | None = None) -> dict:
+    """Per-frame contact of each foot: side -> (F,) bool."""
+    points = foot_points(motion, body) if points is None else points
+    floor = floor_heights(points, body)
+    L = body.leg_length
+    min_run = max(1, int(round(MIN_CONTACT_S / motion.frame_time)))
+    min_gap = max(1, int(round(MIN_GAP_S / motion.frame_time)))
+    out = {}
+    for side, p in points.items():
+        height = p[..., body.up_axis] - floor
+        speed = speeds(p, motion.frame_time)
+        on = np.any((height < HEIGHT_ON * L) & (speed < SPEED_ON * L), axis=1)
+        stay = np.any((height < HEIGHT_OFF * L) & (speed < SPEED_OFF * L), axis=1)
+        out[side] = clean(hysteresis(on, stay), min_run, min_gap)
+    return out
+
+
+def double_stance(contacts: dict) -> np.ndarray:
+    """(F,) bool: both feet in contact."""
+    return contacts["left"] & contacts["right"]
+
+
+def find_steps(motion, body, contacts: dict | None = None) -> list:
+    """The steps of a clip, in time order: gaps in one foot's contact during
+    which the other foot stays down, from double stance to double stance."""
+    points = foot_points(motion, body)
+    contacts = foot_contacts(motion, body, points) if contacts is None else contacts
+    both = double_stance(contacts)
+    stance = runs(both)
+    rest = max(1, int(round(REST_S / motion.frame_time)))
+    still = _still(points, body, motion.frame_time)
+    steps = []
+    for side in SIDES:
+        other = contacts[SIDES[1 - SIDES.index(side)]]
+        for lift, land in runs(~contacts[side]):
+            if lift == 0 or land == len(both) or not other[lift - 1:land + 1].all():
+                continue
+            before = next(r for r in stance if r[1] == lift)
+            after = next(r for r in stance if r[0] == land)
+            quiet = _has_run(still[before[0]:before[1]], rest) and _has_run(still[after[0]:after[1]], rest)
+            ankle = points[side][:, 0]
+            distance = float(np.linalg.norm(body.ground(ankle[land] - ankle[lift - 1])))
+            steps.append(Step(side, lift, land, bool(quiet), before, after, distance))
+    return sorted(steps, key=lambda s: s.lift_off)
+
+
+def _has_run(mask: np.ndarray, length: int) -> bool:
+    """Whether ``mask`` holds on at least ``length`` consecutive frames."""
+    return any(end - start >= length for start, end in runs(mask))
+
+
+def _still(points: dict, body, frame_time: float) -> np.ndarray:
+    """(F,) bool: every foot point of both feet slower than SPEED_STILL leg lengths per second."""
+    limit = SPEED_STILL * body.leg_length
+    return np.all([np.all(speeds(p, frame_time) < limit, axis=1) for p in points.values()], axis=0)
