@@ -65,6 +65,9 @@ def compare(motion_a, motion_b, tol_pos=DEFAULT_TOL_POS, tol_rot=DEFAULT_TOL_ROT
     """
     if not (tol_pos >= 0.0 and tol_rot >= 0.0):
         raise StepcliError(f"tolerances must be non-negative (tol-pos {tol_pos}, tol-rot {tol_rot})", 2)
+    for label, m in (("A", motion_a), ("B", motion_b)):
+        if not (np.isfinite(m.rotations).all() and np.isfinite(m.translations).all()):
+            raise StepcliError(f"clip {label} has NaN or infinite joint values", 2)
     skel_a, skel_b = motion_a.skeleton, motion_b.skeleton
     differences = hierarchy_differences(skel_a, skel_b, tol_pos)
     shared = [n for n in skel_a.names if n in skel_b.names]

@@ -14,6 +14,7 @@ from scipy.spatial.transform import Rotation
 from stepcli import diff, io
 from stepcli.body import quat
 from stepcli.cli import main
+from stepcli.errors import StepcliError
 from conftest import mocap_file
 
 # (clip, a knee joint to edit): CMU (free licence) and LAFAN1 name their joints differently.
@@ -164,6 +165,15 @@ def test_frame_count_difference_fails_but_common_frames_are_compared():
     result = diff.compare(motion, motion.frames(slice(0, FRAMES - 20)))
     assert result["ok"] is False and result["frames"] == {"a": FRAMES, "b": FRAMES - 20, "same": False, "compared": FRAMES - 20}
     assert result["position"]["max"] == 0.0 and result["rotation"]["max"] == 0.0
+
+
+def test_non_finite_motion_is_refused_not_passed():
+    motion = _clip("cmu/131_01.bvh")
+    rotations = motion.rotations.copy()
+    rotations[5, 3] = np.nan  # a NaN compares false with any tolerance, so it must not slip through
+    with pytest.raises(StepcliError, match="clip B has NaN") as caught:
+        diff.compare(motion, motion.edited(rotations=rotations))
+    assert caught.value.exit_code == 2
 
 
 def test_unreadable_input_is_exit_2_naming_the_file(tmp_path, capsys):
