@@ -11,7 +11,9 @@ import sys
 
 import click
 
-from . import __version__, diff
+import numpy as np
+
+from . import __version__, api, diff
 from .errors import StepcliError
 
 
@@ -35,6 +37,66 @@ def diff_command(ctx, a, b, tol_pos, tol_rot, as_json):
     result = diff.compare_files(a, b, tol_pos, tol_rot)
     click.echo(diff.to_json(result) if as_json else diff.format_text(result), nl=False)
     ctx.exit(0 if result["ok"] else 1)
+
+
+class FloorPoint(click.ParamType):
+    """``X,Z``: a floor point (negative values work: ``--foot=-28.7,33`` or ``--foot -28.7,33``)."""
+
+    name = "X,Z"
+
+    def convert(self, value, param, ctx):
+        if isinstance(value, tuple):
+            return value
+        try:
+            x, z = (float(v) for v in str(value).split(","))
+        except ValueError:
+            self.fail(f"expected two numbers 'X,Z', got '{value}'", param, ctx)
+        if not all(np.isfinite([x, z])):
+            self.fail(f"'{value}' is not a finite point", param, ctx)
+        return (x, z)
+
+
+@cli.command("transition")
+@click.argument("a", type=click.Path(dir_okay=False))
+@click.argument("b", type=click.Path(dir_okay=False))
+@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
+              help="Output clip (.bvh, .fbx, or - for BVH on stdout).")
+@click.option("--report", "report_path", type=click.Path(dir_okay=False), help="Write the JSON report here.")
+@click.option("--foot", type=FloorPoint(), help="Stepping ankle target X,Z on the floor, A's world and units.")
+@click.option("--duration", type=float, help="Transition length in seconds [default: 0.8].")
+@click.option("--stepping-foot", type=click.Choice(["auto", "left", "right"]), default="auto", show_default=True)
+@click.option("--from-frame", type=int, help="A's frame I where the transition starts [default: last].")
+@click.option("--to-frame", type=int, help="B's frame J where it ends [default: first].")
+@click.option("--method", type=click.Choice(["step", "blend"]), default="step", show_default=True,
+              help="step: the paper's algorithm; blend: the naive global blend, for comparison.")
+@click.option("--model", type=click.Choice(["fitted", "paper"]), default="fitted", show_default=True,
+              help="Calibration: the paper's constants or ones fitted to captures.")
+@click.option("--foot-width", type=float, help="Override the foot-speed bell width w.")
+@click.option("--joint-map", type=click.Path(dir_okay=False, exists=True), help="JSON part -> joint name map.")
+@click.option("--up", type=click.Choice(["x", "y", "z"]), help="Up axis [default: detected].")
+@click.option("--units", help="File unit: m, cm, mm, in or metres per unit [default: from leg length].")
+@click.option("--timings", "include_timing", is_flag=True, help="Add wall-clock times to the report (not deterministic).")
+def transition_command(a, b, output, report_path, foot, duration, stepping_foot, from_frame, to_frame,
+                       method, model, foot_width, joint_map, up, units, include_timing):
+    """Step from clip A (at --from-frame) into clip B (at --to-frame) and write the transition."""
+    rep = api.transition_files(
+        a, b, output, report_path, joint_map=joint_map, up=up, units=units,
+        from_frame=from_frame, to_frame=to_frame, target=foot, duration=duration,
+        stepping_foot=stepping_foot, method=method, model=model, foot_width=foot_width,
+        include_timing=include_timing,
+    )
+    for warning in rep["warnings"]:
+        click.echo(f"stepcli: warning: {warning}", err=True)
+    s = rep["summary"]
+    if output != "-":
+        click.echo(
+            f"{output}: {rep['chosen']['frames']['count']} frames, {rep['chosen']['stepping_foot']} foot steps "
+            f"{rep['chosen']['foot_model']['distance'] if 'foot_model' in rep['chosen'] else 0:.4g} {rep['units']['name']}; "
+            f"final foot error {s['final_foot_error']:.3g}, support slide {s['support_foot_slide']:.3g}, "
+            f"max COM error {s['max_com_error'] if s['max_com_error'] is not None else 0:.3g}"
+            + (f"; report {report_path}" if report_path else ""),
+            err=True,
+        )
 
 
 def main(argv=None) -> int:

@@ -1,0 +1,95 @@
+"""The library face of stepcli: what the command line calls, and what users and
+tests can call directly on in-memory Motions or on files."""
+
+import os
+
+import numpy as np
+
+from . import io, report
+from .body import contacts
+from .body.skeleton import find_body, load_joint_map
+from .errors import UsageError
+from .step import params
+from .step import transition as step_transition
+
+
+def body_of(motion, joint_map=None, up=None, units=None):
+    """The :class:`~stepcli.body.skeleton.Body` of a motion (``joint_map`` a dict or a JSON path)."""
+    if isinstance(joint_map, str):
+        joint_map = load_joint_map(joint_map)
+    return find_body(motion, joint_map=joint_map, up=up, units=units)
+
+
+def stance_warnings(motion, body, frame: int, label: str) -> list:
+    """Warnings when ``frame`` of ``motion`` is not a double stance (a foot off the floor)."""
+    feet = contacts.foot_contacts(motion, body)
+    off = [side for side in ("left", "right") if not feet[side][frame]]
+    return [f"{label} frame {frame}: the {side} foot is off the floor (not a double stance)" for side in off]
+
+
+def transition(a, b, *, from_frame=None, to_frame=None, target=None, duration=None,
+               stepping_foot="auto", method="step", model="fitted", foot_width=None,
+               timings=None, body=None, include_timing=False, inputs=None) -> tuple:
+    """Synthesise a stepping transition from Motion ``a`` (at ``from_frame``) to Motion ``b`` (at ``to_frame``).
+
+    target: (x, z) floor point for the stepping ankle in A's world and units (the
+    floor's two axes for other up axes), or None for where B puts it.
+    Returns (Motion, report dict); see docs/report.md for the report.
+    """
+    if stepping_foot not in ("auto", "left", "right"):
+        raise UsageError(f"--stepping-foot must be left, right or auto, not '{stepping_foot}'")
+    body = body_of(a) if body is None else body
+    chosen_model = params.model(model).with_foot_width(foot_width)
+    request = step_transition.Request(
+        from_frame=from_frame, to_frame=to_frame,
+        target=None if target is None else tuple(float(v) for v in target),
+        duration=duration, stepping_foot=stepping_foot, method=method, model=chosen_model,
+        timings=None if timings is None else tuple(timings),
+    )
+    motion, result = step_transition.transition(a, b, body, request)
+    warnings = stance_warnings(a, body, result["frames"]["a"], "A") + \
+        stance_warnings(b, body, result["frames"]["b"], "B")
+    result["warnings"] = warnings
+    result["timing_source"] = "given" if timings is not None else (
+        f"estimated from step length and duration: swing = {chosen_model.swing_time[0]} s + "
+        f"{chosen_model.swing_time[1]} s per leg length of step, push-off share {chosen_model.push_share}"
+    )
+    result["model_parameters"] = chosen_model.as_dict() if method == "step" else None
+    rep = report.build(result, body, inputs or {}, include_timing=include_timing)
+    return motion, rep
+
+
+def transition_files(a_path, b_path, output, report_path=None, *, joint_map=None, up=None,
+                     units=None, **options) -> dict:
+    """Read A and B, synthesise, write the clip (and the report); returns the report.
+
+    Nothing is written unless the whole transition succeeds; each file is
+    written atomically. ``options`` are those of :func:`transition`.
+    """
+    for path in (a_path, b_path):
+        if output != "-" and _same_file(path, output):
+            raise UsageError(f"-o {output} would overwrite the input {path}")
+    a = io.load(a_path)
+    b = io.load(b_path)
+    body = body_of(a, joint_map, up, units)
+    inputs = {"a": str(a_path), "b": str(b_path),
+              **{k: _jsonable(v) for k, v in options.items() if k != "include_timing"}}
+    motion, rep = transition(a, b, body=body, inputs=inputs, **options)
+    io.save(motion, output)
+    if report_path is not None:
+        report.write(rep, report_path)
+    return rep
+
+
+def _jsonable(v):
+    if isinstance(v, (tuple, list, np.ndarray)):
+        return [float(x) for x in v]
+    return v
+
+
+def _same_file(a, b) -> bool:
+    try:
+        return os.path.samefile(a, b)
+    except OSError:
+        return False
+

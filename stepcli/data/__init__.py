@@ -1,0 +1,1 @@
+"""Packaged data: fitted model parameters and the default step database."""

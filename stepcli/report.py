@@ -1,0 +1,134 @@
+"""The JSON report of a transition: schema, building, writing, reading.
+
+The schema is documented in docs/report.md. Numbers are rounded to 6
+decimals and keys keep a fixed order, so the same inputs give byte-identical
+reports; wall-clock times are included only when asked for, since they
+differ from run to run. Positions are A's world coordinates in A's file units.
+"""
+
+import json
+
+import numpy as np
+
+from .io.atomic import atomic_write_text
+
+SCHEMA_VERSION = 1
+
+
+def _clean(value):
+    """JSON-ready copy: arrays to lists, floats rounded to 6 decimals, -0.0 to 0.0."""
+    if isinstance(value, dict):
+        return {str(k): _clean(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_clean(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _clean(value.tolist())
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        return round(float(value), 6) + 0.0
+    return value
+
+
+def _max_norm(a, b):
+    if a is None or b is None:
+        return None
+    return float(np.max(np.linalg.norm(np.asarray(a) - np.asarray(b), axis=-1)))
+
+
+def summary(result: dict, body) -> dict:
+    """Headline errors of a transition (file units unless named)."""
+    support = result["achieved_support"]
+    solved = result["solve"]
+    slide = np.linalg.norm(body.ground(support - result["support_position"]), axis=-1)
+    final = np.linalg.norm(body.ground(result["achieved_foot"][-1] - result["target"]))
+    plan = result["plan"]
+    return {
+        "max_stepping_foot_error": _max_norm(result["achieved_foot"], result["desired_foot"]),
+        "final_foot_error": float(final),
+        "max_com_error": _max_norm(result["achieved_com"], result["desired_com"]),
+        "support_foot_slide": float(slide.max()),
+        "max_pelvis_lowering": None if solved is None else float(solved["lowering"].max()),
+        "max_leg_reach_error": None if solved is None else float(solved["reach_error"].max()),
+        "com_clamped": plan.get("com", {}).get("clamped"),
+        "solver_evaluations": None if solved is None else solved["evaluations"],
+        "solver_function_calls": None if solved is None else solved["iterations"],
+        "com_converged": None if solved is None else solved["converged"],
+    }
+
+
+def build(result: dict, body, inputs: dict, include_timing: bool = False) -> dict:
+    """The report dict of one transition (see docs/report.md)."""
+    plan = result["plan"]
+    chosen = {
+        "method": result["method"],
+        "model": result["model"],
+        "stepping_foot": result["stepping_foot"],
+        "support_foot": result["support_foot"],
+        "stepping_foot_choice": result["stepping_foot_choice"],
+        "target": result["target"],
+        "start_foot": result["start_foot"],
+        "support_position": result["support_position"],
+        "duration": result["duration"],
+        "frames": result["frames"],
+        "timings": {"t0": plan["timings"][0], "t1": plan["timings"][1],
+                    "t2": plan["timings"][2], "t3": plan["timings"][3],
+                    "source": result.get("timing_source", "estimated")},
+        "placement": result["placement"],
+        "end_pose_adjustment": result["end_pose_adjustment"],
+        "example": result.get("example"),
+    }
+    if "foot" in plan:
+        f, c = plan["foot"], plan["com"]
+        chosen["foot_model"] = {"amplitude": f["amplitude"], "window": f["window"], "clearance": f["clearance"],
+                                "distance": f["distance"]}
+        chosen["com_model"] = {"D": c["length"], "theta_deg": float(np.degrees(c["theta"])),
+                               "m2": c["slopes"][1], "m2_model": c["m2_model"], "slopes": c["slopes"],
+                               "speeds": c["speeds"], "v_start": c["v_start"], "v_end": c["v_end"],
+                               "control_point": c["control"], "clamped": c["clamped"]}
+    times = np.arange(result["frames"]["count"]) * result["frame_time"]
+    per_frame = {
+        "time": times,
+        "desired_foot": result["desired_foot"],
+        "achieved_foot": result["achieved_foot"],
+        "desired_com": result["desired_com"],
+        "achieved_com": result["achieved_com"],
+        "support_foot": result["achieved_support"],
+        "pelvis_offset": None if result["solve"] is None else result["solve"]["offset"],
+        "pelvis_lowering": None if result["solve"] is None else result["solve"]["lowering"],
+        "foot_speed": plan.get("foot", {}).get("speed"),
+        "com_speed": plan.get("com", {}).get("speed"),
+    }
+    out = {
+        "schema_version": SCHEMA_VERSION,
+        "tool": "stepcli",
+        "inputs": inputs,
+        "units": {"name": body.unit, "metres_per_unit": body.metres_per_unit, "up_axis": "xyz"[body.up_axis],
+                  "leg_length": body.leg_length},
+        "model_parameters": result.get("model_parameters"),
+        "chosen": chosen,
+        "summary": summary(result, body),
+        "warnings": result.get("warnings", []),
+        "per_frame": per_frame,
+    }
+    if include_timing:
+        out["timing"] = {"synthesis_seconds": result["seconds"]}
+    return _clean(out)
+
+
+def dumps(report: dict) -> str:
+    """The report as JSON text (indent 1, fixed key order, trailing newline)."""
+    return json.dumps(report, indent=1, allow_nan=False) + "\n"
+
+
+def write(report: dict, path) -> None:
+    """Write a report atomically (``-`` for stdout)."""
+    atomic_write_text(path, dumps(report))
+
+
+def read(path) -> dict:
+    """Read a report written by :func:`write`."""
+    with open(path) as f:
+        return json.load(f)

@@ -1,0 +1,104 @@
+"""Model constants: the paper's, and ones fitted to captures, with provenance.
+
+Both calibrations share one structure (section 3's two models); ``paper``
+reproduces Wu, Medina & Zordan (2008) exactly where the paper gives a value,
+``fitted`` takes every number from ``stepcli/data/fitted_params.json``, written
+by ``stepcli fit`` (``make fit``) from the shared captures.
+Lengths are in leg lengths (hip-to-ankle), times in seconds, unless named.
+"""
+
+import json
+from dataclasses import asdict, dataclass, replace
+from importlib import resources
+
+from ..errors import UsageError
+
+GRAVITY_M_S2 = 9.81
+
+
+@dataclass(frozen=True)
+class Model:
+    """One calibration of the stepping model.
+
+    foot_centre:  c, centre of the bell over the foot window, normalised time.
+    foot_width_early / foot_width_late: w before / after the centre (equal in
+                  the paper: a symmetric Gaussian, w = 0.08).
+    foot_floor:   speed floor as a fraction of the peak (0 in the paper): the
+                  captured speed has not fallen to zero at lift-off/landing.
+    foot_window:  "transition" (the bell spans the whole transition, as in the
+                  paper) or "swing" (it spans lift-off t1 to landing t2).
+    clearance:    (h0, h1): peak ankle lift = (h0 + h1 * step length) leg lengths.
+    com_bend:     where the Bezier middle control point sits on the line from the
+                  chord midpoint (0) to the support ankle (1); the paper: 1.
+    free_fall_gain: k in m2 = k * g * sin(theta); the paper: 1.
+    end_velocities: start/end the COM at A's and B's COM speeds (else at rest).
+    swing_time:   (s0, s1): lift-off to landing = s0 + s1 * step length seconds,
+                  used when no example gives the timing.
+    push_share:   share of the non-swing time before lift-off.
+    provenance:   where the numbers come from.
+    """
+
+    name: str
+    foot_centre: float
+    foot_width_early: float
+    foot_width_late: float
+    foot_floor: float
+    foot_window: str
+    clearance: tuple
+    com_bend: float
+    free_fall_gain: float
+    end_velocities: bool
+    swing_time: tuple
+    push_share: float
+    provenance: str
+
+    def with_foot_width(self, width: float | None) -> "Model":
+        """The same model with both bell widths set to ``width`` (``--foot-width``)."""
+        if width is None:
+            return self
+        if not 0.0 < width <= 1.0:
+            raise UsageError(f"--foot-width must be in (0, 1], not {width}")
+        return replace(self, foot_width_early=width, foot_width_late=width)
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+PAPER = Model(
+    name="paper",
+    foot_centre=0.5,
+    foot_width_early=0.08,
+    foot_width_late=0.08,
+    foot_floor=0.0,
+    foot_window="transition",
+    clearance=(0.03, 0.1),
+    com_bend=1.0,
+    free_fall_gain=1.0,
+    end_velocities=False,
+    swing_time=(0.35, 0.15),
+    push_share=0.5,
+    provenance="Wu, Medina & Zordan 2008: c = 0.5, w = 0.08 (section 4), Bezier through the "
+    "support foot and m2 = g sin(theta) (section 5), speed zero at both ends; clearance and "
+    "swing time (not in the paper) as in the fitted model's defaults",
+)
+
+FITTED_FILE = "fitted_params.json"
+
+
+def fitted() -> Model:
+    """The fitted model from the packaged parameter file."""
+    text = resources.files("stepcli.data").joinpath(FITTED_FILE).read_text()
+    data = json.loads(text)
+    fields = {k: data[k] for k in Model.__dataclass_fields__ if k in data}
+    fields["clearance"] = tuple(fields["clearance"])
+    fields["swing_time"] = tuple(fields["swing_time"])
+    return Model(**fields)
+
+
+def model(name: str) -> Model:
+    """``"paper"`` or ``"fitted"``."""
+    if name == "paper":
+        return PAPER
+    if name == "fitted":
+        return fitted()
+    raise UsageError(f"--model must be 'paper' or 'fitted', not '{name}'")
