@@ -11,6 +11,7 @@ joint names because the :class:`~stepcli.body.motion.Skeleton` carries them.
 """
 
 import math
+import re
 
 import numpy as np
 
@@ -21,6 +22,16 @@ from .atomic import atomic_write_text
 
 KNOWN_CHANNELS = POSITION_CHANNELS + ROTATION_CHANNELS
 VALUE_FORMAT = "%.6f"
+# Values at most this far from zero print as 0.000000; writing them as 0.0
+# avoids "-0.000000" (5e-7 as a double lies just below the rounding midpoint).
+ZERO_BELOW = 5e-7
+# A plain decimal number as BVH writers produce it; Python's float() also takes
+# "1_0", "inf" and non-ASCII digits, which no BVH file should contain.
+NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
+NOT_NUMBER_CHAR = re.compile(r"[^0-9eE+\-.\s]")
+# Longer counts than this are refused before int() (which has its own digit
+# limit) and exceed any line count a file could have.
+MAX_COUNT_DIGITS = 15
 
 
 def read(path) -> Motion:
@@ -36,21 +47,33 @@ def read(path) -> Motion:
     try:
         text = data.decode("utf-8-sig")
     except UnicodeDecodeError as e:
-        line = data[: e.start].count(b"\n") + 1
+        line = len(split_lines(data[: e.start].decode("utf-8-sig", errors="replace")))
         raise BVHError(path, line, "not UTF-8 text") from None
     return parse(text, path)
 
 
 def parse(text: str, path="<string>") -> Motion:
     """Parse BVH text; ``path`` only names the source in error messages."""
-    lines = text.splitlines()
+    lines = split_lines(text)
     skeleton, motion_line = _parse_hierarchy(lines, path)
     return _parse_motion(lines, motion_line, skeleton, path)
+
+
+def split_lines(text: str) -> list:
+    """Lines as an editor numbers them: LF, CRLF or a lone CR end a line.
+
+    Not ``str.splitlines``, which also breaks at form feeds, U+2028 and other
+    separators and so would shift the line numbers in error messages.
+    """
+    if "\r" in text:
+        text = text.replace("\r\n", "\n").replace("\r", "\n")
+    return text.split("\n")
 
 
 def _parse_hierarchy(lines, path):
     """Parse HIERARCHY up to MOTION; returns (Skeleton, index of the MOTION line)."""
     names, parents, offsets, channels, end_sites = [], [], [], [], []
+    seen = set()  # joint names so far (a list lookup would make this quadratic)
     stack = []  # open blocks: joint index, or "end" for an End Site
     pending = None  # joint (or "end") declared, waiting for its "{"
     i = _next_content(lines, 0)
@@ -60,7 +83,7 @@ def _parse_hierarchy(lines, path):
     while True:
         i = _next_content(lines, i)
         if i is None:
-            raise BVHError(path, len(lines), "file ends inside HIERARCHY (missing MOTION)")
+            raise BVHError(path, _last_line(lines), "file ends inside HIERARCHY (missing MOTION)")
         lineno = i + 1
         words = lines[i].split()
         key = words[0]
@@ -74,8 +97,9 @@ def _parse_hierarchy(lines, path):
             name = lines[i].strip()[len(key):].strip()
             if not name:
                 raise BVHError(path, lineno, f"{key} without a name")
-            if name in names:
+            if name in seen:
                 raise BVHError(path, lineno, f"duplicate joint name '{name}'")
+            seen.add(name)
             names.append(name)
             parents.append(stack[-1] if stack else -1)
             offsets.append(None)
@@ -86,6 +110,8 @@ def _parse_hierarchy(lines, path):
         elif key == "End" and len(words) >= 2 and words[1] == "Site":
             if not stack or stack[-1] == "end" or pending is not None:
                 raise BVHError(path, lineno, "End Site outside a joint block")
+            if end_sites[stack[-1]] is not None:
+                raise BVHError(path, lineno, f"joint '{names[stack[-1]]}' has a second End Site")
             pending = "end"
             words = words[2:]
         elif key == "{":
@@ -98,7 +124,10 @@ def _parse_hierarchy(lines, path):
             if not stack:
                 raise BVHError(path, lineno, "unmatched '}'")
             top = stack.pop()
-            if top != "end":
+            if top == "end":
+                if end_sites[stack[-1]] is None:
+                    raise BVHError(path, lineno, "End Site has no OFFSET")
+            else:
                 if offsets[top] is None:
                     raise BVHError(path, lineno, f"joint '{names[top]}' has no OFFSET")
                 if channels[top] is None:
@@ -107,15 +136,16 @@ def _parse_hierarchy(lines, path):
         elif key == "OFFSET":
             if not stack or pending is not None:
                 raise BVHError(path, lineno, "OFFSET outside a joint block")
-            off = _floats(words[1:], 3, path, lineno, "OFFSET")
-            if stack[-1] == "end":
-                end_sites[stack[-2]] = off
-            else:
-                offsets[stack[-1]] = off
+            owner = (end_sites, stack[-2]) if stack[-1] == "end" else (offsets, stack[-1])
+            if owner[0][owner[1]] is not None:
+                raise BVHError(path, lineno, "a second OFFSET in one block")
+            owner[0][owner[1]] = _floats(words[1:], 3, path, lineno, "OFFSET")
             words = []
         elif key == "CHANNELS":
             if not stack or stack[-1] == "end" or pending is not None:
                 raise BVHError(path, lineno, "CHANNELS outside a joint block")
+            if channels[stack[-1]] is not None:
+                raise BVHError(path, lineno, f"joint '{names[stack[-1]]}' has a second CHANNELS line")
             channels[stack[-1]] = _channels(words[1:], path, lineno)
             words = []
         elif key == "MOTION":
@@ -140,30 +170,35 @@ def _parse_hierarchy(lines, path):
 
 
 def _parse_motion(lines, i, skeleton, path) -> Motion:
-    """Parse the MOTION section starting at line index ``i`` (the MOTION line)."""
+    """Parse the MOTION section starting at line index ``i`` (the MOTION line).
+
+    Nothing is allocated from the declared frame count: the frame lines are
+    counted first, so a ``Frames: 1000000000`` header costs nothing.
+    """
+    if lines[i].split() != ["MOTION"]:
+        raise BVHError(path, i + 1, "unexpected text after MOTION")
     i = _next_content(lines, i + 1)
     frames = _header_value(lines, i, "Frames:", path)
-    if not frames.isdigit():
-        raise BVHError(path, i + 1, f"'Frames:' must be a whole number, not '{frames}'")
-    num_frames = int(frames)
+    if not (frames.isascii() and frames.isdigit()):
+        raise BVHError(path, i + 1, f"'Frames:' must be a whole number, not '{frames[:20]}'")
+    num_frames = int(frames) if len(frames) <= MAX_COUNT_DIGITS else math.inf
     if num_frames < 1:
         raise BVHError(path, i + 1, "'Frames:' must be at least 1")
     i = _next_content(lines, i + 1)
     frame_time = _header_value(lines, i, "Frame Time:", path)
-    try:
-        frame_time = float(frame_time)
-    except ValueError:
-        raise BVHError(path, i + 1, f"'Frame Time:' is not a number: '{frame_time}'") from None
+    if not NUMBER.fullmatch(frame_time):
+        raise BVHError(path, i + 1, f"'Frame Time:' is not a number: '{frame_time[:20]}'")
+    frame_time = float(frame_time)
     if not math.isfinite(frame_time) or frame_time <= 0.0:
         raise BVHError(path, i + 1, f"'Frame Time:' must be positive, not {frame_time}")
     first = i + 1
     body = [(n, line) for n, line in enumerate(lines[first:], start=first + 1) if line.strip()]
     num_channels = sum(len(c) for c in skeleton.channels)
     if len(body) != num_frames:
-        where = body[num_frames][0] if len(body) > num_frames else len(lines)
+        where = body[num_frames][0] if len(body) > num_frames else _last_line(lines)
         raise BVHError(
             path, where,
-            f"'Frames: {num_frames}' but the file has {len(body)} frame lines",
+            f"'Frames: {frames[:20]}' but the file has {len(body)} frame lines",
         )
     counts = np.fromiter((len(line.split()) for _, line in body), dtype=int, count=len(body))
     bad = np.flatnonzero(counts != num_channels)
@@ -173,22 +208,42 @@ def _parse_motion(lines, i, skeleton, path) -> Motion:
             path, body[n][0],
             f"{counts[n]} values on a frame line, the hierarchy has {num_channels} channels",
         )
-    try:
-        values = np.array(" ".join(line for _, line in body).split(), dtype=float)
-    except ValueError:
-        for n, line in body:
-            for word in line.split():
-                try:
-                    float(word)
-                except ValueError:
-                    raise BVHError(path, n, f"not a number: '{word[:20]}'") from None
-        raise
+    joined = " ".join(line for _, line in body)
+    values = None
+    if not NOT_NUMBER_CHAR.search(joined):
+        try:
+            values = np.array(joined.split(), dtype=float)
+        except ValueError:
+            pass  # a malformed word such as "1-2"; located below
+    if values is None:
+        n, problem = _first_bad_number(body)
+        raise BVHError(path, n, problem)
     values = values.reshape(num_frames, num_channels)
     finite = np.isfinite(values).all(axis=1)
     if not finite.all():
         n = int(np.argmin(finite))
-        raise BVHError(path, body[n][0], "NaN or infinite value")
+        raise BVHError(path, body[n][0], "value too large (overflows to infinity)")
     return _motion_from_channels(skeleton, values, frame_time)
+
+
+def _first_bad_number(body) -> tuple:
+    """(line number, problem) of the first word on the numbered lines that is
+    not a plain decimal number; the caller knows there is one."""
+    for n, line in body:
+        for word in line.split():
+            if not NUMBER.fullmatch(word):
+                return n, _number_problem(word)
+    raise AssertionError("no malformed number on the frame lines")
+
+
+def _number_problem(word: str) -> str:
+    try:
+        value = float(word)
+    except ValueError:
+        return f"not a number: '{word[:20]}'"
+    if not math.isfinite(value):
+        return f"NaN or infinite value '{word[:20]}'"
+    return f"not a plain decimal number: '{word[:20]}'"
 
 
 def _motion_from_channels(skeleton: Skeleton, values: np.ndarray, frame_time: float) -> Motion:
@@ -249,12 +304,9 @@ def _joint_euler(motion: Motion, j: int, order: str) -> np.ndarray:
 
 def format_bvh(motion: Motion) -> str:
     """The BVH text of a motion (tab-indented, ``%.6f`` values, LF line ends)."""
-    skeleton = motion.skeleton
     out = ["HIERARCHY"]
-    _write_joint(skeleton, 0, 0, out)
-    for root in np.flatnonzero(skeleton.parents < 0)[1:]:
-        _write_joint(skeleton, int(root), 0, out)
-    values = np.round(channel_values(motion), 6) + 0.0  # + 0.0 turns -0.0 into 0.0
+    _write_hierarchy(motion.skeleton, out)
+    values = _zero_tiny(channel_values(motion))
     out.append("MOTION")
     out.append(f"Frames: {motion.num_frames}")
     out.append(f"Frame Time: {np.format_float_positional(motion.frame_time, trim='-')}")
@@ -263,25 +315,49 @@ def format_bvh(motion: Motion) -> str:
     return "\n".join(out) + "\n"
 
 
-def _write_joint(skeleton: Skeleton, j: int, depth: int, out: list):
-    tab = "\t" * depth
-    out.append(f"{tab}{'ROOT' if skeleton.parents[j] < 0 else 'JOINT'} {skeleton.names[j]}")
-    out.append(f"{tab}{{")
-    out.append(f"{tab}\tOFFSET {_vec(skeleton.offsets[j])}")
-    if skeleton.channels[j]:
-        out.append(f"{tab}\tCHANNELS {len(skeleton.channels[j])} {' '.join(skeleton.channels[j])}")
-    for c in skeleton.children(j):
-        _write_joint(skeleton, c, depth + 1, out)
-    if skeleton.end_sites[j] is not None:
-        out.append(f"{tab}\tEnd Site")
-        out.append(f"{tab}\t{{")
-        out.append(f"{tab}\t\tOFFSET {_vec(skeleton.end_sites[j])}")
-        out.append(f"{tab}\t}}")
-    out.append(f"{tab}}}")
+def _write_hierarchy(skeleton: Skeleton, out: list):
+    """Append the joint blocks, depth first; a loop, not recursion, so that
+    hierarchies deeper than Python's recursion limit still write."""
+    children = [[] for _ in skeleton.names]
+    for j, p in enumerate(skeleton.parents.tolist()):
+        if p >= 0:
+            children[p].append(j)
+    roots = [j for j, p in enumerate(skeleton.parents.tolist()) if p < 0]
+    # Entries: ("open", joint, depth) writes a joint's head and schedules its
+    # children then its tail; ("close", joint, depth) writes End Site and "}".
+    todo = [("open", j, 0) for j in reversed(roots)]
+    while todo:
+        what, j, depth = todo.pop()
+        tab = "\t" * depth
+        if what == "open":
+            out.append(f"{tab}{'ROOT' if skeleton.parents[j] < 0 else 'JOINT'} {skeleton.names[j]}")
+            out.append(f"{tab}{{")
+            out.append(f"{tab}\tOFFSET {_vec(skeleton.offsets[j])}")
+            if skeleton.channels[j]:
+                out.append(f"{tab}\tCHANNELS {len(skeleton.channels[j])} {' '.join(skeleton.channels[j])}")
+            todo.append(("close", j, depth))
+            todo.extend(("open", c, depth + 1) for c in reversed(children[j]))
+            continue
+        if skeleton.end_sites[j] is not None:
+            out.append(f"{tab}\tEnd Site")
+            out.append(f"{tab}\t{{")
+            out.append(f"{tab}\t\tOFFSET {_vec(skeleton.end_sites[j])}")
+            out.append(f"{tab}\t}}")
+        out.append(f"{tab}}}")
+
+
+def _zero_tiny(values) -> np.ndarray:
+    """``values`` with those that print as +-0.000000 set to 0.0 (no "-0.000000").
+
+    Not ``np.round(values, 6)``: that scales by 1e6 first and so turns
+    finite values above 1.8e302 into infinity.
+    """
+    values = np.asarray(values, dtype=float)
+    return np.where(np.abs(values) <= ZERO_BELOW, 0.0, values)
 
 
 def _vec(v) -> str:
-    return " ".join(VALUE_FORMAT % (x + 0.0) for x in np.round(np.asarray(v, float), 6))
+    return " ".join(VALUE_FORMAT % x for x in _zero_tiny(v).tolist())
 
 
 def write(motion: Motion, path) -> None:
@@ -300,32 +376,36 @@ def _next_content(lines, i):
 
 def _header_value(lines, i, label, path) -> str:
     if i is None:
-        raise BVHError(path, len(lines), f"file ends before '{label}'")
+        raise BVHError(path, _last_line(lines), f"file ends before '{label}'")
     line = lines[i].strip()
     if not line.startswith(label):
         raise BVHError(path, i + 1, f"expected '{label}'")
     return line[len(label):].strip()
 
 
+def _last_line(lines) -> int:
+    """Number of the file's last line (a final line end opens no new line)."""
+    return max(1, len(lines) - (lines[-1] == ""))
+
+
 def _floats(words, count, path, lineno, what):
     if len(words) != count:
         raise BVHError(path, lineno, f"{what} needs {count} numbers, found {len(words)}")
-    try:
-        vals = [float(w) for w in words]
-    except ValueError:
-        raise BVHError(path, lineno, f"{what} has a value that is not a number") from None
-    if not all(math.isfinite(v) for v in vals):
-        raise BVHError(path, lineno, f"{what} has a NaN or infinite value")
-    return np.array(vals)
+    for w in words:
+        if not NUMBER.fullmatch(w):
+            raise BVHError(path, lineno, f"{what}: {_number_problem(w)}")
+    vals = np.array([float(w) for w in words])
+    if not np.isfinite(vals).all():
+        raise BVHError(path, lineno, f"{what}: value too large (overflows to infinity)")
+    return vals
 
 
 def _channels(words, path, lineno) -> tuple:
-    if not words or not words[0].isdigit():
+    if not words or not (words[0].isascii() and words[0].isdigit()):
         raise BVHError(path, lineno, "CHANNELS needs a count")
-    count = int(words[0])
     names = tuple(words[1:])
-    if len(names) != count:
-        raise BVHError(path, lineno, f"CHANNELS {count} lists {len(names)} channels")
+    if len(words[0]) > MAX_COUNT_DIGITS or int(words[0]) != len(names):
+        raise BVHError(path, lineno, f"CHANNELS {words[0][:20]} lists {len(names)} channels")
     for name in names:
         if name not in KNOWN_CHANNELS:
             raise BVHError(path, lineno, f"unknown channel '{name}'")
