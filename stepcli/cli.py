@@ -14,6 +14,7 @@ import click
 import numpy as np
 
 from . import __version__, api, diff
+from . import inspect as inspect_mod
 from .errors import StepcliError
 
 
@@ -97,6 +98,18 @@ def transition_command(a, b, output, report_path, foot, duration, stepping_foot,
             + (f"; report {report_path}" if report_path else ""),
             err=True,
         )
+
+
+@cli.command("inspect")
+@click.argument("clip", type=click.Path(dir_okay=False))
+@click.option("--json", "as_json", is_flag=True, help="Print the report as JSON.")
+@click.option("--joint-map", type=click.Path(dir_okay=False, exists=True), help="JSON part -> joint name map.")
+@click.option("--up", type=click.Choice(["x", "y", "z"]), help="Up axis [default: detected].")
+@click.option("--units", help="File unit: m, cm, mm, in or metres per unit [default: from leg length].")
+def inspect_command(clip, as_json, joint_map, up, units):
+    """Summarise CLIP: skeleton, legs and feet found, foot contacts and steps."""
+    result = inspect_mod.inspect_file(clip, joint_map, up=up, units=units)
+    click.echo(inspect_mod.to_json(result) if as_json else inspect_mod.format_text(result), nl=False)
 
 
 def main(argv=None) -> int:
