@@ -268,6 +268,7 @@ def transition(a: Motion, b: Motion, body, request: Request) -> tuple:
         "achieved_support": wpos[:, s_leg.ankle],
         "achieved_com": achieved_com,
         "solve": solved,
+        "placed_b": placed,
         "seconds": time.perf_counter() - clock,
     }
     return motion, report
