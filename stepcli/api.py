@@ -7,6 +7,7 @@ import numpy as np
 
 from . import io, report
 from .body import contacts
+from .concat import concatenate
 from .body.skeleton import find_body, load_joint_map
 from .errors import UsageError
 from .step import params
@@ -29,11 +30,13 @@ def stance_warnings(motion, body, frame: int, label: str) -> list:
 
 def transition(a, b, *, from_frame=None, to_frame=None, target=None, duration=None,
                stepping_foot="auto", method="step", model="fitted", foot_width=None,
-               timings=None, body=None, include_timing=False, inputs=None) -> tuple:
+               timings=None, body=None, include_timing=False, inputs=None, concat=False) -> tuple:
     """Synthesise a stepping transition from Motion ``a`` (at ``from_frame``) to Motion ``b`` (at ``to_frame``).
 
     target: (x, z) floor point for the stepping ankle in A's world and units (the
     floor's two axes for other up axes), or None for where B puts it.
+    concat: return A's frames before I, the transition and B's frames after J
+    as one clip instead of the transition alone.
     Returns (Motion, report dict); see docs/report.md for the report.
     """
     if stepping_foot not in ("auto", "left", "right"):
@@ -56,6 +59,11 @@ def transition(a, b, *, from_frame=None, to_frame=None, target=None, duration=No
     )
     result["model_parameters"] = chosen_model.as_dict() if method == "step" else None
     rep = report.build(result, body, inputs or {}, include_timing=include_timing)
+    if concat:
+        frame_i, frame_j = result["frames"]["a"], result["frames"]["b"]
+        motion = concatenate(a, frame_i, motion, result["placed_b"], frame_j)
+        rep["concat"] = {"transition_first_frame": frame_i, "transition_frames": result["frames"]["count"],
+                         "total_frames": motion.num_frames}
     return motion, rep
 
 

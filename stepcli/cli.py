@@ -77,14 +77,15 @@ class FloorPoint(click.ParamType):
 @click.option("--up", type=click.Choice(["x", "y", "z"]), help="Up axis [default: detected].")
 @click.option("--units", help="File unit: m, cm, mm, in or metres per unit [default: from leg length].")
 @click.option("--timings", "include_timing", is_flag=True, help="Add wall-clock times to the report (not deterministic).")
+@click.option("--concat", is_flag=True, help="Write A up to I, the transition, then B after J, as one clip.")
 def transition_command(a, b, output, report_path, foot, duration, stepping_foot, from_frame, to_frame,
-                       method, model, foot_width, joint_map, up, units, include_timing):
+                       method, model, foot_width, joint_map, up, units, include_timing, concat):
     """Step from clip A (at --from-frame) into clip B (at --to-frame) and write the transition."""
     rep = api.transition_files(
         a, b, output, report_path, joint_map=joint_map, up=up, units=units,
         from_frame=from_frame, to_frame=to_frame, target=foot, duration=duration,
         stepping_foot=stepping_foot, method=method, model=model, foot_width=foot_width,
-        include_timing=include_timing,
+        include_timing=include_timing, concat=concat,
     )
     for warning in rep["warnings"]:
         click.echo(f"stepcli: warning: {warning}", err=True)
