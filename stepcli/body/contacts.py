@@ -14,6 +14,7 @@ units; frame indices count from 0.
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import ndimage
 
 from . import kinematics
 
@@ -24,7 +25,7 @@ SPEED_ON = 0.30      # leg lengths per second, to enter a contact ...
 SPEED_OFF = 0.50     # ... and to leave it
 SPEED_STILL = 0.12   # both feet this still count as "at rest"
 FLOOR_PERCENTILE = 5.0
-SMOOTH_S = 0.05      # speeds are averaged over this window against capture noise
+SMOOTH_S = 0.10      # speeds are median-filtered over this window against capture noise
 MIN_CONTACT_S = 0.10
 MIN_GAP_S = 0.10
 REST_S = 0.20        # double stance this long around a step makes it "from rest"
@@ -87,16 +88,16 @@ def floor_heights(points: dict, body) -> np.ndarray:
 
 
 def speeds(points: np.ndarray, frame_time: float) -> np.ndarray:
-    """Smoothed speed of points (F, ...) , (F, ...) per second, central differences."""
-    velocity = np.gradient(points, frame_time, axis=0)
+    """Speed (F, ...) of points (F, ..., 3), file units per second.
+
+    Central differences, then a running median over SMOOTH_S (at least 3
+    frames): a single-frame jump in a position spikes the two neighbouring
+    velocities only, which a median of three discards.
+    """
+    velocity = np.gradient(points, frame_time, axis=0) if len(points) > 1 else np.zeros_like(points)
     speed = np.linalg.norm(velocity, axis=-1)
-    width = max(1, int(round(SMOOTH_S / frame_time)) | 1)
-    if width == 1 or speed.shape[0] < width:
-        return speed
-    kernel = np.ones(width) / width
-    pad = width // 2
-    padded = np.pad(speed, [(pad, pad)] + [(0, 0)] * (speed.ndim - 1), mode="edge")
-    return np.apply_along_axis(lambda s: np.convolve(s, kernel, mode="valid"), 0, padded)
+    width = max(3, int(round(SMOOTH_S / frame_time)) | 1)
+    return ndimage.median_filter(speed, size=(width,) + (1,) * (speed.ndim - 1), mode="nearest")
 
 
 def hysteresis(on: np.ndarray, stay: np.ndarray) -> np.ndarray:
