@@ -1,0 +1,31 @@
+"""FBX files: read through ufbx (the optional ``fbx`` extra), write with stepcli's own encoder.
+
+Writing needs only the core install: :mod:`stepcli.io.fbx_writer` lays out the
+scene and :mod:`stepcli.io.fbx_tree` encodes FBX 7.4 binary. Reading needs
+pufbx (MIT bindings of the ufbx loader; ``pip install 'stepcli[fbx]'``)
+because FBX transforms and curves from other tools (pivots, pre/post
+rotations, sparse cubic keys) take a full evaluator. See docs/fbx.md.
+"""
+
+import os
+
+from ..body.motion import Motion
+from .atomic import atomic_write_bytes
+from .fbx_reader import EXTRA_HINT, read
+from .fbx_tree import encode
+from .fbx_writer import build
+
+
+def write(motion: Motion, path, unit_scale: float = 1.0) -> None:
+    """Write ``motion`` as binary FBX to ``path`` (atomically).
+
+    ``unit_scale`` is how many centimetres one of the motion's file units is
+    (1.0 for LAFAN1 and Bandai, 100.0 for metre files, 5.644 for CMU); it
+    only fills GlobalSettings' UnitScaleFactor, the numbers are written as
+    they are. The take is named after the file.
+    """
+    take = os.path.splitext(os.path.basename(os.fspath(path)))[0] or "Take 001"
+    atomic_write_bytes(path, encode(build(motion, unit_scale=unit_scale, take=take)))
+
+
+__all__ = ["read", "write", "EXTRA_HINT"]
