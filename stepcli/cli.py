@@ -15,6 +15,8 @@ import numpy as np
 
 from . import __version__, api, diff
 from . import inspect as inspect_mod
+from . import convert as convert_mod
+from . import io as clip_io
 from .errors import StepcliError
 
 
@@ -111,6 +113,21 @@ def inspect_command(clip, as_json, joint_map, up, units):
     """Summarise CLIP: skeleton, legs and feet found, foot contacts and steps."""
     result = inspect_mod.inspect_file(clip, joint_map, up=up, units=units)
     click.echo(inspect_mod.to_json(result) if as_json else inspect_mod.format_text(result), nl=False)
+
+
+@cli.command("convert")
+@click.argument("src", metavar="IN", type=click.Path(dir_okay=False))
+@click.argument("dst", metavar="OUT", type=click.Path(dir_okay=False))
+@click.option("--frames", help="Keep frames I:J (Python slice; negative counts from the end).")
+@click.option("--fps", type=float, help="Resample to this many frames per second.")
+@click.option("--rotation-order", help="Rewrite every rotating joint's channels in this order, e.g. ZXY.")
+def convert_command(src, dst, frames, fps, rotation_order):
+    """Copy clip IN to OUT, optionally cut, resampled and with new rotation orders."""
+    frame_range = None if frames is None else convert_mod.parse_frame_range(frames)
+    motion = clip_io.load(src)
+    result = convert_mod.convert(motion, frames=frame_range, fps=fps, rotation_order=rotation_order)
+    clip_io.save(result, dst)
+    click.echo(f"{dst}: {result.num_frames} frames at {result.fps:.6g} fps", err=True)
 
 
 def main(argv=None) -> int:

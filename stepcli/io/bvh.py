@@ -270,9 +270,9 @@ def _motion_from_channels(skeleton: Skeleton, values: np.ndarray, frame_time: fl
 def channel_values(motion: Motion) -> np.ndarray:
     """The (F, C) channel matrix in file order: positions in file units, angles in degrees.
 
-    Euler angles follow the motion's hint where it has one; otherwise each
-    frame takes the triple nearest the previous frame's, so curves stay
-    continuous (no 360-degree jumps).
+    Euler angles follow the motion's hint where it has one (a joint whose
+    hint holds NaN has none); otherwise each frame takes the triple nearest
+    the previous frame's, so curves stay continuous (no 360-degree jumps).
     """
     skeleton = motion.skeleton
     num_frames = motion.num_frames
@@ -293,13 +293,30 @@ def channel_values(motion: Motion) -> np.ndarray:
 def _joint_euler(motion: Motion, j: int, order: str) -> np.ndarray:
     """Euler angles (F, 3) in degrees for joint ``j`` in ``order``."""
     cands = quat.euler_candidates(order, motion.rotations[:, j])
-    if motion.euler_hint is not None:
+    if motion.euler_hint is not None and not np.isnan(motion.euler_hint[:, j]).any():
         return quat.nearest_euler(cands, motion.euler_hint[:, j])
-    out = np.empty(cands.shape[1:])
-    out[0] = cands[0, 0]
-    for f in range(1, out.shape[0]):
-        out[f] = quat.nearest_euler(cands[:, f], out[f - 1])
-    return out
+    return continuous_euler(cands)
+
+
+def continuous_euler(cands: np.ndarray) -> np.ndarray:
+    """From the two Euler triples of each frame, ``cands`` (2, F, 3) degrees,
+    a continuous curve (F, 3): frame 0 takes the first triple, every later
+    frame the triple (either one, shifted by whole turns) nearest the frame
+    before, as :func:`quat.nearest_euler` frame by frame would choose.
+
+    Whole-turn shifts do not change which triple is nearer, so the choice of
+    triple only depends on the previous choice: a two-state walk over small
+    integer lists, after which ``np.unwrap`` applies the shifts.
+    """
+    num_frames = cands.shape[1]
+    step = cands[None, :, 1:] - cands[:, None, :-1]  # [i, j, f]: triple j at f+1 minus triple i at f
+    dist = np.sum((step - 360.0 * np.round(step / 360.0)) ** 2, axis=-1)
+    next_triple = np.where(dist[:, 0] <= dist[:, 1], 0, 1).tolist()  # [i][f]: triple at f+1 after i at f
+    chosen = [0] * num_frames
+    for f in range(num_frames - 1):
+        chosen[f + 1] = next_triple[chosen[f]][f]
+    curve = cands[np.array(chosen), np.arange(num_frames)]
+    return np.unwrap(curve, period=360.0, axis=0)
 
 
 def format_bvh(motion: Motion) -> str:
