@@ -1,0 +1,114 @@
+"""Foot contacts and steps against frames checked by hand on real captures.
+
+The expected frames below were read off printed ankle/toe heights and
+speeds around each event (not produced by this code): lift-off is the
+first frame the foot is clearly moving off the floor, landing the first
+frame it is down and nearly still again.
+"""
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from conftest import mocap_file
+from stepcli import io
+from stepcli.body import contacts, kinematics, skeleton
+from test_skeleton import reoriented
+
+# clip -> (frames of tolerance, [(side, lift_off, landing), ...] every step of the clip)
+HAND_CHECKED = {
+    # Walking with short steps: 3-frame double stances, none from rest.
+    "lafan1/obstacles4_subject4_smallSteps.bvh": (2, [
+        ("left", 56, 72), ("right", 75, 90), ("left", 93, 109), ("right", 111, 123),
+    ]),
+    # Stand, get pushed sideways, stumble, recover with a shuffle, walk on.
+    "lafan1/pushAndStumble1_subject5_side.bvh": (2, [
+        ("left", 31, 41), ("right", 45, 57), ("left", 59, 78), ("right", 79, 93), ("left", 97, 106),
+        ("left", 185, 192), ("right", 200, 217), ("left", 220, 239), ("right", 242, 260), ("left", 262, 276),
+    ]),
+    # Running side steps: the flight phases before frame 47 are no steps.
+    "lafan1/fallAndGetUp1_subject5_sidesteps.bvh": (2, [("right", 51, 66), ("left", 68, 84)]),
+    # Two small repositioning steps from and to quiet standing.
+    "bandai/dataset-1_guide_active_001.bvh": (2, [("right", 23, 33), ("right", 111, 121)]),
+    # 120 fps: start, one clean step; the stylised walk after slides the stance foot.
+    "cmu/131_01.bvh": (8, [("left", 92, 125)]),
+}
+
+
+@pytest.mark.parametrize("relative", sorted(HAND_CHECKED))
+def test_steps_match_hand_checked_frames(relative):
+    motion = io.load(mocap_file(relative))
+    body = skeleton.find_body(motion)
+    steps = contacts.find_steps(motion, body)
+    tolerance, expected = HAND_CHECKED[relative]
+    assert len(steps) == len(expected)
+    for step, (side, lift, land) in zip(steps, expected):
+        assert step.side == side
+        assert abs(step.lift_off - lift) <= tolerance
+        assert abs(step.landing - land) <= tolerance
+        assert step.stance_before[1] == step.lift_off and step.stance_after[0] == step.landing
+
+
+def test_from_rest_flags():
+    bandai = io.load(mocap_file("bandai/dataset-1_guide_active_001.bvh"))
+    body = skeleton.find_body(bandai)
+    steps = contacts.find_steps(bandai, body)
+    assert [s.from_rest for s in steps] == [True, True]
+    # The distance is the planted ankle's move: compare the ankle's median
+    # floor position over the whole stance before with that over the stance after.
+    ankle = kinematics.motion_forward(bandai)[1][:, body.legs["right"].ankle]
+    for s in steps:
+        a = np.median(body.ground(ankle[slice(*s.stance_before)]), axis=0)
+        b = np.median(body.ground(ankle[slice(*s.stance_after)]), axis=0)
+        assert s.distance == pytest.approx(np.linalg.norm(b - a), abs=1.0)
+        assert 20.0 < s.distance < 40.0
+    walk = io.load(mocap_file("lafan1/obstacles4_subject4_smallSteps.bvh"))
+    assert not any(s.from_rest for s in contacts.find_steps(walk, skeleton.find_body(walk)))
+
+
+def test_contacts_do_not_depend_on_units_axes_or_placement():
+    motion = io.load(mocap_file("lafan1/pushAndStumble1_subject5_side.bvh"))
+    body = skeleton.find_body(motion)
+    moved = reoriented(motion, Rotation.from_euler("x", 90, degrees=True), scale=0.01, shift=(3.0, -2.0, 0.5))
+    moved_body = skeleton.find_body(moved)
+    assert moved_body.up_axis == 2 and moved_body.unit == "m"
+    a, b = contacts.foot_contacts(motion, body), contacts.foot_contacts(moved, moved_body)
+    for side in contacts.SIDES:
+        assert np.array_equal(a[side], b[side])
+    sa, sb = contacts.find_steps(motion, body), contacts.find_steps(moved, moved_body)
+    assert [(s.side, s.lift_off, s.landing, s.from_rest) for s in sa] == [
+        (s.side, s.lift_off, s.landing, s.from_rest) for s in sb
+    ]
+    assert np.allclose([s.distance * 0.01 for s in sa], [s.distance for s in sb])
+
+
+def test_one_noisy_frame_does_not_split_a_contact():
+    motion = io.load(mocap_file("lafan1/pushAndStumble1_subject5_side.bvh"))
+    body = skeleton.find_body(motion)
+    before = contacts.foot_contacts(motion, body)
+    assert before["left"][5:25].all() and before["right"][5:25].all()
+    # A one-frame glitch: the whole body jumps up by a tenth of a leg length at frame 15.
+    translations = motion.translations.copy()
+    translations[15, body.pelvis, body.up_axis] += 0.1 * body.leg_length
+    after = contacts.foot_contacts(motion.edited(translations=translations), body)
+    for side in contacts.SIDES:
+        assert np.array_equal(before[side], after[side])
+
+
+def test_clean_fills_short_gaps_and_drops_short_contacts():
+    mask = np.array([1, 1, 1, 0, 1, 1, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 1, 1, 1], dtype=bool)
+    out = contacts.clean(mask, min_run=3, min_gap=3)
+    expected = np.array([1, 1, 1, 1, 1, 1, 1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 1, 1, 1, 1], dtype=bool)
+    assert np.array_equal(out, expected)
+
+
+def test_hysteresis_needs_the_strict_test_to_enter_and_the_loose_one_to_stay():
+    on = np.array([0, 0, 1, 0, 0, 0, 0, 0, 0], dtype=bool)
+    stay = np.array([1, 1, 1, 1, 1, 0, 1, 1, 0], dtype=bool)
+    assert np.array_equal(contacts.hysteresis(on, stay), np.array([0, 0, 1, 1, 1, 0, 0, 0, 0], dtype=bool))
+
+
+def test_double_stance_and_runs():
+    c = {"left": np.array([1, 1, 0, 1], dtype=bool), "right": np.array([0, 1, 1, 1], dtype=bool)}
+    assert contacts.double_stance(c).tolist() == [False, True, False, True]
+    assert contacts.runs(np.array([1, 1, 0, 1], dtype=bool)) == [(0, 2), (3, 4)]
