@@ -79,15 +79,29 @@ def pose_with_offset(parents, rot, trans, offset, body, mover, targets, orientat
     return rot, trans, world_rot, world_pos, lowering, reach_error
 
 
+def max_leg_lengths(parents, poses, body) -> dict:
+    """Longest allowed hip-ankle distance per leg: MAX_LEG_FRACTION of thigh + shin,
+    or more where one of the given end ``poses`` [(rot, trans), ...] already
+    extends the leg further (so the ends are never altered)."""
+    out = {}
+    for side, leg in body.legs.items():
+        reach = [MAX_LEG_FRACTION * leg_lengths(poses[0][1], leg)]
+        for rot, trans in poses:
+            _, pos = kinematics.forward(parents, rot, trans)
+            reach.append(float(np.linalg.norm(pos[leg.ankle] - pos[leg.hip])))
+        out[side] = max(reach)
+    return out
+
+
 def solve(parents, rot, trans, body, mover, targets, orientations, com_targets, com_fn,
-          forward_hint, tolerance: float) -> dict:
+          forward_hint, tolerance: float, max_len: dict) -> dict:
     """Move the pelvis on every frame so the projected COM meets ``com_targets``.
 
     com_targets: (F, 2) floor points, file units. com_fn(world_pos, world_rot)
     -> (F, 3) world COM. tolerance: stop when every frame's COM error is below
-    it (file units). Returns the final local pose and diagnostics.
+    it (file units). max_len: {side: longest hip-ankle distance} (see
+    :func:`max_leg_lengths`). Returns the final local pose and diagnostics.
     """
-    max_len = {side: MAX_LEG_FRACTION * leg_lengths(trans[0], leg) for side, leg in body.legs.items()}
     frames = len(com_targets)
     evaluations = 0
 

@@ -202,8 +202,9 @@ def transition(a: Motion, b: Motion, body, request: Request) -> tuple:
         )
     mover = _mover(skeleton, body)
     forward = body.from_ground(_root_heading(body, skeleton, a_wrot, a_wpos), 0.0)
+    max_len = solve.max_leg_lengths(parents, [(a_rot, a_trans), (b_rot, b_trans)], body)
     end = _adjust_end_pose(parents, b_rot, b_trans, b_wrot, b_wpos, body, mover, support, stepping,
-                           target, forward)
+                           target, forward, max_len)
     b_rot, b_trans = end["rotations"], end["translations"]
     b_wrot, b_wpos = pose_world(parents, b_rot, b_trans)
 
@@ -239,7 +240,7 @@ def transition(a: Motion, b: Motion, body, request: Request) -> tuple:
         orientations = {support: blend_wrot[:, s_leg.ankle], stepping: blend_wrot[:, f_leg.ankle]}
         tolerance = COM_TOLERANCE_M / body.metres_per_unit
         solved = solve.solve(parents, rot, trans, body, mover, targets, orientations,
-                             com_plan["position"], com_fn, forward, tolerance)
+                             com_plan["position"], com_fn, forward, tolerance, max_len)
         rot, trans = solved["rotations"], solved["translations"]
         wrot, wpos = solved["world_rot"], solved["world_pos"]
         desired_foot, desired_com = foot_plan["position"], com_plan["position"]
@@ -285,13 +286,13 @@ def _root_heading(body, skeleton, world_rot, world_pos) -> np.ndarray:
     return -face if np.dot(face, toes) < 0 else face
 
 
-def _adjust_end_pose(parents, rot, trans, wrot, wpos, body, mover, support, stepping, target, forward):
+def _adjust_end_pose(parents, rot, trans, wrot, wpos, body, mover, support, stepping, target, forward,
+                     max_len):
     """B's end pose with the stepping ankle moved onto ``target``: the pelvis shifts
     half the foot's floor displacement (keeping the body between the feet), then
     both legs are re-solved by IK and the pelvis lowered if a leg would overstretch."""
     s_leg, f_leg = body.legs[support], body.legs[stepping]
     shift = 0.5 * body.ground(target - wpos[f_leg.ankle])
-    max_len = {side: solve.MAX_LEG_FRACTION * solve.leg_lengths(trans, leg) for side, leg in body.legs.items()}
     out = solve.pose_with_offset(
         parents, rot[None], trans[None], shift[None], body, mover,
         {support: wpos[s_leg.ankle][None], stepping: target[None]},
