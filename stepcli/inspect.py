@@ -25,7 +25,10 @@ def inspect_motion(motion, body) -> dict:
     frames counted from 0.
     """
     sk = motion.skeleton
-    name = lambda j: None if j is None else sk.names[j]
+
+    def name(j):
+        return None if j is None else sk.names[j]
+
     contacts = contacts_mod.foot_contacts(motion, body)
     steps = contacts_mod.find_steps(motion, body, contacts)
     per_char, text = timeline(contacts)
@@ -95,7 +98,8 @@ def inspect_file(path, joint_map=None, up=None, units=None) -> dict:
 
 def timeline(contacts: dict, width: int = TIMELINE_WIDTH) -> tuple:
     """(frames per character, text): each character is the most frequent
-    contact state of its frames, one of ``STATE_CHARS``."""
+    contact state of its frames, one of ``STATE_CHARS``; ties go to the state
+    with fewer feet down, so that short lifts stay visible."""
     state = contacts["left"].astype(int) + 2 * contacts["right"].astype(int)
     per_char = max(1, math.ceil(len(state) / width))
     chars = []
