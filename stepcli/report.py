@@ -59,6 +59,15 @@ def summary(result: dict, body) -> dict:
     }
 
 
+LENGTH_KEYS = ("max_stepping_foot_error", "final_foot_error", "max_com_error", "support_foot_slide",
+               "max_pelvis_lowering", "max_leg_reach_error")
+
+
+def _in_mm(numbers: dict, metres_per_unit: float) -> dict:
+    """The length entries of a summary converted from file units to millimetres."""
+    return {k: None if numbers[k] is None else numbers[k] * metres_per_unit * 1000.0 for k in LENGTH_KEYS}
+
+
 def build(result: dict, body, inputs: dict, include_timing: bool = False) -> dict:
     """The report dict of one transition (see docs/report.md)."""
     plan = result["plan"]
@@ -110,6 +119,7 @@ def build(result: dict, body, inputs: dict, include_timing: bool = False) -> dic
         "model_parameters": result.get("model_parameters"),
         "chosen": chosen,
         "summary": summary(result, body),
+        "summary_mm": _in_mm(summary(result, body), body.metres_per_unit),
         "warnings": result.get("warnings", []),
         "per_frame": per_frame,
     }
