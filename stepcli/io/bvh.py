@@ -27,8 +27,11 @@ VALUE_FORMAT = "%.6f"
 ZERO_BELOW = 5e-7
 # A plain decimal number as BVH writers produce it; Python's float() also takes
 # "1_0", "inf" and non-ASCII digits, which no BVH file should contain.
-NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
+NUMBER = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
 NOT_NUMBER_CHAR = re.compile(r"[^0-9eE+\-.\s]")
+# The two MOTION headers; any whitespace may separate "Frame" and "Time:".
+FRAMES_HEADER = ("Frames:", re.compile(r"Frames:(.*)"))
+FRAME_TIME_HEADER = ("Frame Time:", re.compile(r"Frame\s+Time:(.*)"))
 # Longer counts than this are refused before int() (which has its own digit
 # limit) and exceed any line count a file could have.
 MAX_COUNT_DIGITS = 15
@@ -54,7 +57,7 @@ def read(path) -> Motion:
 
 def parse(text: str, path="<string>") -> Motion:
     """Parse BVH text; ``path`` only names the source in error messages."""
-    lines = split_lines(text)
+    lines = split_lines(text.removeprefix("\ufeff"))
     skeleton, motion_line = _parse_hierarchy(lines, path)
     return _parse_motion(lines, motion_line, skeleton, path)
 
@@ -87,9 +90,9 @@ def _parse_hierarchy(lines, path):
         lineno = i + 1
         words = lines[i].split()
         key = words[0]
+        if pending is not None and key != "{":
+            raise BVHError(path, lineno, f"expected '{{' to open {_block_name(pending, names)}")
         if key in ("ROOT", "JOINT"):
-            if pending is not None:
-                raise BVHError(path, lineno, "expected '{'")
             if key == "ROOT" and stack:
                 raise BVHError(path, lineno, "ROOT inside another joint")
             if key == "JOINT" and (not stack or stack[-1] == "end"):
@@ -108,7 +111,7 @@ def _parse_hierarchy(lines, path):
             pending = len(names) - 1
             words = []
         elif key == "End" and len(words) >= 2 and words[1] == "Site":
-            if not stack or stack[-1] == "end" or pending is not None:
+            if not stack or stack[-1] == "end":
                 raise BVHError(path, lineno, "End Site outside a joint block")
             if end_sites[stack[-1]] is not None:
                 raise BVHError(path, lineno, f"joint '{names[stack[-1]]}' has a second End Site")
@@ -134,7 +137,7 @@ def _parse_hierarchy(lines, path):
                     channels[top] = ()
             words = words[1:]
         elif key == "OFFSET":
-            if not stack or pending is not None:
+            if not stack:
                 raise BVHError(path, lineno, "OFFSET outside a joint block")
             owner = (end_sites, stack[-2]) if stack[-1] == "end" else (offsets, stack[-1])
             if owner[0][owner[1]] is not None:
@@ -142,14 +145,14 @@ def _parse_hierarchy(lines, path):
             owner[0][owner[1]] = _floats(words[1:], 3, path, lineno, "OFFSET")
             words = []
         elif key == "CHANNELS":
-            if not stack or stack[-1] == "end" or pending is not None:
+            if not stack or stack[-1] == "end":
                 raise BVHError(path, lineno, "CHANNELS outside a joint block")
             if channels[stack[-1]] is not None:
                 raise BVHError(path, lineno, f"joint '{names[stack[-1]]}' has a second CHANNELS line")
             channels[stack[-1]] = _channels(words[1:], path, lineno)
             words = []
         elif key == "MOTION":
-            if pending is not None or stack:
+            if stack:
                 raise BVHError(path, lineno, "MOTION before the hierarchy is closed")
             if not names:
                 raise BVHError(path, lineno, "HIERARCHY has no joints")
@@ -169,6 +172,10 @@ def _parse_hierarchy(lines, path):
     return skeleton, i
 
 
+def _block_name(block, names) -> str:
+    return "an End Site" if block == "end" else f"joint '{names[block]}'"
+
+
 def _parse_motion(lines, i, skeleton, path) -> Motion:
     """Parse the MOTION section starting at line index ``i`` (the MOTION line).
 
@@ -178,14 +185,14 @@ def _parse_motion(lines, i, skeleton, path) -> Motion:
     if lines[i].split() != ["MOTION"]:
         raise BVHError(path, i + 1, "unexpected text after MOTION")
     i = _next_content(lines, i + 1)
-    frames = _header_value(lines, i, "Frames:", path)
+    frames = _header_value(lines, i, FRAMES_HEADER, path)
     if not (frames.isascii() and frames.isdigit()):
         raise BVHError(path, i + 1, f"'Frames:' must be a whole number, not '{frames[:20]}'")
     num_frames = int(frames) if len(frames) <= MAX_COUNT_DIGITS else math.inf
     if num_frames < 1:
         raise BVHError(path, i + 1, "'Frames:' must be at least 1")
     i = _next_content(lines, i + 1)
-    frame_time = _header_value(lines, i, "Frame Time:", path)
+    frame_time = _header_value(lines, i, FRAME_TIME_HEADER, path)
     if not NUMBER.fullmatch(frame_time):
         raise BVHError(path, i + 1, f"'Frame Time:' is not a number: '{frame_time[:20]}'")
     frame_time = float(frame_time)
@@ -391,13 +398,16 @@ def _next_content(lines, i):
     return None
 
 
-def _header_value(lines, i, label, path) -> str:
+def _header_value(lines, i, header, path) -> str:
+    """The text after a MOTION header on line index ``i``; ``header`` is a
+    (label, compiled pattern) pair such as :data:`FRAMES_HEADER`."""
+    label, pattern = header
     if i is None:
         raise BVHError(path, _last_line(lines), f"file ends before '{label}'")
-    line = lines[i].strip()
-    if not line.startswith(label):
+    m = pattern.match(lines[i].strip())
+    if not m:
         raise BVHError(path, i + 1, f"expected '{label}'")
-    return line[len(label):].strip()
+    return m.group(1).strip()
 
 
 def _last_line(lines) -> int:
