@@ -283,5 +283,7 @@ def _motion(names, parents, nodes, channels, rest_t, rot, trans, frame_time) -> 
 
 def _bvh_order(node) -> str:
     """The BVH channel order matching a node's FBX RotationOrder (FBX names apply-first first)."""
-    name = str(node.rotation_order).rsplit("_", 1)[-1]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # pufbx warns about its own enum wrappers
+        name = str(node.rotation_order).rsplit("_", 1)[-1]
     return name[::-1] if name in ("XYZ", "XZY", "YZX", "YXZ", "ZXY", "ZYX") else "ZYX"
