@@ -68,9 +68,9 @@ def table(sex: str = "male") -> dict:
     """de Leva's values for one sex, or the mean of both ("average"): {segment: {key: float}}."""
     if sex not in SEXES:
         raise ValueError(f"sex must be one of {SEXES}, not {sex!r}")
-    pick = {"male": lambda v: v[0], "female": lambda v: v[1], "average": lambda v: 0.5 * (v[0] + v[1])}[sex]
+    weights = {"male": (1.0, 0.0), "female": (0.0, 1.0), "average": (0.5, 0.5)}[sex]
     return {
-        seg: {k: pick(v) for k, v in row.items() if k != "landmarks"}
+        seg: {k: weights[0] * v[0] + weights[1] * v[1] for k, v in row.items() if k != "landmarks"}
         for seg, row in DE_LEVA.items()
     }
 
@@ -100,10 +100,18 @@ def segment_model(skeleton, body, sex: str = "male") -> SegmentModel:
     t = table(sex)
     J = skeleton.num_joints
     rest = _rest_points(skeleton)
-    # A landmark is a vector over J joint positions then J End Site positions.
-    joint = lambda j: np.eye(2 * J)[j]
-    site = lambda j: np.eye(2 * J)[J + j]
-    lerp = lambda a, b, f: (1.0 - f) * a + f * b
+    # A landmark is a vector of weights over J joint positions then J End Site positions.
+    basis = np.eye(2 * J)
+
+    def joint(j):
+        return basis[j]
+
+    def site(j):
+        return basis[J + j]
+
+    def lerp(a, b, f):
+        return (1.0 - f) * a + f * b
+
     placed = []  # (name, mass %, landmark)
 
     for side, leg in body.legs.items():
@@ -120,7 +128,7 @@ def segment_model(skeleton, body, sex: str = "male") -> SegmentModel:
     else:
         top = joint(body.spine[-1])
     chain = [mid_hip] + [joint(j) for j in body.spine] + [top]
-    at = _polyline(chain, [c @ rest for c in chain])
+    at = _Polyline(chain, [c @ rest for c in chain])
     frac = trunk_fractions(t)
     for part in TRUNK_PARTS:
         placed.append((part, t[part]["mass"], at(frac[part])))
@@ -203,7 +211,7 @@ def _foot_tip(skeleton, leg, joint, site):
     return None
 
 
-class _polyline:
+class _Polyline:
     """Points at arc-length fractions along a chain of landmarks, as landmarks.
 
     ``chain`` are landmark vectors, ``rest`` their rest-pose positions; the

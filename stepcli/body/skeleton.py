@@ -218,7 +218,10 @@ def _named(skeleton, words, side=None) -> list:
 
 def _find_arm(skeleton, side, joint_map) -> Arm | None:
     """The arm on ``side``, found from the wrist (or, without hands, the elbow) upward."""
-    get = lambda part: _index(skeleton, joint_map[f"{side}_{part}"]) if f"{side}_{part}" in joint_map else None
+    def get(part):
+        key = f"{side}_{part}"
+        return _index(skeleton, joint_map[key]) if key in joint_map else None
+
     wrist, elbow = get("wrist"), get("elbow")
     if wrist is None and elbow is None:
         wrists = [j for j in _named(skeleton, WRIST_WORDS, side) if _depth(skeleton, j) >= 3]
