@@ -217,6 +217,8 @@ def test_bvh_fbx_bvh_round_trip_on_real_captures(relative, tmp_path):
         assert (a is None) == (b is None) and (a is None or np.allclose(a, b, atol=1e-6))
     error_cm = np.abs(_world(again) - _world(source)).max() * CM_PER_UNIT[relative.split("/")[0]]
     assert error_cm < TOLERANCE_CM
+    # The same Euler triples as the source, not merely equivalent ones (no 360-degree jumps).
+    assert np.abs(bvh.channel_values(again) - bvh.channel_values(source)).max() < 1e-3
 
 
 def test_fbx_made_by_blender_is_read_correctly():

@@ -97,8 +97,11 @@ def read(path) -> Motion:
     rest_q, rest_t = _joint_locals(path, names, joints, joint_parents, parents, local_static, info["axes"])
     rot, trans = _joint_locals(path, names, joints, joint_parents, parents, local_anim, info["axes"])
     channels = _model_channels(tree)
-    return _motion(names, joint_parents, [nodes[i] for i in joints], channels, rest_t[0], rot, trans,
-                   1.0 / info["fps"])
+    motion = _motion(names, joint_parents, [nodes[i] for i in joints], channels, rest_t[0], rot, trans,
+                     1.0 / info["fps"])
+    if all(n in channels for n in motion.skeleton.names):
+        motion.euler_hint = _euler_hint(tree, motion)
+    return motion
 
 
 def _load(path):
@@ -232,6 +235,41 @@ def _model_channels(tree) -> dict:
         if all(c in POSITION_CHANNELS + ROTATION_CHANNELS for c in chans):
             out[_model_name(model.props[1])] = chans
     return out
+
+
+def _euler_hint(tree, motion) -> np.ndarray | None:
+    """The Euler angles stepcli wrote, (F, J, 3) in each joint's BVH channel order, or None.
+
+    Only for files stepcli wrote (every joint's channels in ``BVHChannels``
+    and rotation curves keyed on every frame): there the curves are the BVH
+    angles, so a BVH written again picks the same of the equivalent Euler
+    triples as its source. The hint only chooses among triples of the
+    rotation read, so float32 keys are precise enough.
+    """
+    objects, links = tree.find("Objects"), tree.find("Connections")
+    if objects is None or links is None:
+        return None
+    names = {m.props[0]: _model_name(m.props[1]) for m in objects.find_all("Model") if len(m.props) > 1}
+    values = {c.props[0]: c.find("KeyValueFloat") for c in objects.find_all("AnimationCurve")}
+    rotation_nodes, axes = {}, {}
+    for c in links.find_all("C"):
+        if len(c.props) == 4 and c.props[0] == "OP":
+            child, parent, prop = c.props[1:]
+            if prop == "Lcl Rotation" and parent in names:
+                rotation_nodes[child] = names[parent]
+            elif prop in ("d|X", "d|Y", "d|Z") and values.get(child) is not None:
+                axes.setdefault(parent, {})[prop[-1]] = values[child].props[0]
+    curves = {rotation_nodes[n]: a for n, a in axes.items() if n in rotation_nodes}
+    sk = motion.skeleton
+    hint = np.zeros((motion.num_frames, sk.num_joints, 3))
+    for j, name in enumerate(sk.names):
+        order = sk.rotation_order(j)
+        if not order:
+            continue
+        if name not in curves or any(len(curves[name].get(a, ())) != motion.num_frames for a in "XYZ"):
+            return None
+        hint[:, j] = np.stack([curves[name][a] for a in order], axis=-1)
+    return hint
 
 
 def _model_name(raw: str) -> str:
