@@ -5,10 +5,10 @@ import pytest
 from scipy.spatial import Delaunay
 from scipy.spatial.transform import Rotation
 
-from conftest import mocap_file
+from tests.conftest import mocap_file
 from stepcli import io
 from stepcli.body import com, contacts, kinematics, quat, skeleton
-from test_skeleton import mixamo_tpose
+from tests.test_skeleton import mixamo_tpose
 
 SHARED = ["lafan1/push1_subject2.bvh", "bandai/dataset-1_bow_active_001.bvh", "cmu/131_01.bvh",
           "reactidle/000_genuine.bvh"]

@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from conftest import mocap_file
+from tests.conftest import mocap_file
 from stepcli import io
 from stepcli.body import contacts, kinematics, skeleton
-from test_skeleton import reoriented
+from tests.test_skeleton import reoriented
 
 # clip -> (frames of tolerance, [(side, lift_off, landing), ...] every step of the clip)
 HAND_CHECKED = {

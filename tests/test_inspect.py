@@ -5,7 +5,7 @@ import math
 import subprocess
 import sys
 
-from conftest import ROOT, mocap_file
+from tests.conftest import ROOT, mocap_file
 from stepcli import io
 from stepcli.body import contacts, skeleton
 from stepcli.cli import main

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from conftest import mocap_file
+from tests.conftest import mocap_file
 from stepcli import io
 from stepcli.body import skeleton
 from stepcli.body.motion import Motion, Skeleton
