@@ -8,7 +8,7 @@ import bvhio
 import numpy as np
 import pytest
 
-from conftest import mocap_params
+from tests.conftest import mocap_params
 from stepcli.body import quat
 from stepcli.io import bvh
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from conftest import mocap_file
+from tests.conftest import mocap_file
 from stepcli import convert
 from stepcli.body import kinematics, quat
 from stepcli.cli import main

@@ -15,7 +15,7 @@ from stepcli import diff, io
 from stepcli.body import quat
 from stepcli.cli import main
 from stepcli.errors import StepcliError
-from conftest import mocap_file
+from tests.conftest import mocap_file
 
 # (clip, a knee joint to edit): CMU (free licence) and LAFAN1 name their joints differently.
 CLIPS = [

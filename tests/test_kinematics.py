@@ -4,7 +4,7 @@ import bvhio
 import numpy as np
 import pytest
 
-from conftest import mocap_file
+from tests.conftest import mocap_file
 from stepcli.body import kinematics, quat
 from stepcli.io import bvh
 
