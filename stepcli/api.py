@@ -53,10 +53,11 @@ def transition(a, b, *, from_frame=None, to_frame=None, target=None, duration=No
     warnings = stance_warnings(a, body, result["frames"]["a"], "A") + \
         stance_warnings(b, body, result["frames"]["b"], "B")
     result["warnings"] = warnings
-    result["timing_source"] = "given" if timings is not None else (
-        f"estimated from step length and duration: swing = {chosen_model.swing_time[0]} s + "
-        f"{chosen_model.swing_time[1]} s per leg length of step, push-off share {chosen_model.push_share}"
-    )
+    if result["timing_source"] == "estimated":
+        result["timing_source"] = (
+            f"estimated from step length and duration: swing = {chosen_model.swing_time[0]} s + "
+            f"{chosen_model.swing_time[1]} s per leg length of step, push-off share {chosen_model.push_share}"
+        )
     result["model_parameters"] = chosen_model.as_dict() if method == "step" else None
     rep = report.build(result, body, inputs or {}, include_timing=include_timing)
     if concat:

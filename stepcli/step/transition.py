@@ -22,6 +22,7 @@ from ..body import kinematics, quat
 from ..body.motion import Motion
 from ..errors import StepcliError, UsageError
 from . import blend, com_path, foot, params, solve
+from . import example as example_step
 
 DEFAULT_DURATION = 0.8  # seconds, when neither the user nor an example gives one
 REACH_LEGS = 1.3  # longest single step, support ankle to target, in leg lengths
@@ -36,7 +37,9 @@ class Request:
     target: (2,) floor point for the stepping ankle in A's world, file units, or None.
     duration: seconds or None. stepping_foot: "left", "right" or "auto".
     method: "step" or "blend". model: a params.Model.
-    timings: optional (t1, t2) lift-off and landing seconds (else estimated).
+    timings: optional (t1, t2) lift-off and landing seconds (else from the
+    example, else estimated).
+    example: an :class:`~stepcli.step.example.ExampleUse` from the step database, or None.
     """
 
     from_frame: int | None = None
@@ -47,6 +50,7 @@ class Request:
     method: str = "step"
     model: params.Model = params.PAPER
     timings: tuple | None = None
+    example: example_step.ExampleUse | None = None
 
 
 def frame_pose(motion: Motion, frame: int):
@@ -154,7 +158,13 @@ def transition(a: Motion, b: Motion, body, request: Request) -> tuple:
     parents = skeleton.parents
     frame_i = _check_frame(a, request.from_frame, a.num_frames - 1, "--from-frame", "A")
     frame_j = _check_frame(b, request.to_frame, 0, "--to-frame", "B")
-    duration = DEFAULT_DURATION if request.duration is None else float(request.duration)
+    example = request.example if request.method == "step" else None
+    if request.duration is not None:
+        duration = float(request.duration)
+    elif example is not None:
+        duration = float(example.timings[3] - example.timings[0])
+    else:
+        duration = DEFAULT_DURATION
     if not duration > 0.0:
         raise UsageError(f"--duration must be positive, not {request.duration}")
     frames = int(round(duration / a.frame_time)) + 1
@@ -209,10 +219,20 @@ def transition(a: Motion, b: Motion, body, request: Request) -> tuple:
     b_wrot, b_wpos = pose_world(parents, b_rot, b_trans)
 
     step_distance = float(np.linalg.norm(body.ground(target - start_foot)))
-    timings = (0.0, *request.timings, duration) if request.timings else estimate_timings(
-        model, duration, step_distance, body.leg_length)
+    example_index = None
+    if request.timings:
+        timings, timing_source = (0.0, *request.timings, duration), "given"
+    elif example is not None:
+        timings, example_index = example_step.warp(example, duration, times)
+        timing_source = f"example {example.info.get('name')}, time-warped to {duration:.4g} s"
+    else:
+        timings = estimate_timings(model, duration, step_distance, body.leg_length)
+        timing_source = "estimated"
+    if example is not None and example_index is None:
+        _, example_index = example_step.warp(example, duration, times)
     timings = tuple(float(t) for t in np.clip(timings, 0.0, duration))
     weights = blend.ease(times / duration)
+    example_info = None
 
     cmodel = com_model.segment_model(skeleton, body)
     com_fn = lambda wp, wr: com_model.from_world(cmodel, wp, wr)  # noqa: E731
@@ -231,8 +251,18 @@ def transition(a: Motion, b: Motion, body, request: Request) -> tuple:
                               body.leg_length)
         com_plan = _plan_com(a, placed, frame_i, frame_j, body, com_a, com_b, support_pos, times,
                              timings, model, cmodel)
-        ref_rot = np.broadcast_to(b_rot, (frames,) + b_rot.shape)
-        ref_trans = np.broadcast_to(b_trans, (frames,) + b_trans.shape)
+        if example is None:
+            ref_rot = np.broadcast_to(b_rot, (frames,) + b_rot.shape)
+            ref_trans = np.broadcast_to(b_trans, (frames,) + b_trans.shape)
+        else:
+            ref_rot, ref_trans, matched = example_step.reference(example, skeleton, b_rot, b_trans, example_index)
+            example_info = {**example.info, "joints_from_example": len(matched),
+                            "profiles_from_example": model.name != "paper"}
+            if model.name != "paper":  # the paper keeps its idealised models with examples too
+                foot_plan = example_step.follow_foot(foot_plan, example, example_index, start_foot, target,
+                                                     body.up_axis, body.leg_length, times)
+                com_plan = example_step.follow_com(com_plan, example, example_index, body.ground(com_a),
+                                                   body.ground(com_b), times)
         rot, trans = blend.rooted_blend(parents, ref_rot, ref_trans, a_rot, a_trans, b_rot, b_trans,
                                         weights, mover, s_leg.ankle, support_pos)
         blend_wrot, _ = pose_world(parents, rot, trans)
@@ -269,6 +299,8 @@ def transition(a: Motion, b: Motion, body, request: Request) -> tuple:
         "achieved_support": wpos[:, s_leg.ankle],
         "achieved_com": achieved_com,
         "solve": solved,
+        "example": example_info,
+        "timing_source": timing_source,
         "placed_b": placed,
         "seconds": time.perf_counter() - clock,
     }

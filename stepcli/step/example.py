@@ -1,0 +1,136 @@
+"""Section 7: using a recorded step example in a transition.
+
+The paper enriches each synthesised step with the nearest example from its
+step database. The example gives:
+- its timing t0..t3 (lift-off, landing), time-warped uniformly to the
+  requested duration;
+- its joint motion, as the blend's reference (so the upper body moves as in
+  the recording); the blend corrects it by its errors to A's and B's poses at
+  the two ends, so the example's own placement and rest pose cancel out;
+- with the fitted model, its stepping-foot progress and lift over time and
+  its COM progress along the path, replacing the idealised bell and
+  three-phase profiles (the paper model keeps its Gaussian and pendulum).
+An example from another skeleton lends its timing and profiles, and joint
+angles only for joints of the same name whose rest offsets point the same way.
+
+Times are seconds; lengths in each clip's file units unless normalised by
+its leg length.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..body import com as com_model
+from ..body import kinematics
+from ..body.sampling import sample
+from .com_path import point_at_distance
+
+SAME_DIRECTION_COS = 0.996  # rest offsets within about 5 degrees count as the same bone
+
+
+@dataclass(frozen=True)
+class ExampleUse:
+    """An example ready for the pipeline.
+
+    motion: the example clip; body: its Body; timings: (t0, t1, t2, t3) seconds
+    from its first frame; side: its stepping foot; info: what the report says
+    about it (name, source, distance to the query ...).
+    """
+
+    motion: object
+    body: object
+    timings: tuple
+    side: str
+    info: dict
+
+
+def warp(example: ExampleUse, duration: float, times: np.ndarray) -> tuple:
+    """(our timings t0..t3, example frame index (F,) for each of our ``times``).
+
+    The example's t0..t3 map linearly onto [0, duration].
+    """
+    t0, t1, t2, t3 = example.timings
+    scale = duration / (t3 - t0)
+    ours = (0.0, (t1 - t0) * scale, (t2 - t0) * scale, duration)
+    index = (t0 + times / scale) / example.motion.frame_time
+    return ours, index
+
+
+def matched_joints(skeleton, example_skeleton) -> dict:
+    """{our joint: example joint} for joints that share a name and a rest bone direction."""
+    if skeleton.signature() == example_skeleton.signature():
+        return {j: j for j in range(skeleton.num_joints)}
+    out = {}
+    for j, name in enumerate(skeleton.names):
+        if name not in example_skeleton.names:
+            continue
+        k = example_skeleton.index(name)
+        a, b = skeleton.offsets[j], example_skeleton.offsets[k]
+        na, nb = np.linalg.norm(a), np.linalg.norm(b)
+        if na < 1e-9 and nb < 1e-9 or (na > 1e-9 and nb > 1e-9 and a @ b / (na * nb) > SAME_DIRECTION_COS):
+            out[j] = k
+    return out
+
+
+def reference(example: ExampleUse, skeleton, end_rot, end_trans, index) -> tuple:
+    """The blend's reference motion on our skeleton: the example's local joint
+    rotations where joints match, B's end pose elsewhere.
+
+    Returns (rotations (F, J, 4), translations (F, J, 3), matched joint names).
+    """
+    rot_e, trans_e = sample(example.motion, index)
+    frames = len(index)
+    rot = np.array(np.broadcast_to(end_rot, (frames,) + end_rot.shape))
+    trans = np.array(np.broadcast_to(end_trans, (frames,) + end_trans.shape))
+    matched = matched_joints(skeleton, example.motion.skeleton)
+    if matched:
+        ours, theirs = list(matched), list(matched.values())
+        rot[:, ours] = rot_e[:, theirs]
+        if skeleton.signature() == example.motion.skeleton.signature():
+            trans = trans_e
+    return rot, trans, [skeleton.names[j] for j in matched]
+
+
+def foot_profile(example: ExampleUse, index) -> tuple:
+    """The example's stepping-ankle progress along its chord (0..1, monotone) and
+    its lift above the chord in leg lengths, at example frame ``index`` (F,)."""
+    body = example.body
+    _, pos = kinematics.motion_forward(example.motion)
+    ankle = pos[:, body.legs[example.side].ankle]
+    chord = ankle[-1] - ankle[0]
+    length = max(np.linalg.norm(chord), 1e-9)
+    along = np.clip((ankle - ankle[0]) @ chord / length**2, 0.0, 1.0)
+    along = np.maximum.accumulate(along)
+    along = (along - along[0]) / max(along[-1] - along[0], 1e-12)
+    off_line = ankle - (ankle[0] + along[:, None] * chord)
+    lift = np.maximum(off_line[:, body.up_axis], 0.0) / body.leg_length
+    frames = np.arange(len(ankle))
+    return np.interp(index, frames, along), np.interp(index, frames, lift)
+
+
+def com_progress(example: ExampleUse, index) -> np.ndarray:
+    """Fraction (0..1, monotone) of the example's projected-COM path length covered at frame ``index``."""
+    body = example.body
+    ground = body.ground(com_model.positions(example.motion, body))
+    steps = np.linalg.norm(np.diff(ground, axis=0), axis=-1)
+    cum = np.concatenate([[0.0], np.cumsum(steps)])
+    cum = cum / max(cum[-1], 1e-12)
+    return np.interp(index, np.arange(len(cum)), cum)
+
+
+def follow_foot(plan: dict, example: ExampleUse, index, start, target, up_axis, leg_length, times) -> dict:
+    """The foot plan with the example's progress and lift in place of the bell and bump."""
+    progress, lift = foot_profile(example, index)
+    position = start + progress[:, None] * (target - start)
+    position[:, up_axis] += lift * leg_length
+    speed = np.gradient(progress * np.linalg.norm(target - start), times)
+    return {**plan, "position": position, "speed": speed, "progress": progress, "source": "example"}
+
+
+def follow_com(plan: dict, example: ExampleUse, index, start, end, times) -> dict:
+    """The COM plan with the example's progress along the (same) Bezier path in
+    place of the three-phase speed profile."""
+    distance = com_progress(example, index) * plan["length"]
+    return {**plan, "position": point_at_distance(start, plan["control"], end, distance),
+            "speed": np.gradient(distance, times), "source": "example"}
