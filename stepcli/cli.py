@@ -13,7 +13,7 @@ import click
 
 import numpy as np
 
-from . import __version__, api, diff
+from . import __version__, api, batch, diff, plot
 from . import inspect as inspect_mod
 from . import convert as convert_mod
 from . import io as clip_io
@@ -80,15 +80,22 @@ class FloorPoint(click.ParamType):
 @click.option("--units", help="File unit: m, cm, mm, in or metres per unit [default: from leg length].")
 @click.option("--timings", "include_timing", is_flag=True, help="Add wall-clock times to the report (not deterministic).")
 @click.option("--concat", is_flag=True, help="Write A up to I, the transition, then B after J, as one clip.")
+@click.option("--plot", "plot_path", type=click.Path(dir_okay=False),
+              help="Also draw the report as a PNG here (as stepcli plot; needs the plot extra).")
 def transition_command(a, b, output, report_path, foot, duration, stepping_foot, from_frame, to_frame,
-                       method, model, foot_width, joint_map, up, units, include_timing, concat):
+                       method, model, foot_width, joint_map, up, units, include_timing, concat, plot_path):
     """Step from clip A (at --from-frame) into clip B (at --to-frame) and write the transition."""
+    if plot_path is not None:
+        plot.require()  # before the work, not after it
     rep = api.transition_files(
         a, b, output, report_path, joint_map=joint_map, up=up, units=units,
         from_frame=from_frame, to_frame=to_frame, target=foot, duration=duration,
         stepping_foot=stepping_foot, method=method, model=model, foot_width=foot_width,
         include_timing=include_timing, concat=concat,
+        db=None if no_db else (db or api.default_database()),
     )
+    if plot_path is not None:
+        plot.plot_report(rep, plot_path)
     for warning in rep["warnings"]:
         click.echo(f"stepcli: warning: {warning}", err=True)
     s = rep["summary"]
@@ -128,6 +135,35 @@ def convert_command(src, dst, frames, fps, rotation_order):
     result = convert_mod.convert(motion, frames=frame_range, fps=fps, rotation_order=rotation_order)
     clip_io.save(result, dst)
     click.echo(f"{dst}: {result.num_frames} frames at {result.fps:.6g} fps", err=True)
+
+
+@cli.command("batch")
+@click.argument("jobs_file", metavar="JOBS", type=click.Path(dir_okay=False))
+@click.option("-o", "--output-dir", "outdir", required=True, type=click.Path(file_okay=False),
+              help="Folder the jobs' output and report paths are relative to (created if missing).")
+@click.option("-j", "--jobs", "workers", type=click.IntRange(min=1), help="Worker processes [default: one per core].")
+@click.option("--quiet", is_flag=True, help="No progress bar (it is drawn only on a terminal anyway).")
+@click.pass_context
+def batch_command(ctx, jobs_file, outdir, workers, quiet):
+    """Run the transitions listed in JOBS (CSV with a header row, or a JSON list) in parallel.
+
+    Fields: a, b, output (required); report, foot (X,Z), duration, stepping_foot,
+    from_frame, to_frame, model, method, foot_width, concat, joint_map, up, units.
+    Exit 0 if every job succeeded, 1 if any failed, 2 for an unusable jobs file.
+    """
+    result = batch.run(batch.read_jobs(jobs_file, outdir), workers=workers, quiet=quiet)
+    click.echo(batch.format_summary(result), err=True)
+    ctx.exit(1 if result.failed else 0)
+
+
+@cli.command("plot")
+@click.argument("report_path", metavar="REPORT.json", type=click.Path(dir_okay=False))
+@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False), help="PNG to write (- for stdout).")
+def plot_command(report_path, output):
+    """Draw a transition report: top view of foot and COM paths, foot speed, COM speed (needs the plot extra)."""
+    plot.plot_file(report_path, output)
+    if output != "-":
+        click.echo(f"{output}: figure of {report_path}", err=True)
 
 
 def main(argv=None) -> int:

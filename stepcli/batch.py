@@ -1,0 +1,399 @@
+"""Many transitions in parallel processes: a jobs file in, clips and reports out, a summary.
+
+A job is one ``stepcli transition`` run. The jobs file is a CSV file with a
+header row or a JSON list of objects; the fields are those of :data:`FIELDS`.
+Input paths (``a``, ``b``, ``joint_map``) are relative to the jobs file,
+``output`` and ``report`` relative to the output folder. Each job's clip and
+report are byte-identical to what ``stepcli transition`` writes given the
+same (resolved) paths and options, since both go through :mod:`stepcli.api`.
+
+Each worker process reads a clip once and keeps it (keyed by real path), so
+a batch over a few long captures reads each of them once per worker, not
+once per job. A failing job is reported and the others go on. On SIGINT or
+SIGTERM the pending jobs are cancelled and the running ones stop; files are
+written atomically, and any temporary file a stopped job left is removed, so
+only complete outputs remain.
+"""
+
+import csv
+import glob
+import io as text_io
+import json
+import math
+import multiprocessing
+import os
+import signal
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+
+from tqdm import tqdm
+
+from . import api, io, report
+from .errors import StepcliError, UsageError
+
+REQUIRED = ("a", "b", "output")
+
+
+def _text(value, name):
+    if not isinstance(value, str):
+        raise ValueError(f"{name} must be text, not {json.dumps(value)}")
+    return value
+
+
+def _integer(value, name):
+    if isinstance(value, bool) or not isinstance(value, (int, str)):
+        raise ValueError(f"{name} must be a whole number, not {json.dumps(value)}")
+    try:
+        return int(value)
+    except ValueError:
+        raise ValueError(f"{name} must be a whole number, not '{value}'") from None
+
+
+def _number(value, name):
+    if isinstance(value, bool) or not isinstance(value, (int, float, str)):
+        raise ValueError(f"{name} must be a number, not {json.dumps(value)}")
+    try:
+        number = float(value)
+    except ValueError:
+        raise ValueError(f"{name} must be a number, not '{value}'") from None
+    if not math.isfinite(number):
+        raise ValueError(f"{name} must be finite, not '{value}'")
+    return number
+
+
+def _floor_point(value, name):
+    """``"x,z"`` (as ``--foot``) or a JSON pair [x, z]."""
+    parts = value.split(",") if isinstance(value, str) else value
+    if not isinstance(parts, list | tuple) or len(parts) != 2:
+        raise ValueError(f"{name} must be two numbers 'X,Z', not {json.dumps(value)}")
+    return tuple(_number(p, name) for p in parts)
+
+
+def _flag(value, name):
+    words = {"true": True, "yes": True, "1": True, "false": False, "no": False, "0": False}
+    if isinstance(value, bool):
+        return value
+    if isinstance(value, str) and value.lower() in words:
+        return words[value.lower()]
+    raise ValueError(f"{name} must be true or false, not {json.dumps(value)}")
+
+
+def _choice(*allowed):
+    def parse(value, name):
+        if value not in allowed:
+            raise ValueError(f"{name} must be one of {', '.join(allowed)}, not {json.dumps(value)}")
+        return value
+    return parse
+
+
+# Jobs-file field -> (parser, api keyword). The transition options come in the
+# order `stepcli transition` passes them to the api, which the report's
+# "inputs" keeps, so batch reports match one-by-one reports byte for byte.
+FIELDS = {
+    "a": (_text, None), "b": (_text, None), "output": (_text, None), "report": (_text, None),
+    "joint_map": (_text, None), "up": (_choice("x", "y", "z"), None), "units": (_text, None),
+    "from_frame": (_integer, "from_frame"), "to_frame": (_integer, "to_frame"),
+    "foot": (_floor_point, "target"), "duration": (_number, "duration"),
+    "stepping_foot": (_choice("auto", "left", "right"), "stepping_foot"),
+    "method": (_choice("step", "blend"), "method"), "model": (_choice("fitted", "paper"), "model"),
+    "foot_width": (_number, "foot_width"), "concat": (_flag, "concat"),
+}
+# What `stepcli transition` passes when an option is not given.
+OPTION_DEFAULTS = {"from_frame": None, "to_frame": None, "target": None, "duration": None,
+                   "stepping_foot": "auto", "method": "step", "model": "fitted", "foot_width": None,
+                   "concat": False}
+
+
+@dataclass(frozen=True)
+class Job:
+    """One transition. Paths resolved (inputs against the jobs file's folder,
+    outputs against the output folder); ``options`` are api.transition
+    keywords as (name, value) pairs in the command line's order."""
+
+    number: int
+    label: str
+    a: str
+    b: str
+    output: str
+    report: str | None
+    joint_map: str | None
+    up: str | None
+    units: str | None
+    options: tuple
+
+    def inputs(self) -> dict:
+        """The report's "inputs", as ``stepcli transition`` records them."""
+        return {"a": self.a, "b": self.b,
+                **{k: list(v) if isinstance(v, tuple) else v for k, v in self.options}}
+
+
+@dataclass
+class Outcome:
+    """What a worker sends back: an error line, or the headline errors in metres."""
+
+    number: int
+    error: str | None = None
+    final_foot_error_m: float | None = None
+    max_com_error_m: float | None = None
+
+
+# ---------------------------------------------------------------- jobs file
+
+def read_jobs(path, outdir) -> list:
+    """The jobs of a CSV or JSON jobs file; UsageError (exit 2) naming the row on any problem."""
+    try:
+        with open(path, encoding="utf-8") as f:
+            text = f.read()
+    except OSError as e:
+        raise UsageError(f"{path}: cannot read jobs file: {e.strerror}") from None
+    rows = _json_rows(path, text) if text.lstrip().startswith("[") else _csv_rows(path, text)
+    if not rows:
+        raise UsageError(f"{path}: no jobs")
+    base = os.path.dirname(str(path))
+    jobs = [_job(number, label, row, base, str(outdir)) for number, (label, row) in enumerate(rows, 1)]
+    _check_outputs(jobs)
+    return jobs
+
+
+def _json_rows(path, text) -> list:
+    try:
+        data = json.loads(text)
+    except ValueError as e:
+        raise UsageError(f"{path}: not valid JSON: {e}") from None
+    if not isinstance(data, list):
+        raise UsageError(f"{path}: a JSON jobs file is a list of objects")
+    rows = []
+    for i, row in enumerate(data, 1):
+        label = f"{path} job {i}"
+        if not isinstance(row, dict):
+            raise UsageError(f"{label}: a job is an object with fields a, b, output, not {json.dumps(row)}")
+        rows.append((label, {k: v for k, v in row.items() if v is not None}))
+    return rows
+
+
+def _csv_rows(path, text) -> list:
+    reader = csv.reader(text_io.StringIO(text))
+    header = [h.strip() for h in next(reader, [])]
+    unknown = [h for h in header if h not in FIELDS]
+    if unknown:
+        raise UsageError(f"{path} line 1: unknown column(s) {', '.join(unknown)} "
+                         f"(columns: {', '.join(FIELDS)})")
+    missing = [h for h in REQUIRED if h not in header]
+    if missing:
+        raise UsageError(f"{path} line 1: missing column(s) {', '.join(missing)}")
+    rows = []
+    for cells in reader:
+        label = f"{path} line {reader.line_num}"
+        if not any(c.strip() for c in cells):
+            continue
+        if len(cells) > len(header):
+            raise UsageError(f"{label}: {len(cells)} cells but {len(header)} columns")
+        rows.append((label, {h: c.strip() for h, c in zip(header, cells) if c.strip()}))
+    return rows
+
+
+def _job(number, label, row, base, outdir) -> Job:
+    unknown = sorted(set(row) - set(FIELDS))
+    if unknown:
+        raise UsageError(f"{label}: unknown field(s) {', '.join(unknown)} (fields: {', '.join(FIELDS)})")
+    missing = [k for k in REQUIRED if k not in row]
+    if missing:
+        raise UsageError(f"{label}: missing {', '.join(missing)}")
+    values = {}
+    for name, raw in row.items():
+        try:
+            values[name] = FIELDS[name][0](raw, name)
+        except ValueError as e:
+            raise UsageError(f"{label}: {e}") from None
+    for name in ("output", "report"):
+        if values.get(name) == "-":
+            raise UsageError(f"{label}: {name} '-' (standard output) makes no sense for a batch")
+    options = dict(OPTION_DEFAULTS)
+    options.update({FIELDS[k][1]: v for k, v in values.items() if FIELDS[k][1] is not None})
+    inside = lambda folder, name: None if values.get(name) is None else os.path.join(folder, values[name])
+    return Job(number, label, inside(base, "a"), inside(base, "b"), inside(outdir, "output"),
+               inside(outdir, "report"), inside(base, "joint_map"), values.get("up"), values.get("units"),
+               tuple(options.items()))
+
+
+def _check_outputs(jobs) -> None:
+    """Refuse two files written to one path, or a job writing over an input."""
+    writers = {}
+    for job in jobs:
+        for path in filter(None, (job.output, job.report)):
+            key = os.path.abspath(path)
+            if key in writers:
+                raise UsageError(f"{job.label}: {path} is also written by {writers[key]}")
+            writers[key] = job.label
+    for job in jobs:
+        for written in filter(None, (job.output, job.report)):
+            for source in (job.a, job.b):
+                if os.path.abspath(written) == os.path.abspath(source) or _same_file(written, source):
+                    raise UsageError(f"{job.label}: {written} would overwrite the input {source}")
+
+
+def _same_file(a, b) -> bool:
+    try:
+        return os.path.samefile(a, b)
+    except OSError:
+        return False
+
+
+# ---------------------------------------------------------------- workers
+
+class Stopped(BaseException):
+    """Raised inside a worker's job on SIGTERM, so the job unwinds and its
+    atomic writes delete their temporary files."""
+
+
+_clips = {}      # real path -> Motion, per worker process
+_bodies = {}     # (real path, joint map, up, units) -> Body
+_state = {"stopping": False, "in_job": False}
+
+
+def _init_worker() -> None:
+    """Worker set-up: Ctrl-C goes to the parent, which stops the workers with SIGTERM."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, _on_sigterm)
+    _clips.clear()
+    _bodies.clear()
+
+
+def _on_sigterm(signum, frame):
+    _state["stopping"] = True
+    if _state["in_job"]:
+        raise Stopped()
+    os._exit(128 + signum)  # idle between jobs: nothing open, nothing to clean
+
+
+def _clip(path):
+    key = os.path.realpath(path)
+    if key not in _clips:
+        _clips[key] = io.load(path)
+    return _clips[key]
+
+
+def _body(path, joint_map, up, units):
+    key = (os.path.realpath(path), joint_map and os.path.realpath(joint_map), up, units)
+    if key not in _bodies:
+        _bodies[key] = api.body_of(_clip(path), joint_map, up, units)
+    return _bodies[key]
+
+
+def run_job(job: Job) -> Outcome:
+    """Do one job in this process (clips from the cache); errors become the Outcome's line."""
+    if _state["stopping"]:
+        raise Stopped()
+    _state["in_job"] = True
+    try:
+        body = _body(job.a, job.joint_map, job.up, job.units)
+        motion, rep = api.transition(_clip(job.a), _clip(job.b), body=body, inputs=job.inputs(),
+                                     **dict(job.options))
+        io.save(motion, job.output)
+        if job.report is not None:
+            report.write(rep, job.report)
+    except StepcliError as e:
+        return Outcome(job.number, error=str(e))
+    except Exception as e:  # noqa: BLE001 -- one bad job must not stop the batch
+        return Outcome(job.number, error=f"internal error: {type(e).__name__}: {e}")
+    finally:
+        _state["in_job"] = False
+    metres = rep["units"]["metres_per_unit"]
+    s = rep["summary"]
+    return Outcome(job.number, final_foot_error_m=s["final_foot_error"] * metres,
+                   max_com_error_m=None if s["max_com_error"] is None else s["max_com_error"] * metres)
+
+
+# ---------------------------------------------------------------- the batch
+
+@dataclass
+class Result:
+    """A finished (or interrupted) batch: jobs, outcomes by job number, seconds."""
+
+    jobs: list
+    outcomes: dict
+    seconds: float
+
+    @property
+    def failed(self) -> list:
+        return [o for o in self.outcomes.values() if o.error is not None]
+
+
+def run(jobs: list, workers: int | None = None, quiet: bool = False, say=None) -> Result:
+    """Run ``jobs`` in ``workers`` processes (default: one per core).
+
+    ``say(line)`` receives one line per failed job as it fails (stderr by
+    default). A progress bar is drawn on stderr when it is a terminal and
+    ``quiet`` is false. KeyboardInterrupt (SIGINT, or SIGTERM to this
+    process) stops the workers, removes temporary files and is re-raised.
+    """
+    say = say or (lambda line: tqdm.write(line, file=sys.stderr))
+    workers = max(1, min(workers or os.cpu_count() or 1, len(jobs)))
+    by_number = {job.number: job for job in jobs}
+    for job in jobs:
+        for path in filter(None, (job.output, job.report)):
+            os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    start = time.perf_counter()
+    outcomes = {}
+    previous_term = signal.signal(signal.SIGTERM, _raise_interrupt)
+    pool = ProcessPoolExecutor(max_workers=workers, initializer=_init_worker,
+                               mp_context=multiprocessing.get_context("fork"))
+    bar = tqdm(total=len(jobs), unit="job", file=sys.stderr, disable=quiet or not sys.stderr.isatty())
+    try:
+        futures = [pool.submit(run_job, job) for job in jobs]
+        for future in as_completed(futures):
+            outcome = future.result()
+            outcomes[outcome.number] = outcome
+            if outcome.error is not None:
+                job = by_number[outcome.number]
+                say(f"stepcli: job failed: {job.label} ({job.output}): {outcome.error}")
+            bar.update()
+    except BaseException:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C must not cut the clean-up short
+        _stop(pool, jobs)
+        raise
+    else:
+        pool.shutdown()
+    finally:
+        bar.close()
+        signal.signal(signal.SIGTERM, previous_term)
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+    return Result(jobs, outcomes, time.perf_counter() - start)
+
+
+def _raise_interrupt(signum, frame):
+    raise KeyboardInterrupt()
+
+
+def _stop(pool, jobs) -> None:
+    """Cancel what has not started, stop what has, and delete temporary files."""
+    workers = multiprocessing.active_children()
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in workers:
+        process.terminate()
+    for process in workers:
+        process.join()
+    pool.shutdown(wait=True)
+    for job in jobs:
+        for path in filter(None, (job.output, job.report)):
+            # io.atomic's temporary name: ".<name>.<random>.tmp" beside the file.
+            folder, name = os.path.split(os.path.abspath(path))
+            for tmp in glob.glob(os.path.join(glob.escape(folder), glob.escape("." + name) + ".*.tmp")):
+                os.unlink(tmp)
+
+
+def format_summary(result: Result) -> str:
+    """One line: ok and failed counts, time, and the worst errors with their jobs (mm)."""
+    done = [o for o in result.outcomes.values() if o.error is None]
+    by_number = {job.number: job for job in result.jobs}
+    parts = [f"{len(done)} ok, {len(result.failed)} failed of {len(result.jobs)} jobs in {result.seconds:.1f} s"]
+    for label, attribute in (("worst final foot error", "final_foot_error_m"),
+                             ("worst COM error", "max_com_error_m")):
+        measured = [o for o in done if getattr(o, attribute) is not None]
+        if measured:
+            worst = max(measured, key=lambda o: (getattr(o, attribute), -o.number))
+            job = by_number[worst.number]
+            parts.append(f"{label} {getattr(worst, attribute) * 1000:.3g} mm ({job.label}, {job.output})")
+    return "batch: " + "; ".join(parts)
