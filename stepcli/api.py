@@ -10,7 +10,7 @@ from .body import contacts
 from .concat import concatenate
 from .body.skeleton import find_body, load_joint_map
 from .errors import UsageError
-from .step import params
+from .step import database, params
 from .step import transition as step_transition
 
 
@@ -19,6 +19,24 @@ def body_of(motion, joint_map=None, up=None, units=None):
     if isinstance(joint_map, str):
         joint_map = load_joint_map(joint_map)
     return find_body(motion, joint_map=joint_map, up=up, units=units)
+
+
+def load_database(db):
+    """A loaded step Database from a folder path (cached per path), a Database as is, or None."""
+    if db is None or isinstance(db, database.Database):
+        return db
+    key = os.path.abspath(str(db))
+    if key not in _DATABASES:
+        _DATABASES[key] = database.load(db)
+    return _DATABASES[key]
+
+
+_DATABASES = {}
+
+
+def default_database():
+    """The bundled step database's folder, or None when the package has none."""
+    return database.default_path()
 
 
 def stance_warnings(motion, body, frame: int, label: str) -> list:
@@ -30,11 +48,13 @@ def stance_warnings(motion, body, frame: int, label: str) -> list:
 
 def transition(a, b, *, from_frame=None, to_frame=None, target=None, duration=None,
                stepping_foot="auto", method="step", model="fitted", foot_width=None,
-               timings=None, body=None, include_timing=False, inputs=None, concat=False) -> tuple:
+               timings=None, body=None, include_timing=False, inputs=None, concat=False, db=None) -> tuple:
     """Synthesise a stepping transition from Motion ``a`` (at ``from_frame``) to Motion ``b`` (at ``to_frame``).
 
     target: (x, z) floor point for the stepping ankle in A's world and units (the
     floor's two axes for other up axes), or None for where B puts it.
+    db: a step database (a folder path or a loaded Database) to take the
+    nearest example from; None for the example-free mode.
     concat: return A's frames before I, the transition and B's frames after J
     as one clip instead of the transition alone.
     Returns (Motion, report dict); see docs/report.md for the report.
@@ -48,6 +68,7 @@ def transition(a, b, *, from_frame=None, to_frame=None, target=None, duration=No
         target=None if target is None else tuple(float(v) for v in target),
         duration=duration, stepping_foot=stepping_foot, method=method, model=chosen_model,
         timings=None if timings is None else tuple(timings),
+        database=load_database(db),
     )
     motion, result = step_transition.transition(a, b, body, request)
     warnings = stance_warnings(a, body, result["frames"]["a"], "A") + \

@@ -13,11 +13,12 @@ import click
 
 import numpy as np
 
-from . import __version__, api, batch, diff, plot
+from . import __version__, api, batch, dbstats, diff, plot
 from . import inspect as inspect_mod
 from . import convert as convert_mod
 from . import io as clip_io
 from .errors import StepcliError
+from .step import database
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
@@ -82,8 +83,12 @@ class FloorPoint(click.ParamType):
 @click.option("--concat", is_flag=True, help="Write A up to I, the transition, then B after J, as one clip.")
 @click.option("--plot", "plot_path", type=click.Path(dir_okay=False),
               help="Also draw the report as a PNG here (as stepcli plot; needs the plot extra).")
+@click.option("--db", "db", type=click.Path(file_okay=False, exists=True),
+              help="Step database folder [default: the bundled one].")
+@click.option("--no-db", is_flag=True, help="Work from the two clips alone (the paper's second mode).")
 def transition_command(a, b, output, report_path, foot, duration, stepping_foot, from_frame, to_frame,
-                       method, model, foot_width, joint_map, up, units, include_timing, concat, plot_path):
+                       method, model, foot_width, joint_map, up, units, include_timing, concat, plot_path,
+                       db, no_db):
     """Step from clip A (at --from-frame) into clip B (at --to-frame) and write the transition."""
     if plot_path is not None:
         plot.require()  # before the work, not after it
@@ -164,6 +169,56 @@ def plot_command(report_path, output):
     plot.plot_file(report_path, output)
     if output != "-":
         click.echo(f"{output}: figure of {report_path}", err=True)
+
+
+@cli.group("db")
+def db_group():
+    """Step databases: build one from captures, list, show and summarise it."""
+
+
+@db_group.command("build")
+@click.argument("sources", metavar="SRC...", nargs=-1, required=True, type=click.Path())
+@click.option("-o", "--output", "out_dir", required=True, type=click.Path(file_okay=False),
+              help="Database folder to write (replaced whole if it is one already).")
+@click.option("--min-distance", type=click.FloatRange(min=0.0), default=database.DEFAULT_MIN_DISTANCE,
+              show_default=True, help="Shortest step kept, leg lengths.")
+@click.option("--mirror", is_flag=True, help="Add a left/right mirrored copy of every example.")
+def db_build_command(sources, out_dir, min_distance, mirror):
+    """Find every from-rest step in the BVH files or folders SRC and write a database."""
+    db = database.build(sources, out_dir, min_distance=min_distance, mirror=mirror)
+    stats = dbstats.statistics(db)
+    click.echo(f"{out_dir}: {stats['examples']} examples ({stats['originals']} captured, "
+               f"{stats['mirrored']} mirrored)", err=True)
+
+
+@db_group.command("list")
+@click.argument("path", metavar="DIR", type=click.Path())
+def db_list_command(path):
+    """List the examples of the database DIR."""
+    click.echo(dbstats.format_list(database.load(path)), nl=False)
+
+
+@db_group.command("show")
+@click.argument("path", metavar="DIR", type=click.Path())
+@click.argument("name")
+def db_show_command(path, name):
+    """Show one example of the database DIR in detail."""
+    db = database.load(path)
+    click.echo(dbstats.format_example(database.find(db, name)), nl=False)
+
+
+@db_group.command("stats")
+@click.argument("path", metavar="DIR", type=click.Path())
+@click.option("--plot", "plot_path", type=click.Path(dir_okay=False), help="PNG with Figures 1 and 2 side by side.")
+@click.option("--foot-plot", type=click.Path(dir_okay=False), help="PNG of Figure 1 (foot speed) alone.")
+@click.option("--com-plot", type=click.Path(dir_okay=False), help="PNG of Figure 2 (COM speed) alone.")
+def db_stats_command(path, plot_path, foot_plot, com_plot):
+    """Counts per source and direction, step lengths, fitted foot-speed widths; the paper's figures."""
+    db = database.load(path)
+    click.echo(dbstats.format_statistics(db, dbstats.statistics(db)), nl=False)
+    if plot_path or foot_plot or com_plot:
+        for written in dbstats.save_figures(db, combined=plot_path, foot=foot_plot, com=com_plot):
+            click.echo(f"wrote {written}", err=True)
 
 
 def main(argv=None) -> int:

@@ -20,8 +20,10 @@ import numpy as np
 from ..body import com as com_model
 from ..body import kinematics, quat
 from ..body.motion import Motion
+from ..body.skeleton import find_body
 from ..errors import StepcliError, UsageError
 from . import blend, com_path, foot, params, solve
+from . import database
 from . import example as example_step
 
 DEFAULT_DURATION = 0.8  # seconds, when neither the user nor an example gives one
@@ -39,7 +41,9 @@ class Request:
     method: "step" or "blend". model: a params.Model.
     timings: optional (t1, t2) lift-off and landing seconds (else from the
     example, else estimated).
-    example: an :class:`~stepcli.step.example.ExampleUse` from the step database, or None.
+    example: an :class:`~stepcli.step.example.ExampleUse` to use, or None.
+    database: a :class:`~stepcli.step.database.Database` to choose the example
+    from (nearest relative target), when ``example`` is None.
     """
 
     from_frame: int | None = None
@@ -51,6 +55,7 @@ class Request:
     model: params.Model = params.PAPER
     timings: tuple | None = None
     example: example_step.ExampleUse | None = None
+    database: object = None
 
 
 def frame_pose(motion: Motion, frame: int):
@@ -135,6 +140,20 @@ def _choose_stepping_foot(request, body, a_pos, b_pos) -> tuple:
     return side, f"auto: the {side} ankle moves {moved[side]:.4g} between A and B, the other {min(moved.values()):.4g}"
 
 
+def select_example(db, body, skeleton, a_wrot, a_wpos, support, stepping, target):
+    """The database example nearest the requested step, ready for the pipeline
+    (section 7: nearest by the target relative to the support foot, in leg lengths)."""
+    query = database.relative_target(body, a_wrot, a_wpos, support, target, skeleton)
+    chosen, distance = database.select(db, stepping, query, skeleton.signature())
+    motion = database.example_motion(db, chosen)
+    info = {"name": chosen.name, "source": chosen.source, "source_frames": chosen.source_frames,
+            "mirrored": chosen.mirrored, "relative_target": chosen.relative_target,
+            "query": query, "distance_leg_lengths": distance,
+            "same_skeleton": chosen.signature == skeleton.signature()}
+    example_body = find_body(motion, units=chosen.metres_per_unit)
+    return example_step.ExampleUse(motion, example_body, tuple(chosen.timings), chosen.side, info)
+
+
 def estimate_timings(model, duration: float, distance: float, leg_length: float) -> tuple:
     """(t0, t1, t2, t3) without an example: swing time from the step length, the
     rest of the transition split by the model's push-off share."""
@@ -158,21 +177,8 @@ def transition(a: Motion, b: Motion, body, request: Request) -> tuple:
     parents = skeleton.parents
     frame_i = _check_frame(a, request.from_frame, a.num_frames - 1, "--from-frame", "A")
     frame_j = _check_frame(b, request.to_frame, 0, "--to-frame", "B")
-    example = request.example if request.method == "step" else None
-    if request.duration is not None:
-        duration = float(request.duration)
-    elif example is not None:
-        duration = float(example.timings[3] - example.timings[0])
-    else:
-        duration = DEFAULT_DURATION
-    if not duration > 0.0:
-        raise UsageError(f"--duration must be positive, not {request.duration}")
-    frames = int(round(duration / a.frame_time)) + 1
-    if frames < 2:
-        raise UsageError(f"--duration {duration} s is shorter than one frame ({a.frame_time:.4g} s)")
-    duration = (frames - 1) * a.frame_time
-    times = np.arange(frames) * a.frame_time
     model = request.model
+    example = request.example if request.method == "step" else None
 
     a_rot, a_trans = frame_pose(a, frame_i)
     a_wrot, a_wpos = pose_world(parents, a_rot, a_trans)
@@ -210,6 +216,21 @@ def transition(a: Motion, b: Motion, body, request: Request) -> tuple:
             f"the target is {reach:.4g} {body.unit} units from the {support} (support) ankle; "
             f"one step reaches at most {REACH_LEGS * body.leg_length:.4g} ({REACH_LEGS} leg lengths)"
         )
+    if example is None and request.database is not None and request.method == "step":
+        example = select_example(request.database, body, skeleton, a_wrot, a_wpos, support, stepping, target)
+    if request.duration is not None:
+        duration = float(request.duration)
+    elif example is not None:
+        duration = float(example.timings[3] - example.timings[0])
+    else:
+        duration = DEFAULT_DURATION
+    if not duration > 0.0:
+        raise UsageError(f"--duration must be positive, not {request.duration}")
+    frames = int(round(duration / a.frame_time)) + 1
+    if frames < 2:
+        raise UsageError(f"--duration {duration} s is shorter than one frame ({a.frame_time:.4g} s)")
+    duration = (frames - 1) * a.frame_time
+    times = np.arange(frames) * a.frame_time
     mover = _mover(skeleton, body)
     forward = body.from_ground(_root_heading(body, skeleton, a_wrot, a_wpos), 0.0)
     max_len = solve.max_leg_lengths(parents, [(a_rot, a_trans), (b_rot, b_trans)], body)
