@@ -29,7 +29,7 @@ from ..body import quat
 from ..body.motion import POSITION_CHANNELS, ROTATION_CHANNELS, Motion, Skeleton
 from ..errors import StepcliError
 from . import fbx_tree
-from .fbx_writer import CUSTOM_TIME_MODE, END_SUFFIX, TIME_MODES
+from .fbx_writer import END_SUFFIX, TIME_MODES
 
 EXTRA_HINT = "reading FBX needs the fbx extra: pip install 'stepcli[fbx]'"
 # Time modes beyond the writer's: 7 = 30 drop-frame, 8 = 29.97 drop-frame, 12 = 1000.
@@ -54,9 +54,7 @@ def settings(tree: fbx_tree.Node) -> dict:
 
     mode = int(value("TimeMode", 0))
     custom = float(value("CustomFrameRate", -1.0))
-    fps = _RATES.get(mode) or (custom if custom > 0 else DEFAULT_FPS)
-    if mode == CUSTOM_TIME_MODE and custom > 0:
-        fps = custom
+    fps = _RATES.get(mode) or (custom if custom > 0 else DEFAULT_FPS)  # custom mode (14) is not in _RATES
     axes = np.zeros((3, 3))
     for row, (axis, sign, default) in enumerate((("CoordAxis", "CoordAxisSign", 0),
                                                  ("UpAxis", "UpAxisSign", 1),
@@ -85,7 +83,7 @@ def read(path) -> Motion:
     scene = _load(path)
     nodes, parents = _scene_nodes(scene)
     local_static = _static_trs(nodes)
-    local_anim, num_frames = _baked_trs(scene, nodes, local_static, info["fps"], path)
+    local_anim = _baked_trs(scene, nodes, local_static, info["fps"], path)
     joints = [i for i, n in enumerate(nodes) if str(n.attrib_type).endswith("BONE")]
     if not joints:
         raise StepcliError(f"{path}: no skeleton (no LimbNode, Limb or Root nodes)")
@@ -94,7 +92,7 @@ def read(path) -> Motion:
         dup = next(n for n in names if names.count(n) > 1)
         raise StepcliError(f"{path}: two skeleton nodes are both called '{dup}'")
     joint_parents = _joint_parents(joints, parents)
-    rest_q, rest_t = _joint_locals(path, names, joints, joint_parents, parents, local_static, info["axes"])
+    _, rest_t = _joint_locals(path, names, joints, joint_parents, parents, local_static, info["axes"])
     rot, trans = _joint_locals(path, names, joints, joint_parents, parents, local_anim, info["axes"])
     channels = _model_channels(tree)
     motion = _motion(names, joint_parents, [nodes[i] for i in joints], channels, rest_t[0], rot, trans,
@@ -142,7 +140,7 @@ def _baked_trs(scene, nodes, static, fps, path) -> tuple:
     """Per-frame local TRS of every node, (F, N, ...), sampled at ``fps`` over the first stack's keys."""
     stacks = scene.anim_stacks
     if len(stacks) == 0:
-        return static, 1
+        return static
     from pufbx.animation.bake_anim import bake_anim
 
     try:
@@ -154,7 +152,7 @@ def _baked_trs(scene, nodes, static, fps, path) -> tuple:
     times = [b.rotation_keys["time"] for _, b in tracks] + [b.translation_keys["time"] for _, b in tracks]
     times = [t for t in times if len(t)]
     if not times:
-        return static, 1
+        return static
     start = min(t[0] for t in times)
     stop = max(t[-1] for t in times)
     num_frames = int(round((stop - start) * fps)) + 1
@@ -164,7 +162,7 @@ def _baked_trs(scene, nodes, static, fps, path) -> tuple:
         t[:, i] = _sample(b.translation_keys, "xyz", grid, t[0, i])
         q[:, i] = quat.normalize(_sample(b.rotation_keys, "xyzw", grid, q[0, i]))
         s[:, i] = _sample(b.scale_keys, "xyz", grid, s[0, i])
-    return (t, q, s), num_frames
+    return t, q, s
 
 
 def _sample(keys, fields, grid, default):
