@@ -2,14 +2,15 @@
 
 A job is one ``stepcli transition`` run. The jobs file is a CSV file with a
 header row or a JSON list of objects; the fields are those of :data:`FIELDS`.
-Input paths (``a``, ``b``, ``joint_map``) are relative to the jobs file,
+Input paths (``a``, ``b``, ``joint_map``, ``db``) are relative to the jobs file,
 ``output`` and ``report`` relative to the output folder. Each job's clip and
 report are byte-identical to what ``stepcli transition`` writes given the
 same (resolved) paths and options, since both go through :mod:`stepcli.api`.
 
 Each worker process reads a clip once and keeps it (keyed by real path), so
 a batch over a few long captures reads each of them once per worker, not
-once per job. A failing job is reported and the others go on. On SIGINT or
+once per job; step databases are likewise kept per process by
+:func:`stepcli.api.load_database`. A failing job is reported and the others go on. On SIGINT or
 SIGTERM the pending jobs are cancelled and the running ones stop; files are
 written atomically, and any temporary file a stopped job left is removed, so
 only complete outputs remain.
@@ -99,11 +100,12 @@ FIELDS = {
     "stepping_foot": (_choice("auto", "left", "right"), "stepping_foot"),
     "method": (_choice("step", "blend"), "method"), "model": (_choice("fitted", "paper"), "model"),
     "foot_width": (_number, "foot_width"), "concat": (_flag, "concat"),
+    "db": (_text, "db"), "no_db": (_flag, None),
 }
 # What `stepcli transition` passes when an option is not given.
 OPTION_DEFAULTS = {"from_frame": None, "to_frame": None, "target": None, "duration": None,
                    "stepping_foot": "auto", "method": "step", "model": "fitted", "foot_width": None,
-                   "concat": False}
+                   "concat": False, "db": None}
 
 
 @dataclass(frozen=True)
@@ -210,9 +212,11 @@ def _job(number, label, row, base, outdir) -> Job:
     for name in ("output", "report"):
         if values.get(name) == "-":
             raise UsageError(f"{label}: {name} '-' (standard output) makes no sense for a batch")
+    inside = lambda folder, name: None if values.get(name) is None else os.path.join(folder, values[name])
     options = dict(OPTION_DEFAULTS)
     options.update({FIELDS[k][1]: v for k, v in values.items() if FIELDS[k][1] is not None})
-    inside = lambda folder, name: None if values.get(name) is None else os.path.join(folder, values[name])
+    # As `stepcli transition`: --db DIR, else the bundled database unless --no-db.
+    options["db"] = None if values.get("no_db") else (inside(base, "db") or api.default_database())
     return Job(number, label, inside(base, "a"), inside(base, "b"), inside(outdir, "output"),
                inside(outdir, "report"), inside(base, "joint_map"), values.get("up"), values.get("units"),
                tuple(options.items()))
@@ -257,6 +261,11 @@ def _init_worker() -> None:
     """Worker set-up: Ctrl-C goes to the parent, which stops the workers with SIGTERM."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, _on_sigterm)
+    clear_cache()
+
+
+def clear_cache() -> None:
+    """Forget the clips and bodies this process has read."""
     _clips.clear()
     _bodies.clear()
 
