@@ -5,17 +5,29 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
 OUT := out
 
-.PHONY: demo test bench fuzz fit db clean
+.PHONY: demo test bench fuzz fit db clean results
 
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
 	$(BIN)/python -m pip install -q -e '.[dev,plot]'
 	touch $@
 
+DEMO_A := sample_bvh/cmu_131_01_start.bvh
+DEMO_B := sample_bvh/cmu_131_01_end.bvh
+
 demo: $(STAMP)
 	@mkdir -p $(OUT)
-	$(BIN)/stepcli inspect sample_bvh/cmu_131_01_start.bvh
-	@echo "demo: output above"
+	$(BIN)/stepcli inspect $(DEMO_A)
+	$(BIN)/stepcli transition $(DEMO_A) $(DEMO_B) -o $(OUT)/demo_step.bvh --report $(OUT)/demo_step.json --plot $(OUT)/demo_step.png
+	$(BIN)/stepcli transition $(DEMO_A) $(DEMO_B) --concat -o $(OUT)/demo_step_concat.bvh
+	$(BIN)/stepcli transition $(DEMO_A) $(DEMO_B) --method blend -o $(OUT)/demo_blend.bvh --report $(OUT)/demo_blend.json
+	$(BIN)/stepcli transition sample_bvh/reactidle_000_a.bvh sample_bvh/reactidle_000_b.bvh -o $(OUT)/demo_reactidle.bvh --report $(OUT)/demo_reactidle.json --plot $(OUT)/demo_reactidle.png
+	@echo
+	@echo "demo: wrote $(OUT)/demo_step.bvh (the stepping transition, CMU 131: A's stance into B's),"
+	@echo "      $(OUT)/demo_step.json (report) and $(OUT)/demo_step.png (top view, foot and COM speeds),"
+	@echo "      $(OUT)/demo_step_concat.bvh (A, the step, then B as one clip),"
+	@echo "      $(OUT)/demo_blend.bvh (the naive blend, for comparison: watch its support foot slide),"
+	@echo "      $(OUT)/demo_reactidle.bvh/.json/.png (a second skeleton: metres, no toes)."
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
@@ -47,3 +59,9 @@ $(BLENDER_STAMP):
 	touch $@
 
 blender: $(BLENDER_STAMP)
+
+fit: $(STAMP)
+	$(BIN)/stepcli fit ../shared/mocap/*/*.bvh -o stepcli/data/fitted_params.json
+
+results: $(STAMP)
+	$(BIN)/stepcli evaluate ../shared/mocap/lafan1/*.bvh ../shared/mocap/bandai/*.bvh ../shared/mocap/cmu/*.bvh -o docs/results.md

@@ -111,6 +111,20 @@ def transition_files(a_path, b_path, output, report_path=None, *, joint_map=None
     return rep
 
 
+def one_line_summary(rep: dict) -> str:
+    """A human summary of a transition report: frames, the step, the headline errors in mm."""
+    chosen, mm = rep["chosen"], rep["summary_mm"]
+    frames = rep["concat"]["total_frames"] if "concat" in rep else chosen["frames"]["count"]
+    metres = np.linalg.norm(np.subtract(chosen["target"], chosen["start_foot"])) * rep["units"]["metres_per_unit"]
+    text = (f"{frames} frames, {chosen['stepping_foot']} foot moves {metres:.2f} m in {chosen['duration']:.2f} s "
+            f"({chosen['method']}{', ' + chosen['model'] + ' model' if chosen['model'] else ''}"
+            f"{', example ' + chosen['example']['name'] if chosen.get('example') else ''}); "
+            f"support slide {mm['support_foot_slide']:.2f} mm, final foot error {mm['final_foot_error']:.2f} mm")
+    if mm["max_com_error"] is not None:
+        text += f", max COM error {mm['max_com_error']:.2f} mm"
+    return text
+
+
 def _jsonable(v):
     if isinstance(v, (tuple, list, np.ndarray)):
         return [float(x) for x in v]

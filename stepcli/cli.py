@@ -103,16 +103,9 @@ def transition_command(a, b, output, report_path, foot, duration, stepping_foot,
         plot.plot_report(rep, plot_path)
     for warning in rep["warnings"]:
         click.echo(f"stepcli: warning: {warning}", err=True)
-    s = rep["summary"]
     if output != "-":
-        click.echo(
-            f"{output}: {rep['chosen']['frames']['count']} frames, {rep['chosen']['stepping_foot']} foot steps "
-            f"{rep['chosen']['foot_model']['distance'] if 'foot_model' in rep['chosen'] else 0:.4g} {rep['units']['name']}; "
-            f"final foot error {s['final_foot_error']:.3g}, support slide {s['support_foot_slide']:.3g}, "
-            f"max COM error {s['max_com_error'] if s['max_com_error'] is not None else 0:.3g}"
-            + (f"; report {report_path}" if report_path else ""),
-            err=True,
-        )
+        click.echo(f"{output}: {api.one_line_summary(rep)}" + (f"; report {report_path}" if report_path else ""),
+                   err=True)
 
 
 @cli.command("inspect")
@@ -153,7 +146,7 @@ def batch_command(ctx, jobs_file, outdir, workers, quiet):
     """Run the transitions listed in JOBS (CSV with a header row, or a JSON list) in parallel.
 
     Fields: a, b, output (required); report, foot (X,Z), duration, stepping_foot,
-    from_frame, to_frame, model, method, foot_width, concat, joint_map, up, units.
+    from_frame, to_frame, model, method, foot_width, concat, joint_map, up, units, db, no_db.
     Exit 0 if every job succeeded, 1 if any failed, 2 for an unusable jobs file.
     """
     result = batch.run(batch.read_jobs(jobs_file, outdir), workers=workers, quiet=quiet)
@@ -219,6 +212,28 @@ def db_stats_command(path, plot_path, foot_plot, com_plot):
     if plot_path or foot_plot or com_plot:
         for written in dbstats.save_figures(db, combined=plot_path, foot=foot_plot, com=com_plot):
             click.echo(f"wrote {written}", err=True)
+
+
+@cli.command("fit")
+@click.argument("sources", metavar="SRC...", nargs=-1, required=True, type=click.Path(dir_okay=False, exists=True))
+@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False), help="Parameter file to write (JSON).")
+def fit_command(sources, output):
+    """Fit the stepping model's parameters to the from-rest steps in clips SRC... and write them."""
+    from . import fit
+    result = fit.fit(sources)
+    fit.write(result, output)
+    click.echo(f"{output}: fitted on {result['measured']['steps']} steps from {len(result['measured']['sources'])} clips", err=True)
+
+
+@cli.command("evaluate")
+@click.argument("sources", metavar="SRC...", nargs=-1, required=True, type=click.Path(dir_okay=False, exists=True))
+@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
+              help="Markdown file whose generated tables (between the results markers) are replaced.")
+def evaluate_command(sources, output):
+    """Evaluate the transition on the captured steps in SRC... (same take and across takes) and write the tables."""
+    from . import evaluate
+    evaluate.write(evaluate.run(sources), output)
+    click.echo(f"{output}: tables written", err=True)
 
 
 def main(argv=None) -> int:
