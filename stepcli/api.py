@@ -105,7 +105,7 @@ def transition_files(a_path, b_path, output, report_path=None, *, joint_map=None
     inputs = {"a": str(a_path), "b": str(b_path),
               **{k: _jsonable(v) for k, v in options.items() if k != "include_timing"}}
     motion, rep = transition(a, b, body=body, inputs=inputs, **options)
-    io.save(motion, output)
+    io.save(motion, output, metres_per_unit=body.metres_per_unit)
     if report_path is not None:
         report.write(rep, report_path)
     return rep

@@ -25,8 +25,15 @@ def load(path):
     return _format(path, READERS, "read")(path)
 
 
-def save(motion, path) -> None:
-    """Write a Motion (BVH or FBX, by extension; ``-`` is BVH on stdout), atomically."""
+def save(motion, path, metres_per_unit: float | None = None) -> None:
+    """Write a Motion (BVH or FBX, by extension; ``-`` is BVH on stdout), atomically.
+
+    ``metres_per_unit`` labels an FBX file's unit (BVH has no unit field);
+    None leaves FBX at its default of centimetres.
+    """
     if str(path) == "-":
         return bvh.write(motion, path)
-    return _format(path, WRITERS, "write")(motion, path)
+    writer = _format(path, WRITERS, "write")
+    if writer is bvh.write or metres_per_unit is None:
+        return writer(motion, path)
+    return writer(motion, path, unit_scale=100.0 * metres_per_unit)
