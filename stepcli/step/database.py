@@ -44,6 +44,10 @@ VERSION = 1
 INDEX = "index.json"
 MARGIN_S = 0.5  # seconds of double stance kept before lift-off and after landing
 DEFAULT_MIN_DISTANCE = 0.1  # leg lengths
+# An example must start and end with the pelvis at least this many leg lengths
+# above the lower ankle: drops "steps" on the knees or while getting up
+# (LAFAN1 fallAndGetUp), keeps deep crouched steps (about 0.55).
+MIN_PELVIS_HEIGHT = 0.5
 SIG_DIGITS = 6  # floats in index.json
 LICENCE_GLOB = ("*LICENSE*", "*LICENCE*")
 PAPER_FOOT_WIDTH = 0.08
@@ -261,6 +265,16 @@ def cut_window(step, num_frames: int, frame_time: float) -> tuple:
     return first, last
 
 
+def upright(motion, body) -> bool:
+    """Whether the first and last frames have the pelvis MIN_PELVIS_HEIGHT leg
+    lengths or more above the lower ankle."""
+    ends = motion.frames([0, motion.num_frames - 1])
+    _, pos = kinematics.motion_forward(ends)
+    up = body.up_axis
+    ankles = np.minimum(pos[:, body.legs["left"].ankle, up], pos[:, body.legs["right"].ankle, up])
+    return bool(np.all(pos[:, body.pelvis, up] - ankles >= MIN_PELVIS_HEIGHT * body.leg_length))
+
+
 def example_name(source: str, lift: int, side: str, mirrored: bool) -> str:
     """``<folder>-<file stem>-<lift-off frame>-<side>[-mirrored]``, filesystem-safe."""
     folder = os.path.basename(os.path.dirname(os.path.abspath(source)))
@@ -270,7 +284,7 @@ def example_name(source: str, lift: int, side: str, mirrored: bool) -> str:
 
 
 def examples_of_file(path: str, min_distance: float, mirror: bool) -> list:
-    """(Example fields dict, Motion) for every from-rest step of one capture.
+    """(Example fields dict, Motion) for every upright from-rest step of one capture.
 
     A mirrored example shares its original's BVH file (``mirrored`` says to
     mirror it on reading, see :func:`example_motion`): the database stays
@@ -287,6 +301,8 @@ def examples_of_file(path: str, min_distance: float, mirror: bool) -> list:
             continue
         first, last = cut_window(step, motion.num_frames, motion.frame_time)
         clip = motion.frames(slice(first, last + 1))
+        if not upright(clip, body):
+            continue
         lift, landing = step.lift_off - first, step.landing - first
         variants = [(clip, step.side, False)]
         if mirror:
