@@ -2,46 +2,78 @@
 
 The foot moves as a point-to-point reach: along the straight segment from its
 start to its target, with a bell-shaped speed ``a * exp(-(x - c)^2 / 2w^2)``
-over normalised time x in the foot window, ``a`` scaled so the area under the
-speed equals the distance. The fitted model lets the bell be skewed (two
-widths) and sit on a floor, as captured speeds are; both models lift the
-ankle by a clearance bump so the foot never scrapes the floor.
+over normalised time x, ``a`` scaled so the area under the speed over the
+transition equals the distance. The paper's bell spans the transition
+(x = 0..1 from the first to the last frame) with one width. The fitted model
+normalises time by the swing instead (x = 0 at lift-off, 1 at landing) and is
+skewed (an early and a late width), because captured ankles start moving
+before contact detection sees them leave the floor and stop sharply at
+landing: its tails run on over the whole transition rather than being cut at
+lift-off and landing. A floor (a fraction of the peak, inside 0 <= x <= 1)
+is kept for the shape the fit may ask for. Both models lift the ankle by a
+clearance bump so the foot never scrapes the floor.
 Positions are world coordinates in file units, times in seconds.
 """
 
 import numpy as np
 
-GRID = 2001  # samples of the normalised window used to integrate the bell
+GRID = 2001  # samples of the transition used to integrate the bell
 
 
 def bell(x: np.ndarray, model) -> np.ndarray:
-    """Unscaled speed shape (peak 1) at normalised times ``x`` (0..1 is the window)."""
+    """Unscaled speed shape (peak 1 without a floor) at normalised times ``x``."""
+    x = np.asarray(x, float)
     c = model.foot_centre
     w = np.where(x < c, model.foot_width_early, model.foot_width_late)
     g = np.exp(-((x - c) ** 2) / (2.0 * w**2))
     inside = (x >= 0.0) & (x <= 1.0)
-    return np.where(inside, model.foot_floor + (1.0 - model.foot_floor) * g, 0.0)
+    return np.where(inside, model.foot_floor + (1.0 - model.foot_floor) * g, g)
 
 
-def bell_area(model) -> float:
-    """Integral of :func:`bell` over the unit window (done once; ``a = D / area``)."""
-    x = np.linspace(0.0, 1.0, GRID)
-    return float(np.trapezoid(bell(x, model), x))
-
-
-def progress(x: np.ndarray, model) -> np.ndarray:
-    """Fraction of the distance covered (0..1, monotone) at normalised times ``x``."""
-    grid = np.linspace(0.0, 1.0, GRID)
+def _cumulative(model, lo: float, hi: float) -> tuple:
+    """(grid over lo..hi, trapezoid integral of the bell from lo at each grid point)."""
+    grid = np.linspace(lo, hi, GRID)
     speed = bell(grid, model)
     cum = np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(grid))])
+    return grid, cum
+
+
+def bell_area(model, lo: float = 0.0, hi: float = 1.0) -> float:
+    """Integral of :func:`bell` from ``lo`` to ``hi`` (the transition in normalised time; ``a = D / area``)."""
+    return float(_cumulative(model, lo, hi)[1][-1])
+
+
+def density(x: np.ndarray, model, lo: float = 0.0, hi: float = 1.0) -> np.ndarray:
+    """The bell scaled to unit area over lo..hi: speed over distance per unit of x (zero outside)."""
+    x = np.asarray(x, float)
+    return np.where((x >= lo) & (x <= hi), bell(x, model) / bell_area(model, lo, hi), 0.0)
+
+
+def progress(x: np.ndarray, model, lo: float = 0.0, hi: float = 1.0) -> np.ndarray:
+    """Fraction of the distance covered (0 at ``lo``, 1 at ``hi``, monotone) at normalised times ``x``."""
+    grid, cum = _cumulative(model, lo, hi)
     return np.interp(x, grid, cum / cum[-1])
 
 
 def window(model, duration: float, timings) -> tuple:
-    """Start and end (seconds) of the foot's bell: whole transition or lift-off..landing."""
+    """Start and end (seconds) of the interval that maps to x = 0..1: the transition, or lift-off..landing."""
     if model.foot_window == "swing":
         return float(timings[1]), float(timings[2])
     return 0.0, float(duration)
+
+
+def normalise(times, model, duration: float, timings) -> tuple:
+    """(x at ``times``, x at the transition's start, x at its end, window span in seconds)."""
+    begin, end = window(model, duration, timings)
+    span = max(end - begin, 1e-9)
+    return (np.asarray(times, float) - begin) / span, -begin / span, (duration - begin) / span, span
+
+
+def lift_height(distance: float, model, leg_length: float) -> float:
+    """Peak ankle lift (file units) for a step of ground ``distance`` (file units)."""
+    if distance <= 1e-3 * leg_length:
+        return 0.0
+    return (model.clearance[0] + model.clearance[1] * distance / leg_length) * leg_length
 
 
 def plan(start: np.ndarray, target: np.ndarray, times: np.ndarray, model, duration, timings,
@@ -49,30 +81,27 @@ def plan(start: np.ndarray, target: np.ndarray, times: np.ndarray, model, durati
     """The stepping ankle's desired trajectory.
 
     start, target: (3,) world ankle positions at the first and last frame.
-    times: (F,) seconds from the transition start.
+    times: (F,) seconds from the transition start (0 .. duration).
     Returns {"position": (F, 3), "speed": (F,) file units/s along the path,
     "progress": (F,), "amplitude": a (file units/s), "window": (begin, end) s,
-    "clearance": peak lift in file units}.
+    "clearance": peak lift in file units, "distance": ground distance}.
     """
-    begin, end = window(model, duration, timings)
-    span = max(end - begin, 1e-9)
-    x = (times - begin) / span
-    s = progress(x, model)
+    x, lo, hi, span = normalise(times, model, duration, timings)
+    s = progress(x, model, lo, hi)
     chord = target - start
     ground = chord.copy()
     ground[up_axis] = 0.0
     distance = float(np.linalg.norm(ground))
-    lift = (model.clearance[0] + model.clearance[1] * distance / leg_length) * leg_length
-    lift = lift if distance > 1e-3 * leg_length else 0.0
+    lift = lift_height(distance, model, leg_length)
     position = start + s[:, None] * chord
     position[:, up_axis] += lift * 4.0 * s * (1.0 - s)
-    amplitude = float(np.linalg.norm(chord)) / (bell_area(model) * span)
+    amplitude = float(np.linalg.norm(chord)) / (bell_area(model, lo, hi) * span)
     return {
         "position": position,
         "speed": amplitude * bell(x, model),
         "progress": s,
         "amplitude": amplitude,
-        "window": (begin, end),
+        "window": window(model, duration, timings),
         "clearance": lift,
         "distance": distance,
     }
