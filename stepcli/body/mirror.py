@@ -2,7 +2,7 @@
 
 Joints swap with their partner on the other side by name (``LeftFoot`` <->
 ``RightFoot``, ``Foot_L`` <-> ``Foot_R``, ``thigh.L`` <-> ``thigh.R``,
-``LHipJoint`` <-> ``RHipJoint``): the partner is the joint whose name tokens
+``LHipJoint`` <-> ``RHipJoint``, CMU's ``lhand`` <-> ``rhand``): the partner is the joint whose name tokens
 (:func:`stepcli.body.skeleton.tokens`) are the same with the side token
 swapped. Joints without a side map to themselves.
 
@@ -34,6 +34,7 @@ from . import kinematics, quat
 from .skeleton import side_of, tokens
 
 SIDE_SWAP = {"left": "right", "right": "left", "l": "r", "r": "l"}
+SIDE_LETTER = {"l": "r", "r": "l", "L": "R", "R": "L"}
 SNAP = 0.99  # a rest hip line within ~8 degrees of an axis is taken as that axis
 
 
@@ -46,8 +47,14 @@ def partners(names) -> np.ndarray:
     for j, name in enumerate(names):
         keys.setdefault(tuple(tokens(name)), []).append(j)
     out = np.arange(len(names))
+    index = {name: j for j, name in enumerate(names)}
     for j, name in enumerate(names):
         if side_of(name) is None:
+            # One-word names with a side letter glued on (CMU's lhand/rhand):
+            # partners only when the name with the letter swapped exists too.
+            other = SIDE_LETTER.get(name[:1], "") + name[1:]
+            if other != name and other in index and side_of(other) is None:
+                out[j] = index[other]
             continue
         swapped = tuple(SIDE_SWAP.get(t, t) for t in tokens(name))
         found = keys.get(swapped, [])
