@@ -150,7 +150,8 @@ def read_jobs(path, outdir) -> list:
             text = f.read()
     except OSError as e:
         raise UsageError(f"{path}: cannot read jobs file: {e.strerror}") from None
-    rows = _json_rows(path, text) if text.lstrip().startswith("[") else _csv_rows(path, text)
+    is_json = text.lstrip().startswith(("[", "{"))
+    rows = _json_rows(path, text) if is_json else _csv_rows(path, text)
     if not rows:
         raise UsageError(f"{path}: no jobs")
     base = os.path.dirname(str(path))
