@@ -56,12 +56,13 @@ def turned_end(pose, body, stepping: str, turn: float, foot_turn: float):
 
 
 def chain(a, body, prints: list, durations: list, timings: list | None = None, *, from_frame=None,
-          end=None, end_frame=None, model=params.PAPER) -> tuple:
+          end=None, end_frame=None, model=params.PAPER, database=None) -> tuple:
     """Synthesise one step per footprint from A's frame ``from_frame`` (default last).
 
     prints: [plan.Footprint]; durations: seconds per step; timings: optional
     [(t1, t2)] lift-off and landing seconds from each step's start. end: a
     Motion whose frame ``end_frame`` (default first) the last step goes into.
+    database: a step Database each step takes its nearest example from, or None.
     Returns (Motion, [transition result per step], seam frame indices (N+1,)
     of each step's first frame and the last frame, in the output).
     """
@@ -83,7 +84,7 @@ def chain(a, body, prints: list, durations: list, timings: list | None = None, *
         request = step_transition.Request(
             from_frame=start_frame, to_frame=b_frame, target=tuple(float(v) for v in fp.position),
             duration=durations[k], stepping_foot=fp.side, method="step", model=model,
-            timings=None if timings is None else tuple(timings[k]),
+            timings=None if timings is None else tuple(timings[k]), database=database,
         )
         try:
             motion, result = step_transition.transition(start, b, body, request)
@@ -138,7 +139,7 @@ def measure(motion, body, seams, sides: list) -> dict:
     }
 
 
-def build_report(motion, body, prints, durations, results, seams, inputs: dict, source: str,
+def build_report(a, motion, body, prints, durations, results, seams, inputs: dict, source: str,
                  include_timing: bool = False) -> dict:
     """The report: the plan, one transition report per step, seam checks and a summary."""
     sections = [report.build(r, body, {}, include_timing=include_timing) for r in results]
@@ -163,12 +164,18 @@ def build_report(motion, body, prints, durations, results, seams, inputs: dict, 
         "units": sections[0]["units"],
         "plan": {"source": source, "footprints": [fp.as_dict() for fp in prints], "durations": durations,
                  "seam_frames": seams},
-        # "chosen" and the single-step summary keys keep a one-step reader (the CLI's line) working.
-        "chosen": {"method": "step", "stepping_foot": prints[-1].side, "frames": {"count": motion.num_frames}},
-        "summary": {**summary, "final_foot_error": last["final_foot_error"],
+        # "chosen" and the one-step summary keys keep one-step readers (the CLI's line) working:
+        # they describe the sequence as one move of the last stepping foot.
+        "chosen": {"method": "step", "model": sections[0]["chosen"]["model"], "stepping_foot": prints[-1].side,
+                   "target": prints[-1].position, "start_foot": _start_foot(a, body, results[0], prints[-1].side),
+                   "duration": (motion.num_frames - 1) * motion.frame_time, "example": None,
+                   "frames": {"count": motion.num_frames}},
+        "summary": {**summary, **{k: last[k] for k in ("final_foot_error", "max_com_error")},
                     "support_foot_slide": summary["max_support_foot_slide"]},
         "summary_mm": {k: summary[k] * mm for k in ("max_support_foot_slide", "max_final_foot_error",
-                                                     "max_com_error")},
+                                                     "max_com_error")}
+        | {"support_foot_slide": summary["max_support_foot_slide"] * mm,
+           "final_foot_error": last["final_foot_error"] * mm, "max_com_error": summary["max_com_error"] * mm},
         "summary_m_per_s": {k: summary[k] * body.metres_per_unit for k in (
             "max_seam_com_velocity_jump", "max_com_velocity_change_inside")},
         "seams": [{"frame": int(f), "com_velocity_jump": v} for f, v in zip(seams[1:-1], checks["com_velocity_jump"])],
@@ -179,7 +186,7 @@ def build_report(motion, body, prints, durations, results, seams, inputs: dict, 
 
 
 def steps(a, prints: list, *, durations=None, timings=None, from_frame=None, end=None, end_frame=None,
-          model="fitted", body=None, inputs=None, include_timing=False, source="given") -> tuple:
+          model="fitted", body=None, inputs=None, include_timing=False, source="given", database=None) -> tuple:
     """The `stepcli steps` library call for a footprint list: (Motion, report,
     [transition result per step]); model: "fitted", "paper" or a params.Model."""
     body = find_body(a) if body is None else body
@@ -187,8 +194,8 @@ def steps(a, prints: list, *, durations=None, timings=None, from_frame=None, end
     if len(durations) != len(prints) or (timings is not None and len(timings) != len(prints)):
         raise UsageError(f"give one duration (and timing) per footprint ({len(prints)})")
     motion, results, seams = chain(a, body, prints, durations, timings, from_frame=from_frame, end=end,
-                                   end_frame=end_frame, model=_model(model))
-    rep = build_report(motion, body, prints, durations, results, seams, inputs or {}, source, include_timing)
+                                   end_frame=end_frame, model=_model(model), database=database)
+    rep = build_report(a, motion, body, prints, durations, results, seams, inputs or {}, source, include_timing)
     return motion, rep, results
 
 
@@ -203,16 +210,21 @@ def needs_plan(a, body, request, facing) -> bool:
     return plan.beyond_reach(feet, request.target, request.stepping_foot, body.leg_length)
 
 
-def transition_far(a, b, body, request, *, facing=None, max_steps=plan.MAX_STEPS,
-                   travel_legs=plan.TRAVEL_LEGS, inputs=None, include_timing=False, concat=False) -> tuple:
+def transition_far(a, b, body, request, *, facing=None, max_steps=plan.MAX_STEPS, inputs=None,
+                   include_timing=False, concat=False) -> tuple:
     """A transition whose target is beyond one step, or with a turn: a planned
     footprint sequence, the last step into B's stance at ``request.to_frame``.
 
     facing: the final body facing in degrees (A's world) or None (A's).
-    Each step lasts ``request.duration`` (default 0.8 s). Returns (Motion, report).
+    Each step lasts ``request.duration`` (default 0.8 s) and moves a foot at
+    most the database's longest example step (without one, ``plan.TRAVEL_LEGS``
+    leg lengths). Returns (Motion, report).
     """
     feet, facing_now = _stance(a, body, request.from_frame)
     final = facing_now if facing is None else float(np.radians(facing))
+    db = request.database
+    travel_legs = plan.TRAVEL_LEGS if db is None or not db.examples else min(
+        max(e.distance for e in db.examples), step_transition.REACH_LEGS)
     limits = plan.Limits.for_body(body.leg_length, travel_legs)
     target = None if request.target is None else np.asarray(request.target, float)
     sides = plan.SIDES if request.stepping_foot == "auto" else (request.stepping_foot,)
@@ -231,7 +243,7 @@ def transition_far(a, b, body, request, *, facing=None, max_steps=plan.MAX_STEPS
     motion, rep, results = steps(
         a, prints, durations=[duration] * len(prints), from_frame=request.from_frame, end=b,
         end_frame=request.to_frame, model=request.model, body=body, inputs=inputs,
-        include_timing=include_timing, source=f"planned: at most {limits.travel:.4g} units and "
+        include_timing=include_timing, database=db, source=f"planned: at most {limits.travel:.4g} units and "
         f"{np.degrees(limits.turn):.4g} degrees per step, --max-steps {max_steps}",
     )
     if concat:
@@ -266,6 +278,13 @@ def _stance(a, body, from_frame):
     frame = step_transition._check_frame(a, from_frame, a.num_frames - 1, "--from-frame", "A")
     wrot, wpos = kinematics.forward(a.skeleton.parents, a.rotations[frame], a.translations[frame])
     return plan.stance_of(body, a.skeleton, wrot, wpos)
+
+
+def _start_foot(a, body, first, side):
+    """The ``side`` ankle's floor point at A's frame I."""
+    frame = first["frames"]["a"]
+    _, pos = kinematics.forward(a.skeleton.parents, a.rotations[frame], a.translations[frame])
+    return body.ground(pos[body.legs[side].ankle])
 
 
 def _model(model):
