@@ -150,7 +150,7 @@ def test_negative_target_forms(tmp_path, form):
 @pytest.mark.parametrize("args,code,words", [
     (["--duration", "0"], 2, "duration"),
     (["--from-frame", "999"], 2, "out of range"),
-    (["--foot", "100,5"], 1, "reaches at most"),
+    (["--foot", "100,5"], 1, "--max-steps"),
     (["--foot", "abc"], 2, "X,Z"),
 ])
 def test_cli_rejects_bad_requests_cleanly(tmp_path, args, code, words):
