@@ -1,0 +1,231 @@
+"""The step database: what build writes, what load refuses, what select picks,
+the bundled default, and the db commands."""
+
+import json
+import os
+import shutil
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tests.conftest import mocap_file
+from stepcli import dbstats, io
+from stepcli.body import contacts, kinematics
+from stepcli.body.mirror import mirror
+from stepcli.body.skeleton import find_body
+from stepcli.cli import main
+from stepcli.errors import StepcliError
+from stepcli.step import database
+
+SHIPPABLE = {"cmu", "reactidle", "bandai"}
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory):
+    """A mirrored database from one ReActIdle take (11 from-rest steps)."""
+    src = mocap_file("reactidle/013_acted.bvh")
+    out = tmp_path_factory.mktemp("db") / "steps"
+    return src, database.build([src], out, mirror=True, progress=False)
+
+
+@pytest.fixture(scope="module")
+def bundled():
+    path = database.default_path()
+    if path is None:
+        pytest.skip("no bundled database (run make db)")
+    return database.load(path)
+
+
+def _lift_frame(example):
+    return int(round(example.timings[1] / example.frame_time))
+
+
+def test_build_finds_every_upright_from_rest_step(built):
+    src, db = built
+    motion = io.load(src)
+    body = find_body(motion)
+    steps = [s for s in contacts.find_steps(motion, body)
+             if s.from_rest and s.distance >= database.DEFAULT_MIN_DISTANCE * body.leg_length]
+    originals = [e for e in db.examples if not e.mirrored]
+    assert len(originals) == len(steps) > 5
+    assert len(db.examples) == 2 * len(originals)
+    for e, s in zip(originals, steps):
+        first, last = e.source_frames
+        assert first <= s.lift_off - 1 and s.landing < last
+        assert e.timings[1] == pytest.approx((s.lift_off - first) * e.frame_time, abs=1e-5)
+        assert e.timings[2] == pytest.approx((s.landing - first) * e.frame_time, abs=1e-5)
+        # At most MARGIN_S of stance on each side, and inside the stances.
+        assert first >= s.stance_before[0] and last <= s.stance_after[1] - 1
+        assert e.timings[1] <= database.MARGIN_S + 0.5 * e.frame_time
+
+
+def test_index_fields_match_the_clips(built):
+    _, db = built
+    for e in db.examples:
+        motion = database.example_motion(db, e)
+        assert motion.num_frames == int(round(e.duration / e.frame_time)) + 1
+        assert e.timings[0] == 0.0 < e.timings[1] < e.timings[2] < e.timings[3] == pytest.approx(e.duration)
+        assert e.signature == motion.skeleton.signature() and e.names == motion.skeleton.names
+        body = find_body(motion, units=e.metres_per_unit)
+        assert e.leg_length == pytest.approx(body.leg_length, rel=1e-5)
+        world_rot, world_pos = kinematics.motion_forward(motion)
+        i = _lift_frame(e)
+        got = database.relative_target(body, world_rot[i], world_pos[i], e.support,
+                                       world_pos[-1, body.legs[e.side].ankle], motion.skeleton)
+        assert np.allclose(got, e.relative_target, atol=1e-4)
+        # The stepping ankle moves between lift-off and landing, the support ankle does not.
+        j = int(round(e.timings[2] / e.frame_time))
+        moved = {s: np.linalg.norm(body.ground(world_pos[j, body.legs[s].ankle] - world_pos[i - 1, body.legs[s].ankle]))
+                 for s in ("left", "right")}
+        assert moved[e.side] > 3 * moved[e.support]
+
+
+def test_support_frame_handedness(built):
+    # The stepping foot starts on its own side of the support foot: the left
+    # foot at positive "left", the right foot at negative.
+    _, db = built
+    for e in db.examples:
+        sign = 1.0 if e.side == "left" else -1.0
+        assert sign * e.relative_start[1] > 0.1, e.name
+
+
+def test_mirrored_examples_reflect_their_originals(built):
+    _, db = built
+    by_name = {e.name: e for e in db.examples}
+    for e in db.examples:
+        if not e.mirrored:
+            continue
+        o = by_name[e.name.removesuffix("-mirrored")]
+        assert e.side != o.side and e.file == o.file and e.timings == o.timings
+        assert np.allclose(e.relative_target, (o.relative_target[0], -o.relative_target[1]), atol=1e-4)
+        assert np.allclose(e.relative_com_displacement, (o.relative_com_displacement[0], -o.relative_com_displacement[1]), atol=1e-4)
+        assert e.foot_width == pytest.approx(o.foot_width, rel=1e-3)
+        original = database.example_motion(db, o)
+        mirrored = database.example_motion(db, e)
+        expected = mirror(original, find_body(original))
+        assert np.allclose(mirrored.translations, expected.translations)
+
+
+def test_build_is_byte_identical_and_exclude_works(built, tmp_path):
+    src, db = built
+    again = database.build([src], tmp_path / "again", mirror=True, progress=False)
+    files = sorted(os.listdir(db.path))
+    assert files == sorted(os.listdir(again.path))
+    for name in files:
+        assert (Path(db.path) / name).read_bytes() == (Path(again.path) / name).read_bytes(), name
+    assert "REACTIDLE_SOURCE_AND_LICENSE.txt" in files
+    none = database.build([src], tmp_path / "none", exclude=lambda p: "013_acted" in p, progress=False)
+    assert none.examples == ()
+
+
+def test_select_nearest_same_foot_prefers_signature(built):
+    _, db = built
+    for e in db.examples[:6]:
+        chosen, distance = database.select(db, e.side, np.array(e.relative_target), e.signature)
+        assert chosen.side == e.side and distance == pytest.approx(0.0, abs=1e-12)
+    target = np.array(db.examples[0].relative_target) + [0.05, 0.0]
+    chosen, distance = database.select(db, "left", target, None)
+    brute = min(float(np.linalg.norm(np.subtract(x.relative_target, target))) for x in db.examples if x.side == "left")
+    assert chosen.side == "left" and distance == pytest.approx(brute)
+    # An example of another skeleton, nearer, loses to one of the query's skeleton.
+    near = replace(db.examples[0], name="other", signature="elsewhere", relative_target=tuple(target))
+    mixed = replace(db, examples=db.examples + (near,))
+    picked, _ = database.select(mixed, near.side, target, db.examples[0].signature)
+    assert picked.signature == db.examples[0].signature
+    assert database.select(mixed, near.side, target, "elsewhere")[0].name == "other"
+    with pytest.raises(StepcliError, match="no left-foot"):
+        database.select(replace(db, examples=tuple(x for x in db.examples if x.side == "right")), "left", target)
+
+
+def test_load_refuses_missing_and_corrupt(tmp_path, built):
+    _, db = built
+    with pytest.raises(StepcliError, match="index.json"):
+        database.load(tmp_path / "nothing")
+    bad = tmp_path / "bad"
+    bad.mkdir()
+    (bad / "index.json").write_text("{not json")
+    with pytest.raises(StepcliError, match="cannot read"):
+        database.load(bad)
+    (bad / "index.json").write_text(json.dumps({"format": "other"}))
+    with pytest.raises(StepcliError, match="not a stepcli step database"):
+        database.load(bad)
+    copy = tmp_path / "copy"
+    shutil.copytree(db.path, copy)
+    index = json.loads((copy / "index.json").read_text())
+    del index["examples"][0]["timings"]
+    (copy / "index.json").write_text(json.dumps(index))
+    with pytest.raises(StepcliError, match="lacks timings"):
+        database.load(copy)
+    shutil.rmtree(copy)
+    shutil.copytree(db.path, copy)
+    os.remove(copy / db.examples[0].file)
+    with pytest.raises(StepcliError, match="missing"):
+        database.load(copy)
+
+
+def test_build_refuses_to_replace_other_folders(tmp_path, capsys):
+    keep = tmp_path / "mine"
+    keep.mkdir()
+    (keep / "notes.txt").write_text("precious")
+    assert main(["db", "build", str(tmp_path), "-o", str(keep)]) == 2
+    assert (keep / "notes.txt").read_text() == "precious"
+    assert "refusing" in capsys.readouterr().err
+
+
+def test_fit_width_recovers_a_gaussian():
+    x = np.linspace(0.0, 1.0, 15)
+    for w in (0.08, 0.2, 0.4):
+        assert database.fit_width(x, database.gaussian(x, w)) == pytest.approx(w, abs=1e-4)
+
+
+def test_direction_sectors():
+    assert dbstats.direction((1.0, 0.1)) == "forward"
+    assert dbstats.direction((-1.0, 0.0)) == "back"
+    assert dbstats.direction((0.0, 1.0)) == "left"
+    assert dbstats.direction((0.1, -1.0)) == "right"
+    assert dbstats.direction((1.0, 1.0)) == "diagonal"
+
+
+def test_bundled_database_is_shippable_and_small(bundled):
+    assert len(bundled.examples) > 0
+    total = sum(p.stat().st_size for p in Path(bundled.path).iterdir())
+    assert total < 2_000_000
+    sources = {dbstats.source_of(e) for e in bundled.examples}
+    assert sources <= SHIPPABLE, sources
+    for source in sources:
+        assert f"{source.upper()}_SOURCE_AND_LICENSE.txt" in bundled.licences
+        assert (Path(bundled.path) / f"{source.upper()}_SOURCE_AND_LICENSE.txt").is_file()
+    assert {e.side for e in bundled.examples} == {"left", "right"}
+
+
+def test_bundled_examples_select_and_load(bundled):
+    # Runs without the shared captures: every bundled clip reads, and its
+    # support-frame target recomputed from the clip is the indexed one.
+    for e in bundled.examples[::7]:
+        motion = database.example_motion(bundled, e)
+        body = find_body(motion, units=e.metres_per_unit)
+        world_rot, world_pos = kinematics.motion_forward(motion)
+        i = _lift_frame(e)
+        got = database.relative_target(body, world_rot[i], world_pos[i], e.support,
+                                       world_pos[-1, body.legs[e.side].ankle], motion.skeleton)
+        assert np.allclose(got, e.relative_target, atol=1e-4), e.name
+        assert database.select(bundled, e.side, got, e.signature)[0].relative_target == e.relative_target
+
+
+def test_db_commands(built, tmp_path, capsys):
+    _, db = built
+    assert main(["db", "list", db.path]) == 0
+    out = capsys.readouterr().out
+    assert len(out.strip().splitlines()) == len(db.examples) + 3
+    assert main(["db", "show", db.path, db.examples[1].name]) == 0
+    assert "t0..t3" in capsys.readouterr().out
+    assert main(["db", "show", db.path, "no-such-step"]) == 2
+    assert "no example named" in capsys.readouterr().err
+    png = tmp_path / "fig.png"
+    assert main(["db", "stats", db.path, "--plot", str(png)]) == 0
+    out = capsys.readouterr().out
+    assert "per source (captured): reactidle" in out and "foot-speed w" in out
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert main(["db", "list", str(tmp_path / "none")]) == 1
