@@ -40,8 +40,9 @@ clip = $(CLIPS)/$(word $1,$(subst --, ,$2)).bvh
 $(OUT)/%.bvh $(OUT)/%.json: $$(call clip,1,$$*) $$(call clip,2,$$*) | $(OUT)
 	$(STEPCLI) transition $(word 1,$^) $(word 2,$^) -o $(OUT)/$*.bvh --report $(OUT)/$*.json $(OPTIONS)
 
-# The stamp exists only once the diff passed (stepcli diff exits 1 on a mismatch).
+# The stamp exists only while the diff passes (stepcli diff exits 1 on a mismatch).
 $(OUT)/%.checked: $(OUT)/%.bvh $(REF)/%.bvh
+	@rm -f $@
 	$(STEPCLI) diff $^
 	touch $@
 
