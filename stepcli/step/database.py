@@ -476,7 +476,8 @@ def _example(entry, i, index_path, folder) -> Example:
 
 
 def _numbers(v, name):
-    values = [float(x) if not isinstance(x, int) or name != "source_frames" else int(x) for x in v]
+    """A list of finite numbers from the index; frame numbers stay integers."""
+    values = [int(x) if name == "source_frames" else float(x) for x in v]
     if not all(np.isfinite(values)):
         raise ValueError(f"{name} is not finite")
     return values
