@@ -5,7 +5,7 @@ import os
 
 import numpy as np
 
-from . import io, report
+from . import io, multistep, report
 from .body import contacts
 from .concat import concatenate
 from .body.skeleton import find_body, load_joint_map
@@ -48,7 +48,8 @@ def stance_warnings(motion, body, frame: int, label: str) -> list:
 
 def transition(a, b, *, from_frame=None, to_frame=None, target=None, duration=None,
                stepping_foot="auto", method="step", model="fitted", foot_width=None,
-               timings=None, body=None, include_timing=False, inputs=None, concat=False, db=None) -> tuple:
+               timings=None, body=None, include_timing=False, inputs=None, concat=False, db=None,
+               facing=None, max_steps=multistep.plan.MAX_STEPS) -> tuple:
     """Synthesise a stepping transition from Motion ``a`` (at ``from_frame``) to Motion ``b`` (at ``to_frame``).
 
     target: (x, z) floor point for the stepping ankle in A's world and units (the
@@ -57,6 +58,9 @@ def transition(a, b, *, from_frame=None, to_frame=None, target=None, duration=No
     nearest example from; None for the example-free mode.
     concat: return A's frames before I, the transition and B's frames after J
     as one clip instead of the transition alone.
+    facing: the body's final facing, degrees in A's world; with it, or with a
+    target beyond one step's reach, several steps (at most ``max_steps``) are
+    planned (docs/multistep.md).
     Returns (Motion, report dict); see docs/report.md for the report.
     """
     if stepping_foot not in ("auto", "left", "right"):
@@ -70,6 +74,10 @@ def transition(a, b, *, from_frame=None, to_frame=None, target=None, duration=No
         timings=None if timings is None else tuple(timings),
         database=load_database(db),
     )
+    # Beyond one step (stepcli/multistep.py): a far target or a facing plans a footprint sequence.
+    if multistep.needs_plan(a, body, request, facing):
+        return multistep.transition_far(a, b, body, request, facing=facing, max_steps=max_steps,
+                                        inputs=inputs, include_timing=include_timing, concat=concat)
     motion, result = step_transition.transition(a, b, body, request)
     warnings = stance_warnings(a, body, result["frames"]["a"], "A") + \
         stance_warnings(b, body, result["frames"]["b"], "B")

@@ -86,9 +86,13 @@ class FloorPoint(click.ParamType):
 @click.option("--db", "db", type=click.Path(file_okay=False, exists=True),
               help="Step database folder [default: the bundled one].")
 @click.option("--no-db", is_flag=True, help="Work from the two clips alone (the paper's second mode).")
+@click.option("--facing", type=float, help="Final body facing, degrees in A's world (0 = +X, 90 = +Z for Y-up); "
+              "turns beyond one step become several steps.")
+@click.option("--max-steps", type=click.IntRange(min=1), default=8, show_default=True,
+              help="Most steps to plan for a target beyond one step's reach, or a --facing turn.")
 def transition_command(a, b, output, report_path, foot, duration, stepping_foot, from_frame, to_frame,
                        method, model, foot_width, joint_map, up, units, include_timing, concat, plot_path,
-                       db, no_db):
+                       db, no_db, facing, max_steps):
     """Step from clip A (at --from-frame) into clip B (at --to-frame) and write the transition."""
     if plot_path is not None:
         plot.require()  # before the work, not after it
@@ -97,7 +101,7 @@ def transition_command(a, b, output, report_path, foot, duration, stepping_foot,
         from_frame=from_frame, to_frame=to_frame, target=foot, duration=duration,
         stepping_foot=stepping_foot, method=method, model=model, foot_width=foot_width,
         include_timing=include_timing, concat=concat,
-        db=None if no_db else (db or api.default_database()),
+        db=None if no_db else (db or api.default_database()), facing=facing, max_steps=max_steps,
     )
     if plot_path is not None:
         plot.plot_report(rep, plot_path)
@@ -234,6 +238,36 @@ def evaluate_command(sources, output):
     from . import evaluate
     evaluate.write(evaluate.run(sources), output)
     click.echo(f"{output}: tables written", err=True)
+
+
+@cli.command("steps")
+@click.argument("a", type=click.Path(dir_okay=False))
+@click.option("--footprints", required=True,
+              help="Steps in order: 'L:X,Z;R:X,Z@DEG;...' (stepping ankle floor point, optional body facing in degrees).")
+@click.option("--durations", help="Seconds per step, comma-separated, or one for all [default: 0.8].")
+@click.option("--timings", "step_timings", help="Lift-off:landing seconds from each step's start, e.g. 0.2:0.5,0.1:0.4.")
+@click.option("--from-frame", type=int, help="A's frame I where the first step starts [default: last].")
+@click.option("--end", "end_path", type=click.Path(dir_okay=False), help="The last step goes into this clip's stance.")
+@click.option("--end-frame", type=int, help="Frame of --end the last step ends on [default: first].")
+@click.option("--model", type=click.Choice(["fitted", "paper"]), default="fitted", show_default=True)
+@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False), help="Output clip (.bvh, .fbx).")
+@click.option("--report", "report_path", type=click.Path(dir_okay=False), help="Write the JSON report here.")
+@click.option("--joint-map", type=click.Path(dir_okay=False, exists=True), help="JSON part -> joint name map.")
+@click.option("--up", type=click.Choice(["x", "y", "z"]), help="Up axis [default: detected].")
+@click.option("--units", help="File unit: m, cm, mm, in or metres per unit [default: from leg length].")
+def steps_command(a, footprints, durations, step_timings, from_frame, end_path, end_frame, model, output,
+                  report_path, joint_map, up, units):
+    """Take a series of steps from clip A onto the given footprints (the paper's careful stepping)."""
+    from . import multistep
+
+    rep = multistep.steps_files(a, output, report_path, footprints, durations=durations, timings=step_timings,
+                                end_path=end_path, end_frame=end_frame, from_frame=from_frame, model=model,
+                                joint_map=joint_map, up=up, units=units)
+    s = rep["summary_mm"]
+    click.echo(f"{output}: {rep['summary']['steps']} steps, {rep['summary']['frames']} frames; max support slide "
+               f"{s['max_support_foot_slide']:.2f} mm, max final foot error {s['max_final_foot_error']:.2f} mm, "
+               f"max seam COM velocity jump {rep['summary_m_per_s']['max_seam_com_velocity_jump']:.3f} m/s"
+               + (f"; report {report_path}" if report_path else ""), err=True)
 
 
 def main(argv=None) -> int:
