@@ -165,15 +165,26 @@ def across_case(a: Clip, cut_a, b: Clip, cut_b, method: str, model) -> dict:
     }
 
 
+def same_skeleton(a, b) -> bool:
+    """Same joints, hierarchy and bone lengths (within 1%; the root's offset is a position, not a bone).
+
+    The pipeline blends local translations, so two subjects' bone lengths would
+    mix over the transition and A's floor would not be B's."""
+    if a.names != b.names or not np.array_equal(a.parents, b.parents):
+        return False
+    bones_a, bones_b = (np.linalg.norm(s.offsets[s.parents >= 0], axis=-1) for s in (a, b))
+    return bool(np.allclose(bones_a, bones_b, rtol=0.01, atol=1e-6))
+
+
 def across_pairs(clips: list) -> list:
-    """(A clip, A cut, B clip, B cut) pairs: each cut's stance before, with the
-    first cut of the same stepping foot in the next clip (cyclically) of the same skeleton."""
+    """(A clip, A cut, B clip, B cut) pairs: each cut's stance before, with a cut
+    of the same stepping foot in the next clip (cyclically) of the same skeleton."""
     pairs = []
     for i, a in enumerate(clips):
         for cut_a in a.cuts:
             for k in range(1, len(clips)):
                 b = clips[(i + k) % len(clips)]
-                if b.motion.skeleton.names != a.motion.skeleton.names:
+                if not same_skeleton(a.motion.skeleton, b.motion.skeleton):
                     continue
                 match = [c for c in b.cuts if c.side == cut_a.side]
                 if match:
