@@ -68,3 +68,6 @@ results: $(STAMP)
 
 db: $(STAMP)
 	$(BIN)/stepcli db build $${STEPCLI_MOCAP:-../shared/mocap}/cmu $${STEPCLI_MOCAP:-../shared/mocap}/reactidle $${STEPCLI_MOCAP:-../shared/mocap}/bandai -o stepcli/data/steps --mirror
+
+fuzz: $(STAMP)
+	STEPCLI_FUZZ_EXAMPLES=$${STEPCLI_FUZZ_EXAMPLES:-20000} $(BIN)/python -m pytest -q -s tests/test_fuzz_bvh.py

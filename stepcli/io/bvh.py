@@ -47,6 +47,11 @@ def read(path) -> Motion:
             data = f.read()
     except OSError as e:
         raise BVHError(path, None, f"cannot read file: {e.strerror}") from None
+    return parse_bytes(data, path)
+
+
+def parse_bytes(data: bytes, path="<bytes>") -> Motion:
+    """Parse the bytes of a BVH file (UTF-8, optional BOM); ``path`` names it in errors."""
     try:
         text = data.decode("utf-8-sig")
     except UnicodeDecodeError as e:
@@ -156,6 +161,9 @@ def _parse_hierarchy(lines, path):
                 raise BVHError(path, lineno, "MOTION before the hierarchy is closed")
             if not names:
                 raise BVHError(path, lineno, "HIERARCHY has no joints")
+            if not any(channels):
+                # Frame lines would be empty, indistinguishable from blank lines.
+                raise BVHError(path, lineno, "HIERARCHY has no channels: nothing to animate")
             break
         else:
             raise BVHError(path, lineno, f"unexpected '{key}' in HIERARCHY")
@@ -445,4 +453,4 @@ def _channels(words, path, lineno) -> tuple:
     return names
 
 
-__all__ = ["read", "parse", "write", "format_bvh", "channel_values"]
+__all__ = ["read", "parse", "parse_bytes", "write", "format_bvh", "channel_values", "split_lines", "continuous_euler"]
