@@ -8,12 +8,11 @@ footprint. The last step may go into a clip B's stance instead. Each step
 starts where the previous one ended, so the clip is continuous: step k's
 first frame is step k-1's last, written once.
 
-Turning: the transition lines B_k up with A_k on the support foot's
-heading, so the support foot stays planted in position and orientation
-while the body turns over it (up to ``plan.TURN_DEG``) and the stepping foot
-lands turned with the body; that foot, when it steps next, lands facing the
-body again. The paper's Figure 4 instead pivots the support foot during the
-step, which needs the transition to keep B_k's turn (see docs/multistep.md).
+Turning: B_k is the pose turned about the support ankle, support foot
+included, and the transition keeps that turn (``Request.pivot``), so the
+support foot pivots on its ankle during the step while the body turns over
+it (up to ``plan.TURN_DEG``) and the stepping foot lands turned with the
+body, as in the paper's Figure 4.
 
 Positions are A's world frame and file units; facings radians as in
 :mod:`stepcli.step.plan`; times seconds.
@@ -37,21 +36,20 @@ def one_frame(motion, frame: int):
 
 
 def turned_end(pose, body, stepping: str, turn: float, foot_turn: float):
-    """B_k from a one-frame ``pose``: the body turned by ``turn`` radians about
-    the support ankle, the support foot's world orientation kept (it is
-    planted), and the stepping foot turned by ``foot_turn`` from its own
-    orientation (so it lands facing the turned body)."""
+    """B_k from a one-frame ``pose``: the body, support foot included, turned by
+    ``turn`` radians about the support ankle (the support foot pivots), and the
+    stepping foot turned by ``foot_turn`` from its own orientation (so it lands
+    facing the turned body)."""
     support = "left" if stepping == "right" else "right"
     parents = pose.skeleton.parents
-    world_rot, world_pos = kinematics.motion_forward(pose)
+    _, world_pos = kinematics.motion_forward(pose)
     pivot = world_pos[0, body.legs[support].ankle]
     turned = step_transition.place(pose, body, turn, pivot, pivot)
     turned_rot, _ = kinematics.motion_forward(turned)
     foot_rot, _ = kinematics.motion_forward(step_transition.place(pose, body, foot_turn, pivot, pivot))
     rot = turned.rotations.copy()
-    for side, wanted in ((support, world_rot), (stepping, foot_rot)):
-        ankle = body.legs[side].ankle
-        rot[0, ankle] = quat.mul(quat.inv(turned_rot[0, parents[ankle]]), wanted[0, ankle])
+    ankle = body.legs[stepping].ankle
+    rot[0, ankle] = quat.mul(quat.inv(turned_rot[0, parents[ankle]]), foot_rot[0, ankle])
     return turned.edited(rotations=rot)
 
 
@@ -85,12 +83,15 @@ def chain(a, body, prints: list, durations: list, timings: list | None = None, *
             from_frame=start_frame, to_frame=b_frame, target=tuple(float(v) for v in fp.position),
             duration=durations[k], stepping_foot=fp.side, method="step", model=model,
             timings=None if timings is None else tuple(timings[k]), database=database,
+            pivot=not (last and end is not None),
         )
         try:
             motion, result = step_transition.transition(start, b, body, request)
         except StepcliError as e:
             raise type(e)(f"step {k + 1} ({fp.side} foot to {_point(fp.position)}): {e}") from None
         facing = foot_facing[fp.side] = new
+        if request.pivot:  # the support foot pivoted with the body
+            foot_facing = {side: new for side in plan.SIDES}
         pieces.append(motion if k == 0 else motion.frames(slice(1, None)))
         results.append(result)
         seams.append(seams[-1] + motion.num_frames - 1)

@@ -44,6 +44,9 @@ class Request:
     example: an :class:`~stepcli.step.example.ExampleUse` to use, or None.
     database: a :class:`~stepcli.step.database.Database` to choose the example
     from (nearest relative target), when ``example`` is None.
+    pivot: B is already turned as wanted in A's world: place it by translation
+    only, so the support foot pivots from A's heading to B's during the step
+    (the paper's Figure 4) instead of B being turned onto A's support foot.
     """
 
     from_frame: int | None = None
@@ -56,6 +59,7 @@ class Request:
     timings: tuple | None = None
     example: example_step.ExampleUse | None = None
     database: object = None
+    pivot: bool = False
 
 
 def frame_pose(motion: Motion, frame: int):
@@ -195,8 +199,8 @@ def transition(a: Motion, b: Motion, body, request: Request) -> tuple:
         dest = a_wpos[_mover(skeleton, body)].copy()
         dest[body.up_axis] = pivot[body.up_axis]
     elif request.method == "step":
-        yaw = _yaw_between(foot_heading(body, b_wrot0, b_wpos0, support, skeleton),
-                           foot_heading(body, a_wrot, a_wpos, support, skeleton))
+        yaw = 0.0 if request.pivot else _yaw_between(foot_heading(body, b_wrot0, b_wpos0, support, skeleton),
+                                                     foot_heading(body, a_wrot, a_wpos, support, skeleton))
         pivot, dest = b_wpos0[s_leg.ankle], a_wpos[s_leg.ankle]
     else:
         raise UsageError(f"--method must be 'step' or 'blend', not '{request.method}'")

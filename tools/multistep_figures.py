@@ -2,7 +2,7 @@
 of docs/multistep.md. Reads LAFAN1 from ../shared/mocap (or $STEPCLI_MOCAP);
 writes only the two PNG plots (no clip derived from LAFAN1 is kept).
 
-    .venv/bin/python docs/multistep_figures.py
+    .venv/bin/python tools/multistep_figures.py
 """
 
 import os
