@@ -116,7 +116,9 @@ def _title(rep: dict) -> str:
     scale = rep["units"]["metres_per_unit"]
     step = chosen.get("foot_model", {}).get("distance")
     what = f"{chosen['stepping_foot']} foot steps" + (f" {step * scale:.2f} m" if step is not None else "")
-    return f"{names}: {what} in {chosen['duration']:.2f} s ({chosen['method']}, {chosen['model']} model)"
+    example = _from_example(rep)
+    return (f"{names}: {what} in {chosen['duration']:.2f} s ({chosen['method']}, {chosen['model']} model"
+            + (f")\nfoot and COM profiles from the step example {example}" if example else ")"))
 
 
 def _top_view(ax, rep, data) -> None:
@@ -154,14 +156,22 @@ def _top_view(ax, rep, data) -> None:
     ax.grid(True, linewidth=0.3)
 
 
+def _from_example(rep) -> str | None:
+    """The step-database example whose progress profiles the plan follows, if any."""
+    example = rep["chosen"].get("example") or {}
+    return example.get("name") if example.get("profiles_from_example") else None
+
+
 def _foot_speed(ax, rep, data) -> None:
-    """Figure 1: the stepping foot's speed and its bell."""
+    """Figure 1: the stepping foot's speed and its bell (or the example's profile it follows)."""
     t = data["time"]
+    example = _from_example(rep)
     if data["foot_speed"] is not None:
-        ax.plot(t, data["foot_speed"], color=FOOT_COLOUR, label="desired (bell)", **DESIRED)
+        ax.plot(t, data["foot_speed"], color=FOOT_COLOUR, **DESIRED,
+                label="desired (example's profile)" if example else "desired (bell)")
     ax.plot(t, data["achieved_foot_speed"], color=FOOT_COLOUR, label="achieved, along the step", **ACHIEVED)
     window = rep["chosen"].get("foot_model", {}).get("window")
-    if window is not None:
+    if window is not None and not example:
         ax.axvspan(*window, color=FOOT_COLOUR, alpha=0.06, label="bell window")
     ax.set_ylabel("foot speed (m/s)")
     ax.set_title("stepping foot speed", fontsize=10)
@@ -170,10 +180,11 @@ def _foot_speed(ax, rep, data) -> None:
 
 
 def _com_speed(ax, rep, data) -> None:
-    """Figure 2: the COM's speed and its three-phase profile, t0..t3 marked."""
+    """Figure 2: the COM's speed and its three-phase profile (or the example's), t0..t3 marked."""
     t = data["time"]
     if data["com_speed"] is not None:
-        ax.plot(t, data["com_speed"], color=COM_COLOUR, label="desired (three phases)", **DESIRED)
+        ax.plot(t, data["com_speed"], color=COM_COLOUR, **DESIRED,
+                label="desired (example's profile)" if _from_example(rep) else "desired (three phases)")
     ax.plot(t, data["achieved_com_speed"], color=COM_COLOUR, label="achieved", **ACHIEVED)
     timings = rep["chosen"]["timings"]
     names = ("t0", "t1", "t2", "t3")
