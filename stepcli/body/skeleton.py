@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import StepcliError
-from . import kinematics
+from . import kinematics, quat
 
 SIDES = ("left", "right")
 ANKLE_WORDS = {"foot", "ankle"}
@@ -317,3 +317,17 @@ def _units(leg_length, units) -> tuple:
         if 0.45 <= leg_length * scale <= 1.2:
             return name, scale
     return "unknown", TYPICAL_LEG_M / leg_length
+
+
+def foot_heading(body, world_rot, world_pos, side, skeleton) -> np.ndarray:
+    """Floor-plane unit vector from the ankle towards the toe (toe joint, else the ankle's End Site)."""
+    leg = body.legs[side]
+    if leg.toe is not None:
+        tip = world_pos[..., leg.toe, :]
+    else:
+        site = skeleton.end_sites[leg.ankle]
+        if site is None:
+            raise StepcliError(f"the {side} foot has no toe joint or End Site to give its direction")
+        tip = world_pos[..., leg.ankle, :] + quat.rotate(world_rot[..., leg.ankle, :], np.asarray(site, float))
+    v = body.ground(tip - world_pos[..., leg.ankle, :])
+    return v / max(np.linalg.norm(v), 1e-12)

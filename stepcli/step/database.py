@@ -33,11 +33,10 @@ from .. import io
 from ..body import com as com_model
 from ..body import contacts, kinematics
 from ..body.mirror import mirror as mirror_motion
-from ..body.skeleton import find_body
+from ..body.skeleton import find_body, foot_heading
 from ..errors import StepcliError
 from ..io.atomic import atomic_write_text
 from . import com_path
-from . import transition as _transition  # module import: transition imports this module too
 
 FORMAT = "stepcli-steps"
 VERSION = 1
@@ -136,7 +135,7 @@ def support_frame(body, world_rot, world_pos, support_side, skeleton=None) -> tu
     """
     if skeleton is None and body.legs[support_side].toe is None:
         raise StepcliError(f"the {support_side} foot has no toe joint: pass the skeleton to find its direction")
-    heading = _transition.foot_heading(body, world_rot, world_pos, support_side, skeleton)
+    heading = foot_heading(body, world_rot, world_pos, support_side, skeleton)
     forward = body.from_ground(heading, 0.0)
     # left = up x forward: its handedness follows the world's axes.
     left = np.cross(body.up, forward)

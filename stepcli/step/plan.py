@@ -21,7 +21,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import StepcliError, UsageError
-from .transition import REACH_LEGS, foot_heading
+from ..body.skeleton import foot_heading
+from .transition import REACH_LEGS
 
 SIDES = ("left", "right")
 TRAVEL_LEGS = 0.8  # longest ankle travel per planned step, in leg lengths, without a step database

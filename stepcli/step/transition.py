@@ -20,7 +20,7 @@ import numpy as np
 from ..body import com as com_model
 from ..body import kinematics, quat
 from ..body.motion import Motion
-from ..body.skeleton import find_body
+from ..body.skeleton import find_body, foot_heading
 from ..errors import StepcliError, UsageError
 from . import blend, com_path, foot, params, solve
 from . import database
@@ -70,20 +70,6 @@ def frame_pose(motion: Motion, frame: int):
 def pose_world(parents, rot, trans):
     """World rotations and positions of one pose (or a batch)."""
     return kinematics.forward(parents, rot, trans)
-
-
-def foot_heading(body, world_rot, world_pos, side, skeleton) -> np.ndarray:
-    """Floor-plane unit vector from the ankle towards the toe (toe joint, else the ankle's End Site)."""
-    leg = body.legs[side]
-    if leg.toe is not None:
-        tip = world_pos[..., leg.toe, :]
-    else:
-        site = skeleton.end_sites[leg.ankle]
-        if site is None:
-            raise StepcliError(f"the {side} foot has no toe joint or End Site to give its direction")
-        tip = world_pos[..., leg.ankle, :] + quat.rotate(world_rot[..., leg.ankle, :], np.asarray(site, float))
-    v = body.ground(tip - world_pos[..., leg.ankle, :])
-    return v / max(np.linalg.norm(v), 1e-12)
 
 
 def _yaw_between(u, v) -> float:
