@@ -49,13 +49,18 @@ def pose_with_offset(parents, rot, trans, offset, body, mover, targets, orientat
     shift = body.from_ground(offset, 0.0)
 
     # Lower the pelvis where a leg would overstretch at this offset.
+    # The limit is also each frame's own thigh + shin: the blend interpolates
+    # translations, so between A and B of different proportions (ReActIdle's
+    # actors share one joint layout) a leg may be shorter than max_len.
     lowering = np.zeros(len(offset))
     for side, leg in body.legs.items():
         hip = world_pos[:, leg.hip] + shift
         reach = targets[side] - hip
         flat = np.linalg.norm(reach[:, list(body.ground_axes)], axis=-1)
         height = -reach[:, up]
-        allowed = np.sqrt(np.maximum(max_len[side] ** 2 - flat**2, 0.0))
+        limit = np.minimum(max_len[side], np.linalg.norm(trans[:, leg.knee], axis=-1)
+                           + np.linalg.norm(trans[:, leg.ankle], axis=-1))
+        allowed = np.sqrt(np.maximum(limit**2 - flat**2, 0.0))
         lowering = np.maximum(lowering, height - allowed)
     lowering = np.maximum(lowering, 0.0)
     shift[:, up] -= lowering
