@@ -18,6 +18,7 @@ only complete outputs remain.
 
 import csv
 import glob
+import inspect
 import io as text_io
 import json
 import math
@@ -50,6 +51,13 @@ def _integer(value, name):
         return int(value)
     except ValueError:
         raise ValueError(f"{name} must be a whole number, not '{value}'") from None
+
+
+def _count(value, name):
+    number = _integer(value, name)
+    if number < 1:
+        raise ValueError(f"{name} must be at least 1, not {number}")
+    return number
 
 
 def _number(value, name):
@@ -101,11 +109,13 @@ FIELDS = {
     "method": (_choice("step", "blend"), "method"), "model": (_choice("fitted", "paper"), "model"),
     "foot_width": (_number, "foot_width"), "concat": (_flag, "concat"),
     "db": (_text, "db"), "no_db": (_flag, None),
+    "facing": (_number, "facing"), "max_steps": (_count, "max_steps"),
 }
-# What `stepcli transition` passes when an option is not given.
-OPTION_DEFAULTS = {"from_frame": None, "to_frame": None, "target": None, "duration": None,
-                   "stepping_foot": "auto", "method": "step", "model": "fitted", "foot_width": None,
-                   "concat": False, "db": None}
+# The api.transition keywords `stepcli transition` passes, in its order, with
+# the api's defaults (which are the command line's).
+OPTION_ORDER = ("from_frame", "to_frame", "target", "duration", "stepping_foot", "method", "model",
+                "foot_width", "concat", "db", "facing", "max_steps")
+OPTION_DEFAULTS = {name: inspect.signature(api.transition).parameters[name].default for name in OPTION_ORDER}
 
 
 @dataclass(frozen=True)
@@ -301,7 +311,8 @@ def run_job(job: Job) -> Outcome:
         body = _body(job.a, job.joint_map, job.up, job.units)
         motion, rep = api.transition(_clip(job.a), _clip(job.b), body=body, inputs=job.inputs(),
                                      **dict(job.options))
-        io.save(motion, job.output)
+        # As api.transition_files, which reads its clips itself and so cannot use the cache.
+        io.save(motion, job.output, metres_per_unit=body.metres_per_unit)
         if job.report is not None:
             report.write(rep, job.report)
     except StepcliError as e:

@@ -150,7 +150,8 @@ def batch_command(ctx, jobs_file, outdir, workers, quiet):
     """Run the transitions listed in JOBS (CSV with a header row, or a JSON list) in parallel.
 
     Fields: a, b, output (required); report, foot (X,Z), duration, stepping_foot,
-    from_frame, to_frame, model, method, foot_width, concat, joint_map, up, units, db, no_db.
+    from_frame, to_frame, model, method, foot_width, concat, joint_map, up, units, db, no_db,
+    facing, max_steps.
     Exit 0 if every job succeeded, 1 if any failed, 2 for an unusable jobs file.
     """
     result = batch.run(batch.read_jobs(jobs_file, outdir), workers=workers, quiet=quiet)

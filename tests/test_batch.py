@@ -24,9 +24,9 @@ STEPCLI = Path(sys.executable).with_name("stepcli")
 PAIRS = [("131_01_end", "131_02_start"), ("131_02_end", "131_03_start"), ("131_03_end", "131_01_start")]
 # Options on the command line and the same as jobs-file columns.
 VARIED = (["--duration", "0.7", "--stepping-foot", "right", "--from-frame", "40", "--to-frame", "5",
-           "--foot=-1.5,10", "--model", "paper"],
+           "--foot=-1.5,10", "--model", "paper", "--max-steps", "3"],
           {"duration": "0.7", "stepping_foot": "right", "from_frame": "40", "to_frame": "5",
-           "foot": "-1.5,10", "model": "paper"})
+           "foot": "-1.5,10", "model": "paper", "max_steps": "3"})
 
 
 def clip(name) -> str:
@@ -68,7 +68,7 @@ def test_batch_is_byte_identical_to_one_by_one_transitions(tmp_path):
 def test_json_and_csv_jobs_files_give_the_same_jobs(tmp_path):
     rows = pair_jobs()[:1] + [{"a": "x.bvh", "b": "y.bvh", "output": "z.bvh", **VARIED[1]}]
     from_csv = batch.read_jobs(write_csv(tmp_path / "jobs.csv", rows), tmp_path / "o")
-    typed = dict(rows[1], duration=0.7, from_frame=40, to_frame=5, foot=[-1.5, 10])
+    typed = dict(rows[1], duration=0.7, from_frame=40, to_frame=5, foot=[-1.5, 10], max_steps=3)
     (tmp_path / "jobs.json").write_text(json.dumps([rows[0], typed]))
     from_json = batch.read_jobs(tmp_path / "jobs.json", tmp_path / "o")
     strip = lambda jobs: [(j.a, j.b, j.output, j.report, j.options) for j in jobs]
@@ -84,6 +84,7 @@ def test_json_and_csv_jobs_files_give_the_same_jobs(tmp_path):
     ("a,b,output,foot\nx.bvh,y.bvh,o.bvh,1;2\n", r"line 2: foot must be two numbers"),
     ("a,b,output,stepping_foot\nx.bvh,y.bvh,o.bvh,middle\n", r"line 2: stepping_foot must be one of"),
     ("a,b,output,to_frame\nx.bvh,y.bvh,o.bvh,1.5\n", r"line 2: to_frame must be a whole number"),
+    ("a,b,output,max_steps\nx.bvh,y.bvh,o.bvh,0\n", r"line 2: max_steps must be at least 1"),
     ("a,b,output\nx.bvh,y.bvh,o.bvh\nx.bvh,y.bvh,\n", r"line 3: missing output"),
     ("a,b,output\nx.bvh,y.bvh,o.bvh\nz.bvh,y.bvh,o.bvh\n", r"line 3: .*o\.bvh is also written by .* line 2"),
     ("a,b,output,report\nx.bvh,y.bvh,o.bvh,o.bvh\n", r"line 2: .*o\.bvh is also written by .* line 2"),
