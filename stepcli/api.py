@@ -104,9 +104,7 @@ def transition_files(a_path, b_path, output, report_path=None, *, joint_map=None
     Nothing is written unless the whole transition succeeds; each file is
     written atomically. ``options`` are those of :func:`transition`.
     """
-    for path in (a_path, b_path):
-        if output != "-" and _same_file(path, output):
-            raise UsageError(f"-o {output} would overwrite the input {path}")
+    check_writes({"A": a_path, "B": b_path, "--joint-map": joint_map}, {"-o": output, "--report": report_path})
     a = io.load(a_path)
     b = io.load(b_path)
     body = body_of(a, joint_map, up, units)
@@ -117,6 +115,23 @@ def transition_files(a_path, b_path, output, report_path=None, *, joint_map=None
     if report_path is not None:
         report.write(rep, report_path)
     return rep
+
+
+def check_writes(inputs: dict, outputs: dict) -> None:
+    """UsageError (before any work) when a file to be written is one of the
+    inputs, or two outputs are one file. inputs / outputs: {option: path or
+    None}; ``-`` (standard output) is no file."""
+    written = [(option, path) for option, path in outputs.items() if path is not None and str(path) != "-"]
+    for option, path in written:
+        for source in inputs.values():
+            if source is not None and _same_file(path, source):
+                raise UsageError(f"{option} {path} would overwrite the input {source}")
+    seen = {}
+    for option, path in written:
+        key = os.path.realpath(path)
+        if key in seen:
+            raise UsageError(f"{option} {path} is the file {seen[key][0]} {seen[key][1]} writes too")
+        seen[key] = (option, path)
 
 
 def one_line_summary(rep: dict) -> str:

@@ -94,6 +94,8 @@ def transition_command(a, b, output, report_path, foot, duration, stepping_foot,
                        method, model, foot_width, joint_map, up, units, include_timing, concat, plot_path,
                        db, no_db, facing, max_steps):
     """Step from clip A (at --from-frame) into clip B (at --to-frame) and write the transition."""
+    api.check_writes({"A": a, "B": b, "--joint-map": joint_map},
+                     {"-o": output, "--report": report_path, "--plot": plot_path})
     if plot_path is not None:
         plot.require()  # before the work, not after it
     rep = api.transition_files(
@@ -132,6 +134,7 @@ def inspect_command(clip, as_json, joint_map, up, units):
 @click.option("--rotation-order", help="Rewrite every rotating joint's channels in this order, e.g. ZXY.")
 def convert_command(src, dst, frames, fps, rotation_order):
     """Copy clip IN to OUT, optionally cut, resampled and with new rotation orders."""
+    api.check_writes({"IN": src}, {"OUT": dst})
     frame_range = None if frames is None else convert_mod.parse_frame_range(frames)
     motion = clip_io.load(src)
     result = convert_mod.convert(motion, frames=frame_range, fps=fps, rotation_order=rotation_order)
