@@ -6,7 +6,7 @@ import os
 import numpy as np
 
 from . import io, multistep, report
-from .body import contacts
+from .body import contacts, kinematics
 from .concat import concatenate
 from .body.skeleton import find_body, load_joint_map
 from .errors import UsageError
@@ -43,7 +43,11 @@ def stance_warnings(motion, body, frame: int, label: str) -> list:
     """Warnings when ``frame`` of ``motion`` is not a double stance (a foot off the floor)."""
     feet = contacts.foot_contacts(motion, body)
     off = [side for side in ("left", "right") if not feet[side][frame]]
-    return [f"{label} frame {frame}: the {side} foot is off the floor (not a double stance)" for side in off]
+    out = [f"{label} frame {frame}: the {side} foot is off the floor (not a double stance)" for side in off]
+    _, pos = kinematics.forward(motion.skeleton.parents, motion.rotations[frame], motion.translations[frame])
+    if not contacts.standing(pos, body):
+        out.append(f"{label} frame {frame}: the body is not standing (pelvis below half a leg length above the feet)")
+    return out
 
 
 def transition(a, b, *, from_frame=None, to_frame=None, target=None, duration=None,

@@ -92,7 +92,8 @@ def build(result: dict, body, inputs: dict, include_timing: bool = False) -> dic
     if "foot" in plan:
         f, c = plan["foot"], plan["com"]
         chosen["foot_model"] = {"amplitude": f["amplitude"], "window": f["window"], "clearance": f["clearance"],
-                                "distance": f["distance"]}
+                                "distance": f["distance"], "detour": f["detour"],
+                                "source": f.get("source", "model")}
         chosen["com_model"] = {"D": c["length"], "theta_deg": float(np.degrees(c["theta"])),
                                "m2": c["slopes"][1], "m2_model": c["m2_model"], "slopes": c["slopes"],
                                "speeds": c["speeds"], "v_start": c["v_start"], "v_end": c["v_end"],

@@ -103,21 +103,27 @@ def test_naive_blend_slides_where_the_step_does_not():
     assert stepped["summary"]["support_foot_slide"] < 0.1
 
 
-def test_two_bone_ik_reaches_and_keeps_bone_lengths():
+@pytest.mark.parametrize("hyperextended", [False, True])
+def test_two_bone_ik_reaches_bends_forward_and_keeps_bone_lengths(hyperextended):
     rng = np.random.default_rng(0)
     n = 200
     hip = rng.normal(size=(n, 3))
-    knee = hip + np.array([0.0, -1.0, 0.1])
-    ankle = knee + np.array([0.0, -1.0, -0.1])
+    lean = -0.02 if hyperextended else 0.1  # the input knee bent backwards, or forwards
+    knee = hip + np.array([0.0, -1.0, 0.0])
+    ankle = knee + np.array([0.0, -1.0, -lean])
+    hinge = np.array([1.0, 0.0, 0.0])  # natural bend: shank swings back about +x
     direction = rng.normal(size=(n, 3))
     direction /= np.linalg.norm(direction, axis=-1, keepdims=True)
     target = hip + direction * rng.uniform(0.3, 1.9, size=(n, 1))
     ident = np.tile(quat.IDENTITY, (n, 1))
-    hip_rot, knee_rot = ik.two_bone(hip, knee, ankle, ident, ident, target, np.array([0.0, 0.0, 1.0]))
+    hip_rot, knee_rot = ik.two_bone(hip, knee, ankle, ident, ident, target, hinge)
     new_knee = hip + quat.rotate(hip_rot, knee - hip)
     new_ankle = new_knee + quat.rotate(knee_rot, ankle - knee)
     assert np.abs(new_ankle - target).max() < 1e-9
-    assert np.allclose(np.linalg.norm(new_knee - hip, axis=-1), np.linalg.norm(knee - hip, axis=-1))
+    assert np.allclose(np.linalg.norm(new_knee - hip, axis=-1), 1.0)
+    thigh, shank = new_knee - hip, new_ankle - new_knee
+    bend = np.sum(np.cross(thigh, shank) * quat.rotate(hip_rot, hinge), axis=-1)
+    assert bend.min() >= -1e-9  # never bent backwards, whatever the input knee did
 
 
 def _cli(*args):

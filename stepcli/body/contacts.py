@@ -29,6 +29,7 @@ SMOOTH_S = 0.10      # speeds are median-filtered over this window against captu
 MIN_CONTACT_S = 0.10
 MIN_GAP_S = 0.10
 REST_S = 0.20        # double stance this long around a step makes it "from rest"
+STANDING_PELVIS = 0.5  # pelvis at least this far above the lower ankle: standing, not kneeling or lying
 SIDES = ("left", "right")
 
 
@@ -40,7 +41,8 @@ class Step:
     lift_off:     first frame the stepping foot is off the floor.
     landing:      first frame it is back in contact.
     from_rest:    the double stances before lift-off and after landing each
-                  hold both feet still for at least REST_S on end.
+                  hold both feet still for at least REST_S on end, and the
+                  body is standing (:func:`standing`) before and after.
     stance_before: (start, end) frames, end exclusive, of the double stance
                   that ends at lift-off.
     stance_after: (start, end) frames, end exclusive, of the double stance
@@ -148,6 +150,14 @@ def foot_contacts(motion, body, points: dict | None = None) -> dict:
     return out
 
 
+def standing(world_pos: np.ndarray, body) -> np.ndarray:
+    """(...,) bool: the pelvis is STANDING_PELVIS leg lengths or more above the
+    lower ankle (world positions (..., J, 3)), so the feet carry the body."""
+    up = body.up_axis
+    ankles = np.minimum(world_pos[..., body.legs["left"].ankle, up], world_pos[..., body.legs["right"].ankle, up])
+    return world_pos[..., body.pelvis, up] - ankles >= STANDING_PELVIS * body.leg_length
+
+
 def double_stance(contacts: dict) -> np.ndarray:
     """(F,) bool: both feet in contact."""
     return contacts["left"] & contacts["right"]
@@ -162,6 +172,8 @@ def find_steps(motion, body, contacts: dict | None = None) -> list:
     stance = runs(both)
     rest = max(1, int(round(REST_S / motion.frame_time)))
     still = _still(points, body, motion.frame_time)
+    _, world_pos = kinematics.motion_forward(motion)
+    upright = standing(world_pos, body)
     steps = []
     for side in SIDES:
         other = contacts[SIDES[1 - SIDES.index(side)]]
@@ -170,7 +182,8 @@ def find_steps(motion, body, contacts: dict | None = None) -> list:
                 continue
             before = next(r for r in stance if r[1] == lift)
             after = next(r for r in stance if r[0] == land)
-            quiet = _has_run(still[before[0]:before[1]], rest) and _has_run(still[after[0]:after[1]], rest)
+            quiet = _has_run(still[before[0]:before[1]], rest) and _has_run(still[after[0]:after[1]], rest) \
+                and upright[lift - 1] and upright[land]
             ankle = points[side][:, 0]
             distance = float(np.linalg.norm(body.ground(ankle[land] - ankle[lift - 1])))
             steps.append(Step(side, lift, land, bool(quiet), before, after, distance))

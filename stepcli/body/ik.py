@@ -2,17 +2,23 @@
 
 All positions are world coordinates in file units, rotations world or local
 unit quaternions as named; every function broadcasts over leading axes.
-The method is the usual law-of-cosines solve: bend the knee to get the
-hip-ankle distance right, then swing the whole leg about the hip to point at
-the target, keeping the current knee plane (so the knee keeps pointing where
-the pose had it).
+
+The knee bends about its hinge axis, fixed in the thigh's frame and taken
+once from a pose where the knee is clearly bent (:func:`hinge_axis`), so a
+nearly straight or slightly hyperextended knee in the input can never make
+the solve bend it backwards (the usual law-of-cosines solve takes the bend
+plane from the current knee, whose normal flips sign as the knee passes
+straight). The knee angle that gives the wanted hip-ankle distance is solved
+exactly for rotation about that axis, then the whole leg swings about the hip
+onto the target.
 """
 
 import numpy as np
 
-from . import quat
+from . import kinematics, quat
 
 EPS = 1e-9
+MIN_BEND = np.radians(10.0)  # knees bent at least this much define the hinge
 
 
 def _unit(v):
@@ -20,59 +26,85 @@ def _unit(v):
     return v / np.maximum(n, EPS)
 
 
-def _angle_between(u, v):
-    cos = np.sum(_unit(u) * _unit(v), axis=-1)
-    return np.arccos(np.clip(cos, -1.0, 1.0))
-
-
 def _axis_angle(axis, angle):
-    half = 0.5 * angle[..., None]
+    half = 0.5 * np.asarray(angle)[..., None]
     return np.concatenate([np.sin(half) * _unit(axis), np.cos(half)], axis=-1)
 
 
-def two_bone(hip_pos, knee_pos, ankle_pos, hip_rot, knee_rot, target, bend_hint, max_reach=None):
+def _between(u, v):
+    """The shortest-arc rotation taking direction ``u`` onto direction ``v``."""
+    u, v = _unit(u), _unit(v)
+    axis = np.cross(u, v)
+    cos = np.clip(np.sum(u * v, axis=-1), -1.0, 1.0)
+    # Antiparallel: any axis perpendicular to u will do.
+    other = np.where(np.abs(u[..., :1]) < 0.9, np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0]))
+    axis = np.where(np.linalg.norm(axis, axis=-1, keepdims=True) < 1e-12, np.cross(u, other), axis)
+    return _axis_angle(axis, np.arccos(cos))
+
+
+def hinge_axis(parents, rotations, translations, leg, fallback) -> np.ndarray:
+    """The knee's hinge axis in the hip joint's local frame, (3,) unit.
+
+    Read off the frame (of the poses given, (F, J, 4) and (F, J, 3)) whose knee
+    is bent most, as the normal of the thigh-shank plane oriented so that a
+    natural bend is a positive rotation; where no frame bends the knee by
+    MIN_BEND, ``fallback`` (3,) world direction (e.g. the body's left, for a Y-up
+    clip) in the first frame is used.
+    """
+    world_rot, world_pos = kinematics.forward(parents, rotations, translations)
+    thigh = world_pos[:, leg.knee] - world_pos[:, leg.hip]
+    shank = world_pos[:, leg.ankle] - world_pos[:, leg.knee]
+    normal = np.cross(thigh, shank)
+    bend = np.arctan2(np.linalg.norm(normal, axis=-1), np.sum(thigh * shank, axis=-1))
+    k = int(np.argmax(bend))
+    axis = normal[k] if bend[k] >= MIN_BEND else np.asarray(fallback, float)
+    local = quat.rotate(quat.inv(world_rot[k, leg.hip]), _unit(axis))
+    along = _unit(translations[k, leg.knee])
+    return _unit(local - np.dot(local, along) * along)
+
+
+def two_bone(hip_pos, knee_pos, ankle_pos, hip_rot, knee_rot, target, hinge, max_reach=None):
     """New world rotations of hip and knee that put the ankle at ``target``.
 
     hip_pos, knee_pos, ankle_pos: (..., 3) current world joint positions.
     hip_rot, knee_rot: (..., 4) current world rotations of hip and knee.
     target: (..., 3) desired ankle position.
-    bend_hint: (..., 3) world direction the knee should point to when the leg
-        is straight and the bend plane is undefined (e.g. the body's forward).
+    hinge: (3,) the knee's hinge axis in the hip joint's frame (:func:`hinge_axis`).
     max_reach: optional (...,) cap on the hip-target distance used (a target
         farther away is approached along the same line).
     Returns (hip_rot_new, knee_rot_new), world.
     """
-    upper = np.linalg.norm(knee_pos - hip_pos, axis=-1)
-    lower = np.linalg.norm(ankle_pos - knee_pos, axis=-1)
-    reach = upper + lower - 1e-6 * (upper + lower)
+    thigh = knee_pos - hip_pos
+    shank = ankle_pos - knee_pos
+    upper = np.linalg.norm(thigh, axis=-1)
+    lower = np.linalg.norm(shank, axis=-1)
+    reach = (upper + lower) * (1.0 - 1e-9)
     if max_reach is not None:
         reach = np.minimum(reach, max_reach)
     lat = np.clip(np.linalg.norm(target - hip_pos, axis=-1), np.abs(upper - lower) + EPS, reach)
 
-    a_c = ankle_pos - hip_pos
-    a_b = knee_pos - hip_pos
-    b_a = hip_pos - knee_pos
-    b_c = ankle_pos - knee_pos
-    ac_ab_0 = _angle_between(a_c, a_b)
-    ba_bc_0 = _angle_between(b_a, b_c)
-    ac_ab_1 = np.arccos(np.clip((lower**2 - upper**2 - lat**2) / (-2.0 * upper * lat), -1.0, 1.0))
-    ba_bc_1 = np.arccos(np.clip((lat**2 - upper**2 - lower**2) / (-2.0 * upper * lower), -1.0, 1.0))
+    # Knee: rotate the shank about the hinge n by d so that thigh . shank takes
+    # the value the wanted hip-ankle distance needs: A cos d + B sin d = C.
+    n = _unit(quat.rotate(hip_rot, np.broadcast_to(hinge, hip_rot.shape[:-1] + (3,))))
+    u, v = _unit(thigh), _unit(shank)
+    a = np.sum(u * v, axis=-1)
+    b = np.sum(u * np.cross(n, v), axis=-1)
+    c = (lat**2 - upper**2 - lower**2) / (2.0 * upper * lower)
+    r = np.maximum(np.hypot(a, b), EPS)
+    phi = np.arctan2(b, a)
+    spread = np.arccos(np.clip(c / r, -1.0, 1.0))
+    bend_now = np.arctan2(np.sum(np.cross(u, v) * n, axis=-1), a)
+    best = None
+    for d in (phi - spread, phi + spread):
+        d = (d + np.pi) % (2.0 * np.pi) - np.pi
+        natural = bend_now + d >= -1e-9  # the knee must end bent forward about n
+        score = np.where(natural, np.abs(d), np.abs(d) + 10.0)
+        best = (d, score) if best is None else (np.where(score < best[1], d, best[0]),
+                                                np.minimum(score, best[1]))
+    r1 = _axis_angle(n, best[0])
+    knee_new = quat.mul(r1, knee_rot)
+    ankle_now = knee_pos + quat.rotate(r1, shank)
 
-    # The bend plane's normal; where the leg is straight, take it from the hint.
-    plane = np.cross(a_c, a_b)
-    straight = np.linalg.norm(plane, axis=-1) < 1e-6 * np.maximum(upper * (upper + lower), EPS)
-    plane = np.where(straight[..., None], np.cross(a_c, bend_hint), plane)
-    r0 = _axis_angle(plane, ac_ab_1 - ac_ab_0)
-    r1 = _axis_angle(plane, ba_bc_1 - ba_bc_0)
-
-    hip_new = quat.mul(r0, hip_rot)
-    knee_new = quat.mul(r1, quat.mul(r0, knee_rot))
-    # Swing the bent leg about the hip so the ankle lies on the hip-target line.
-    ankle_now = hip_pos + quat.rotate(r0, a_b) + quat.rotate(quat.mul(r1, r0), b_c)
-    swing_axis = np.cross(ankle_now - hip_pos, target - hip_pos)
-    swing_angle = _angle_between(ankle_now - hip_pos, target - hip_pos)
-    no_swing = np.linalg.norm(swing_axis, axis=-1) < EPS
-    swing_angle = np.where(no_swing, 0.0, swing_angle)
-    swing_axis = np.where(no_swing[..., None], np.array([1.0, 0.0, 0.0]), swing_axis)
-    r2 = _axis_angle(swing_axis, swing_angle)
-    return quat.mul(r2, hip_new), quat.mul(r2, knee_new)
+    # Swing the whole leg about the hip so the ankle lies on the hip-target line.
+    r2 = _between(ankle_now - hip_pos, target - hip_pos)
+    return quat.mul(r2, hip_rot), quat.mul(r2, knee_new)

@@ -50,8 +50,8 @@ def rooted_blend(parents, ref_rot, ref_trans, start_rot, start_trans, end_rot, e
     start_*/end_* (J, 4)/(J, 3): the local poses at the first and last frame
     (A's frame I; B's frame J as placed), which the result matches exactly.
     w: (F,) ease weights from 0 to 1. mover: the joint whose world transform
-    is derived (pelvis, or the root). support_pos: (3,) world position the
-    support ankle keeps on every frame.
+    is derived (pelvis, or the root). support_pos: (3,) or (F, 3) world
+    position of the support ankle on every frame.
     Returns (rotations, translations): local, (F, J, 4) and (F, J, 3).
     """
     rot = _error_blend(ref_rot, start_rot, end_rot, w)

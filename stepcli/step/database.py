@@ -43,10 +43,8 @@ VERSION = 1
 INDEX = "index.json"
 MARGIN_S = 0.5  # seconds of double stance kept before lift-off and after landing
 DEFAULT_MIN_DISTANCE = 0.1  # leg lengths
-# An example must start and end with the pelvis at least this many leg lengths
-# above the lower ankle: drops "steps" on the knees or while getting up
-# (LAFAN1 fallAndGetUp), keeps deep crouched steps (about 0.55).
-MIN_PELVIS_HEIGHT = 0.5
+# An example must start and end standing (contacts.standing): this drops
+# "steps" on the knees or while getting up (LAFAN1 fallAndGetUp).
 SIG_DIGITS = 6  # floats in index.json
 LICENCE_GLOB = ("*LICENSE*", "*LICENCE*")
 PAPER_FOOT_WIDTH = 0.08
@@ -265,13 +263,9 @@ def cut_window(step, num_frames: int, frame_time: float) -> tuple:
 
 
 def upright(motion, body) -> bool:
-    """Whether the first and last frames have the pelvis MIN_PELVIS_HEIGHT leg
-    lengths or more above the lower ankle."""
-    ends = motion.frames([0, motion.num_frames - 1])
-    _, pos = kinematics.motion_forward(ends)
-    up = body.up_axis
-    ankles = np.minimum(pos[:, body.legs["left"].ankle, up], pos[:, body.legs["right"].ankle, up])
-    return bool(np.all(pos[:, body.pelvis, up] - ankles >= MIN_PELVIS_HEIGHT * body.leg_length))
+    """Whether the body stands (:func:`stepcli.body.contacts.standing`) on the first and last frames."""
+    _, pos = kinematics.motion_forward(motion.frames([0, motion.num_frames - 1]))
+    return bool(np.all(contacts.standing(pos, body)))
 
 
 def example_name(source: str, lift: int, side: str, mirrored: bool) -> str:

@@ -105,3 +105,36 @@ def plan(start: np.ndarray, target: np.ndarray, times: np.ndarray, model, durati
         "clearance": lift,
         "distance": distance,
     }
+
+
+DETOUR_LEGS = 0.12  # the stepping ankle passes no closer than this to the support ankle, leg lengths
+
+
+def detour(position, progress, start, target, support, up_axis: int, radius: float) -> tuple:
+    """The path bent sideways around the support ankle where the straight segment
+    passes closer than ``radius`` to it (a crossover step, beyond the paper).
+
+    position: (F, 3) planned ankle path; progress: (F,) 0..1 along it; start,
+    target, support: (3,) world points; radius in file units. The offset is
+    perpendicular to the chord on the floor, away from the support ankle, as
+    large as needed at the closest approach and fading like the clearance bump.
+    Returns (new position (F, 3), largest offset in file units).
+    """
+    ground = [a for a in range(3) if a != up_axis]
+    chord = (target - start)[ground]
+    length = np.linalg.norm(chord)
+    if length < 1e-9:
+        return position, 0.0
+    along = chord / length
+    rel = (support - start)[ground]
+    s_near = float(np.clip(rel @ along / length, 0.0, 1.0))
+    side = along[0] * rel[1] - along[1] * rel[0]  # > 0: support on the left of the chord
+    gap = abs(side) if 0.0 < s_near < 1.0 else np.linalg.norm(rel - s_near * chord)
+    if gap >= radius:
+        return position, 0.0
+    away = np.array([along[1], -along[0]]) * (1.0 if side >= 0 else -1.0)
+    peak = max(4.0 * s_near * (1.0 - s_near), 0.36)  # normalise the bump at the closest approach
+    amount = (radius - gap) * np.clip(4.0 * progress * (1.0 - progress) / peak, 0.0, 1.0)
+    out = position.copy()
+    out[:, ground] += amount[:, None] * away
+    return out, float(radius - gap)

@@ -32,12 +32,13 @@ def leg_lengths(translations, leg) -> float:
 
 
 def pose_with_offset(parents, rot, trans, offset, body, mover, targets, orientations, max_len,
-                     forward_hint):
+                     hinges):
     """Apply a floor-plane pelvis offset and re-solve both legs.
 
     rot (F, J, 4), trans (F, J, 3): the blend, local. offset: (F, 2) floor-plane
     shift of the mover, file units. targets: {side: (F, 3)} ankle positions;
-    orientations: {side: (F, 4)} ankle world rotations; max_len: {side: float}.
+    orientations: {side: (F, 4)} ankle world rotations; max_len: {side: float};
+    hinges: {side: (3,)} knee hinge axes in the hip frames (:func:`stepcli.body.ik.hinge_axis`).
     Returns (rot, trans, world_rot, world_pos, lowering (F,), reach_error (F,)).
     """
     up = body.up_axis
@@ -71,7 +72,7 @@ def pose_with_offset(parents, rot, trans, offset, body, mover, targets, orientat
     for side, leg in body.legs.items():
         hip_new, knee_new = ik.two_bone(
             world_pos[:, leg.hip], world_pos[:, leg.knee], world_pos[:, leg.ankle],
-            world_rot[:, leg.hip], world_rot[:, leg.knee], targets[side], forward_hint,
+            world_rot[:, leg.hip], world_rot[:, leg.knee], targets[side], hinges[side],
             max_reach=max_len[side],
         )
         hip_parent = world_rot[:, parents[leg.hip]]
@@ -99,7 +100,7 @@ def max_leg_lengths(parents, poses, body) -> dict:
 
 
 def solve(parents, rot, trans, body, mover, targets, orientations, com_targets, com_fn,
-          forward_hint, tolerance: float, max_len: dict) -> dict:
+          hinges, tolerance: float, max_len: dict) -> dict:
     """Move the pelvis on every frame so the projected COM meets ``com_targets``.
 
     com_targets: (F, 2) floor points, file units. com_fn(world_pos, world_rot)
@@ -114,7 +115,7 @@ def solve(parents, rot, trans, body, mover, targets, orientations, com_targets, 
         nonlocal evaluations
         evaluations += 1
         out = pose_with_offset(parents, rot, trans, offset, body, mover, targets, orientations,
-                               max_len, forward_hint)
+                               max_len, hinges)
         com = body.ground(com_fn(out[3], out[2]))
         return out, com - com_targets
 

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..body import com as com_model
-from ..body import kinematics, quat
+from ..body import ik, kinematics, quat
 from ..body.motion import Motion
 from ..body.skeleton import find_body, foot_heading
 from ..errors import StepcliError, UsageError
@@ -187,7 +187,10 @@ def transition(a: Motion, b: Motion, body, request: Request) -> tuple:
     elif request.method == "step":
         yaw = 0.0 if request.pivot else _yaw_between(foot_heading(body, b_wrot0, b_wpos0, support, skeleton),
                                                      foot_heading(body, a_wrot, a_wpos, support, skeleton))
-        pivot, dest = b_wpos0[s_leg.ankle], a_wpos[s_leg.ankle]
+        # Floor-plane translation only: the support ankle keeps each clip's own
+        # height and rises or sinks between them (a heel lift is not a slide).
+        pivot, dest = b_wpos0[s_leg.ankle], a_wpos[s_leg.ankle].copy()
+        dest[body.up_axis] = pivot[body.up_axis]
     else:
         raise UsageError(f"--method must be 'step' or 'blend', not '{request.method}'")
     placed = place(b, body, yaw, pivot, dest)
@@ -223,9 +226,10 @@ def transition(a: Motion, b: Motion, body, request: Request) -> tuple:
     times = np.arange(frames) * a.frame_time
     mover = _mover(skeleton, body)
     forward = body.from_ground(_root_heading(body, skeleton, a_wrot, a_wpos), 0.0)
+    hinges = knee_hinges(a, b, frame_i, frame_j, body, forward)
     max_len = solve.max_leg_lengths(parents, [(a_rot, a_trans), (b_rot, b_trans)], body)
     end = _adjust_end_pose(parents, b_rot, b_trans, b_wrot, b_wpos, body, mover, support, stepping,
-                           target, forward, max_len)
+                           target, hinges, max_len)
     b_rot, b_trans = end["rotations"], end["translations"]
     b_wrot, b_wpos = pose_world(parents, b_rot, b_trans)
 
@@ -250,6 +254,7 @@ def transition(a: Motion, b: Motion, body, request: Request) -> tuple:
     com_a = com_fn(a_wpos, a_wrot)
     com_b = com_fn(b_wpos, b_wrot)
     support_pos = a_wpos[s_leg.ankle]
+    support_path = support_pos + np.outer(weights, (b_wpos[s_leg.ankle] - support_pos) * body.up)
 
     if request.method == "blend":
         rot, trans = blend.naive_blend(a_rot, a_trans, b_rot, b_trans, weights)
@@ -274,14 +279,17 @@ def transition(a: Motion, b: Motion, body, request: Request) -> tuple:
                                                      body.up_axis, body.leg_length, times)
                 com_plan = example_step.follow_com(com_plan, example, example_index, body.ground(com_a),
                                                    body.ground(com_b), times)
+        foot_plan["position"], foot_plan["detour"] = foot.detour(
+            foot_plan["position"], foot_plan["progress"], start_foot, target, support_pos, body.up_axis,
+            foot.DETOUR_LEGS * body.leg_length)
         rot, trans = blend.rooted_blend(parents, ref_rot, ref_trans, a_rot, a_trans, b_rot, b_trans,
-                                        weights, mover, s_leg.ankle, support_pos)
+                                        weights, mover, s_leg.ankle, support_path)
         blend_wrot, _ = pose_world(parents, rot, trans)
-        targets = {support: np.broadcast_to(support_pos, (frames, 3)), stepping: foot_plan["position"]}
+        targets = {support: support_path, stepping: foot_plan["position"]}
         orientations = {support: blend_wrot[:, s_leg.ankle], stepping: blend_wrot[:, f_leg.ankle]}
         tolerance = COM_TOLERANCE_M / body.metres_per_unit
         solved = solve.solve(parents, rot, trans, body, mover, targets, orientations,
-                             com_plan["position"], com_fn, forward, tolerance, max_len)
+                             com_plan["position"], com_fn, hinges, tolerance, max_len)
         rot, trans = solved["rotations"], solved["translations"]
         wrot, wpos = solved["world_rot"], solved["world_pos"]
         desired_foot, desired_com = foot_plan["position"], com_plan["position"]
@@ -329,7 +337,21 @@ def _root_heading(body, skeleton, world_rot, world_pos) -> np.ndarray:
     return -face if np.dot(face, toes) < 0 else face
 
 
-def _adjust_end_pose(parents, rot, trans, wrot, wpos, body, mover, support, stepping, target, forward,
+HINGE_WINDOW_S = 2.0  # seconds of A before I and of B after J searched for a bent knee
+
+
+def knee_hinges(a, b, frame_i, frame_j, body, forward) -> dict:
+    """Each knee's hinge axis in its hip's frame, from the poses of A before I and
+    B after J (the most bent knee there); see :func:`stepcli.body.ik.hinge_axis`."""
+    span_a = max(0, frame_i - int(round(HINGE_WINDOW_S / a.frame_time)))
+    span_b = min(b.num_frames, frame_j + int(round(HINGE_WINDOW_S / b.frame_time)) + 1)
+    rot = np.concatenate([a.rotations[span_a:frame_i + 1], b.rotations[frame_j:span_b]])
+    trans = np.concatenate([a.translations[span_a:frame_i + 1], b.translations[frame_j:span_b]])
+    fallback = np.cross(forward, -body.up)
+    return {side: ik.hinge_axis(a.skeleton.parents, rot, trans, leg, fallback) for side, leg in body.legs.items()}
+
+
+def _adjust_end_pose(parents, rot, trans, wrot, wpos, body, mover, support, stepping, target, hinges,
                      max_len):
     """B's end pose with the stepping ankle moved onto ``target``: the pelvis shifts
     half the foot's floor displacement (keeping the body between the feet), then
@@ -340,7 +362,7 @@ def _adjust_end_pose(parents, rot, trans, wrot, wpos, body, mover, support, step
         parents, rot[None], trans[None], shift[None], body, mover,
         {support: wpos[s_leg.ankle][None], stepping: target[None]},
         {support: wrot[s_leg.ankle][None], stepping: wrot[f_leg.ankle][None]},
-        max_len, forward[None],
+        max_len, hinges,
     )
     return {"rotations": out[0][0], "translations": out[1][0], "shift": shift, "lowering": float(out[4][0])}
 
