@@ -7,7 +7,9 @@ an impossible request on these clips, a diff over tolerance), 2 bad usage,
 """
 
 import os
+import signal
 import sys
+import threading
 
 import click
 
@@ -275,7 +277,31 @@ def steps_command(a, footprints, durations, step_timings, from_frame, end_path, 
 
 
 def main(argv=None) -> int:
-    """Console entry point: run the command, turn errors into one line and an exit code."""
+    """Console entry point: run the command, turn errors into one line and an exit code.
+
+    SIGTERM is handled as Ctrl-C (KeyboardInterrupt, exit 130), so a killed
+    run unwinds and its atomic writes delete their temporary files.
+    """
+    previous = _terminate_as_interrupt()
+    try:
+        return _run(argv)
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _terminate_as_interrupt():
+    """Make SIGTERM raise KeyboardInterrupt (main thread only); the old handler, or None."""
+    if threading.current_thread() is not threading.main_thread():
+        return None
+    return signal.signal(signal.SIGTERM, _raise_interrupt)
+
+
+def _raise_interrupt(signum, frame):
+    raise KeyboardInterrupt()
+
+
+def _run(argv) -> int:
     try:
         # Outside standalone mode click returns (not raises) the code of ctx.exit(n).
         code = cli.main(args=argv, prog_name="stepcli", standalone_mode=False)
