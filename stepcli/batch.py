@@ -166,7 +166,7 @@ def read_jobs(path, outdir) -> list:
         raise UsageError(f"{path}: no jobs")
     base = os.path.dirname(str(path))
     jobs = [_job(number, label, row, base, str(outdir)) for number, (label, row) in enumerate(rows, 1)]
-    _check_outputs(jobs)
+    _check_outputs(jobs, path)
     return jobs
 
 
@@ -233,8 +233,9 @@ def _job(number, label, row, base, outdir) -> Job:
                tuple(options.items()))
 
 
-def _check_outputs(jobs) -> None:
-    """Refuse two files written to one path, or a job writing over an input."""
+def _check_outputs(jobs, jobs_file) -> None:
+    """Refuse two files written to one path, or a job writing over an input
+    (its clips, joint map, or the jobs file itself)."""
     writers = {}
     for job in jobs:
         for path in filter(None, (job.output, job.report)):
@@ -244,7 +245,7 @@ def _check_outputs(jobs) -> None:
             writers[key] = job.label
     for job in jobs:
         for written in filter(None, (job.output, job.report)):
-            for source in (job.a, job.b):
+            for source in filter(None, (job.a, job.b, job.joint_map, str(jobs_file))):
                 if os.path.abspath(written) == os.path.abspath(source) or _same_file(written, source):
                     raise UsageError(f"{job.label}: {written} would overwrite the input {source}")
 
