@@ -30,6 +30,16 @@ def forward(parents: np.ndarray, rotations: np.ndarray, translations: np.ndarray
     return world_rot, world_pos
 
 
+def subtree(parents: np.ndarray, joint: int) -> np.ndarray:
+    """(J,) bool: ``joint`` and every joint below it (joints come parents first)."""
+    inside = np.zeros(len(parents), dtype=bool)
+    inside[joint] = True
+    for j, p in enumerate(parents):
+        if p >= 0 and inside[p]:
+            inside[j] = True
+    return inside
+
+
 def motion_forward(motion):
     """World rotations (F, J, 4) and positions (F, J, 3) of a Motion, file units."""
     return forward(motion.skeleton.parents, motion.rotations, motion.translations)

@@ -32,19 +32,20 @@ def leg_lengths(translations, leg) -> float:
 
 
 def pose_with_offset(parents, rot, trans, offset, body, mover, targets, orientations, max_len,
-                     hinges):
+                     hinges, base=None):
     """Apply a floor-plane pelvis offset and re-solve both legs.
 
     rot (F, J, 4), trans (F, J, 3): the blend, local. offset: (F, 2) floor-plane
     shift of the mover, file units. targets: {side: (F, 3)} ankle positions;
     orientations: {side: (F, 4)} ankle world rotations; max_len: {side: float};
     hinges: {side: (3,)} knee hinge axes in the hip frames (:func:`stepcli.body.ik.hinge_axis`).
+    base: the blend's (world_rot, world_pos), when the caller has them already.
     Returns (rot, trans, world_rot, world_pos, lowering (F,), reach_error (F,)).
     """
     up = body.up_axis
     trans = trans.copy()
     rot = rot.copy()
-    world_rot, world_pos = kinematics.forward(parents, rot, trans)
+    world_rot, world_pos = kinematics.forward(parents, rot, trans) if base is None else base
     parent = parents[mover]
     to_local = quat.inv(world_rot[:, parent]) if parent >= 0 else None
     shift = body.from_ground(offset, 0.0)
@@ -66,7 +67,8 @@ def pose_with_offset(parents, rot, trans, offset, body, mover, targets, orientat
     lowering = np.maximum(lowering, 0.0)
     shift[:, up] -= lowering
     trans[:, mover] += shift if to_local is None else quat.rotate(to_local, shift)
-    world_rot, world_pos = kinematics.forward(parents, rot, trans)
+    # Shifting the mover shifts its whole subtree rigidly: no need for another FK pass.
+    world_pos = world_pos + kinematics.subtree(parents, mover)[:, None] * shift[:, None, :]
 
     reach_error = np.zeros(len(offset))
     for side, leg in body.legs.items():
@@ -111,11 +113,13 @@ def solve(parents, rot, trans, body, mover, targets, orientations, com_targets, 
     frames = len(com_targets)
     evaluations = 0
 
+    base = kinematics.forward(parents, rot, trans)
+
     def evaluate(offset):
         nonlocal evaluations
         evaluations += 1
         out = pose_with_offset(parents, rot, trans, offset, body, mover, targets, orientations,
-                               max_len, hinges)
+                               max_len, hinges, base)
         com = body.ground(com_fn(out[3], out[2]))
         return out, com - com_targets
 
