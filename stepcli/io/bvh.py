@@ -1,10 +1,11 @@
 """BVH reading and writing, exact to the written precision.
 
-The reader is a vectorised numpy parse rather than bvhio: bvhio's hierarchy
-API rewrites rotation orders and End Sites, its flat reader loops forever on a
-``Frames:`` count larger than the motion lines and ignores surplus lines, and
-it is several times slower (``make bench``). The tests check this reader
-against bvhio on every shared capture.
+The reader is a vectorised numpy parse rather than bvhio: bvhio's flat reader
+loops forever on a ``Frames:`` count larger than the motion lines, ignores
+surplus lines and keeps no Euler angles (so no exact rewrite); its hierarchy
+reader re-expresses rest poses and is over ten times slower (``make bench``).
+The tests check this reader against bvhio on every shared capture. What the
+reader accepts, the precision contract and the error list: docs/bvh.md.
 
 The writer keeps the input's channel layout, rotation orders, End Sites and
 joint names because the :class:`~stepcli.body.motion.Skeleton` carries them.
