@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..body import com as com_model
-from ..body import kinematics
+from ..body import kinematics, quat
 from ..body.sampling import sample
 from .com_path import point_at_distance
 
@@ -73,23 +73,53 @@ def matched_joints(skeleton, example_skeleton) -> dict:
     return out
 
 
-def reference(example: ExampleUse, skeleton, end_rot, end_trans, index) -> tuple:
+def reference(example: ExampleUse, skeleton, end_rot, end_trans, index, start_rot=None) -> tuple:
     """The blend's reference motion on our skeleton: the example's local joint
     rotations where joints match, B's end pose elsewhere.
+
+    The example is first turned about the up axis onto our heading: its root's
+    twist about up on its last sample onto ``end_rot``'s root, and, given A's
+    local rotations ``start_rot`` (J, 4), from its first sample onto A's root,
+    easing from one turn to the other over the frames.
 
     Returns (rotations (F, J, 4), translations (F, J, 3), matched joint names).
     """
     rot_e, trans_e = sample(example.motion, index)
     frames = len(index)
+    matched = matched_joints(skeleton, example.motion.skeleton)
+    # The example's world is not ours: turn it about the up axis so its root faces
+    # as our end pose's root does. The blend's end corrections multiply on the
+    # right, so the reference's own world-frame changes (the root's, and the
+    # support ankle's world rotation rooted_blend follows) keep the example's
+    # heading; unturned, an example facing 90 degrees away turns its pitch into roll.
+    for j in np.flatnonzero(skeleton.parents < 0):
+        k = matched.get(int(j))
+        if k is None or example.motion.skeleton.parents[k] >= 0:
+            continue
+        yaw = _twist(quat.mul(end_rot[j], quat.inv(rot_e[-1, k])), example.body.up)
+        if start_rot is not None:
+            first = _twist(quat.mul(start_rot[j], quat.inv(rot_e[0, k])), example.body.up)
+            u = np.linspace(0.0, 1.0, frames) if frames > 1 else np.ones(1)
+            w = u * u * (3.0 - 2.0 * u)
+            yaw = quat.slerp(np.broadcast_to(first, (frames, 4)), np.broadcast_to(yaw, (frames, 4)), w)
+        rot_e[:, k] = quat.mul(yaw, rot_e[:, k])
+        trans_e[:, k] = quat.rotate(yaw, trans_e[:, k])
     rot = np.array(np.broadcast_to(end_rot, (frames,) + end_rot.shape))
     trans = np.array(np.broadcast_to(end_trans, (frames,) + end_trans.shape))
-    matched = matched_joints(skeleton, example.motion.skeleton)
     if matched:
         ours, theirs = list(matched), list(matched.values())
         rot[:, ours] = rot_e[:, theirs]
         if skeleton.signature() == example.motion.skeleton.signature():
             trans = trans_e
     return rot, trans, [skeleton.names[j] for j in matched]
+
+
+def _twist(q, axis) -> np.ndarray:
+    """The rotation about unit ``axis`` (3,) in unit quaternion ``q`` (4,) (x, y, z, w):
+    its swing-twist decomposition's twist."""
+    twist = np.concatenate([(q[:3] @ axis) * axis, q[3:]])
+    norm = np.linalg.norm(twist)
+    return quat.IDENTITY.copy() if norm < 1e-12 else twist / norm
 
 
 def foot_profile(example: ExampleUse, index) -> tuple:
