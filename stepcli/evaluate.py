@@ -370,21 +370,31 @@ def subject_of(path) -> int | None:
     return int(m.group(1)) if m else None
 
 
-def _example_skeleton(db, name):
-    """The chosen example's skeleton, as the pipeline reads it."""
-    return database.example_motion(db, database.find(db, name)).skeleton
+def example_activity_mm(motion, body) -> float:
+    """How far a clip moves away from the naive blend of its own first and last
+    frames: mean joint position distance, mm (what an example adds to the blend)."""
+    w = blend.ease(np.linspace(0.0, 1.0, motion.num_frames))
+    rot, trans = blend.naive_blend(*_pose(motion, 0), *_pose(motion, motion.num_frames - 1), w)
+    _, pos = kinematics.forward(motion.skeleton.parents, rot, trans)
+    _, captured = kinematics.motion_forward(motion)
+    return _mm(np.mean(np.linalg.norm(pos - captured, axis=-1)), body)
 
 
 def loso_case(clip: Clip, cut, db, label: str, method: str, model, use_db: bool, timing: str) -> dict:
     """One same-take cut for one LOSO method, with what the chosen example was."""
     row = same_take_case(clip, cut, method, model, db=db if use_db else None, timing=timing)
     row["method"] = label
+    row["cut"] = cut.frame_i
     ex = row.pop("example")
     if use_db and ex is not None:
         row["example_name"] = ex["name"]
         row["example_distance_legs"] = float(ex["distance_leg_lengths"])
         row["example_same_signature"] = bool(ex["same_skeleton"])
-        row["example_same_bones"] = same_skeleton(clip.motion.skeleton, _example_skeleton(db, ex["name"]))
+        db = api.load_database(db)
+        chosen = database.find(db, ex["name"])
+        motion = database.example_motion(db, chosen)
+        row["example_same_bones"] = same_skeleton(clip.motion.skeleton, motion.skeleton)
+        row["example_activity_mm"] = example_activity_mm(motion, find_body(motion, units=chosen.metres_per_unit))
         row["example_source"] = ex["source"].replace(os.sep, "/").split("/")[-2] + "/" + os.path.basename(ex["source"])
     return row
 
@@ -491,6 +501,18 @@ def loso_markdown(result: dict) -> str:
               f"same skeleton (joint names and hierarchy) {same_sig} of {n}, same bone lengths "
               f"(within 1%) {same_bones} of {n}; from LAFAN1 {lafan} of {n}; "
               f"{len(set(r['example_name'] for r in db_rows))} distinct examples.", ""]
+    nodb = {(r["source"], r["cut"]): r for r in by["no db fitted, captured timing"]}
+    blend_rows = {(r["source"], r["cut"]): r for r in by["blend"]}
+    excess = [r["joint_mpe_mm"] - nodb[(r["source"], r["cut"])]["joint_mpe_mm"] for r in db_rows]
+    own = [blend_rows[(r["source"], r["cut"])]["joint_mpe_mm"] for r in db_rows]
+    act = [r["example_activity_mm"] for r in db_rows]
+    if len(db_rows) > 2:
+        corr = lambda x: float(np.corrcoef(x, excess)[0, 1])  # noqa: E731
+        lines += ["Why the joints are off (per cut, db fitted minus no db with captured timing, mean joint position "
+                  f"error): {_stats(excess)} mm (median / 90th pct / max). The chosen example's own motion away from "
+                  f"the blend of its end poses (its activity) is {_stats(act)} mm, the captured cut's {_stats(own)} mm; "
+                  f"correlation of the excess with the example's activity {corr(act):.2f}, with the example's "
+                  f"distance {corr([r['example_distance_legs'] for r in db_rows]):.2f}.", ""]
     lines += ["Per held-out subject (medians; foot = stepping-foot path RMSE, joints = mean joint position error, mm):",
               "", "| held out | cuts | example distance, legs | foot: db fitted / no db (captured t) / blend "
               "| joints: db fitted / db captured t / no db (captured t) / no db (estimated t) / blend |",
