@@ -271,7 +271,8 @@ def transition(a: Motion, b: Motion, body, request: Request) -> tuple:
             ref_rot = np.broadcast_to(b_rot, (frames,) + b_rot.shape)
             ref_trans = np.broadcast_to(b_trans, (frames,) + b_trans.shape)
         else:
-            ref_rot, ref_trans, matched = example_step.reference(example, skeleton, b_rot, b_trans, example_index)
+            ref_rot, ref_trans, matched = example_step.reference(example, skeleton, b_rot, b_trans, example_index,
+                                                                 start_rot=a_rot)
             example_info = {**example.info, "joints_from_example": len(matched),
                             "profiles_from_example": model.name != "paper"}
             if model.name != "paper":  # the paper keeps its idealised models with examples too
