@@ -4,6 +4,7 @@
 Jobs: the three CMU pairs of examples/ repeated to JOBS transitions (each
 output its own file). Wall-clock seconds of whole commands, start-up
 included, since that is what a pipeline pays; batch with 1 and 2 workers.
+Run with ``python -m bench batch``.
 """
 
 import subprocess
@@ -39,18 +40,11 @@ def run() -> list:
         jobs = _jobs(folder)
         (folder / "single").mkdir()
         one_by_one = _timed([["transition", str(a), str(b), "-o", str(folder / "single" / o)] for a, b, o in jobs])
-        rows = []
+        baseline = f"{len(jobs)} x stepcli transition, one by one"
+        rows = [{"name": baseline, "seconds": one_by_one}]
         for workers in (1, 2):
             seconds = _timed([["batch", str(folder / "jobs.csv"), "-o", str(folder / f"j{workers}"),
                                "-j", str(workers), "--quiet"]])
             rows.append({"name": f"batch {len(jobs)} CMU transitions -j {workers}", "seconds": seconds,
-                         "baseline": one_by_one})
-        rows.append({"name": f"{len(jobs)} x stepcli transition, one by one", "seconds": one_by_one,
-                     "baseline": one_by_one})
+                         "baseline": baseline})
     return rows
-
-
-if __name__ == "__main__":
-    for row in run():
-        print(f"{row['name']:45s} {row['seconds']:8.2f} s  (baseline {row['baseline']:.2f} s, "
-              f"x{row['baseline'] / row['seconds']:.2f})")

@@ -261,12 +261,15 @@ def _same_file(a, b) -> bool:
 
 class Stopped(BaseException):
     """Raised inside a worker's job on SIGTERM, so the job unwinds and its
-    atomic writes delete their temporary files."""
+    atomic writes delete their temporary files; the worker then exits."""
+
+
+STOP_WAIT_S = 10.0  # how long a stopped worker may take to unwind before it is killed
 
 
 _clips = {}      # real path -> Motion, per worker process
 _bodies = {}     # (real path, joint map, up, units) -> Body
-_state = {"stopping": False, "in_job": False}
+_state = {"in_job": False}
 
 
 def _init_worker() -> None:
@@ -283,10 +286,11 @@ def clear_cache() -> None:
 
 
 def _on_sigterm(signum, frame):
-    _state["stopping"] = True
     if _state["in_job"]:
         raise Stopped()
-    os._exit(128 + signum)  # idle between jobs: nothing open, nothing to clean
+    # Idle (perhaps inside the pool's queue, holding its lock): nothing of ours
+    # is open; exit without touching the queue.
+    os._exit(128 + signum)
 
 
 def _clip(path):
@@ -305,8 +309,6 @@ def _body(path, joint_map, up, units):
 
 def run_job(job: Job) -> Outcome:
     """Do one job in this process (clips from the cache); errors become the Outcome's line."""
-    if _state["stopping"]:
-        raise Stopped()
     _state["in_job"] = True
     try:
         body = _body(job.a, job.joint_map, job.up, job.units)
@@ -320,6 +322,11 @@ def run_job(job: Job) -> Outcome:
         return Outcome(job.number, error=str(e))
     except Exception as e:  # noqa: BLE001 -- one bad job must not stop the batch
         return Outcome(job.number, error=f"internal error: {type(e).__name__}: {e}")
+    except Stopped:
+        # Unwound: the atomic writes have deleted their temporary files. Exit
+        # now rather than go back to the pool's queue, which the parent is
+        # tearing down (a worker waiting there could block the others).
+        os._exit(128 + signal.SIGTERM)
     finally:
         _state["in_job"] = False
     metres = rep["units"]["metres_per_unit"]
@@ -359,7 +366,9 @@ def run(jobs: list, workers: int | None = None, quiet: bool = False, say=None) -
             os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
     start = time.perf_counter()
     outcomes = {}
+    previous_int = signal.getsignal(signal.SIGINT)
     previous_term = signal.signal(signal.SIGTERM, _raise_interrupt)
+    others = set(multiprocessing.active_children())  # the caller's children, not ours to stop
     pool = ProcessPoolExecutor(max_workers=workers, initializer=_init_worker,
                                mp_context=multiprocessing.get_context("fork"))
     bar = tqdm(total=len(jobs), unit="job", file=sys.stderr, disable=quiet or not sys.stderr.isatty())
@@ -374,14 +383,14 @@ def run(jobs: list, workers: int | None = None, quiet: bool = False, say=None) -
             bar.update()
     except BaseException:
         signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C must not cut the clean-up short
-        _stop(pool, jobs)
+        _stop(pool, [p for p in multiprocessing.active_children() if p not in others], jobs)
         raise
     else:
         pool.shutdown()
     finally:
         bar.close()
         signal.signal(signal.SIGTERM, previous_term)
-        signal.signal(signal.SIGINT, signal.default_int_handler)
+        signal.signal(signal.SIGINT, previous_int)
     return Result(jobs, outcomes, time.perf_counter() - start)
 
 
@@ -389,14 +398,16 @@ def _raise_interrupt(signum, frame):
     raise KeyboardInterrupt()
 
 
-def _stop(pool, jobs) -> None:
-    """Cancel what has not started, stop what has, and delete temporary files."""
-    workers = multiprocessing.active_children()
+def _stop(pool, workers, jobs) -> None:
+    """Cancel what has not started, stop the ``workers`` processes, and delete temporary files."""
     pool.shutdown(wait=False, cancel_futures=True)
     for process in workers:
         process.terminate()
     for process in workers:
-        process.join()
+        process.join(STOP_WAIT_S)
+        if process.is_alive():
+            process.kill()  # its temporary file, if any, is swept below
+            process.join()
     pool.shutdown(wait=True)
     for job in jobs:
         for path in filter(None, (job.output, job.report)):

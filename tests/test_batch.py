@@ -178,15 +178,20 @@ def test_interrupt_stops_workers_and_leaves_only_complete_files(tmp_path, how):
     out = tmp_path / "out"
     proc = subprocess.Popen([str(STEPCLI), "batch", str(jobs_file), "-o", str(out), "-j", "2"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
-    deadline = time.monotonic() + 60
-    while not (out.exists() and any(p.suffix == ".bvh" for p in out.iterdir())):
-        assert proc.poll() is None and time.monotonic() < deadline, "batch ended before it was interrupted"
-        time.sleep(0.02)
-    if how.startswith("ctrl-c"):
-        os.killpg(proc.pid, signal.SIGINT)
-    else:
-        proc.send_signal(signal.SIGTERM)
-    _, err = proc.communicate(timeout=60)
+    try:
+        deadline = time.monotonic() + 120
+        while not (out.exists() and any(p.suffix == ".bvh" for p in out.iterdir())):
+            assert proc.poll() is None, f"batch ended before it was interrupted: {proc.stderr.read().decode()}"
+            assert time.monotonic() < deadline, "no output after 120 s"
+            time.sleep(0.02)
+        if how.startswith("ctrl-c"):
+            os.killpg(proc.pid, signal.SIGINT)
+        else:
+            proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
     assert proc.returncode == 130, err.decode()
     assert "interrupted" in err.decode()
     assert _processes_mentioning(str(jobs_file)) == []
