@@ -1,0 +1,274 @@
+"""Output safety: stepcli never leaves a partial file and never writes over its inputs.
+
+* Every file goes through temp-file-then-rename (stepcli/io/atomic.py). A
+  ``stepcli transition`` or ``stepcli batch`` process killed by SIGINT or
+  SIGTERM at random moments leaves only complete files (byte-identical to an
+  uninterrupted run's) and no ``.tmp`` file; a signal that lands while a file
+  is being written (made certain by slowing the rename) removes the
+  temporary file too.
+* ``-o``, ``--report``, ``--plot`` (transition), OUT (convert) and a batch
+  job's output/report may not be an input file (also through a symlink or
+  hard link) nor each other; the refusal is a usage error (exit 2) before any
+  work, and the inputs stay byte for byte as they were.
+
+Inputs are the shipped CMU clips in examples/clips, so nothing here skips.
+``make fuzz`` (``STEPCLI_FUZZ_EXAMPLES``) raises the number of random kill moments.
+"""
+
+import hashlib
+import json
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from collections import Counter
+from pathlib import Path
+
+import pytest
+
+from stepcli import io
+from stepcli.cli import main
+
+from .conftest import ROOT
+
+CLIPS = ROOT / "examples" / "clips"
+STEPCLI = Path(sys.executable).with_name("stepcli")
+LONG_RUN = "STEPCLI_FUZZ_EXAMPLES" in os.environ
+KILLS = max(2, int(os.environ.get("STEPCLI_FUZZ_EXAMPLES", "0")) // 10) if LONG_RUN else 2
+A, B = str(CLIPS / "131_01_end.bvh"), str(CLIPS / "131_02_start.bvh")
+PAIRS = [("131_01_end", "131_02_start"), ("131_02_end", "131_03_start"), ("131_03_end", "131_01_start")]
+needs_script = pytest.mark.skipif(not STEPCLI.exists(), reason="needs the installed stepcli script")
+
+
+def digest(path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def transition_argv(out: Path) -> list:
+    # --no-db: a short, fixed job; a long clip (concat) so the write takes a moment.
+    return ["transition", A, B, "-o", str(out / "t.bvh"), "--report", str(out / "t.json"), "--no-db",
+            "--concat", "--duration", "1.0"]
+
+
+def batch_jobs(folder: Path, repeat: int) -> Path:
+    rows = ["a,b,output,report,no_db"] + [
+        f"{CLIPS / a}.bvh,{CLIPS / b}.bvh,{a}--{b}.{i}.bvh,{a}--{b}.{i}.json,true"
+        for i in range(repeat) for a, b in PAIRS]
+    path = folder / "jobs.csv"
+    path.write_text("\n".join(rows) + "\n")
+    return path
+
+
+def run_quiet(argv, **kw):
+    return subprocess.run([str(STEPCLI), *argv], capture_output=True, timeout=300, **kw)
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    """Uninterrupted runs: {file name: sha256} for the transition and the batch, and their wall times."""
+    out = tmp_path_factory.mktemp("reference")
+    (out / "t").mkdir()
+    start = time.monotonic()
+    assert run_quiet(transition_argv(out / "t")).returncode == 0
+    t_seconds = time.monotonic() - start
+    jobs = batch_jobs(out, repeat=4)
+    start = time.monotonic()
+    assert run_quiet(["batch", str(jobs), "-o", str(out / "b"), "-j", "2", "--quiet"]).returncode == 0
+    b_seconds = time.monotonic() - start
+    return {
+        "transition": {p.name: digest(p) for p in (out / "t").iterdir()}, "transition_seconds": t_seconds,
+        "batch": {p.name: digest(p) for p in (out / "b").iterdir()}, "batch_seconds": b_seconds,
+        "jobs": jobs,
+    }
+
+
+def check_only_complete(folder: Path, expected: dict) -> int:
+    """Every file in ``folder`` is one the uninterrupted run wrote, byte for byte; returns how many."""
+    names = sorted(p.name for p in folder.iterdir()) if folder.exists() else []
+    assert not [n for n in names if n.endswith(".tmp") or n.startswith(".")], names
+    for name in names:
+        assert name in expected, f"unexpected file {name}"
+        assert digest(folder / name) == expected[name], f"{name} differs from the uninterrupted run's"
+    return len(names)
+
+
+def startup_interrupt(err: str) -> bool:
+    """Whether stderr is Python's own report of a Ctrl-C while the script was still
+    importing stepcli (before main() runs; nothing is written then). An open
+    cosmetic issue: the console script's import is outside stepcli's handler."""
+    lines = err.strip().splitlines()
+    return (bool(lines) and lines[0] == "Traceback (most recent call last):" and lines[-1] == "KeyboardInterrupt"
+            and not any(f", in {name}" in err for name in ("main", "_run", "entry")))
+
+
+def check_exit(done, how, counts) -> None:
+    """A killed run ends finished (0), interrupted (130, one line) or, killed while
+    still importing, by Python's default handling; never an internal error."""
+    err = done.stderr.decode()
+    if done.returncode == 0:
+        counts["finished"] += 1
+    elif done.returncode == 130 and err.strip().splitlines()[-1:] == ["stepcli: interrupted"]:
+        assert "internal error" not in err and "Traceback" not in err, err
+        counts["interrupted"] += 1
+    elif how == signal.SIGINT and startup_interrupt(err) or how == signal.SIGTERM and done.returncode == -how:
+        counts["killed while starting"] += 1
+    else:
+        raise AssertionError(f"exit {done.returncode}: {err}")
+
+
+def interrupt(argv, seconds: float, how: int) -> subprocess.CompletedProcess:
+    """Start stepcli, send signal ``how`` after ``seconds``, wait for it to end."""
+    proc = subprocess.Popen([str(STEPCLI), *argv], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            start_new_session=True)
+    time.sleep(seconds)
+    if proc.poll() is None:
+        if how == signal.SIGINT:
+            os.killpg(proc.pid, signal.SIGINT)  # as Ctrl-C in a terminal: the whole group
+        else:
+            proc.send_signal(signal.SIGTERM)  # as kill(1) or a make job being stopped
+    out, err = proc.communicate(timeout=120)
+    return subprocess.CompletedProcess(proc.args, proc.returncode, out, err)
+
+
+SIGNALS = [pytest.param(signal.SIGINT, id="SIGINT"), pytest.param(signal.SIGTERM, id="SIGTERM")]
+
+
+@needs_script
+@pytest.mark.parametrize("how", SIGNALS)
+def test_transition_killed_at_random_moments_leaves_only_complete_files(tmp_path, reference, how):
+    rng = random.Random(f"transition-{how}")
+    counts = Counter()
+    for k in range(KILLS):
+        out = tmp_path / f"run{k}"
+        out.mkdir()
+        done = interrupt(transition_argv(out), rng.uniform(0.0, 1.1 * reference["transition_seconds"]), how)
+        check_exit(done, how, counts)
+        written = check_only_complete(out, reference["transition"])
+        if done.returncode == 0:
+            assert written == 2
+    print(f"\ntransition {how.name}: {dict(counts)}")
+
+
+@needs_script
+@pytest.mark.parametrize("how", SIGNALS)
+def test_batch_killed_at_random_moments_leaves_only_complete_files(tmp_path, reference, how):
+    rng = random.Random(f"batch-{how}")
+    counts = Counter()
+    for k in range(KILLS):
+        out = tmp_path / f"run{k}"
+        argv = ["batch", str(reference["jobs"]), "-o", str(out), "-j", "2", "--quiet"]
+        done = interrupt(argv, rng.uniform(0.0, 1.1 * reference["batch_seconds"]), how)
+        check_exit(done, how, counts)
+        written = check_only_complete(out, reference["batch"])
+        counts["files kept"] += written
+        if done.returncode == 0:
+            assert written == len(reference["batch"])
+    print(f"\nbatch {how.name}: {dict(counts)}")
+
+
+# A stepcli whose renames take 3 s, so the signal surely lands while a temporary file exists.
+SLOW_RENAME = """
+import os, sys, time
+real = os.replace
+def slow(src, dst):
+    time.sleep(3)
+    real(src, dst)
+os.replace = slow
+from stepcli.cli import main
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+@pytest.mark.parametrize("how", SIGNALS)
+def test_signal_while_a_file_is_being_written_removes_the_temporary_file(tmp_path, how):
+    out = tmp_path / "out"
+    out.mkdir()
+    proc = subprocess.Popen([sys.executable, "-c", SLOW_RENAME, *transition_argv(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+    deadline = time.monotonic() + 120
+    while not any(p.name.endswith(".tmp") for p in out.iterdir()):
+        assert proc.poll() is None and time.monotonic() < deadline, proc.stderr.read().decode()
+        time.sleep(0.01)
+    os.killpg(proc.pid, how) if how == signal.SIGINT else proc.send_signal(how)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err.decode()
+    assert err.decode().strip().splitlines()[-1] == "stepcli: interrupted"
+    assert list(out.iterdir()) == []
+
+
+# ---------------------------------------------------------------- never over an input
+
+@pytest.fixture
+def inputs(tmp_path):
+    """Copies of two clips in a temp folder, a symlink and a hard link to A; returns (folder, digests)."""
+    for name, source in (("a.bvh", A), ("b.bvh", B)):
+        (tmp_path / name).write_bytes(Path(source).read_bytes())
+    (tmp_path / "link.bvh").symlink_to(tmp_path / "a.bvh")
+    os.link(tmp_path / "b.bvh", tmp_path / "hard.bvh")
+    (tmp_path / "map.json").write_text("{}")
+    return tmp_path, {n: digest(tmp_path / n) for n in ("a.bvh", "b.bvh", "map.json")}
+
+
+def _refused(capsys, argv, words):
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and err.startswith("stepcli: error: ") and words in err, err
+
+
+TRANSITION_OVERWRITES = [
+    (["-o", "a.bvh"], "-o a.bvh would overwrite the input"),
+    (["-o", "b.bvh"], "-o b.bvh would overwrite the input"),
+    (["-o", "link.bvh"], "would overwrite the input"),
+    (["-o", "hard.bvh"], "would overwrite the input"),
+    (["-o", "out.bvh", "--report", "b.bvh"], "--report b.bvh would overwrite the input"),
+    (["-o", "out.bvh", "--report", "a.bvh"], "--report a.bvh would overwrite the input"),
+    (["-o", "out.bvh", "--report", "out.bvh"], "--report out.bvh is the file -o out.bvh writes too"),
+    (["-o", "out.bvh", "--plot", "a.bvh"], "--plot a.bvh would overwrite the input"),
+    (["-o", "out.bvh", "--plot", "out.bvh"], "is the file -o out.bvh writes too"),
+    (["-o", "out.bvh", "--report", "r.json", "--plot", "r.json"], "is the file --report r.json writes too"),
+    (["-o", "map.json", "--joint-map", "map.json"], "-o map.json would overwrite the input"),
+]
+
+
+@pytest.mark.parametrize("extra,words", TRANSITION_OVERWRITES, ids=[" ".join(c[0]) for c in TRANSITION_OVERWRITES])
+def test_transition_refuses_to_write_over_an_input(inputs, capsys, monkeypatch, extra, words):
+    folder, before = inputs
+    monkeypatch.chdir(folder)
+    _refused(capsys, ["transition", "a.bvh", "b.bvh", "--no-db", *extra], words)
+    assert {n: digest(folder / n) for n in before} == before
+    assert not (folder / "out.bvh").exists() and not (folder / "r.json").exists()
+
+
+@pytest.mark.parametrize("dst", ["a.bvh", "./a.bvh", "link.bvh"])
+def test_convert_refuses_to_write_over_its_input(inputs, capsys, monkeypatch, dst):
+    folder, before = inputs
+    monkeypatch.chdir(folder)
+    _refused(capsys, ["convert", "a.bvh", dst, "--frames", "0:3"], f"OUT {dst} would overwrite the input a.bvh")
+    assert {n: digest(folder / n) for n in before} == before
+    assert (folder / "link.bvh").is_symlink()
+
+
+@pytest.mark.parametrize("output,report", [("a.bvh", None), ("x.bvh", "b.bvh"), ("link.bvh", None),
+                                           ("hard.bvh", None), ("x.bvh", "x.bvh")])
+def test_batch_refuses_jobs_writing_over_an_input(inputs, capsys, output, report):
+    folder, before = inputs
+    row = {"a": "a.bvh", "b": "b.bvh", "output": output, "no_db": "true", **({"report": report} if report else {})}
+    jobs = folder / "jobs.csv"
+    jobs.write_text(",".join(row) + "\n" + ",".join(row.values()) + "\n")
+    assert main(["batch", str(jobs), "-o", str(folder), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and err.startswith("stepcli: error: "), err
+    assert {n: digest(folder / n) for n in before} == before
+    assert not (folder / "x.bvh").exists()
+
+
+def test_batch_refuses_a_job_writing_over_the_jobs_file(tmp_path, capsys):
+    jobs = tmp_path / "jobs.json"
+    text = json.dumps([{"a": A, "b": B, "output": "x.bvh", "report": "jobs.json", "no_db": True}])
+    jobs.write_text(text)
+    assert main(["batch", str(jobs), "-o", str(tmp_path), "--quiet"]) == 2
+    assert "would overwrite" in capsys.readouterr().err
+    assert jobs.read_text() == text
+    assert not (tmp_path / "x.bvh").exists()
