@@ -3,7 +3,7 @@
 The paper enriches each synthesised step with the nearest example from its
 step database. The example gives:
 - its timing t0..t3 (lift-off, landing), time-warped uniformly to the
-  requested duration;
+  requested duration (or piecewise onto given lift-off and landing times);
 - its joint motion, as the blend's reference (so the upper body moves as in
   the recording); the blend corrects it by its errors to A's and B's poses at
   the two ends, so the example's own placement and rest pose cancel out;
@@ -45,15 +45,17 @@ class ExampleUse:
     info: dict
 
 
-def warp(example: ExampleUse, duration: float, times: np.ndarray) -> tuple:
+def warp(example: ExampleUse, duration: float, times: np.ndarray, timings=None) -> tuple:
     """(our timings t0..t3, example frame index (F,) for each of our ``times``).
 
-    The example's t0..t3 map linearly onto [0, duration].
+    Without ``timings``, the example's t0..t3 scale uniformly onto [0, duration].
+    With given (t0, t1, t2, t3), the warp is piecewise linear so the example's
+    lift-off and landing fall on the given ones.
     """
-    t0, t1, t2, t3 = example.timings
-    scale = duration / (t3 - t0)
-    ours = (0.0, (t1 - t0) * scale, (t2 - t0) * scale, duration)
-    index = (t0 + times / scale) / example.motion.frame_time
+    e0, e1, e2, e3 = example.timings
+    scale = duration / (e3 - e0)
+    ours = (0.0, (e1 - e0) * scale, (e2 - e0) * scale, duration) if timings is None else tuple(timings)
+    index = np.interp(times, ours, (e0, e1, e2, e3)) / example.motion.frame_time
     return ours, index
 
 

@@ -9,7 +9,7 @@ normalises time by the swing instead (x = 0 at lift-off, 1 at landing) and is
 skewed (an early and a late width), because captured ankles start moving
 before contact detection sees them leave the floor and stop sharply at
 landing: its tails run on over the whole transition rather than being cut at
-lift-off and landing. A floor (a fraction of the peak, inside 0 <= x <= 1)
+lift-off and landing, eased to rest at the first and last frame (:func:`taper`). A floor (a fraction of the peak, inside 0 <= x <= 1)
 is kept for the shape the fit may ask for. Both models lift the ankle by a
 clearance bump so the foot never scrapes the floor.
 Positions are world coordinates in file units, times in seconds.
@@ -76,6 +76,23 @@ def lift_height(distance: float, model, leg_length: float) -> float:
     return (model.clearance[0] + model.clearance[1] * distance / leg_length) * leg_length
 
 
+def taper(times, model, duration: float, timings) -> np.ndarray:
+    """(F,) weight on the speed that brings the swing-window bell's tails to rest.
+
+    The fitted bell's tails run past lift-off and landing, but A and B stand
+    still: the speed eases in (smoothstep) from the first frame to lift-off
+    and out from landing to the last frame, and is untouched in between. The
+    paper's bell spans the whole transition and keeps its exact shape (1).
+    """
+    t = np.asarray(times, float)
+    if model.foot_window != "swing":
+        return np.ones_like(t)
+    t1, t2 = float(timings[1]), float(timings[2])
+    rise = np.clip(t / max(t1, 1e-9), 0.0, 1.0) if t1 > 0 else np.ones_like(t)
+    fall = np.clip((duration - t) / max(duration - t2, 1e-9), 0.0, 1.0) if duration > t2 else np.ones_like(t)
+    return rise * rise * (3 - 2 * rise) * fall * fall * (3 - 2 * fall)
+
+
 def plan(start: np.ndarray, target: np.ndarray, times: np.ndarray, model, duration, timings,
          up_axis: int, leg_length: float) -> dict:
     """The stepping ankle's desired trajectory.
@@ -86,8 +103,11 @@ def plan(start: np.ndarray, target: np.ndarray, times: np.ndarray, model, durati
     "progress": (F,), "amplitude": a (file units/s), "window": (begin, end) s,
     "clearance": peak lift in file units, "distance": ground distance}.
     """
-    x, lo, hi, span = normalise(times, model, duration, timings)
-    s = progress(x, model, lo, hi)
+    grid = np.linspace(0.0, float(duration), GRID)
+    _, lo, hi, span = normalise(grid, model, duration, timings)
+    shape = bell(normalise(grid, model, duration, timings)[0], model) * taper(grid, model, duration, timings)
+    cum = np.concatenate([[0.0], np.cumsum(0.5 * (shape[1:] + shape[:-1]) * np.diff(grid))])
+    s = np.interp(times, grid, cum / cum[-1])
     chord = target - start
     ground = chord.copy()
     ground[up_axis] = 0.0
@@ -95,10 +115,11 @@ def plan(start: np.ndarray, target: np.ndarray, times: np.ndarray, model, durati
     lift = lift_height(distance, model, leg_length)
     position = start + s[:, None] * chord
     position[:, up_axis] += lift * 4.0 * s * (1.0 - s)
-    amplitude = float(np.linalg.norm(chord)) / (bell_area(model, lo, hi) * span)
+    amplitude = float(np.linalg.norm(chord)) / cum[-1]
+    x = normalise(times, model, duration, timings)[0]
     return {
         "position": position,
-        "speed": amplitude * bell(x, model),
+        "speed": amplitude * bell(x, model) * taper(times, model, duration, timings),
         "progress": s,
         "amplitude": amplitude,
         "window": window(model, duration, timings),

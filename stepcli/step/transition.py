@@ -234,17 +234,15 @@ def transition(a: Motion, b: Motion, body, request: Request) -> tuple:
     b_wrot, b_wpos = pose_world(parents, b_rot, b_trans)
 
     step_distance = float(np.linalg.norm(body.ground(target - start_foot)))
-    example_index = None
     if request.timings:
         timings, timing_source = (0.0, *request.timings, duration), "given"
     elif example is not None:
-        timings, example_index = example_step.warp(example, duration, times)
+        timings = example_step.warp(example, duration, times)[0]
         timing_source = f"example {example.info.get('name')}, time-warped to {duration:.4g} s"
     else:
         timings = estimate_timings(model, duration, step_distance, body.leg_length)
         timing_source = "estimated"
-    if example is not None and example_index is None:
-        _, example_index = example_step.warp(example, duration, times)
+    example_index = None if example is None else example_step.warp(example, duration, times, timings)[1]
     timings = tuple(float(t) for t in np.clip(timings, 0.0, duration))
     weights = blend.ease(times / duration)
     example_info = None
