@@ -112,13 +112,22 @@ def transition_files(a_path, b_path, output, report_path=None, *, joint_map=None
     a = io.load(a_path)
     b = io.load(b_path)
     body = body_of(a, joint_map, up, units)
-    inputs = {"a": str(a_path), "b": str(b_path),
-              **{k: _jsonable(v) for k, v in options.items() if k != "include_timing"}}
-    motion, rep = transition(a, b, body=body, inputs=inputs, **options)
+    motion, rep = transition(a, b, body=body, inputs=recorded_inputs(a_path, b_path, options), **options)
+    save_transition(motion, rep, output, report_path, body)
+    return rep
+
+
+def recorded_inputs(a_path, b_path, options: dict) -> dict:
+    """The report's ``inputs``: the clips' paths as given and the options (not --timings)."""
+    return {"a": str(a_path), "b": str(b_path),
+            **{k: _jsonable(v) for k, v in options.items() if k != "include_timing"}}
+
+
+def save_transition(motion, rep: dict, output, report_path, body) -> None:
+    """Write a transition's clip (labelled with the body's unit) and, if asked, its report; atomically."""
     io.save(motion, output, metres_per_unit=body.metres_per_unit)
     if report_path is not None:
         report.write(rep, report_path)
-    return rep
 
 
 def check_writes(inputs: dict, outputs: dict) -> None:

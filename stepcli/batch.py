@@ -32,7 +32,7 @@ from dataclasses import dataclass
 
 from tqdm import tqdm
 
-from . import api, io, report
+from . import api, io
 from .errors import StepcliError, UsageError
 
 REQUIRED = ("a", "b", "output")
@@ -134,11 +134,6 @@ class Job:
     up: str | None
     units: str | None
     options: tuple
-
-    def inputs(self) -> dict:
-        """The report's "inputs", as ``stepcli transition`` records them."""
-        return {"a": self.a, "b": self.b,
-                **{k: list(v) if isinstance(v, tuple) else v for k, v in self.options}}
 
 
 @dataclass
@@ -312,12 +307,10 @@ def run_job(job: Job) -> Outcome:
     _state["in_job"] = True
     try:
         body = _body(job.a, job.joint_map, job.up, job.units)
-        motion, rep = api.transition(_clip(job.a), _clip(job.b), body=body, inputs=job.inputs(),
-                                     **dict(job.options))
-        # As api.transition_files, which reads its clips itself and so cannot use the cache.
-        io.save(motion, job.output, metres_per_unit=body.metres_per_unit)
-        if job.report is not None:
-            report.write(rep, job.report)
+        options = dict(job.options)
+        motion, rep = api.transition(_clip(job.a), _clip(job.b), body=body,
+                                     inputs=api.recorded_inputs(job.a, job.b, options), **options)
+        api.save_transition(motion, rep, job.output, job.report, body)
     except StepcliError as e:
         return Outcome(job.number, error=str(e))
     except Exception as e:  # noqa: BLE001 -- one bad job must not stop the batch
