@@ -501,11 +501,18 @@ def select(db: Database, side: str, relative_target: np.ndarray, signature: str 
 
 def example_motion(db: Database, example: Example):
     """The example's clip as a Motion: its BVH in the database folder, mirrored
-    left/right for a mirrored example (whose file is its original's)."""
-    motion = io.load(os.path.join(db.path, example.file))
-    if not example.mirrored:
-        return motion
-    return mirror_motion(motion, find_body(motion, units=example.metres_per_unit))
+    left/right for a mirrored example (whose file is its original's). Read once
+    per process (a batch worker reuses it for every job)."""
+    key = (os.path.abspath(db.path), example.name)
+    if key not in _MOTIONS:
+        motion = io.load(os.path.join(db.path, example.file))
+        if example.mirrored:
+            motion = mirror_motion(motion, find_body(motion, units=example.metres_per_unit))
+        _MOTIONS[key] = motion
+    return _MOTIONS[key]
+
+
+_MOTIONS = {}
 
 
 def find(db: Database, name: str) -> Example:
