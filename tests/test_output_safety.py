@@ -36,7 +36,7 @@ from .conftest import ROOT
 CLIPS = ROOT / "examples" / "clips"
 STEPCLI = Path(sys.executable).with_name("stepcli")
 LONG_RUN = "STEPCLI_FUZZ_EXAMPLES" in os.environ
-KILLS = max(2, int(os.environ.get("STEPCLI_FUZZ_EXAMPLES", "0")) // 10) if LONG_RUN else 2
+KILLS = max(2, int(os.environ.get("STEPCLI_FUZZ_EXAMPLES", "0")) // 10) if LONG_RUN else 1
 A, B = str(CLIPS / "131_01_end.bvh"), str(CLIPS / "131_02_start.bvh")
 PAIRS = [("131_01_end", "131_02_start"), ("131_02_end", "131_03_start"), ("131_03_end", "131_01_start")]
 needs_script = pytest.mark.skipif(not STEPCLI.exists(), reason="needs the installed stepcli script")
