@@ -22,7 +22,7 @@ and within 1 mm of the range between its first and last heights (the height
 blends from A's to B's by design).
 
 ``make test`` runs a quick, derandomised pass; ``make fuzz`` sets
-``STEPCLI_FUZZ_EXAMPLES`` for a long random one. Counts of each outcome are
+``STEPCLI_FUZZ_TRANSITIONS`` (default 300) for a long random one. Counts of each outcome are
 printed at the end of the module (``pytest -s``) and, when
 ``STEPCLI_FUZZ_STATS`` names a file, appended there as JSON.
 """
@@ -48,8 +48,8 @@ from stepcli.io import bvh
 from stepcli.step import database
 from tests.conftest import MOCAP
 
-LONG_RUN = "STEPCLI_FUZZ_EXAMPLES" in os.environ
-EXAMPLES = int(os.environ.get("STEPCLI_FUZZ_EXAMPLES", "24"))
+LONG_RUN = "STEPCLI_FUZZ_TRANSITIONS" in os.environ
+EXAMPLES = int(os.environ.get("STEPCLI_FUZZ_TRANSITIONS", "24"))
 CLI_EXAMPLES = max(4, EXAMPLES // 4)
 CASE_SECONDS = 120.0  # a case slower than this counts as a hang (a 10 s CMU step takes about 1.5 s)
 MAX_TURN_DEG = 90.0

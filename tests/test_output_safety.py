@@ -12,7 +12,7 @@
   work, and the inputs stay byte for byte as they were.
 
 Inputs are the shipped CMU clips in examples/clips, so nothing here skips.
-``make fuzz`` (``STEPCLI_FUZZ_EXAMPLES``) raises the number of random kill moments.
+``make fuzz`` sets ``STEPCLI_FUZZ_KILLS`` (default 10) random kill moments per command and signal.
 """
 
 import hashlib
@@ -35,8 +35,7 @@ from .conftest import ROOT
 
 CLIPS = ROOT / "examples" / "clips"
 STEPCLI = Path(sys.executable).with_name("stepcli")
-LONG_RUN = "STEPCLI_FUZZ_EXAMPLES" in os.environ
-KILLS = max(2, int(os.environ.get("STEPCLI_FUZZ_EXAMPLES", "0")) // 10) if LONG_RUN else 1
+KILLS = int(os.environ.get("STEPCLI_FUZZ_KILLS", "1"))  # random kill moments per command and signal
 A, B = str(CLIPS / "131_01_end.bvh"), str(CLIPS / "131_02_start.bvh")
 PAIRS = [("131_01_end", "131_02_start"), ("131_02_end", "131_03_start"), ("131_03_end", "131_01_start")]
 needs_script = pytest.mark.skipif(not STEPCLI.exists(), reason="needs the installed stepcli script")
