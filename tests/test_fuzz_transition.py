@@ -273,19 +273,7 @@ def test_transition_succeeds_soundly_or_fails_cleanly(case, small_db):
             COUNTS["api_error: " + _kind(message)] += 1
             return
         COUNTS["api_ok"] += 1
-        if known_mirror_bug(rep):
-            return
         check_success(motion, rep, a, b, body, options)
-
-
-def known_mirror_bug(rep) -> bool:
-    """A step from a mirrored Bandai example: an open bug (see
-    test_open_bug_mirrored_bandai_example_keeps_the_body_upright), counted, not checked."""
-    example = rep["chosen"].get("example") or {}
-    if example.get("mirrored") and str(example.get("name", "")).startswith("bandai"):
-        COUNTS["known bug: mirrored Bandai example (not checked)"] += 1
-        return True
-    return False
 
 
 def _kind(message):
@@ -328,8 +316,6 @@ def test_cli_transition_succeeds_soundly_or_fails_in_one_line(case, small_db, tm
     assert sorted(p.name for p in out.iterdir()) == ["t.bvh", "t.json"]
     motion = bvh.read(out / "t.bvh")
     rep = report.read(out / "t.json")
-    if known_mirror_bug(rep):
-        return
     check_success(motion, rep, a, b, body, options)
 
 
@@ -350,16 +336,14 @@ def test_regression_support_ankle_stays_between_actors_of_different_proportions(
     assert rep["summary"]["max_leg_reach_error"] * body.metres_per_unit * 1000.0 < SUPPORT_MM
 
 @needs_mocap
-@pytest.mark.xfail(strict=True, reason="open bug: a mirrored Bandai example's local rotations belong to "
-                   "mirrored rest offsets (LowerLeg/Foot offsets move up to 82 cm), yet are copied onto the "
-                   "unmirrored skeleton")
-def test_open_bug_mirrored_bandai_example_keeps_the_body_upright():
+def test_mirrored_bandai_example_keeps_the_body_upright():
     """Found by the fuzzer: Bandai guide_active_001 frame 0 into itself, left foot,
     the bundled database: its nearest left-foot example is the mirror of
     guide_giant_001-00126-right, and the output's pelvis sinks from 93 cm to
     -66 cm (below the floor) while the right hip turns 151 degrees in one frame.
     Every Bandai left step with the bundled database picks a mirrored Bandai
-    example and does this. Strict xfail: passes the day it is fixed."""
+    example and did this. Fixed: example.matched_joints copies a joint's
+    rotation only where its local frame agrees with ours."""
     a, body, _ = clip("bandai", "dataset-1_guide_active_001.bvh")
     motion, rep = api.transition(a, a, body=body, from_frame=0, to_frame=0, stepping_foot="left",
                                  db=api.default_database())

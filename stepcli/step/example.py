@@ -10,8 +10,9 @@ step database. The example gives:
 - with the fitted model, its stepping-foot progress and lift over time and
   its COM progress along the path, replacing the idealised bell and
   three-phase profiles (the paper model keeps its Gaussian and pendulum).
-An example from another skeleton lends its timing and profiles, and joint
-angles only for joints of the same name whose rest offsets point the same way.
+An example from another skeleton (or a mirrored one whose local axes are not
+symmetric) lends its timing and profiles, and joint angles only for joints
+whose local frames agree (:func:`matched_joints`).
 
 Times are seconds; lengths in each clip's file units unless normalised by
 its leg length.
@@ -59,18 +60,29 @@ def warp(example: ExampleUse, duration: float, times: np.ndarray, timings=None) 
     return ours, index
 
 
-def matched_joints(skeleton, example_skeleton) -> dict:
-    """{our joint: example joint} for joints that share a name and a rest bone direction."""
-    if skeleton.signature() == example_skeleton.signature():
-        return {j: j for j in range(skeleton.num_joints)}
+def matched_joints(skeleton, example_skeleton, ours, theirs) -> dict:
+    """{our joint: example joint} for joints whose local frames agree: the same
+    name, and the joint's own and its children's local translations (ours (J, 3),
+    the example's (J', 3): one pose each) pointing the same way, since a local
+    rotation is only meaningful against the bones it turns. A left/right mirror
+    of a skeleton whose sides are not symmetric in their local axes (Bandai's)
+    keeps the names but not these directions.
+    """
+    def same_direction(a, b):
+        na, nb = np.linalg.norm(a), np.linalg.norm(b)
+        if na < 1e-9 or nb < 1e-9:
+            return na < 1e-9 and nb < 1e-9
+        return a @ b / (na * nb) > SAME_DIRECTION_COS
+
     out = {}
     for j, name in enumerate(skeleton.names):
         if name not in example_skeleton.names:
             continue
         k = example_skeleton.index(name)
-        a, b = skeleton.offsets[j], example_skeleton.offsets[k]
-        na, nb = np.linalg.norm(a), np.linalg.norm(b)
-        if na < 1e-9 and nb < 1e-9 or (na > 1e-9 and nb > 1e-9 and a @ b / (na * nb) > SAME_DIRECTION_COS):
+        pairs = [(j, k)] + [(c, example_skeleton.index(skeleton.names[c]))
+                            for c in skeleton.children(j) if skeleton.names[c] in example_skeleton.names]
+        if len(pairs) == 1 + len(skeleton.children(j)) and all(
+                same_direction(ours[p], theirs[q]) for p, q in pairs if skeleton.parents[p] >= 0):
             out[j] = k
     return out
 
@@ -88,7 +100,7 @@ def reference(example: ExampleUse, skeleton, end_rot, end_trans, index, start_ro
     """
     rot_e, trans_e = sample(example.motion, index)
     frames = len(index)
-    matched = matched_joints(skeleton, example.motion.skeleton)
+    matched = matched_joints(skeleton, example.motion.skeleton, end_trans, example.motion.translations[0])
     # The example's world is not ours: turn it about the up axis so its root faces
     # as our end pose's root does. The blend's end corrections multiply on the
     # right, so the reference's own world-frame changes (the root's, and the
@@ -111,8 +123,7 @@ def reference(example: ExampleUse, skeleton, end_rot, end_trans, index, start_ro
     if matched:
         ours, theirs = list(matched), list(matched.values())
         rot[:, ours] = rot_e[:, theirs]
-        if skeleton.signature() == example.motion.skeleton.signature():
-            trans = trans_e
+        trans[:, ours] = trans_e[:, theirs]
     return rot, trans, [skeleton.names[j] for j in matched]
 
 
