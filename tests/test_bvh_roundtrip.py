@@ -21,7 +21,7 @@ HEAD_FRAMES = 300
 
 def raw_motion(text: str):
     """(frame time string, (F, C) values) straight from the text after ``Frame Time:``."""
-    head, _, rest = text.partition("Frame Time:")
+    _, _, rest = text.partition("Frame Time:")
     first, _, body = rest.partition("\n")
     rows = [line for line in body.splitlines() if line.strip()]
     values = np.array(" ".join(rows).split(), dtype=float).reshape(len(rows), -1)
