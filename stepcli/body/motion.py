@@ -83,7 +83,9 @@ class Motion:
                   joint's channel order; the writer uses them only to choose,
                   among the equivalent Euler triples of a rotation, the one
                   the file had, so that read-write-read is exact. Any edit of
-                  the rotations must drop or slice it (see :meth:`frames`).
+                  the rotations must drop or slice it (see :meth:`frames`). A
+                  NaN entry means no hint for that joint and frame: the writer
+                  then keeps the curve continuous from the previous frame.
     """
 
     skeleton: Skeleton

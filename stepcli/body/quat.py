@@ -90,10 +90,18 @@ def from_euler(order: str, angles_deg: np.ndarray) -> np.ndarray:
     ``order`` is the BVH channel order as upper-case axes (``"ZXY"`` for
     ``Zrotation Xrotation Yrotation``), applied intrinsically, so the
     rotation is ``Rz @ Rx @ Ry``. ``angles_deg`` is ``(..., 3)`` in that order.
+    Equal to ``Rotation.from_euler(order, angles, degrees=True).as_quat()``
+    (tested), built as a product of three axis quaternions because scipy's
+    general path costs about half of reading a large BVH file.
     """
-    shape = angles_deg.shape[:-1]
-    r = Rotation.from_euler(order, angles_deg.reshape(-1, 3), degrees=True)
-    return r.as_quat().reshape(*shape, 4)
+    half = np.radians(np.asarray(angles_deg, float)) * 0.5
+    out = None
+    for k, axis in enumerate(order):
+        q = np.zeros(half.shape[:-1] + (4,))
+        q[..., "XYZ".index(axis)] = np.sin(half[..., k])
+        q[..., 3] = np.cos(half[..., k])
+        out = q if out is None else mul(out, q)
+    return out
 
 
 def euler_candidates(order: str, q: np.ndarray) -> np.ndarray:
