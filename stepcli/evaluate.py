@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import api, fit, io
+from . import api, fit
 from .body import contacts, kinematics, quat
 from .body import com as com_model
 from .body.skeleton import find_body
@@ -48,13 +48,7 @@ class Clip:
 
 def load_clips(paths) -> list:
     """Every clip at ``paths`` (sorted) with its cuts; names are folder/file."""
-    out = []
-    for path in sorted(str(p) for p in paths):
-        motion = io.load(path)
-        body = find_body(motion)
-        source = f"{os.path.basename(os.path.dirname(path))}/{os.path.basename(path)}"
-        out.append(Clip(source, motion, body, fit.cuts(motion, body, source)))
-    return out
+    return [Clip(source, motion, body, found) for source, motion, body, found in fit.clips_with_cuts(paths)]
 
 
 def _label(method, model) -> str:

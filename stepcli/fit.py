@@ -271,15 +271,18 @@ def step_record(motion, body, cut: Cut) -> dict:
     }
 
 
-def records(paths) -> list:
-    """:func:`step_record` of every usable step in the clips at ``paths``, in path order."""
-    out = []
+def clips_with_cuts(paths):
+    """(source "folder/file", Motion, Body, :func:`cuts`) of each clip at ``paths``, in path order."""
     for path in sorted(str(p) for p in paths):
         motion = io.load(path)
         body = find_body(motion)
         source = f"{os.path.basename(os.path.dirname(path))}/{os.path.basename(path)}"
-        out.extend(step_record(motion, body, cut) for cut in cuts(motion, body, source))
-    return out
+        yield source, motion, body, cuts(motion, body, source)
+
+
+def records(paths) -> list:
+    """:func:`step_record` of every usable step in the clips at ``paths``, in path order."""
+    return [step_record(motion, body, cut) for _, motion, body, found in clips_with_cuts(paths) for cut in found]
 
 
 def _quartiles(values) -> list:

@@ -41,7 +41,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from stepcli import api, report
-from stepcli.body import contacts, kinematics, quat
+from stepcli.body import contacts, kinematics
 from stepcli.cli import main
 from stepcli.errors import StepcliError
 from stepcli.io import bvh
