@@ -39,10 +39,16 @@ def default_database():
     return database.default_path()
 
 
+STANCE_WINDOW_S = 3.0  # seconds either side of a frame looked at to judge its stance
+
+
 def stance_warnings(motion, body, frame: int, label: str) -> list:
     """Warnings when ``frame`` of ``motion`` is not a double stance (a foot off the floor)."""
-    feet = contacts.foot_contacts(motion, body)
-    off = [side for side in ("left", "right") if not feet[side][frame]]
+    # Contacts need only the frames around this one (and a floor estimate from them).
+    span = int(round(STANCE_WINDOW_S / motion.frame_time))
+    first = max(0, frame - span)
+    feet = contacts.foot_contacts(motion.frames(slice(first, frame + span + 1)), body)
+    off = [side for side in ("left", "right") if not feet[side][frame - first]]
     out = [f"{label} frame {frame}: the {side} foot is off the floor (not a double stance)" for side in off]
     _, pos = kinematics.forward(motion.skeleton.parents, motion.rotations[frame], motion.translations[frame])
     if not contacts.standing(pos, body):
