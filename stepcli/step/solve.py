@@ -130,7 +130,7 @@ def solve(parents, rot, trans, body, mover, targets, orientations, com_targets, 
     start = -r0
     sparsity = block_diag([np.ones((2, 2))] * frames)
     fit = least_squares(residual, start.ravel(), jac_sparsity=sparsity, method="trf",
-                        xtol=1e-12, ftol=1e-12, gtol=1e-12,
+                        xtol=1e-8, ftol=1e-8, gtol=1e-8,
                         x_scale=body.leg_length, max_nfev=50)
     offset = fit.x.reshape(frames, 2)
     (rot_out, trans_out, world_rot, world_pos, lowering, reach_error), res = evaluate(offset)
