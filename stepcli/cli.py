@@ -8,7 +8,6 @@ an impossible request on these clips, a diff over tolerance), 2 bad usage,
 
 import os
 import signal
-import sys
 import threading
 
 import click
@@ -324,12 +323,3 @@ def _run(argv) -> int:
             raise
         click.echo(f"stepcli: internal error: {type(e).__name__}: {e} (STEPCLI_DEBUG=1 shows the traceback)", err=True)
         return 1
-
-
-def entry():
-    """The ``stepcli`` console script."""
-    sys.exit(main())
-
-
-if __name__ == "__main__":
-    entry()

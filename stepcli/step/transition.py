@@ -29,6 +29,7 @@ from . import example as example_step
 DEFAULT_DURATION = 0.8  # seconds, when neither the user nor an example gives one
 REACH_LEGS = 1.3  # longest single step, support ankle to target, in leg lengths
 COM_TOLERANCE_M = 0.005  # the solver's promise on the projected COM, metres
+REACH_MISS_M = 0.001  # a stepping foot landing farther than this from its target is an error
 
 
 @dataclass(frozen=True)
@@ -289,6 +290,11 @@ def transition(a: Motion, b: Motion, body, request: Request) -> tuple:
         tolerance = COM_TOLERANCE_M / body.metres_per_unit
         solved = solve.solve(parents, rot, trans, body, mover, targets, orientations,
                              com_plan["position"], com_fn, hinges, tolerance, max_len)
+        miss = float(solved["reach_error"][-1]) * body.metres_per_unit
+        if miss > REACH_MISS_M:
+            raise StepcliError(
+                f"the {stepping} foot cannot reach the target from B's end pose: it lands "
+                f"{miss * 1000:.0f} mm short (is B's frame {frame_j} a standing pose? bring the target closer)")
         rot, trans = solved["rotations"], solved["translations"]
         wrot, wpos = solved["world_rot"], solved["world_pos"]
         desired_foot, desired_com = foot_plan["position"], com_plan["position"]
