@@ -12,31 +12,13 @@ import pytest
 
 from stepcli import api, multistep
 from stepcli.body import com as com_model
-from stepcli.body import contacts, kinematics
+from stepcli.body import kinematics
 from stepcli.errors import StepcliError
 from stepcli.io import bvh
 from stepcli.step import plan
 from tests.conftest import SAMPLES, mocap_file
 
 MM = 0.001  # metres
-
-
-def _captured(clip, body, first, count):
-    """Footprints, durations, timings and step boundaries of captured steps
-    (boundaries: mid-stance between steps; 0.4 s before the first lift-off, after the last landing)."""
-    steps = contacts.find_steps(clip, body)[first:first + count]
-    fps = round(1.0 / clip.frame_time)
-    bounds = [max(steps[0].stance_before[0], steps[0].lift_off - int(0.4 * fps))]
-    bounds += [(s.stance_after[0] + s.stance_after[1] - 1) // 2 for s in steps[:-1]]
-    bounds.append(min(steps[-1].stance_after[1] - 1, steps[-1].landing + int(0.4 * fps)))
-    wrot, wpos = kinematics.motion_forward(clip)
-    prints, durations, timings = [], [], []
-    for k, s in enumerate(steps):
-        feet, facing = plan.stance_of(body, clip.skeleton, wrot[bounds[k + 1]], wpos[bounds[k + 1]])
-        prints.append(plan.Footprint(s.side, feet[s.side], facing))
-        durations.append((bounds[k + 1] - bounds[k]) * clip.frame_time)
-        timings.append(((s.lift_off - bounds[k]) * clip.frame_time, (s.landing - bounds[k]) * clip.frame_time))
-    return prints, durations, timings, bounds
 
 
 def _floor_paths(motion, body):
@@ -68,7 +50,7 @@ def _check_seams(motion, body, rep, prints):
 def test_captured_footprints_replayed_on_lafan1():
     clip = bvh.read(mocap_file("lafan1/obstacles4_subject2_turning.bvh"))
     body = api.body_of(clip)
-    prints, durations, timings, bounds = _captured(clip, body, 30, 4)
+    prints, durations, timings, bounds = plan.captured(clip, body, 30, 4)
     assert [fp.side for fp in prints] == ["left", "right", "left", "right"]
     motion, rep, _ = multistep.steps(clip, prints, durations=durations, timings=timings,
                                      from_frame=bounds[0], body=body)

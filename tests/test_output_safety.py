@@ -28,7 +28,6 @@ from pathlib import Path
 
 import pytest
 
-from stepcli import io
 from stepcli.cli import main
 
 from .conftest import ROOT

@@ -16,7 +16,7 @@ import numpy as np  # noqa: E402
 
 from stepcli import api, multistep  # noqa: E402
 from stepcli.body import com as com_model  # noqa: E402
-from stepcli.body import contacts, kinematics  # noqa: E402
+from stepcli.body import kinematics  # noqa: E402
 from stepcli.io import bvh  # noqa: E402
 from stepcli.step import plan  # noqa: E402
 
@@ -24,25 +24,6 @@ ROOT = Path(__file__).resolve().parent.parent
 MOCAP = Path(os.environ.get("STEPCLI_MOCAP", ROOT.parent / "shared" / "mocap"))
 CAPTURE = ("lafan1/obstacles4_subject2_turning.bvh", 30, 4)  # clip, first step, step count
 STANDING = ("lafan1/pushAndFall1_subject4_stand.bvh", 10)
-
-
-def captured_plan(clip, body, first: int, count: int):
-    """Footprints, durations, timings and seam frames of ``count`` captured steps:
-    each step runs from the middle of the stance before it to the middle of the
-    stance after (the first from 0.4 s before lift-off, the last to 0.4 s after landing)."""
-    steps = contacts.find_steps(clip, body)[first:first + count]
-    fps = round(1.0 / clip.frame_time)
-    bounds = [max(steps[0].stance_before[0], steps[0].lift_off - int(0.4 * fps))]
-    bounds += [(s.stance_after[0] + s.stance_after[1] - 1) // 2 for s in steps[:-1]]
-    bounds.append(min(steps[-1].stance_after[1] - 1, steps[-1].landing + int(0.4 * fps)))
-    world_rot, world_pos = kinematics.motion_forward(clip)
-    prints, durations, timings = [], [], []
-    for k, s in enumerate(steps):
-        feet, facing = plan.stance_of(body, clip.skeleton, world_rot[bounds[k + 1]], world_pos[bounds[k + 1]])
-        prints.append(plan.Footprint(s.side, feet[s.side], facing))
-        durations.append((bounds[k + 1] - bounds[k]) * clip.frame_time)
-        timings.append(((s.lift_off - bounds[k]) * clip.frame_time, (s.landing - bounds[k]) * clip.frame_time))
-    return prints, durations, timings, np.array(bounds)
 
 
 def paths(motion, body):
@@ -82,7 +63,7 @@ def panel(ax, p, prints, title, start=None):
 def figure5():
     clip = bvh.read(MOCAP / CAPTURE[0])
     body = api.body_of(clip)
-    prints, durations, timings, bounds = captured_plan(clip, body, CAPTURE[1], CAPTURE[2])
+    prints, durations, timings, bounds = plan.captured(clip, body, CAPTURE[1], CAPTURE[2])
     motion, rep, _ = multistep.steps(clip, prints, durations=durations, timings=timings,
                                      from_frame=int(bounds[0]), body=body)
     seams = np.asarray(rep["plan"]["seam_frames"])

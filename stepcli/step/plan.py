@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import StepcliError, UsageError
+from ..body import contacts, kinematics
 from ..body.skeleton import foot_heading
 from .transition import REACH_LEGS
 
@@ -243,3 +244,24 @@ def _feasible(prints, feet, facing, finals, width, limits) -> bool:
             return False
     return all(np.linalg.norm(feet[s] - finals[s]) <= limits.closed for s in SIDES) and \
         all(abs(wrap(yaw[s] - body)) <= limits.turn for s in SIDES)
+
+
+def captured(clip, body, first: int, count: int) -> tuple:
+    """Footprints, durations, (lift-off, landing) timings and seam frames of
+    ``count`` captured steps of ``clip`` from its ``first`` (contacts.find_steps),
+    to replay a capture with :func:`stepcli.multistep.chain`:
+    each step runs from the middle of the stance before it to the middle of the
+    stance after (the first from 0.4 s before lift-off, the last to 0.4 s after landing)."""
+    steps = contacts.find_steps(clip, body)[first:first + count]
+    fps = round(1.0 / clip.frame_time)
+    bounds = [max(steps[0].stance_before[0], steps[0].lift_off - int(0.4 * fps))]
+    bounds += [(s.stance_after[0] + s.stance_after[1] - 1) // 2 for s in steps[:-1]]
+    bounds.append(min(steps[-1].stance_after[1] - 1, steps[-1].landing + int(0.4 * fps)))
+    world_rot, world_pos = kinematics.motion_forward(clip)
+    prints, durations, timings = [], [], []
+    for k, s in enumerate(steps):
+        feet, facing = stance_of(body, clip.skeleton, world_rot[bounds[k + 1]], world_pos[bounds[k + 1]])
+        prints.append(Footprint(s.side, feet[s.side], facing))
+        durations.append((bounds[k + 1] - bounds[k]) * clip.frame_time)
+        timings.append(((s.lift_off - bounds[k]) * clip.frame_time, (s.landing - bounds[k]) * clip.frame_time))
+    return prints, durations, timings, np.array(bounds)
