@@ -64,7 +64,7 @@ def chain(a, body, prints: list, durations: list, timings: list | None = None, *
     Returns (Motion, [transition result per step], seam frame indices (N+1,)
     of each step's first frame and the last frame, in the output).
     """
-    frame_i = step_transition._check_frame(a, from_frame, a.num_frames - 1, "--from-frame", "A")
+    frame_i = step_transition.check_frame(a, from_frame, a.num_frames - 1, "--from-frame", "A")
     wrot, wpos = kinematics.forward(a.skeleton.parents, a.rotations[frame_i], a.translations[frame_i])
     _, facing = plan.stance_of(body, a.skeleton, wrot, wpos)
     foot_facing = {side: facing for side in plan.SIDES}
@@ -276,7 +276,7 @@ def steps_files(a_path, output, report_path, footprints: str, *, durations=None,
 
 
 def _stance(a, body, from_frame):
-    frame = step_transition._check_frame(a, from_frame, a.num_frames - 1, "--from-frame", "A")
+    frame = step_transition.check_frame(a, from_frame, a.num_frames - 1, "--from-frame", "A")
     wrot, wpos = kinematics.forward(a.skeleton.parents, a.rotations[frame], a.translations[frame])
     return plan.stance_of(body, a.skeleton, wrot, wpos)
 

@@ -102,7 +102,9 @@ def _mover(skeleton, body) -> int:
     return int(np.flatnonzero(skeleton.parents < 0)[0])
 
 
-def _check_frame(motion, frame, default, name, label):
+def check_frame(motion, frame, default, name, label) -> int:
+    """``frame`` (None: ``default``; negative counts from the end) as an index into
+    ``motion``; UsageError naming the option ``name`` of clip ``label`` when out of range."""
     frame = default if frame is None else frame
     if not -motion.num_frames <= frame < motion.num_frames:
         raise UsageError(f"{label}: {name} {frame} is out of range (the clip has {motion.num_frames} frames)")
@@ -166,8 +168,8 @@ def transition(a: Motion, b: Motion, body, request: Request) -> tuple:
     if b.skeleton.names != skeleton.names or not np.array_equal(b.skeleton.parents, skeleton.parents):
         raise StepcliError("A and B have different skeletons (joint names or hierarchy differ)")
     parents = skeleton.parents
-    frame_i = _check_frame(a, request.from_frame, a.num_frames - 1, "--from-frame", "A")
-    frame_j = _check_frame(b, request.to_frame, 0, "--to-frame", "B")
+    frame_i = check_frame(a, request.from_frame, a.num_frames - 1, "--from-frame", "A")
+    frame_j = check_frame(b, request.to_frame, 0, "--to-frame", "B")
     model = request.model
     example = request.example if request.method == "step" else None
 
