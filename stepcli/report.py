@@ -93,6 +93,7 @@ def build(result: dict, body, inputs: dict, include_timing: bool = False) -> dic
         f, c = plan["foot"], plan["com"]
         chosen["foot_model"] = {"amplitude": f["amplitude"], "window": f["window"], "clearance": f["clearance"],
                                 "distance": f["distance"], "detour": f["detour"],
+                                "toe_pitch_deg": f.get("toe_pitch_deg", {}),
                                 "source": f.get("source", "model")}
         chosen["com_model"] = {"D": c["length"], "theta_deg": float(np.degrees(c["theta"])),
                                "m2": c["slopes"][1], "m2_model": c["m2_model"], "slopes": c["slopes"],

@@ -17,6 +17,8 @@ Positions are world coordinates in file units, times in seconds.
 
 import numpy as np
 
+from ..body import quat
+
 GRID = 2001  # samples of the transition used to integrate the bell
 
 
@@ -159,3 +161,27 @@ def detour(position, progress, start, target, support, up_axis: int, radius: flo
     out = position.copy()
     out[:, ground] += amount[:, None] * away
     return out, float(radius - gap)
+
+
+def toes_above(ankle_pos, ankle_rot, toe_offset, floor: float, up_axis: int) -> tuple:
+    """Ankle world rotations (F, 4) pitched up just enough that the toe point stays at
+    or above ``floor`` (a height along the up axis, file units), beyond the paper.
+
+    ankle_pos (F, 3) and ankle_rot (F, 4): the planned ankle; toe_offset (3,): the
+    toe point in the ankle's frame (the toe joint's offset, or the ankle's End
+    Site). The blended foot orientation can dip the toes a few millimetres into
+    the floor mid-step; the pitch is about the floor-plane axis across the foot.
+    Returns (rotations, largest correction in radians).
+    """
+    toe = quat.rotate(ankle_rot, np.broadcast_to(toe_offset, ankle_rot.shape[:-1] + (3,)))
+    length = np.linalg.norm(toe, axis=-1)
+    up = np.eye(3)[up_axis]
+    have = np.arcsin(np.clip(toe[:, up_axis] / np.maximum(length, 1e-12), -1.0, 1.0))
+    need = np.arcsin(np.clip((floor - ankle_pos[:, up_axis]) / np.maximum(length, 1e-12), -1.0, 1.0))
+    angle = np.maximum(need - have, 0.0)
+    axis = np.cross(toe, up)
+    norm = np.linalg.norm(axis, axis=-1, keepdims=True)
+    angle = np.where(norm[:, 0] > 1e-9, angle, 0.0)
+    half = 0.5 * angle[:, None]
+    pitch = np.concatenate([np.sin(half) * axis / np.maximum(norm, 1e-12), np.cos(half)], axis=-1)
+    return quat.mul(pitch, ankle_rot), float(angle.max(initial=0.0))

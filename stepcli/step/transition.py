@@ -73,6 +73,15 @@ def pose_world(parents, rot, trans):
     return kinematics.forward(parents, rot, trans)
 
 
+def toe_point(skeleton, leg, translations):
+    """The toe point in the ankle's frame, (3,) file units: the toe joint's offset,
+    else the ankle's End Site, else None."""
+    if leg.toe is not None:
+        return np.asarray(translations[leg.toe], float)
+    site = skeleton.end_sites[leg.ankle]
+    return None if site is None else np.asarray(site, float)
+
+
 def _yaw_between(u, v) -> float:
     """Signed angle (radians) turning floor vector u onto v, about the up axis."""
     return float(np.arctan2(u[0] * v[1] - u[1] * v[0], u[0] * v[0] + u[1] * v[1]))
@@ -289,6 +298,16 @@ def transition(a: Motion, b: Motion, body, request: Request) -> tuple:
         blend_wrot, _ = pose_world(parents, rot, trans)
         targets = {support: support_path, stepping: foot_plan["position"]}
         orientations = {support: blend_wrot[:, s_leg.ankle], stepping: blend_wrot[:, f_leg.ankle]}
+        toe_pitch = {}
+        for side, leg in body.legs.items():
+            tip = toe_point(skeleton, leg, a_trans)
+            if tip is None:
+                continue
+            # The floor under this toe: the lower of its heights in A's and B's poses.
+            ends = [pos[leg.ankle, body.up_axis] + quat.rotate(r[leg.ankle], tip)[body.up_axis]
+                    for r, pos in ((a_wrot, a_wpos), (b_wrot, b_wpos))]
+            orientations[side], toe_pitch[side] = foot.toes_above(
+                targets[side], orientations[side], tip, min(ends), body.up_axis)
         tolerance = COM_TOLERANCE_M / body.metres_per_unit
         solved = solve.solve(parents, rot, trans, body, mover, targets, orientations,
                              com_plan["position"], com_fn, hinges, tolerance, max_len)
@@ -300,6 +319,7 @@ def transition(a: Motion, b: Motion, body, request: Request) -> tuple:
         rot, trans = solved["rotations"], solved["translations"]
         wrot, wpos = solved["world_rot"], solved["world_pos"]
         desired_foot, desired_com = foot_plan["position"], com_plan["position"]
+        foot_plan["toe_pitch_deg"] = {side: float(np.degrees(a)) for side, a in toe_pitch.items()}
         plan = {"foot": foot_plan, "com": com_plan, "timings": timings}
 
     motion = Motion(skeleton, quat.normalize(rot), trans, a.frame_time)
