@@ -59,3 +59,20 @@ def test_clearance_peaks_mid_path_and_grows_with_distance():
     assert plan["progress"][k] == pytest.approx(0.5, abs=0.01)
     assert lift[k] == pytest.approx(plan["clearance"], rel=1e-6)
     assert foot.lift_height(40.0, params.PAPER, 85.0) > foot.lift_height(20.0, params.PAPER, 85.0)
+
+
+def test_toes_above_lifts_only_dipping_toes_to_the_floor():
+    from stepcli.body import quat
+    from stepcli.step import foot as foot_model
+
+    ankle = np.array([[0.0, 10.0, 0.0]] * 3)
+    toe = np.array([0.0, 0.0, 15.0])  # toe 15 ahead of the ankle
+    # Level, pitched 60 degrees down (toe 13 below the ankle: 3 below the floor), and pitched up.
+    angles = np.radians([0.0, 60.0, -30.0])
+    rot = np.stack([np.sin(angles / 2), np.zeros(3), np.zeros(3), np.cos(angles / 2)], axis=-1)
+    out, largest = foot_model.toes_above(ankle, rot, toe, floor=0.0, up_axis=1)
+    heights = ankle[:, 1] + quat.rotate(out, toe)[:, 1]
+    before = ankle[:, 1] + quat.rotate(rot, toe)[:, 1]
+    assert before[1] < 0.0 and abs(heights[1]) < 1e-9  # raised exactly to the floor
+    assert np.allclose(out[[0, 2]], rot[[0, 2]])  # feet already above the floor untouched
+    assert largest > 0.0
