@@ -82,6 +82,22 @@ def toe_point(skeleton, leg, translations):
     return None if site is None else np.asarray(site, float)
 
 
+def _keep_toes_up(skeleton, body, targets, orientations, translations, end_poses) -> dict:
+    """Pitch each planned ankle orientation (in ``orientations``, changed in place)
+    so its toe stays at or above the floor under it, the lower of its heights in
+    the ``end_poses`` [(world_rot, world_pos), ...]; returns {side: largest pitch, radians}."""
+    pitch = {}
+    for side, leg in body.legs.items():
+        tip = toe_point(skeleton, leg, translations)
+        if tip is None:
+            continue
+        floor = min(pos[leg.ankle, body.up_axis] + quat.rotate(rot[leg.ankle], tip)[body.up_axis]
+                    for rot, pos in end_poses)
+        orientations[side], pitch[side] = foot.toes_above(targets[side], orientations[side], tip, floor,
+                                                          body.up_axis)
+    return pitch
+
+
 def _yaw_between(u, v) -> float:
     """Signed angle (radians) turning floor vector u onto v, about the up axis."""
     return float(np.arctan2(u[0] * v[1] - u[1] * v[0], u[0] * v[0] + u[1] * v[1]))
@@ -298,16 +314,8 @@ def transition(a: Motion, b: Motion, body, request: Request) -> tuple:
         blend_wrot, _ = pose_world(parents, rot, trans)
         targets = {support: support_path, stepping: foot_plan["position"]}
         orientations = {support: blend_wrot[:, s_leg.ankle], stepping: blend_wrot[:, f_leg.ankle]}
-        toe_pitch = {}
-        for side, leg in body.legs.items():
-            tip = toe_point(skeleton, leg, a_trans)
-            if tip is None:
-                continue
-            # The floor under this toe: the lower of its heights in A's and B's poses.
-            ends = [pos[leg.ankle, body.up_axis] + quat.rotate(r[leg.ankle], tip)[body.up_axis]
-                    for r, pos in ((a_wrot, a_wpos), (b_wrot, b_wpos))]
-            orientations[side], toe_pitch[side] = foot.toes_above(
-                targets[side], orientations[side], tip, min(ends), body.up_axis)
+        toe_pitch = _keep_toes_up(skeleton, body, targets, orientations, a_trans,
+                                  [(a_wrot, a_wpos), (b_wrot, b_wpos)])
         tolerance = COM_TOLERANCE_M / body.metres_per_unit
         solved = solve.solve(parents, rot, trans, body, mover, targets, orientations,
                              com_plan["position"], com_fn, hinges, tolerance, max_len)
@@ -319,7 +327,7 @@ def transition(a: Motion, b: Motion, body, request: Request) -> tuple:
         rot, trans = solved["rotations"], solved["translations"]
         wrot, wpos = solved["world_rot"], solved["world_pos"]
         desired_foot, desired_com = foot_plan["position"], com_plan["position"]
-        foot_plan["toe_pitch_deg"] = {side: float(np.degrees(a)) for side, a in toe_pitch.items()}
+        foot_plan["toe_pitch_deg"] = {side: float(np.degrees(angle)) for side, angle in toe_pitch.items()}
         plan = {"foot": foot_plan, "com": com_plan, "timings": timings}
 
     motion = Motion(skeleton, quat.normalize(rot), trans, a.frame_time)
