@@ -133,37 +133,37 @@ def interrupt(argv, seconds: float, how: int) -> subprocess.CompletedProcess:
 SIGNALS = [pytest.param(signal.SIGINT, id="SIGINT"), pytest.param(signal.SIGTERM, id="SIGTERM")]
 
 
-@needs_script
-@pytest.mark.parametrize("how", SIGNALS)
-def test_transition_killed_at_random_moments_leaves_only_complete_files(tmp_path, reference, how):
-    rng = random.Random(f"transition-{how}")
+def kill_at_random(tmp_path, name, argv_for, seconds, expected, how):
+    """Run ``argv_for(out)`` KILLS times, each sent ``how`` at a random moment within
+    1.1 x its usual ``seconds``: each run must end cleanly and leave only complete
+    files byte-identical to ``expected`` (all of them when it finished)."""
+    rng = random.Random(f"{name}-{how}")
     counts = Counter()
     for k in range(KILLS):
         out = tmp_path / f"run{k}"
         out.mkdir()
-        done = interrupt(transition_argv(out), rng.uniform(0.0, 1.1 * reference["transition_seconds"]), how)
+        done = interrupt(argv_for(out), rng.uniform(0.0, 1.1 * seconds), how)
         check_exit(done, how, counts)
-        written = check_only_complete(out, reference["transition"])
+        written = check_only_complete(out, expected)
+        counts["files kept"] += written
         if done.returncode == 0:
-            assert written == 2
-    print(f"\ntransition {how.name}: {dict(counts)}")
+            assert written == len(expected)
+    print(f"\n{name} {how.name}: {dict(counts)}")
+
+
+@needs_script
+@pytest.mark.parametrize("how", SIGNALS)
+def test_transition_killed_at_random_moments_leaves_only_complete_files(tmp_path, reference, how):
+    kill_at_random(tmp_path, "transition", transition_argv, reference["transition_seconds"],
+                   reference["transition"], how)
 
 
 @needs_script
 @pytest.mark.parametrize("how", SIGNALS)
 def test_batch_killed_at_random_moments_leaves_only_complete_files(tmp_path, reference, how):
-    rng = random.Random(f"batch-{how}")
-    counts = Counter()
-    for k in range(KILLS):
-        out = tmp_path / f"run{k}"
-        argv = ["batch", str(reference["jobs"]), "-o", str(out), "-j", "2", "--quiet"]
-        done = interrupt(argv, rng.uniform(0.0, 1.1 * reference["batch_seconds"]), how)
-        check_exit(done, how, counts)
-        written = check_only_complete(out, reference["batch"])
-        counts["files kept"] += written
-        if done.returncode == 0:
-            assert written == len(reference["batch"])
-    print(f"\nbatch {how.name}: {dict(counts)}")
+    kill_at_random(tmp_path, "batch",
+                   lambda out: ["batch", str(reference["jobs"]), "-o", str(out), "-j", "2", "--quiet"],
+                   reference["batch_seconds"], reference["batch"], how)
 
 
 # A stepcli whose renames take 3 s, so the signal surely lands while a temporary file exists.
