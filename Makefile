@@ -65,7 +65,7 @@ fit: $(STAMP)
 
 results: $(STAMP)
 	$(BIN)/stepcli evaluate ../shared/mocap/lafan1/*.bvh ../shared/mocap/bandai/*.bvh ../shared/mocap/cmu/*.bvh -o docs/results.md
-	$(BIN)/python -m stepcli.evaluate --loso ../shared/mocap/*/*.bvh --work $(OUT)/loso -o docs/results.md
+	$(BIN)/python -m stepcli.research.evaluate --loso ../shared/mocap/*/*.bvh --work $(OUT)/loso -o docs/results.md
 
 db: $(STAMP)
 	$(BIN)/stepcli db build $${STEPCLI_MOCAP:-../shared/mocap}/cmu $${STEPCLI_MOCAP:-../shared/mocap}/reactidle $${STEPCLI_MOCAP:-../shared/mocap}/bandai -o stepcli/data/steps --mirror

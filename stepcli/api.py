@@ -1,17 +1,62 @@
 """The library face of stepcli: what the command line calls, and what users and
-tests can call directly on in-memory Motions or on files."""
+tests can call directly on in-memory Motions or on files (docs/api.md)."""
 
 import os
+from dataclasses import dataclass, replace
 
 import numpy as np
 
-from . import io, multistep, report
+from . import io, report
 from .body import contacts, kinematics
-from .concat import concatenate
 from .body.skeleton import find_body, load_joint_map
+from .concat import concatenate
+from .db import store
 from .errors import UsageError
-from .step import database, params
+from .step import database, params, plan, sequence
 from .step import transition as step_transition
+
+__all__ = [
+    "TransitionOptions", "transition", "transition_files", "steps", "steps_files", "body_of",
+    "load_database", "default_database", "build_database", "fit", "evaluate", "stance_warnings",
+    "one_line_summary", "check_writes",
+]
+
+
+@dataclass(frozen=True)
+class TransitionOptions:
+    """What a transition takes besides the two clips (``stepcli transition --help``).
+
+    from_frame / to_frame: A's frame I and B's frame J (None: A's last, B's
+    first; negative counts from the end). target: (x, z) floor point for the
+    stepping ankle in A's world and file units (the floor's two axes for other
+    up axes), or None for where B puts it. duration: seconds, or None (the
+    example's, else 0.8 s). stepping_foot: "auto", "left" or "right".
+    method: "step" (the paper's) or "blend" (the naive blend, for comparison).
+    model: "fitted" or "paper"; foot_width overrides its bell width w.
+    timings: (t1, t2) lift-off and landing seconds from the first frame, or
+    None (the example's, else estimated). db: a step database (a folder path
+    or a loaded Database) to take the nearest example from, None for the
+    example-free mode. facing: the body's final facing, degrees in A's world;
+    with it, or with a target beyond one step's reach, several steps (at most
+    ``max_steps``) are planned (docs/multistep.md). concat: return A's frames
+    before I, the transition and B's frames after J as one clip.
+    include_timing: add wall-clock times to the report (not deterministic).
+    """
+
+    from_frame: int | None = None
+    to_frame: int | None = None
+    target: tuple | None = None
+    duration: float | None = None
+    stepping_foot: str = "auto"
+    method: str = "step"
+    model: str = "fitted"
+    foot_width: float | None = None
+    timings: tuple | None = None
+    db: object = None
+    facing: float | None = None
+    max_steps: int = plan.MAX_STEPS
+    concat: bool = False
+    include_timing: bool = False
 
 
 def body_of(motion, joint_map=None, up=None, units=None):
@@ -27,7 +72,7 @@ def load_database(db):
         return db
     key = os.path.abspath(str(db))
     if key not in _DATABASES:
-        _DATABASES[key] = database.load(db)
+        _DATABASES[key] = store.load(db)
     return _DATABASES[key]
 
 
@@ -36,7 +81,29 @@ _DATABASES = {}
 
 def default_database():
     """The bundled step database's folder, or None when the package has none."""
-    return database.default_path()
+    return store.default_path()
+
+
+def build_database(sources, out_dir, *, min_distance: float = database.DEFAULT_MIN_DISTANCE,
+                   mirror: bool = False, exclude=None, progress: bool | None = None):
+    """Build a step database from the BVH files or folders ``sources`` into the
+    folder ``out_dir`` (replaced whole); returns it loaded (docs/database.md)."""
+    return store.build(sources, out_dir, min_distance=min_distance, mirror=mirror, exclude=exclude,
+                       progress=progress)
+
+
+def fit(sources) -> dict:
+    """The model's parameters fitted to the from-rest steps in the clips ``sources`` (docs/results.md)."""
+    from .research import fit as fitting
+
+    return fitting.fit(sources)
+
+
+def evaluate(sources) -> dict:
+    """The same-take and across-takes evaluations on the clips ``sources`` (docs/results.md)."""
+    from .research import evaluate as evaluation
+
+    return evaluation.run(sources)
 
 
 STANCE_WINDOW_S = 3.0  # seconds either side of a frame looked at to judge its stance
@@ -56,38 +123,30 @@ def stance_warnings(motion, body, frame: int, label: str) -> list:
     return out
 
 
-def transition(a, b, *, from_frame=None, to_frame=None, target=None, duration=None,
-               stepping_foot="auto", method="step", model="fitted", foot_width=None,
-               timings=None, body=None, include_timing=False, inputs=None, concat=False, db=None,
-               facing=None, max_steps=multistep.plan.MAX_STEPS) -> tuple:
+def transition(a, b, options: TransitionOptions = TransitionOptions(), *, body=None, inputs=None,
+               **changes) -> tuple:
     """Synthesise a stepping transition from Motion ``a`` (at ``from_frame``) to Motion ``b`` (at ``to_frame``).
 
-    target: (x, z) floor point for the stepping ankle in A's world and units (the
-    floor's two axes for other up axes), or None for where B puts it.
-    db: a step database (a folder path or a loaded Database) to take the
-    nearest example from; None for the example-free mode.
-    concat: return A's frames before I, the transition and B's frames after J
-    as one clip instead of the transition alone.
-    facing: the body's final facing, degrees in A's world; with it, or with a
-    target beyond one step's reach, several steps (at most ``max_steps``) are
-    planned (docs/multistep.md).
+    options: a :class:`TransitionOptions`; keyword arguments replace its
+    fields (``transition(a, b, duration=0.6)``). body: A's Body (found when
+    None). inputs: what the report records as its inputs.
     Returns (Motion, report dict); see docs/report.md for the report.
     """
-    if stepping_foot not in ("auto", "left", "right"):
-        raise UsageError(f"--stepping-foot must be left, right or auto, not '{stepping_foot}'")
+    options = replace(options, **changes)
+    if options.stepping_foot not in ("auto", "left", "right"):
+        raise UsageError(f"--stepping-foot must be left, right or auto, not '{options.stepping_foot}'")
     body = body_of(a) if body is None else body
-    chosen_model = params.model(model).with_foot_width(foot_width)
+    chosen_model = params.model(options.model).with_foot_width(options.foot_width)
     request = step_transition.Request(
-        from_frame=from_frame, to_frame=to_frame,
-        target=None if target is None else tuple(float(v) for v in target),
-        duration=duration, stepping_foot=stepping_foot, method=method, model=chosen_model,
-        timings=None if timings is None else tuple(timings),
-        database=load_database(db),
+        from_frame=options.from_frame, to_frame=options.to_frame,
+        target=None if options.target is None else tuple(float(v) for v in options.target),
+        duration=options.duration, stepping_foot=options.stepping_foot, method=options.method,
+        model=chosen_model, timings=None if options.timings is None else tuple(options.timings),
+        database=load_database(options.db),
     )
-    # Beyond one step (stepcli/multistep.py): a far target or a facing plans a footprint sequence.
-    if multistep.needs_plan(a, body, request, facing):
-        return multistep.transition_far(a, b, body, request, facing=facing, max_steps=max_steps,
-                                        inputs=inputs, include_timing=include_timing, concat=concat)
+    # Beyond one step (step/sequence.py): a far target or a facing plans a footprint sequence.
+    if sequence.needs_plan(a, body, request, options.facing):
+        return _transition_far(a, b, body, request, options, inputs)
     motion, result = step_transition.transition(a, b, body, request)
     warnings = stance_warnings(a, body, result["frames"]["a"], "A") + \
         stance_warnings(b, body, result["frames"]["b"], "B")
@@ -97,14 +156,77 @@ def transition(a, b, *, from_frame=None, to_frame=None, target=None, duration=No
             f"estimated from step length and duration: swing = {chosen_model.swing_time[0]} s + "
             f"{chosen_model.swing_time[1]} s per leg length of step, push-off share {chosen_model.push_share}"
         )
-    result["model_parameters"] = chosen_model.as_dict() if method == "step" else None
-    rep = report.build(result, body, inputs or {}, include_timing=include_timing)
-    if concat:
+    result["model_parameters"] = chosen_model.as_dict() if options.method == "step" else None
+    rep = report.build(result, body, inputs or {}, include_timing=options.include_timing)
+    if options.concat:
         frame_i, frame_j = result["frames"]["a"], result["frames"]["b"]
         motion = concatenate(a, frame_i, motion, result["placed_b"], frame_j)
         rep["concat"] = {"transition_first_frame": frame_i, "transition_frames": result["frames"]["count"],
                          "total_frames": motion.num_frames}
     return motion, rep
+
+
+def _transition_far(a, b, body, request, options, inputs) -> tuple:
+    """A transition beyond one step or with a turn: planned footprints, each step
+    ``request.duration`` (default 0.8 s), the last into B's stance."""
+    prints, source = sequence.plan_far(a, body, request, facing=options.facing, max_steps=options.max_steps)
+    duration = step_transition.DEFAULT_DURATION if request.duration is None else request.duration
+    motion, rep, results = steps(
+        a, prints, durations=[duration] * len(prints), from_frame=request.from_frame, end=b,
+        end_frame=request.to_frame, model=request.model, body=body, inputs=inputs,
+        include_timing=options.include_timing, database=request.database, source=source)
+    if options.concat:
+        frame_i = results[0]["frames"]["a"]
+        motion = concatenate(a, frame_i, motion, results[-1]["placed_b"], results[-1]["frames"]["b"])
+        rep["concat"] = {"transition_first_frame": frame_i, "total_frames": motion.num_frames}
+    return motion, rep
+
+
+def steps(a, prints, *, durations=None, timings=None, from_frame=None, end=None, end_frame=None,
+          model="fitted", body=None, inputs=None, include_timing=False, source="given", database=None) -> tuple:
+    """A series of steps from Motion ``a`` onto footprints (``stepcli steps``, docs/multistep.md).
+
+    prints: [:class:`stepcli.step.plan.Footprint`] or the ``--footprints`` text
+    ("L:X,Z;R:X,Z@DEG;..."). durations: seconds per step (default 0.8 each);
+    timings: optional [(t1, t2)] per step. end: a Motion whose frame
+    ``end_frame`` the last step goes into. model: "fitted", "paper" or a
+    params.Model. database: a step database (path or Database) or None.
+    Returns (Motion, report, [transition result per step]).
+    """
+    if isinstance(prints, str):
+        prints = plan.parse_footprints(prints)
+    body = find_body(a) if body is None else body
+    durations = [step_transition.DEFAULT_DURATION] * len(prints) if durations is None else list(durations)
+    if len(durations) != len(prints) or (timings is not None and len(timings) != len(prints)):
+        raise UsageError(f"give one duration (and timing) per footprint ({len(prints)})")
+    chosen_model = model if isinstance(model, params.Model) else params.model(model)
+    motion, results, seams = sequence.chain(a, body, prints, durations, timings, from_frame=from_frame, end=end,
+                                            end_frame=end_frame, model=chosen_model,
+                                            database=load_database(database))
+    rep = report.build_steps(a, motion, body, prints, durations, results, seams, inputs or {}, source,
+                             include_timing)
+    return motion, rep, results
+
+
+def steps_files(a_path, output, report_path, footprints: str, *, durations=None, timings=None,
+                end_path=None, end_frame=None, joint_map=None, up=None, units=None, **options) -> dict:
+    """Read A (and the --end clip), run :func:`steps`, write the clip and report;
+    returns the report. Nothing is written unless every step succeeds."""
+    prints = plan.parse_footprints(footprints)
+    a = io.load(a_path)
+    body = body_of(a, joint_map, up, units)
+    end = None if end_path is None else io.load(end_path)
+    inputs = {"a": str(a_path), "end": None if end_path is None else str(end_path), "footprints": footprints,
+              "durations": durations, "timings": timings, **options}
+    motion, rep, _ = steps(
+        a, prints, durations=plan.parse_numbers(durations, len(prints), "--durations",
+                                                step_transition.DEFAULT_DURATION),
+        timings=plan.parse_timings(timings, len(prints)), end=end, end_frame=end_frame, body=body,
+        inputs=inputs, **options)
+    io.save(motion, output)
+    if report_path is not None:
+        report.write(rep, report_path)
+    return rep
 
 
 def transition_files(a_path, b_path, output, report_path=None, *, joint_map=None, up=None,

@@ -18,7 +18,6 @@ only complete outputs remain.
 
 import csv
 import glob
-import inspect
 import io as text_io
 import json
 import math
@@ -28,7 +27,7 @@ import signal
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 from tqdm import tqdm
 
@@ -115,7 +114,8 @@ FIELDS = {
 # the api's defaults (which are the command line's).
 OPTION_ORDER = ("from_frame", "to_frame", "target", "duration", "stepping_foot", "method", "model",
                 "foot_width", "concat", "db", "facing", "max_steps")
-OPTION_DEFAULTS = {name: inspect.signature(api.transition).parameters[name].default for name in OPTION_ORDER}
+OPTION_DEFAULTS = {f.name: f.default for f in fields(api.TransitionOptions) if f.name in OPTION_ORDER}
+OPTION_DEFAULTS = {name: OPTION_DEFAULTS[name] for name in OPTION_ORDER}
 
 
 @dataclass(frozen=True)

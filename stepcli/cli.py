@@ -14,10 +14,11 @@ import click
 
 import numpy as np
 
-from . import __version__, api, batch, dbstats, diff, plot
+from . import __version__, api, batch, diff, plot
 from . import inspect as inspect_mod
 from . import convert as convert_mod
 from . import io as clip_io
+from .db import listing
 from .errors import StepcliError
 from .step import database
 
@@ -187,8 +188,8 @@ def db_group():
 @click.option("--mirror", is_flag=True, help="Add a left/right mirrored copy of every example.")
 def db_build_command(sources, out_dir, min_distance, mirror):
     """Find every from-rest step in the BVH files or folders SRC and write a database."""
-    db = database.build(sources, out_dir, min_distance=min_distance, mirror=mirror)
-    stats = dbstats.statistics(db)
+    db = api.build_database(sources, out_dir, min_distance=min_distance, mirror=mirror)
+    stats = listing.statistics(db)
     click.echo(f"{out_dir}: {stats['examples']} examples ({stats['originals']} captured, "
                f"{stats['mirrored']} mirrored)", err=True)
 
@@ -197,7 +198,7 @@ def db_build_command(sources, out_dir, min_distance, mirror):
 @click.argument("path", metavar="DIR", type=click.Path())
 def db_list_command(path):
     """List the examples of the database DIR."""
-    click.echo(dbstats.format_list(database.load(path)), nl=False)
+    click.echo(listing.format_list(api.load_database(path)), nl=False)
 
 
 @db_group.command("show")
@@ -205,8 +206,8 @@ def db_list_command(path):
 @click.argument("name")
 def db_show_command(path, name):
     """Show one example of the database DIR in detail."""
-    db = database.load(path)
-    click.echo(dbstats.format_example(database.find(db, name)), nl=False)
+    db = api.load_database(path)
+    click.echo(listing.format_example(database.find(db, name)), nl=False)
 
 
 @db_group.command("stats")
@@ -216,10 +217,12 @@ def db_show_command(path, name):
 @click.option("--com-plot", type=click.Path(dir_okay=False), help="PNG of Figure 2 (COM speed) alone.")
 def db_stats_command(path, plot_path, foot_plot, com_plot):
     """Counts per source and direction, step lengths, fitted foot-speed widths; the paper's figures."""
-    db = database.load(path)
-    click.echo(dbstats.format_statistics(db, dbstats.statistics(db)), nl=False)
+    db = api.load_database(path)
+    click.echo(listing.format_statistics(db, listing.statistics(db)), nl=False)
     if plot_path or foot_plot or com_plot:
-        for written in dbstats.save_figures(db, combined=plot_path, foot=foot_plot, com=com_plot):
+        from .research import figures
+
+        for written in figures.save_figures(db, combined=plot_path, foot=foot_plot, com=com_plot):
             click.echo(f"wrote {written}", err=True)
 
 
@@ -228,8 +231,9 @@ def db_stats_command(path, plot_path, foot_plot, com_plot):
 @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False), help="Parameter file to write (JSON).")
 def fit_command(sources, output):
     """Fit the stepping model's parameters to the from-rest steps in clips SRC... and write them."""
-    from . import fit
-    result = fit.fit(sources)
+    from .research import fit
+
+    result = api.fit(sources)
     fit.write(result, output)
     click.echo(f"{output}: fitted on {result['measured']['steps']} steps from {len(result['measured']['sources'])} clips", err=True)
 
@@ -240,8 +244,9 @@ def fit_command(sources, output):
               help="Markdown file whose generated tables (between the results markers) are replaced.")
 def evaluate_command(sources, output):
     """Evaluate the transition on the captured steps in SRC... (same take and across takes) and write the tables."""
-    from . import evaluate
-    evaluate.write(evaluate.run(sources), output)
+    from .research import evaluate
+
+    evaluate.write(api.evaluate(sources), output)
     click.echo(f"{output}: tables written", err=True)
 
 
@@ -263,9 +268,7 @@ def evaluate_command(sources, output):
 def steps_command(a, footprints, durations, step_timings, from_frame, end_path, end_frame, model, output,
                   report_path, joint_map, up, units):
     """Take a series of steps from clip A onto the given footprints (the paper's careful stepping)."""
-    from . import multistep
-
-    rep = multistep.steps_files(a, output, report_path, footprints, durations=durations, timings=step_timings,
+    rep = api.steps_files(a, output, report_path, footprints, durations=durations, timings=step_timings,
                                 end_path=end_path, end_frame=end_frame, from_frame=from_frame, model=model,
                                 joint_map=joint_map, up=up, units=units)
     s = rep["summary_mm"]

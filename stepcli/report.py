@@ -10,7 +10,9 @@ import json
 
 import numpy as np
 
+from .body import kinematics
 from .io.atomic import atomic_write_text
+from .step import sequence
 
 SCHEMA_VERSION = 1
 
@@ -128,6 +130,60 @@ def build(result: dict, body, inputs: dict, include_timing: bool = False) -> dic
     if include_timing:
         out["timing"] = {"synthesis_seconds": result["seconds"]}
     return _clean(out)
+
+
+def build_steps(a, motion, body, prints, durations, results, seams, inputs: dict, source: str,
+                include_timing: bool = False) -> dict:
+    """The report of a footprint sequence (``stepcli steps``): the plan, one
+    transition report per step, seam checks and a summary (docs/report.md)."""
+    sections = [build(r, body, {}, include_timing=include_timing) for r in results]
+    checks = sequence.measure(motion, body, seams, [fp.side for fp in prints])
+    mm = 1000.0 * body.metres_per_unit
+    summary = {
+        "steps": len(prints),
+        "frames": motion.num_frames,
+        "max_support_foot_slide": max(checks["support_slide"]),
+        "max_final_foot_error": max(s["summary"]["final_foot_error"] for s in sections),
+        "max_com_error": max(s["summary"]["max_com_error"] for s in sections),
+        "max_seam_com_velocity_jump": max(checks["com_velocity_jump"], default=0.0),
+        "max_com_velocity_change_inside": checks["max_com_velocity_change_inside"],
+        "com_converged": all(s["summary"]["com_converged"] for s in sections),
+    }
+    last = sections[-1]["summary"]
+    out = {
+        "schema_version": SCHEMA_VERSION,
+        "tool": "stepcli",
+        "kind": "steps",
+        "inputs": inputs,
+        "units": sections[0]["units"],
+        "plan": {"source": source, "footprints": [fp.as_dict() for fp in prints], "durations": durations,
+                 "seam_frames": seams},
+        # "chosen" and the one-step summary keys keep one-step readers (the CLI's line) working:
+        # they describe the sequence as one move of the last stepping foot.
+        "chosen": {"method": "step", "model": sections[0]["chosen"]["model"], "stepping_foot": prints[-1].side,
+                   "target": prints[-1].position, "start_foot": _start_foot(a, body, results[0], prints[-1].side),
+                   "duration": (motion.num_frames - 1) * motion.frame_time, "example": None,
+                   "frames": {"count": motion.num_frames}},
+        "summary": {**summary, **{k: last[k] for k in ("final_foot_error", "max_com_error")},
+                    "support_foot_slide": summary["max_support_foot_slide"]},
+        "summary_mm": {k: summary[k] * mm for k in ("max_support_foot_slide", "max_final_foot_error",
+                                                     "max_com_error")}
+        | {"support_foot_slide": summary["max_support_foot_slide"] * mm,
+           "final_foot_error": last["final_foot_error"] * mm, "max_com_error": summary["max_com_error"] * mm},
+        "summary_m_per_s": {k: summary[k] * body.metres_per_unit for k in (
+            "max_seam_com_velocity_jump", "max_com_velocity_change_inside")},
+        "seams": [{"frame": int(f), "com_velocity_jump": v} for f, v in zip(seams[1:-1], checks["com_velocity_jump"])],
+        "warnings": [w for s in sections for w in s["warnings"]],
+        "steps": sections,
+    }
+    return _clean(out)
+
+
+def _start_foot(a, body, first, side):
+    """The ``side`` ankle's floor point at A's frame I."""
+    frame = first["frames"]["a"]
+    _, pos = kinematics.forward(a.skeleton.parents, a.rotations[frame], a.translations[frame])
+    return body.ground(pos[body.legs[side].ankle])
 
 
 def dumps(report: dict) -> str:

@@ -11,13 +11,14 @@ import numpy as np
 import pytest
 
 from tests.conftest import mocap_file
-from stepcli import dbstats, io
+from stepcli import api, io
+from stepcli.db import listing, store
 from stepcli.body import contacts, kinematics
 from stepcli.body.mirror import mirror
 from stepcli.body.skeleton import find_body
 from stepcli.cli import main
 from stepcli.errors import StepcliError
-from stepcli.step import database
+from stepcli.step import database, foot
 
 SHIPPABLE = {"cmu", "reactidle", "bandai"}
 
@@ -27,15 +28,15 @@ def built(tmp_path_factory):
     """A mirrored database from one ReActIdle take (11 from-rest steps)."""
     src = mocap_file("reactidle/013_acted.bvh")
     out = tmp_path_factory.mktemp("db") / "steps"
-    return src, database.build([src], out, mirror=True, progress=False)
+    return src, store.build([src], out, mirror=True, progress=False)
 
 
 @pytest.fixture(scope="module")
 def bundled():
-    path = database.default_path()
+    path = store.default_path()
     if path is None:
         pytest.skip("no bundled database (run make db)")
-    return database.load(path)
+    return store.load(path)
 
 
 def _lift_frame(example):
@@ -64,7 +65,7 @@ def test_build_finds_every_upright_from_rest_step(built):
 def test_index_fields_match_the_clips(built):
     _, db = built
     for e in db.examples:
-        motion = database.example_motion(db, e)
+        motion = db.read(e)
         assert motion.num_frames == int(round(e.duration / e.frame_time)) + 1
         assert e.timings[0] == 0.0 < e.timings[1] < e.timings[2] < e.timings[3] == pytest.approx(e.duration)
         assert e.signature == motion.skeleton.signature() and e.names == motion.skeleton.names
@@ -102,21 +103,21 @@ def test_mirrored_examples_reflect_their_originals(built):
         assert np.allclose(e.relative_target, (o.relative_target[0], -o.relative_target[1]), atol=1e-4)
         assert np.allclose(e.relative_com_displacement, (o.relative_com_displacement[0], -o.relative_com_displacement[1]), atol=1e-4)
         assert e.foot_width == pytest.approx(o.foot_width, rel=1e-3)
-        original = database.example_motion(db, o)
-        mirrored = database.example_motion(db, e)
+        original = db.read(o)
+        mirrored = db.read(e)
         expected = mirror(original, find_body(original))
         assert np.allclose(mirrored.translations, expected.translations)
 
 
 def test_build_is_byte_identical_and_exclude_works(built, tmp_path):
     src, db = built
-    again = database.build([src], tmp_path / "again", mirror=True, progress=False)
+    again = store.build([src], tmp_path / "again", mirror=True, progress=False)
     files = sorted(os.listdir(db.path))
     assert files == sorted(os.listdir(again.path))
     for name in files:
         assert (Path(db.path) / name).read_bytes() == (Path(again.path) / name).read_bytes(), name
     assert "REACTIDLE_SOURCE_AND_LICENSE.txt" in files
-    none = database.build([src], tmp_path / "none", exclude=lambda p: "013_acted" in p, progress=False)
+    none = store.build([src], tmp_path / "none", exclude=lambda p: "013_acted" in p, progress=False)
     assert none.examples == ()
 
 
@@ -142,27 +143,27 @@ def test_select_nearest_same_foot_prefers_signature(built):
 def test_load_refuses_missing_and_corrupt(tmp_path, built):
     _, db = built
     with pytest.raises(StepcliError, match="index.json"):
-        database.load(tmp_path / "nothing")
+        store.load(tmp_path / "nothing")
     bad = tmp_path / "bad"
     bad.mkdir()
     (bad / "index.json").write_text("{not json")
     with pytest.raises(StepcliError, match="cannot read"):
-        database.load(bad)
+        store.load(bad)
     (bad / "index.json").write_text(json.dumps({"format": "other"}))
     with pytest.raises(StepcliError, match="not a stepcli step database"):
-        database.load(bad)
+        store.load(bad)
     copy = tmp_path / "copy"
     shutil.copytree(db.path, copy)
     index = json.loads((copy / "index.json").read_text())
     del index["examples"][0]["timings"]
     (copy / "index.json").write_text(json.dumps(index))
     with pytest.raises(StepcliError, match="lacks timings"):
-        database.load(copy)
+        store.load(copy)
     shutil.rmtree(copy)
     shutil.copytree(db.path, copy)
     os.remove(copy / db.examples[0].file)
     with pytest.raises(StepcliError, match="missing"):
-        database.load(copy)
+        store.load(copy)
 
 
 def test_build_refuses_to_replace_other_folders(tmp_path, capsys):
@@ -177,22 +178,22 @@ def test_build_refuses_to_replace_other_folders(tmp_path, capsys):
 def test_fit_width_recovers_a_gaussian():
     x = np.linspace(0.0, 1.0, 15)
     for w in (0.08, 0.2, 0.4):
-        assert database.fit_width(x, database.gaussian(x, w)) == pytest.approx(w, abs=1e-4)
+        assert database.fit_width(x, foot.gaussian(x, 0.5, w)) == pytest.approx(w, abs=1e-4)
 
 
 def test_direction_sectors():
-    assert dbstats.direction((1.0, 0.1)) == "forward"
-    assert dbstats.direction((-1.0, 0.0)) == "back"
-    assert dbstats.direction((0.0, 1.0)) == "left"
-    assert dbstats.direction((0.1, -1.0)) == "right"
-    assert dbstats.direction((1.0, 1.0)) == "diagonal"
+    assert listing.direction((1.0, 0.1)) == "forward"
+    assert listing.direction((-1.0, 0.0)) == "back"
+    assert listing.direction((0.0, 1.0)) == "left"
+    assert listing.direction((0.1, -1.0)) == "right"
+    assert listing.direction((1.0, 1.0)) == "diagonal"
 
 
 def test_bundled_database_is_shippable_and_small(bundled):
     assert len(bundled.examples) > 0
     total = sum(p.stat().st_size for p in Path(bundled.path).iterdir())
     assert total < 2_000_000
-    sources = {dbstats.source_of(e) for e in bundled.examples}
+    sources = {listing.source_of(e) for e in bundled.examples}
     assert sources <= SHIPPABLE, sources
     for source in sources:
         assert f"{source.upper()}_SOURCE_AND_LICENSE.txt" in bundled.licences
@@ -204,7 +205,7 @@ def test_bundled_examples_select_and_load(bundled):
     # Runs without the shared captures: every bundled clip reads, and its
     # support-frame target recomputed from the clip is the indexed one.
     for e in bundled.examples[::7]:
-        motion = database.example_motion(bundled, e)
+        motion = bundled.read(e)
         body = find_body(motion, units=e.metres_per_unit)
         world_rot, world_pos = kinematics.motion_forward(motion)
         i = _lift_frame(e)

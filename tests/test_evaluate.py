@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from stepcli import evaluate
+from stepcli.research import evaluate
 from tests.conftest import mocap_file
 
 

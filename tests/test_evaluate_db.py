@@ -4,7 +4,8 @@ the example's heading not mattering to the transition (example.reference)."""
 import numpy as np
 import pytest
 
-from stepcli import api, evaluate
+from stepcli import api
+from stepcli.research import evaluate
 from stepcli.body import kinematics
 from stepcli.body.skeleton import find_body
 from stepcli.step import database, example as example_step, params
@@ -32,17 +33,17 @@ def _turned(example, degrees):
 def test_an_examples_heading_does_not_change_the_transition():
     """Where the example was captured facing is not part of it: turning its clip
     90 degrees about the up axis must give the same transition (to 1 mm)."""
-    path = database.default_path()
+    path = api.default_database()
     if path is None:
         pytest.skip("no bundled step database")
     a = api.io.load(SAMPLES / "reactidle_000_a.bvh")
     b = api.io.load(SAMPLES / "reactidle_000_b.bvh")
     body = find_body(a)
-    db = database.load(path)
+    db = api.load_database(path)
     same = [e for e in db.examples if e.signature == a.skeleton.signature() and not e.mirrored]
     assert same, "the bundled database has ReActIdle examples"
     chosen = same[0]
-    motion = database.example_motion(db, chosen)
+    motion = db.read(chosen)
     ex = example_step.ExampleUse(motion, find_body(motion, units=chosen.metres_per_unit), tuple(chosen.timings),
                                  chosen.side, {"name": chosen.name})
     out = []

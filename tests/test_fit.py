@@ -5,7 +5,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from stepcli import fit
+from stepcli.research import fit
 from stepcli.step import com_path, foot, params
 
 TRUE = replace(params.PAPER, foot_centre=0.56, foot_width_early=0.44, foot_width_late=0.23,

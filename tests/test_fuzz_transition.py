@@ -116,7 +116,7 @@ def clip(source, name):
 def small_db(tmp_path_factory):
     """A step database from two captures (Bandai and ReActIdle, mirrored), in a temp dir."""
     out = tmp_path_factory.mktemp("fuzzdb") / "steps"
-    db = database.build([str(MOCAP / s) for s in DB_SOURCES], str(out), mirror=True, progress=False)
+    db = api.build_database([str(MOCAP / s) for s in DB_SOURCES], str(out), mirror=True, progress=False)
     assert db.examples, "the fuzz database has no examples"
     return str(out)  # a path (api.load_database keeps it loaded): short in hypothesis's reports
 

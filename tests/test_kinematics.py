@@ -95,3 +95,15 @@ Frame Time: 0.5
     assert np.allclose(ends[1][0], [1, 17, 3], atol=1e-12)
     # Frame 1: B turned -90 deg about Z sends its local +y to world +x.
     assert np.allclose(ends[1][1], [5, 10, 0], atol=1e-12)
+
+
+@pytest.mark.parametrize("relative", ONE_PER_SOURCE)
+def test_to_local_inverts_forward_on_real_captures(relative):
+    motion = bvh.read(mocap_file(relative)).frames(slice(0, 50))
+    parents = motion.skeleton.parents
+    world_rot, world_pos = kinematics.motion_forward(motion)
+    rot, trans = kinematics.to_local(parents, world_rot, world_pos)
+    again_rot, again_pos = kinematics.forward(parents, rot, trans)
+    assert np.allclose(trans, motion.translations, atol=1e-9 * np.abs(motion.translations).max())
+    assert np.allclose(np.abs(np.sum(rot * motion.rotations, axis=-1)), 1.0, atol=1e-12)
+    assert np.allclose(again_pos, world_pos, atol=1e-9 * np.abs(world_pos).max())

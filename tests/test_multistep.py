@@ -1,4 +1,4 @@
-"""Several steps in a row (stepcli.multistep): captured footprints replayed on
+"""Several steps in a row (stepcli.step.sequence): captured footprints replayed on
 LAFAN1, a far target and a turn on the spot planned automatically; every
 seam as clean as one step (support planted, landing foot on its footprint,
 COM velocity continuous), measured on the output clip."""
@@ -10,7 +10,8 @@ import sys
 import numpy as np
 import pytest
 
-from stepcli import api, multistep
+from stepcli import api
+from stepcli.step import sequence
 from stepcli.body import com as com_model
 from stepcli.body import kinematics
 from stepcli.errors import StepcliError
@@ -52,7 +53,7 @@ def test_captured_footprints_replayed_on_lafan1():
     body = api.body_of(clip)
     prints, durations, timings, bounds = plan.captured(clip, body, 30, 4)
     assert [fp.side for fp in prints] == ["left", "right", "left", "right"]
-    motion, rep, _ = multistep.steps(clip, prints, durations=durations, timings=timings,
+    motion, rep, _ = api.steps(clip, prints, durations=durations, timings=timings,
                                      from_frame=bounds[0], body=body)
     assert motion.num_frames == bounds[-1] - bounds[0] + 1
     assert rep["plan"]["seam_frames"] == [b - bounds[0] for b in bounds]
@@ -61,7 +62,7 @@ def test_captured_footprints_replayed_on_lafan1():
     _check_seams(motion, body, rep, prints)
     # Closer to the capture than the naive blend between the same keyframes (Figure 5).
     capture = clip.frames(slice(bounds[0], bounds[-1] + 1))
-    ours, naive = (_floor_paths(m, body) for m in (motion, multistep.naive_between(motion, rep["plan"]["seam_frames"])))
+    ours, naive = (_floor_paths(m, body) for m in (motion, sequence.naive_between(motion, rep["plan"]["seam_frames"])))
     truth = _floor_paths(capture, body)
     assert np.sqrt(np.mean(np.sum((ours[1] - truth[1]) ** 2, -1))) < np.sqrt(np.mean(np.sum((naive[1] - truth[1]) ** 2, -1)))
     for side in plan.SIDES:

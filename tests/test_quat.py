@@ -43,3 +43,13 @@ def test_slerp_ends_and_midpoint():
     assert _same_rotation(quat.slerp(a, b, 1.0), b) < 1e-12
     mid = quat.slerp(a, b, 0.5)
     assert np.allclose(quat.angle(quat.mul(quat.inv(a), mid)), quat.angle(quat.mul(quat.inv(mid), b)))
+
+
+def test_inverse_products_match_their_definitions():
+    rng = np.random.default_rng(5)
+    a, b = (quat.normalize(rng.normal(size=(7, 4))) for _ in range(2))
+    v = rng.normal(size=(7, 3))
+    assert np.allclose(quat.inv_mul(a, b), quat.mul(quat.inv(a), b))
+    assert np.allclose(quat.mul_inv(a, b), quat.mul(a, quat.inv(b)))
+    assert np.allclose(quat.mul(a, quat.inv_mul(a, b)), b)
+    assert np.allclose(quat.rotate(a, quat.inv_rotate(a, v)), v)

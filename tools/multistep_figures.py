@@ -14,7 +14,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from stepcli import api, multistep  # noqa: E402
+from stepcli import api  # noqa: E402
+from stepcli.step import sequence  # noqa: E402
 from stepcli.body import com as com_model  # noqa: E402
 from stepcli.body import kinematics  # noqa: E402
 from stepcli.io import bvh  # noqa: E402
@@ -64,10 +65,10 @@ def figure5():
     clip = bvh.read(MOCAP / CAPTURE[0])
     body = api.body_of(clip)
     prints, durations, timings, bounds = plan.captured(clip, body, CAPTURE[1], CAPTURE[2])
-    motion, rep, _ = multistep.steps(clip, prints, durations=durations, timings=timings,
+    motion, rep, _ = api.steps(clip, prints, durations=durations, timings=timings,
                                      from_frame=int(bounds[0]), body=body)
     seams = np.asarray(rep["plan"]["seam_frames"])
-    naive = multistep.naive_between(motion, seams)
+    naive = sequence.naive_between(motion, seams)
     capture = paths(clip.frames(slice(bounds[0], bounds[-1] + 1)), body)
     synth, blended = paths(motion, body), paths(naive, body)
     mm = 10.0  # cm -> mm

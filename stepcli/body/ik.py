@@ -58,7 +58,7 @@ def hinge_axis(parents, rotations, translations, leg, fallback) -> np.ndarray:
     bend = np.arctan2(np.linalg.norm(normal, axis=-1), np.sum(thigh * shank, axis=-1))
     k = int(np.argmax(bend))
     axis = normal[k] if bend[k] >= MIN_BEND else np.asarray(fallback, float)
-    local = quat.rotate(quat.inv(world_rot[k, leg.hip]), _unit(axis))
+    local = quat.inv_rotate(world_rot[k, leg.hip], _unit(axis))
     along = _unit(translations[k, leg.knee])
     return _unit(local - np.dot(local, along) * along)
 

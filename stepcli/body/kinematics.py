@@ -30,6 +30,17 @@ def forward(parents: np.ndarray, rotations: np.ndarray, translations: np.ndarray
     return world_rot, world_pos
 
 
+def to_local(parents: np.ndarray, world_rot: np.ndarray, world_pos: np.ndarray):
+    """Local rotations (..., J, 4) and translations (..., J, 3) from world ones: the inverse of :func:`forward`."""
+    rot = np.array(world_rot, copy=True)
+    trans = np.array(world_pos, copy=True)
+    for j, p in enumerate(parents):
+        if p >= 0:
+            rot[..., j, :] = quat.inv_mul(world_rot[..., p, :], world_rot[..., j, :])
+            trans[..., j, :] = quat.inv_rotate(world_rot[..., p, :], world_pos[..., j, :] - world_pos[..., p, :])
+    return rot, trans
+
+
 def subtree(parents: np.ndarray, joint: int) -> np.ndarray:
     """(J,) bool: ``joint`` and every joint below it (joints come parents first)."""
     inside = np.zeros(len(parents), dtype=bool)

@@ -36,6 +36,21 @@ def inv(q: np.ndarray) -> np.ndarray:
     return q * np.array([-1.0, -1.0, -1.0, 1.0])
 
 
+def inv_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``inv(a) * b``: ``b`` expressed in ``a``'s frame (e.g. a world rotation made local to its parent)."""
+    return mul(inv(a), b)
+
+
+def mul_inv(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a * inv(b)``: the rotation that takes ``b`` to ``a``, applied on the left."""
+    return mul(a, inv(b))
+
+
+def inv_rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Rotate vectors ``v`` (..., 3) by the inverse of ``q`` (..., 4): a world vector into ``q``'s frame."""
+    return rotate(inv(q), v)
+
+
 def rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     """Rotate vectors ``v`` (..., 3) by unit quaternions ``q`` (..., 4)."""
     x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]

@@ -281,7 +281,7 @@ def _motion(names, parents, nodes, channels, rest_t, rot, trans, frame_time) -> 
     """Assemble the Motion: channels, End Sites (``<joint>_end`` leaves), offsets."""
     scale = max(float(np.abs(trans).max()), 1e-12)
     still = np.abs(trans - trans[:1]).max(axis=0).max(axis=-1) <= STILL_TOLERANCE * scale
-    turning = np.abs(quat.angle(quat.mul(quat.inv(rot[:1]), rot))).max(axis=0) > 1e-9
+    turning = np.abs(quat.angle(quat.inv_mul(rot[:1], rot))).max(axis=0) > 1e-9
     children = [np.flatnonzero(parents == j) for j in range(len(names))]
     is_end = [
         p >= 0 and len(children[j]) == 0 and still[j] and not turning[j]

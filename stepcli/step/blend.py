@@ -34,8 +34,8 @@ def chain(parents, start: int, end: int) -> list:
 def _error_blend(ref, start_pose, end_pose, w):
     """``ref * err_start^(1-w) * err_end^w`` with errors taken at the two ends of ``ref``."""
     identity = np.broadcast_to(quat.IDENTITY, ref.shape[1:])
-    e_start = quat.mul(quat.inv(ref[0]), start_pose)
-    e_end = quat.mul(quat.inv(ref[-1]), end_pose)
+    e_start = quat.inv_mul(ref[0], start_pose)
+    e_end = quat.inv_mul(ref[-1], end_pose)
     w = w.reshape(w.shape + (1,) * (ref.ndim - 2))  # broadcast over any joint axis
     fade_out = quat.slerp(identity, e_start, 1.0 - w)
     fade_in = quat.slerp(identity, e_end, w)
@@ -75,15 +75,15 @@ def rooted_blend(parents, ref_rot, ref_trans, start_rot, start_trans, end_rot, e
     for j in path[1:]:
         rel_pos = rel_pos + quat.rotate(rel_rot, trans[:, j])
         rel_rot = quat.mul(rel_rot, rot[:, j])
-    mover_world_rot = quat.mul(ankle_rot, quat.inv(rel_rot))
+    mover_world_rot = quat.mul_inv(ankle_rot, rel_rot)
     mover_world_pos = support_pos - quat.rotate(mover_world_rot, rel_pos)
 
     parent = parents[mover]
     if parent >= 0:
         parent_rot, parent_pos = kinematics.forward(parents, rot, trans)
         p_rot, p_pos = parent_rot[:, parent], parent_pos[:, parent]
-        rot[:, mover] = quat.mul(quat.inv(p_rot), mover_world_rot)
-        trans[:, mover] = quat.rotate(quat.inv(p_rot), mover_world_pos - p_pos)
+        rot[:, mover] = quat.inv_mul(p_rot, mover_world_rot)
+        trans[:, mover] = quat.inv_rotate(p_rot, mover_world_pos - p_pos)
     else:
         rot[:, mover] = mover_world_rot
         trans[:, mover] = mover_world_pos

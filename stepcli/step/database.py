@@ -1,52 +1,34 @@
 """Section 7: the step database, examples of single steps from rest and the
 nearest one to a desired step.
 
-A database is a folder: one BVH per example (a from-rest step with up to
-MARGIN_S of each double stance around it, cut from a capture, or its left/right
-mirror image) and ``index.json`` describing them. Every position in the index
-is in the support foot's facing frame at lift-off: origin the support ankle
-on the floor, ``forward`` the support ankle->toe direction on the floor,
-``left`` = up x forward; given as (forward, left) both in file units and in
-leg lengths (hip-to-ankle). Times are seconds from the example's first frame:
-t0 = example start, t1 = lift-off (first frame the stepping foot is off the
-floor), t2 = landing (first frame back in contact), t3 = example end.
+An example is a from-rest step with up to MARGIN_S of each double stance
+around it, cut from a capture, or its left/right mirror image. Every position
+describing it is in the support foot's facing frame at lift-off: origin the
+support ankle on the floor, ``forward`` the support ankle->toe direction on
+the floor, ``left`` = up x forward; given as (forward, left) both in file
+units and in leg lengths (hip-to-ankle). Times are seconds from the example's
+first frame: t0 = example start, t1 = lift-off (first frame the stepping foot
+is off the floor), t2 = landing (first frame back in contact), t3 = example end.
 
 The selection (:func:`select`) compares a query in leg lengths, built with
 :func:`relative_target` in the same frame, with each example's target (the
-stepping ankle on the example's last frame).
+stepping ankle on the example's last frame). How a database is stored in a
+folder, built from captures and read back is :mod:`stepcli.db.store`; this
+module does no file I/O (a loaded :class:`Database` reads its clips itself).
 """
 
-import glob
-import json
-import os
-import re
-import shutil
-import tempfile
-from dataclasses import dataclass, fields
-from importlib import resources
+from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import minimize_scalar
-from tqdm import tqdm
 
-from .. import io
 from ..body import com as com_model
 from ..body import contacts, kinematics
-from ..body.mirror import mirror as mirror_motion
-from ..body.skeleton import find_body, foot_heading
+from ..body.skeleton import foot_heading
 from ..errors import StepcliError
-from ..io.atomic import atomic_write_text
-from . import com_path
+from . import com_path, foot
 
-FORMAT = "stepcli-steps"
-VERSION = 1
-INDEX = "index.json"
 MARGIN_S = 0.5  # seconds of double stance kept before lift-off and after landing
 DEFAULT_MIN_DISTANCE = 0.1  # leg lengths
-# An example must start and end standing (contacts.standing): this drops
-# "steps" on the knees or while getting up (LAFAN1 fallAndGetUp).
-SIG_DIGITS = 6  # floats in index.json
-LICENCE_GLOB = ("*LICENSE*", "*LICENCE*")
 PAPER_FOOT_WIDTH = 0.08
 
 
@@ -111,16 +93,17 @@ class Example:
 
 @dataclass(frozen=True)
 class Database:
-    """A loaded step database: its folder, the examples in index order, build settings."""
+    """A loaded step database: its folder, the examples in index order, build
+    settings, and ``read(example) -> Motion``, the example's clip (mirrored for
+    a mirrored example), which the storage layer supplies."""
 
     path: str
     examples: tuple
     min_distance: float
     mirror: bool
     licences: tuple
+    read: object = field(default=None, compare=False, repr=False)
 
-
-# ---- the support foot's facing frame -------------------------------------------------
 
 def support_frame(body, world_rot, world_pos, support_side, skeleton=None) -> tuple:
     """(origin, forward, left), each (3,) in world coordinates, of one pose's
@@ -176,16 +159,13 @@ def swing_profile(speed: np.ndarray, frame_time: float, timings) -> tuple:
     return x, speed / peak
 
 
-def gaussian(x, w) -> np.ndarray:
-    """The paper's normalised bell, exp(-(x - 0.5)^2 / 2w^2) (peak 1 at x = 0.5)."""
-    return np.exp(-((np.asarray(x) - 0.5) ** 2) / (2.0 * w * w))
-
-
 def fit_width(x: np.ndarray, y: np.ndarray) -> float:
-    """Least-squares w of :func:`gaussian` on samples with 0 <= x <= 1."""
+    """Least-squares w of the paper's bell (:func:`stepcli.step.foot.gaussian`, centre 0.5) on samples with 0 <= x <= 1."""
     inside = (x >= -1e-9) & (x <= 1 + 1e-9)
     xs, ys = x[inside], y[inside]
-    result = minimize_scalar(lambda w: float(np.sum((ys - gaussian(xs, w)) ** 2)),
+    from scipy.optimize import minimize_scalar  # building a database only, not on the transition path
+
+    result = minimize_scalar(lambda w: float(np.sum((ys - foot.gaussian(xs, 0.5, w)) ** 2)),
                              bounds=(0.01, 1.0), method="bounded", options={"xatol": 1e-6})
     return float(result.x)
 
@@ -231,28 +211,6 @@ def describe(motion, body, side: str, lift: int, landing: int) -> dict:
     }
 
 
-# ---- building ---------------------------------------------------------------------
-
-def source_files(sources) -> list:
-    """The BVH files named by ``sources`` (files, or folders searched recursively),
-    as given (folder + relative path), sorted, without repeats."""
-    found = []
-    for src in sources:
-        src = os.fspath(src)
-        if os.path.isdir(src):
-            for root, dirs, files in os.walk(src):
-                dirs.sort()
-                found += [os.path.join(root, f) for f in sorted(files) if f.lower().endswith(".bvh")]
-        elif os.path.isfile(src):
-            found.append(src)
-        else:
-            raise StepcliError(f"{src}: no such file or folder", 2)
-    unique = {}
-    for path in found:
-        unique.setdefault(os.path.realpath(path), path)
-    return sorted(unique.values())
-
-
 def cut_window(step, num_frames: int, frame_time: float) -> tuple:
     """(first, last) frames, inclusive, of the example around a step: up to
     MARGIN_S of each double stance, and at least one stance frame on each side."""
@@ -266,214 +224,6 @@ def upright(motion, body) -> bool:
     """Whether the body stands (:func:`stepcli.body.contacts.standing`) on the first and last frames."""
     _, pos = kinematics.motion_forward(motion.frames([0, motion.num_frames - 1]))
     return bool(np.all(contacts.standing(pos, body)))
-
-
-def example_name(source: str, lift: int, side: str, mirrored: bool) -> str:
-    """``<folder>-<file stem>-<lift-off frame>-<side>[-mirrored]``, filesystem-safe."""
-    folder = os.path.basename(os.path.dirname(os.path.abspath(source)))
-    stem = os.path.splitext(os.path.basename(source))[0]
-    safe = lambda text: re.sub(r"[^A-Za-z0-9_.-]+", "_", text)  # noqa: E731
-    return f"{safe(folder)}-{safe(stem)}-{lift:05d}-{side}" + ("-mirrored" if mirrored else "")
-
-
-def examples_of_file(path: str, min_distance: float, mirror: bool) -> list:
-    """(Example fields dict, Motion) for every upright from-rest step of one capture.
-
-    A mirrored example shares its original's BVH file (``mirrored`` says to
-    mirror it on reading, see :func:`example_motion`): the database stays
-    half the size and the mirror is recomputed exactly.
-    """
-    motion = io.load(path)
-    try:
-        body = find_body(motion)
-    except StepcliError as e:
-        raise StepcliError(f"{path}: {e}") from None
-    out = []
-    for step in contacts.find_steps(motion, body):
-        if not step.from_rest or step.distance < min_distance * body.leg_length:
-            continue
-        first, last = cut_window(step, motion.num_frames, motion.frame_time)
-        clip = motion.frames(slice(first, last + 1))
-        if not upright(clip, body):
-            continue
-        lift, landing = step.lift_off - first, step.landing - first
-        variants = [(clip, step.side, False)]
-        if mirror:
-            variants.append((mirror_motion(clip, body), "right" if step.side == "left" else "left", True))
-        file = example_name(path, step.lift_off, step.side, False) + ".bvh"
-        for m, side, mirrored in variants:
-            info = describe(m, body, side, lift, landing)
-            info.update(name=example_name(path, step.lift_off, step.side, mirrored), file=file,
-                        source=path.replace(os.sep, "/"), source_frames=(first, last), mirrored=mirrored)
-            out.append((info, m))
-    return out
-
-
-def build(sources, out_dir, min_distance: float = DEFAULT_MIN_DISTANCE, mirror: bool = False,
-          exclude=None, progress: bool | None = None) -> Database:
-    """Scan ``sources`` (BVH files or folders) and write a database to ``out_dir``.
-
-    exclude: optional predicate on a source path (as given); files it accepts
-    are skipped (for leave-one-subject-out databases). progress: show a tqdm
-    bar on stderr (None: only when stderr is a terminal). The folder is
-    written whole in a temporary sibling and then swapped in, so a failed
-    build leaves the old one; an existing ``out_dir`` must be a step database
-    or empty. Returns the database as :func:`load` reads it.
-    """
-    if not min_distance >= 0:
-        raise StepcliError(f"--min-distance must be >= 0, not {min_distance}", 2)
-    out_dir = os.fspath(out_dir)
-    _check_replaceable(out_dir)
-    files = [f for f in source_files(sources) if exclude is None or not exclude(f)]
-    entries, licences = [], {}
-    bar = tqdm(files, desc="scanning", unit="file", disable=None if progress is None else not progress)
-    parent = os.path.dirname(os.path.abspath(out_dir))
-    os.makedirs(parent, exist_ok=True)
-    tmp = tempfile.mkdtemp(dir=parent, prefix="." + os.path.basename(out_dir) + ".")
-    try:
-        for path in bar:
-            found = examples_of_file(path, min_distance, mirror)
-            for info, motion in found:
-                if not info["mirrored"]:
-                    io.save(motion, os.path.join(tmp, info["file"]))
-                entries.append(info)
-            if found:
-                licences.update(_licences_beside(path))
-        names = [e["name"] for e in entries]
-        if len(set(names)) != len(names):
-            dup = sorted({n for n in names if names.count(n) > 1})[0]
-            raise StepcliError(f"two sources give the example name '{dup}' (same folder and file names)")
-        for name, src in sorted(licences.items()):
-            shutil.copyfile(src, os.path.join(tmp, name))
-        index = {
-            "format": FORMAT,
-            "version": VERSION,
-            "min_distance": min_distance,
-            "mirror": bool(mirror),
-            "margin_s": MARGIN_S,
-            "licences": sorted(licences),
-            "frames": "(forward, left) in the support foot's facing frame at lift-off; see docs/database.md",
-            "examples": [_jsonable(e) for e in entries],
-        }
-        atomic_write_text(os.path.join(tmp, INDEX), json.dumps(index, indent=1) + "\n")
-        os.chmod(tmp, 0o755)
-        _swap_in(tmp, out_dir)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    return load(out_dir)
-
-
-def _licences_beside(path: str) -> dict:
-    """{name in the database: source path} of licence files next to a capture,
-    named ``<FOLDER>_<file>`` as in sample_bvh/."""
-    folder = os.path.dirname(os.path.abspath(path))
-    found = sorted({p for pattern in LICENCE_GLOB for p in glob.glob(os.path.join(folder, pattern))})
-    return {f"{os.path.basename(folder).upper()}_{os.path.basename(p)}": p for p in found if os.path.isfile(p)}
-
-
-def _check_replaceable(out_dir: str):
-    if os.path.isfile(out_dir):
-        raise StepcliError(f"{out_dir}: exists and is a file, not a database folder", 2)
-    if os.path.isdir(out_dir) and os.listdir(out_dir) and not os.path.isfile(os.path.join(out_dir, INDEX)):
-        raise StepcliError(f"{out_dir}: exists, is not empty and holds no {INDEX}; refusing to replace it", 2)
-
-
-def _swap_in(tmp: str, out_dir: str):
-    """Put the finished folder ``tmp`` at ``out_dir``, removing the old database after."""
-    if not os.path.exists(out_dir):
-        os.replace(tmp, out_dir)
-        return
-    old = tempfile.mkdtemp(dir=os.path.dirname(tmp), prefix="." + os.path.basename(out_dir) + ".old.")
-    os.rmdir(old)
-    os.replace(out_dir, old)
-    os.replace(tmp, out_dir)
-    shutil.rmtree(old)
-
-
-def _jsonable(entry: dict) -> dict:
-    """Index entry in field order with floats at SIG_DIGITS significant digits (byte-stable)."""
-    def conv(v):
-        if isinstance(v, (bool, str, int)) or v is None:
-            return v
-        if isinstance(v, (float, np.floating)):
-            return float(f"{float(v):.{SIG_DIGITS}g}")
-        if isinstance(v, (tuple, list, np.ndarray)):
-            return [conv(x) for x in v]
-        if isinstance(v, np.integer):
-            return int(v)
-        raise TypeError(f"cannot store {type(v).__name__} in the index")
-    return {f.name: conv(entry[f.name]) for f in fields(Example)}
-
-
-# ---- reading and selecting ---------------------------------------------------------
-
-def load(path) -> Database:
-    """Read and check a database folder (or its index.json).
-
-    Raises StepcliError naming the file when the index is missing, not JSON,
-    not a step database, or an entry lacks a field or its BVH file.
-    """
-    path = os.fspath(path)
-    folder = os.path.dirname(path) if os.path.basename(path) == INDEX and os.path.isfile(path) else path
-    index_path = os.path.join(folder, INDEX)
-    try:
-        with open(index_path, encoding="utf-8") as f:
-            data = json.load(f)
-    except FileNotFoundError:
-        raise StepcliError(f"{index_path}: no step database index here (build one with 'stepcli db build')") from None
-    except (OSError, ValueError) as e:
-        raise StepcliError(f"{index_path}: cannot read the step database index: {e}") from None
-    if not isinstance(data, dict) or data.get("format") != FORMAT:
-        raise StepcliError(f"{index_path}: not a stepcli step database index (format is not '{FORMAT}')")
-    if data.get("version") != VERSION:
-        raise StepcliError(f"{index_path}: index version {data.get('version')!r}, this stepcli reads {VERSION}")
-    raw = data.get("examples")
-    if not isinstance(raw, list):
-        raise StepcliError(f"{index_path}: 'examples' must be a list")
-    examples = tuple(_example(e, i, index_path, folder) for i, e in enumerate(raw))
-    return Database(folder, examples, float(data.get("min_distance", 0.0)), bool(data.get("mirror", False)),
-                    tuple(data.get("licences", ())))
-
-
-def _example(entry, i, index_path, folder) -> Example:
-    where = f"{index_path}: example {i}"
-    if not isinstance(entry, dict):
-        raise StepcliError(f"{where} is not an object")
-    missing = [f.name for f in fields(Example) if f.name not in entry]
-    if missing:
-        raise StepcliError(f"{where} lacks {', '.join(missing)}")
-    try:
-        values = {}
-        for f in fields(Example):
-            v = entry[f.name]
-            if f.type is tuple:
-                values[f.name] = tuple(v if f.name == "names" else _numbers(v, f.name))
-            elif f.type is float:
-                values[f.name] = float(v)
-            elif f.type is bool:
-                values[f.name] = bool(v)
-            else:
-                values[f.name] = str(v)
-    except (TypeError, ValueError) as e:
-        raise StepcliError(f"{where} ({entry.get('name', '?')}): bad field: {e}") from None
-    ex = Example(**values)
-    if ex.side not in ("left", "right"):
-        raise StepcliError(f"{where} ({ex.name}): side must be left or right, not '{ex.side}'")
-    for name, n in (("relative_target", 2), ("timings", 4)):
-        if len(getattr(ex, name)) != n:
-            raise StepcliError(f"{where} ({ex.name}): {name} must have {n} numbers")
-    if not os.path.isfile(os.path.join(folder, ex.file)):
-        raise StepcliError(f"{where} ({ex.name}): its clip {os.path.join(folder, ex.file)} is missing")
-    return ex
-
-
-def _numbers(v, name):
-    """A list of finite numbers from the index; frame numbers stay integers."""
-    values = [int(x) if name == "source_frames" else float(x) for x in v]
-    if not all(np.isfinite(values)):
-        raise ValueError(f"{name} is not finite")
-    return values
 
 
 def select(db: Database, side: str, relative_target: np.ndarray, signature: str | None = None) -> tuple:
@@ -500,19 +250,8 @@ def select(db: Database, side: str, relative_target: np.ndarray, signature: str 
 
 
 def example_motion(db: Database, example: Example):
-    """The example's clip as a Motion: its BVH in the database folder, mirrored
-    left/right for a mirrored example (whose file is its original's). Read once
-    per process (a batch worker reuses it for every job)."""
-    key = (os.path.abspath(db.path), example.name)
-    if key not in _MOTIONS:
-        motion = io.load(os.path.join(db.path, example.file))
-        if example.mirrored:
-            motion = mirror_motion(motion, find_body(motion, units=example.metres_per_unit))
-        _MOTIONS[key] = motion
-    return _MOTIONS[key]
-
-
-_MOTIONS = {}
+    """The example's clip as a Motion (see :attr:`Database.read`)."""
+    return db.read(example)
 
 
 def find(db: Database, name: str) -> Example:
@@ -523,9 +262,3 @@ def find(db: Database, name: str) -> Example:
     near = [e.name for e in db.examples if name.lower() in e.name.lower()][:5]
     hint = f" (did you mean {', '.join(near)}?)" if near else ""
     raise StepcliError(f"{db.path}: no example named '{name}'{hint}", 2)
-
-
-def default_path() -> str | None:
-    """The bundled database folder (stepcli/data/steps) when it has an index, else None."""
-    folder = resources.files("stepcli") / "data" / "steps"
-    return str(folder) if (folder / INDEX).is_file() else None

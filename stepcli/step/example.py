@@ -110,9 +110,9 @@ def reference(example: ExampleUse, skeleton, end_rot, end_trans, index, start_ro
         k = matched.get(int(j))
         if k is None or example.motion.skeleton.parents[k] >= 0:
             continue
-        yaw = _twist(quat.mul(end_rot[j], quat.inv(rot_e[-1, k])), example.body.up)
+        yaw = _twist(quat.mul_inv(end_rot[j], rot_e[-1, k]), example.body.up)
         if start_rot is not None:
-            first = _twist(quat.mul(start_rot[j], quat.inv(rot_e[0, k])), example.body.up)
+            first = _twist(quat.mul_inv(start_rot[j], rot_e[0, k]), example.body.up)
             u = np.linspace(0.0, 1.0, frames) if frames > 1 else np.ones(1)
             w = u * u * (3.0 - 2.0 * u)
             yaw = quat.slerp(np.broadcast_to(first, (frames, 4)), np.broadcast_to(yaw, (frames, 4)), w)

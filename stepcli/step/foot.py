@@ -22,12 +22,16 @@ from ..body import quat
 GRID = 2001  # samples of the transition used to integrate the bell
 
 
+def gaussian(x, centre, width) -> np.ndarray:
+    """The paper's bell (1) with peak 1: exp(-(x - centre)^2 / 2 width^2), broadcasting."""
+    return np.exp(-((np.asarray(x, float) - centre) ** 2) / (2.0 * np.square(width)))
+
+
 def bell(x: np.ndarray, model) -> np.ndarray:
     """Unscaled speed shape (peak 1 without a floor) at normalised times ``x``."""
     x = np.asarray(x, float)
     c = model.foot_centre
-    w = np.where(x < c, model.foot_width_early, model.foot_width_late)
-    g = np.exp(-((x - c) ** 2) / (2.0 * w**2))
+    g = gaussian(x, c, np.where(x < c, model.foot_width_early, model.foot_width_late))
     inside = (x >= 0.0) & (x <= 1.0)
     return np.where(inside, model.foot_floor + (1.0 - model.foot_floor) * g, g)
 

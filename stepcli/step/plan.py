@@ -3,7 +3,7 @@
 The paper ends where a target lies beyond one step's reach ("this requires
 motion planning which is beyond the scope of this paper"). Here a plan is a
 list of footprints, each a stepping foot, a floor point for its ankle and the
-body's facing once it has landed; :mod:`stepcli.multistep` synthesises one
+body's facing once it has landed; :mod:`stepcli.step.sequence` synthesises one
 paper step per footprint. :func:`route` plans such a list automatically: the
 feet alternate, the final stance keeps the start stance's shape (each foot's
 offset from the stance midpoint, in the body's frame) turned to the final
@@ -249,7 +249,7 @@ def _feasible(prints, feet, facing, finals, width, limits) -> bool:
 def captured(clip, body, first: int, count: int) -> tuple:
     """Footprints, durations, (lift-off, landing) timings and seam frames of
     ``count`` captured steps of ``clip`` from its ``first`` (contacts.find_steps),
-    to replay a capture with :func:`stepcli.multistep.chain`:
+    to replay a capture with :func:`stepcli.step.sequence.chain`:
     each step runs from the middle of the stance before it to the middle of the
     stance after (the first from 0.4 s before lift-off, the last to 0.4 s after landing)."""
     steps = contacts.find_steps(clip, body)[first:first + count]

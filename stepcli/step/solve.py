@@ -78,9 +78,9 @@ def pose_with_offset(parents, rot, trans, offset, body, mover, targets, orientat
             max_reach=max_len[side],
         )
         hip_parent = world_rot[:, parents[leg.hip]]
-        rot[:, leg.hip] = quat.mul(quat.inv(hip_parent), hip_new)
-        rot[:, leg.knee] = quat.mul(quat.inv(hip_new), knee_new)
-        rot[:, leg.ankle] = quat.mul(quat.inv(knee_new), orientations[side])
+        rot[:, leg.hip] = quat.inv_mul(hip_parent, hip_new)
+        rot[:, leg.knee] = quat.inv_mul(hip_new, knee_new)
+        rot[:, leg.ankle] = quat.inv_mul(knee_new, orientations[side])
     world_rot, world_pos = kinematics.forward(parents, rot, trans)
     for side, leg in body.legs.items():
         reach_error = np.maximum(reach_error, np.linalg.norm(world_pos[:, leg.ankle] - targets[side], axis=-1))

@@ -15,19 +15,17 @@ it (up to ``plan.TURN_DEG``) and the stepping foot lands turned with the
 body, as in the paper's Figure 4.
 
 Positions are A's world frame and file units; facings radians as in
-:mod:`stepcli.step.plan`; times seconds.
+:mod:`stepcli.step.plan`; times seconds. No file I/O: the report of a
+sequence is built by :func:`stepcli.report.build_steps`.
 """
 
 import numpy as np
 
-from . import io, report
-from .body import com as com_model
-from .body import kinematics, quat
-from .body.skeleton import find_body, load_joint_map
-from .concat import concatenate
-from .errors import StepcliError, UsageError
-from .step import blend, params, plan
-from .step import transition as step_transition
+from ..body import com as com_model
+from ..body import kinematics, quat
+from ..errors import StepcliError
+from . import blend, params, plan
+from . import transition as step_transition
 
 
 def one_frame(motion, frame: int):
@@ -49,7 +47,7 @@ def turned_end(pose, body, stepping: str, turn: float, foot_turn: float):
     foot_rot, _ = kinematics.motion_forward(step_transition.place(pose, body, foot_turn, pivot, pivot))
     rot = turned.rotations.copy()
     ankle = body.legs[stepping].ankle
-    rot[0, ankle] = quat.mul(quat.inv(turned_rot[0, parents[ankle]]), foot_rot[0, ankle])
+    rot[0, ankle] = quat.inv_mul(turned_rot[0, parents[ankle]], foot_rot[0, ankle])
     return turned.edited(rotations=rot)
 
 
@@ -140,66 +138,6 @@ def measure(motion, body, seams, sides: list) -> dict:
     }
 
 
-def build_report(a, motion, body, prints, durations, results, seams, inputs: dict, source: str,
-                 include_timing: bool = False) -> dict:
-    """The report: the plan, one transition report per step, seam checks and a summary."""
-    sections = [report.build(r, body, {}, include_timing=include_timing) for r in results]
-    checks = measure(motion, body, seams, [fp.side for fp in prints])
-    mm = 1000.0 * body.metres_per_unit
-    summary = {
-        "steps": len(prints),
-        "frames": motion.num_frames,
-        "max_support_foot_slide": max(checks["support_slide"]),
-        "max_final_foot_error": max(s["summary"]["final_foot_error"] for s in sections),
-        "max_com_error": max(s["summary"]["max_com_error"] for s in sections),
-        "max_seam_com_velocity_jump": max(checks["com_velocity_jump"], default=0.0),
-        "max_com_velocity_change_inside": checks["max_com_velocity_change_inside"],
-        "com_converged": all(s["summary"]["com_converged"] for s in sections),
-    }
-    last = sections[-1]["summary"]
-    out = {
-        "schema_version": report.SCHEMA_VERSION,
-        "tool": "stepcli",
-        "kind": "steps",
-        "inputs": inputs,
-        "units": sections[0]["units"],
-        "plan": {"source": source, "footprints": [fp.as_dict() for fp in prints], "durations": durations,
-                 "seam_frames": seams},
-        # "chosen" and the one-step summary keys keep one-step readers (the CLI's line) working:
-        # they describe the sequence as one move of the last stepping foot.
-        "chosen": {"method": "step", "model": sections[0]["chosen"]["model"], "stepping_foot": prints[-1].side,
-                   "target": prints[-1].position, "start_foot": _start_foot(a, body, results[0], prints[-1].side),
-                   "duration": (motion.num_frames - 1) * motion.frame_time, "example": None,
-                   "frames": {"count": motion.num_frames}},
-        "summary": {**summary, **{k: last[k] for k in ("final_foot_error", "max_com_error")},
-                    "support_foot_slide": summary["max_support_foot_slide"]},
-        "summary_mm": {k: summary[k] * mm for k in ("max_support_foot_slide", "max_final_foot_error",
-                                                     "max_com_error")}
-        | {"support_foot_slide": summary["max_support_foot_slide"] * mm,
-           "final_foot_error": last["final_foot_error"] * mm, "max_com_error": summary["max_com_error"] * mm},
-        "summary_m_per_s": {k: summary[k] * body.metres_per_unit for k in (
-            "max_seam_com_velocity_jump", "max_com_velocity_change_inside")},
-        "seams": [{"frame": int(f), "com_velocity_jump": v} for f, v in zip(seams[1:-1], checks["com_velocity_jump"])],
-        "warnings": [w for s in sections for w in s["warnings"]],
-        "steps": sections,
-    }
-    return report._clean(out)
-
-
-def steps(a, prints: list, *, durations=None, timings=None, from_frame=None, end=None, end_frame=None,
-          model="fitted", body=None, inputs=None, include_timing=False, source="given", database=None) -> tuple:
-    """The `stepcli steps` library call for a footprint list: (Motion, report,
-    [transition result per step]); model: "fitted", "paper" or a params.Model."""
-    body = find_body(a) if body is None else body
-    durations = [step_transition.DEFAULT_DURATION] * len(prints) if durations is None else list(durations)
-    if len(durations) != len(prints) or (timings is not None and len(timings) != len(prints)):
-        raise UsageError(f"give one duration (and timing) per footprint ({len(prints)})")
-    motion, results, seams = chain(a, body, prints, durations, timings, from_frame=from_frame, end=end,
-                                   end_frame=end_frame, model=_model(model), database=database)
-    rep = build_report(a, motion, body, prints, durations, results, seams, inputs or {}, source, include_timing)
-    return motion, rep, results
-
-
 def needs_plan(a, body, request, facing) -> bool:
     """Whether a transition request needs several steps: a facing to reach, or a
     target beyond one step's reach from the support ankle at A's frame I."""
@@ -211,15 +149,14 @@ def needs_plan(a, body, request, facing) -> bool:
     return plan.beyond_reach(feet, request.target, request.stepping_foot, body.leg_length)
 
 
-def transition_far(a, b, body, request, *, facing=None, max_steps=plan.MAX_STEPS, inputs=None,
-                   include_timing=False, concat=False) -> tuple:
-    """A transition whose target is beyond one step, or with a turn: a planned
-    footprint sequence, the last step into B's stance at ``request.to_frame``.
+def plan_far(a, body, request, *, facing=None, max_steps=plan.MAX_STEPS) -> tuple:
+    """The footprints of a transition whose target is beyond one step, or with a
+    turn: a planned sequence, the last step into B's stance.
 
     facing: the final body facing in degrees (A's world) or None (A's).
-    Each step lasts ``request.duration`` (default 0.8 s) and moves a foot at
-    most the database's longest example step (without one, ``plan.TRAVEL_LEGS``
-    leg lengths). Returns (Motion, report).
+    Each step moves a foot at most the database's longest example step
+    (without one, ``plan.TRAVEL_LEGS`` leg lengths). Returns ([Footprint],
+    a sentence saying how they were planned).
     """
     feet, facing_now = _stance(a, body, request.from_frame)
     final = facing_now if facing is None else float(np.radians(facing))
@@ -239,57 +176,15 @@ def transition_far(a, b, body, request, *, facing=None, max_steps=plan.MAX_STEPS
         options.append((len(prints), plan.travel(feet, prints), side, prints))
     if not options:
         raise failure
-    prints = min(options, key=lambda o: o[:3])[3]
-    duration = step_transition.DEFAULT_DURATION if request.duration is None else request.duration
-    motion, rep, results = steps(
-        a, prints, durations=[duration] * len(prints), from_frame=request.from_frame, end=b,
-        end_frame=request.to_frame, model=request.model, body=body, inputs=inputs,
-        include_timing=include_timing, database=db, source=f"planned: at most {limits.travel:.4g} units and "
-        f"{np.degrees(limits.turn):.4g} degrees per step, --max-steps {max_steps}",
-    )
-    if concat:
-        frame_i = results[0]["frames"]["a"]
-        motion = concatenate(a, frame_i, motion, results[-1]["placed_b"], results[-1]["frames"]["b"])
-        rep["concat"] = {"transition_first_frame": frame_i, "total_frames": motion.num_frames}
-    return motion, rep
-
-
-def steps_files(a_path, output, report_path, footprints: str, *, durations=None, timings=None,
-                end_path=None, end_frame=None, joint_map=None, up=None, units=None, **options) -> dict:
-    """Read A (and B), run :func:`steps`, write the clip and report; returns the report.
-    Nothing is written unless every step succeeds."""
-    prints = plan.parse_footprints(footprints)
-    a = io.load(a_path)
-    body = find_body(a, joint_map=None if joint_map is None else load_joint_map(joint_map), up=up, units=units)
-    end = None if end_path is None else io.load(end_path)
-    inputs = {"a": str(a_path), "end": None if end_path is None else str(end_path), "footprints": footprints,
-              "durations": durations, "timings": timings, **options}
-    motion, rep, _ = steps(
-        a, prints, durations=plan.parse_numbers(durations, len(prints), "--durations",
-                                                step_transition.DEFAULT_DURATION),
-        timings=plan.parse_timings(timings, len(prints)), end=end, end_frame=end_frame, body=body,
-        inputs=inputs, **options)
-    io.save(motion, output)
-    if report_path is not None:
-        report.write(rep, report_path)
-    return rep
+    return min(options, key=lambda o: o[:3])[3], (
+        f"planned: at most {limits.travel:.4g} units and {np.degrees(limits.turn):.4g} degrees per step, "
+        f"--max-steps {max_steps}")
 
 
 def _stance(a, body, from_frame):
     frame = step_transition.check_frame(a, from_frame, a.num_frames - 1, "--from-frame", "A")
     wrot, wpos = kinematics.forward(a.skeleton.parents, a.rotations[frame], a.translations[frame])
     return plan.stance_of(body, a.skeleton, wrot, wpos)
-
-
-def _start_foot(a, body, first, side):
-    """The ``side`` ankle's floor point at A's frame I."""
-    frame = first["frames"]["a"]
-    _, pos = kinematics.forward(a.skeleton.parents, a.rotations[frame], a.translations[frame])
-    return body.ground(pos[body.legs[side].ankle])
-
-
-def _model(model):
-    return model if isinstance(model, params.Model) else params.model(model)
 
 
 def _point(p) -> str:

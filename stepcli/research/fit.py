@@ -28,13 +28,13 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy.optimize import least_squares
 
-from . import io
-from .body import com as com_model
-from .body import contacts, kinematics
-from .body.skeleton import find_body
-from .errors import StepcliError
-from .io.atomic import atomic_write_text
-from .step import com_path, foot, params
+from .. import io
+from ..body import com as com_model
+from ..body import contacts, kinematics
+from ..body.skeleton import find_body
+from ..errors import StepcliError
+from ..io.atomic import atomic_write_text
+from ..step import com_path, foot, params
 
 PAD_S = 0.4            # stance kept before lift-off and after landing in a cut, seconds
 MIN_STEP_LEGS = 0.1    # shorter "steps" are shuffles: their speed is mostly noise

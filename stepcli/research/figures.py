@@ -1,95 +1,26 @@
-"""What a step database holds, and the paper's Figures 1 and 2 on it.
+"""The paper's Figures 1 and 2 on a step database (``stepcli db stats --plot``).
 
-Statistics: counts per source and per step direction, step lengths, the
-fitted foot-speed widths w (to compare with the paper's 0.08), leans and
-timings. Figure 1: every example's stepping-ankle speed, normalised in time
-over the swing (lift-off t1 = 0, landing t2 = 1) and in amplitude (peak 1 in
-the swing), against the paper's Gaussian and the database's best-fit one.
-Figure 2: the speed of the projected COM along its path (the section-5 Vc)
-against the three-phase model, for one example and for all of them on a
-phase-normalised time axis. Mirrored examples repeat their originals'
-profiles and widths, so profiles and w statistics use originals only.
+Figure 1: every example's stepping-ankle speed, normalised in time over the swing (lift-off t1 = 0,
+landing t2 = 1) and in amplitude (peak 1 in the swing), against the paper's Gaussian and the
+database's best-fit one. Figure 2: the speed of the projected COM along its path (the section-5 Vc)
+against the three-phase model, for one example and for all of them on a phase-normalised time axis.
+Mirrored examples repeat their originals' profiles and widths, so only originals are drawn.
 
 matplotlib is an optional extra (``pip install 'stepcli[plot]'``).
 """
 
 import io as _io
 import math
-from collections import Counter
 
 import numpy as np
 
-from .body import kinematics
-from .body.skeleton import find_body
-from .errors import StepcliError
-from .io.atomic import atomic_write_bytes
-from .step import com_path, database
-from .step.params import GRAVITY_M_S2
-
-SECTORS = ("forward", "back", "left", "right", "diagonal")
-SECTOR_HALF_DEG = 22.5  # forward/back/left/right are +-22.5 degrees around their axis
-
-
-def direction(step_vector) -> str:
-    """Sector of a (forward, left) step displacement: forward, back, left, right or diagonal."""
-    f, l = float(step_vector[0]), float(step_vector[1])
-    angle = math.degrees(math.atan2(l, f))
-    for name, centre in (("forward", 0.0), ("left", 90.0), ("right", -90.0), ("back", 180.0)):
-        if abs((angle - centre + 180.0) % 360.0 - 180.0) <= SECTOR_HALF_DEG:
-            return name
-    return "diagonal"
-
-
-def source_of(example) -> str:
-    """The capture folder of an example's source (lafan1, bandai, ...)."""
-    parts = example.source.split("/")
-    return parts[-2] if len(parts) > 1 else "."
-
-
-def statistics(db) -> dict:
-    """Counts and distributions over a loaded database (plain numbers, JSON-ready)."""
-    originals = [e for e in db.examples if not e.mirrored]
-    per_source = Counter(source_of(e) for e in originals)
-    per_direction = {side: Counter(direction(e.step_vector) for e in db.examples if e.side == side)
-                     for side in ("left", "right")}
-    distances = np.array([e.distance for e in db.examples])
-    widths = np.array([e.foot_width for e in originals])
-    summary = lambda v: None if not len(v) else {  # noqa: E731
-        "min": float(v.min()), "q1": float(np.percentile(v, 25)), "median": float(np.median(v)),
-        "q3": float(np.percentile(v, 75)), "max": float(v.max())}
-    return {
-        "examples": len(db.examples),
-        "originals": len(originals),
-        "mirrored": len(db.examples) - len(originals),
-        "per_source": dict(sorted(per_source.items())),
-        "per_direction": {side: {s: c[s] for s in SECTORS} for side, c in per_direction.items()},
-        "step_length_legs": summary(distances),
-        "foot_width": summary(widths),
-        "lean_deg": summary(np.array([e.lean_deg for e in originals])),
-        "swing_s": summary(np.array([e.timings[2] - e.timings[1] for e in originals])),
-        "duration_s": summary(np.array([e.duration for e in originals])),
-    }
-
-
-def format_statistics(db, stats: dict) -> str:
-    """The statistics as readable text."""
-    lines = [f"{db.path}: {stats['examples']} examples ({stats['originals']} captured, {stats['mirrored']} mirrored)"]
-    lines.append("per source (captured): " + (", ".join(f"{k} {v}" for k, v in stats["per_source"].items()) or "none"))
-    lines.append(f"{'direction':<10}" + "".join(f"{s:>10}" for s in SECTORS))
-    for side, counts in stats["per_direction"].items():
-        lines.append(f"{side + ' foot':<10}" + "".join(f"{counts[s]:>10}" for s in SECTORS))
-    for key, label, unit in (("step_length_legs", "step length", "leg lengths"),
-                             ("foot_width", "foot-speed w (paper 0.08)", ""),
-                             ("lean_deg", "lean at lift-off", "deg"),
-                             ("swing_s", "swing t2 - t1", "s"),
-                             ("duration_s", "example t3 - t0", "s")):
-        v = stats[key]
-        if v is None:
-            continue
-        lines.append(f"{label}: median {v['median']:.3g} (IQR {v['q1']:.3g}-{v['q3']:.3g}, "
-                     f"range {v['min']:.3g}-{v['max']:.3g}) {unit}".rstrip())
-    return "\n".join(lines) + "\n"
-
+from ..body import kinematics
+from ..body.skeleton import find_body
+from ..db.listing import source_of
+from ..errors import StepcliError
+from ..io.atomic import atomic_write_bytes
+from ..step import com_path, database, foot
+from ..step.params import GRAVITY_M_S2
 
 def profiles(db) -> list:
     """Per captured example: {"example", "foot_x", "foot_y", "com_t", "com_speed",
@@ -98,7 +29,7 @@ def profiles(db) -> list:
     for e in db.examples:
         if e.mirrored:
             continue
-        motion = database.example_motion(db, e)
+        motion = db.read(e)
         body = find_body(motion, units=e.metres_per_unit)
         world_rot, world_pos = kinematics.motion_forward(motion)
         dt = motion.frame_time
@@ -149,8 +80,8 @@ def draw_foot(ax, plt, items, widths):
         seen.add(src)
     x = np.linspace(-0.6, 1.6, 400)
     w_fit = float(np.median(widths))
-    ax.plot(x, database.gaussian(x, database.PAPER_FOOT_WIDTH), "k--", lw=2, label="paper, w = 0.08")
-    ax.plot(x, database.gaussian(x, w_fit), color="crimson", lw=2.2, label=f"best fit (median), w = {w_fit:.3f}")
+    ax.plot(x, foot.gaussian(x, 0.5, database.PAPER_FOOT_WIDTH), "k--", lw=2, label="paper, w = 0.08")
+    ax.plot(x, foot.gaussian(x, 0.5, w_fit), color="crimson", lw=2.2, label=f"best fit (median), w = {w_fit:.3f}")
     ax.axvspan(0.0, 1.0, color="0.92", zorder=0)
     ax.set_xlim(-0.6, 1.6)
     ax.set_ylim(0.0, 1.25)
@@ -254,39 +185,3 @@ def save_figures(db, combined=None, foot=None, com=None) -> list:
         atomic_write_bytes(path, buffer.getvalue())
         written.append(path)
     return written
-
-
-def format_list(db) -> str:
-    """One line per example: name, foot, target and step in leg lengths, timings."""
-    width = max([len("name")] + [len(e.name) for e in db.examples])
-    head = (f"{'name':<{width}} {'foot':<5} {'target f,l':>13} {'step':>5} {'dir':<8} {'swing':>5} "
-            f"{'dur':>5} {'w':>5} {'lean':>5}")
-    lines = [head, "-" * len(head)]
-    for e in db.examples:
-        f, l = e.relative_target
-        lines.append(f"{e.name:<{width}} {e.side:<5} {f:>6.2f},{l:>6.2f} {e.distance:>5.2f} "
-                     f"{direction(e.step_vector):<8} {e.timings[2] - e.timings[1]:>5.2f} {e.duration:>5.2f} "
-                     f"{e.foot_width:>5.3f} {e.lean_deg:>5.1f}")
-    lines.append(f"{len(db.examples)} examples in {db.path} (lengths in leg lengths, times in seconds, lean in degrees)")
-    return "\n".join(lines) + "\n"
-
-
-def format_example(e) -> str:
-    """Every index field of one example, with units."""
-    pair = lambda v, unit: f"forward {v[0]:.4g}, left {v[1]:.4g} {unit}"  # noqa: E731
-    rows = [
-        ("name", e.name), ("clip", e.file + (" (mirrored on reading)" if e.mirrored else "")),
-        ("source", f"{e.source} frames {e.source_frames[0]}-{e.source_frames[1]}"),
-        ("skeleton", f"signature {e.signature}, {len(e.names)} joints"),
-        ("stepping foot", f"{e.side} (support {e.support})" + (", mirrored" if e.mirrored else "")),
-        ("target", pair(e.relative_target, "leg lengths") + f"; {pair(e.target, 'file units')}"),
-        ("start", pair(e.relative_start, "leg lengths") + f"; {pair(e.start, 'file units')}"),
-        ("step", f"{e.distance:.4g} leg lengths, {direction(e.step_vector)}"),
-        ("timings", "t0..t3 = " + ", ".join(f"{t:.4g}" for t in e.timings) + f" s (duration {e.duration:.4g} s)"),
-        ("COM displacement", pair(e.relative_com_displacement, "leg lengths") + f"; {pair(e.com_displacement, 'file units')}"),
-        ("lean at lift-off", f"{e.lean_deg:.4g} deg"),
-        ("foot-speed w", f"{e.foot_width:.4g} (paper {database.PAPER_FOOT_WIDTH})"),
-        ("leg length", f"{e.leg_length:.6g} file units, {e.metres_per_unit:.6g} m per unit"),
-        ("frame time", f"{e.frame_time:.6g} s"),
-    ]
-    return "".join(f"{k:<17} {v}\n" for k, v in rows)

@@ -1,0 +1,1 @@
+"""The step database as files: building, storing and listing (see docs/database.md)."""
