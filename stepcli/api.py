@@ -32,7 +32,7 @@ class TransitionOptions:
     up axes), or None for where B puts it. duration: seconds, or None (the
     example's, else 0.8 s). stepping_foot: "auto", "left" or "right".
     method: "step" (the paper's) or "blend" (the naive blend, for comparison).
-    model: "fitted" or "paper"; foot_width overrides its bell width w.
+    model: "fitted", "paper" or a params.Model; foot_width overrides its bell width w.
     timings: (t1, t2) lift-off and landing seconds from the first frame, or
     None (the example's, else estimated). db: a step database (a folder path
     or a loaded Database) to take the nearest example from, None for the
@@ -49,7 +49,7 @@ class TransitionOptions:
     duration: float | None = None
     stepping_foot: str = "auto"
     method: str = "step"
-    model: str = "fitted"
+    model: object = "fitted"
     foot_width: float | None = None
     timings: tuple | None = None
     db: object = None
@@ -136,7 +136,8 @@ def transition(a, b, options: TransitionOptions = TransitionOptions(), *, body=N
     if options.stepping_foot not in ("auto", "left", "right"):
         raise UsageError(f"--stepping-foot must be left, right or auto, not '{options.stepping_foot}'")
     body = body_of(a) if body is None else body
-    chosen_model = params.model(options.model).with_foot_width(options.foot_width)
+    chosen_model = (options.model if isinstance(options.model, params.Model)
+                    else params.model(options.model)).with_foot_width(options.foot_width)
     request = step_transition.Request(
         from_frame=options.from_frame, to_frame=options.to_frame,
         target=None if options.target is None else tuple(float(v) for v in options.target),
@@ -148,20 +149,22 @@ def transition(a, b, options: TransitionOptions = TransitionOptions(), *, body=N
     if sequence.needs_plan(a, body, request, options.facing):
         return _transition_far(a, b, body, request, options, inputs)
     motion, result = step_transition.transition(a, b, body, request)
-    warnings = stance_warnings(a, body, result["frames"]["a"], "A") + \
-        stance_warnings(b, body, result["frames"]["b"], "B")
-    result["warnings"] = warnings
-    if result["timing_source"] == "estimated":
-        result["timing_source"] = (
+    warnings = stance_warnings(a, body, result.frame_i, "A") + stance_warnings(b, body, result.frame_j, "B")
+    if result.placement.ambiguous:
+        warnings.append(f"the stepping foot is a guess: {result.placement.choice} (give --stepping-foot)")
+    timing_source = result.timing.source
+    if timing_source == "estimated":
+        timing_source = (
             f"estimated from step length and duration: swing = {chosen_model.swing_time[0]} s + "
             f"{chosen_model.swing_time[1]} s per leg length of step, push-off share {chosen_model.push_share}"
+            + (", shortened where the stepping foot already moves at a seam" if chosen_model.seams else "")
         )
-    result["model_parameters"] = chosen_model.as_dict() if options.method == "step" else None
-    rep = report.build(result, body, inputs or {}, include_timing=options.include_timing)
+    rep = report.build(result, body, inputs or {}, warnings=warnings, timing_source=timing_source,
+                       model_parameters=chosen_model.as_dict() if options.method == "step" else None,
+                       include_timing=options.include_timing)
     if options.concat:
-        frame_i, frame_j = result["frames"]["a"], result["frames"]["b"]
-        motion = concatenate(a, frame_i, motion, result["placed_b"], frame_j)
-        rep["concat"] = {"transition_first_frame": frame_i, "transition_frames": result["frames"]["count"],
+        motion = concatenate(a, result.frame_i, motion, result.placement.b, result.frame_j)
+        rep["concat"] = {"transition_first_frame": result.frame_i, "transition_frames": result.frames,
                          "total_frames": motion.num_frames}
     return motion, rep
 
@@ -176,8 +179,8 @@ def _transition_far(a, b, body, request, options, inputs) -> tuple:
         end_frame=request.to_frame, model=request.model, body=body, inputs=inputs,
         include_timing=options.include_timing, database=request.database, source=source)
     if options.concat:
-        frame_i = results[0]["frames"]["a"]
-        motion = concatenate(a, frame_i, motion, results[-1]["placed_b"], results[-1]["frames"]["b"])
+        frame_i = results[0].frame_i
+        motion = concatenate(a, frame_i, motion, results[-1].placement.b, results[-1].frame_j)
         rep["concat"] = {"transition_first_frame": frame_i, "total_frames": motion.num_frames}
     return motion, rep
 

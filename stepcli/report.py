@@ -10,9 +10,8 @@ import json
 
 import numpy as np
 
-from .body import kinematics
 from .io.atomic import atomic_write_text
-from .step import sequence
+from .step import com_path, sequence
 
 SCHEMA_VERSION = 1
 
@@ -40,21 +39,25 @@ def _max_norm(a, b):
     return float(np.max(np.linalg.norm(np.asarray(a) - np.asarray(b), axis=-1)))
 
 
-def summary(result: dict, body) -> dict:
-    """Headline errors of a transition (file units unless named)."""
-    support = result["achieved_support"]
-    solved = result["solve"]
-    slide = np.linalg.norm(body.ground(support - result["support_position"]), axis=-1)
-    final = np.linalg.norm(body.ground(result["achieved_foot"][-1] - result["target"]))
-    plan = result["plan"]
+def summary(result, body) -> dict:
+    """Headline errors of a transition (:class:`stepcli.step.transition.Result`), file units unless named."""
+    syn, paths = result.synthesis, result.paths
+    solved = syn.solved
+    support = body.legs[result.placement.support]
+    stepping = body.legs[result.placement.stepping]
+    slide = np.linalg.norm(body.ground(syn.world_pos[:, support.ankle] - result.start.world_pos[support.ankle]),
+                           axis=-1)
+    final = np.linalg.norm(body.ground(syn.world_pos[-1, stepping.ankle] - result.goal.target))
+    com = None if paths is None else paths.com
     return {
-        "max_stepping_foot_error": _max_norm(result["achieved_foot"], result["desired_foot"]),
+        "max_stepping_foot_error": None if paths is None else _max_norm(syn.world_pos[:, stepping.ankle],
+                                                                          paths.foot.position),
         "final_foot_error": float(final),
-        "max_com_error": _max_norm(result["achieved_com"], result["desired_com"]),
+        "max_com_error": None if com is None else _max_norm(result.achieved_com, com.position),
         "support_foot_slide": float(slide.max()),
         "max_pelvis_lowering": None if solved is None else float(solved["lowering"].max()),
         "max_leg_reach_error": None if solved is None else float(solved["reach_error"].max()),
-        "com_clamped": plan.get("com", {}).get("clamped"),
+        "com_clamped": getattr(com, "clamped", None),
         "solver_evaluations": None if solved is None else solved["evaluations"],
         "solver_function_calls": None if solved is None else solved["iterations"],
         "com_converged": None if solved is None else solved["converged"],
@@ -70,65 +73,92 @@ def _in_mm(numbers: dict, metres_per_unit: float) -> dict:
     return {k: None if numbers[k] is None else numbers[k] * metres_per_unit * 1000.0 for k in LENGTH_KEYS}
 
 
-def build(result: dict, body, inputs: dict, include_timing: bool = False) -> dict:
-    """The report dict of one transition (see docs/report.md)."""
-    plan = result["plan"]
+def _com_model(com) -> dict:
+    """What the report says of a COM plan (docs/report.md)."""
+    if isinstance(com, com_path.PendulumPlan):
+        return {"model": "pendulum", "length": com.length, "omega": com.omega, "height": com.height,
+                "cop": com.cop, "cop_plan": com.cop_plan, "source": com.source}
+    return {"model": "bezier", "D": com.length, "theta_deg": float(np.degrees(com.theta)),
+            "m2": com.slopes[1], "m2_model": com.m2_model, "slopes": com.slopes,
+            "speeds": com.speeds, "v_start": com.v_start, "v_end": com.v_end,
+            "control_point": com.control, "clamped": com.clamped, "source": com.source}
+
+
+def _placement(result, body) -> dict:
+    p = result.placement
+    return {"yaw_deg": float(np.degrees(p.yaw)), "pivot": p.pivot, "destination": p.destination,
+            "contact": p.contact,
+            "candidates": [{"stepping_foot": c.stepping, "yaw_deg": float(np.degrees(c.yaw)),
+                            "adjustment": c.adjustment, "weight_shift_leg_lengths": c.weight_shift}
+                           for c in p.candidates]}
+
+
+def build(result, body, inputs: dict, *, warnings=(), model_parameters=None, timing_source=None,
+          example=None, include_timing: bool = False) -> dict:
+    """The report dict of one transition (:class:`stepcli.step.transition.Result`; docs/report.md).
+
+    warnings: lines for the report; model_parameters: the calibration's fields;
+    timing_source: how the timings were obtained (default the pipeline's word);
+    example: what to say of the example used (default the pipeline's record).
+    """
+    timing, goal, paths, syn = result.timing, result.goal, result.paths, result.synthesis
+    stepping = body.legs[result.placement.stepping]
+    support = body.legs[result.placement.support]
+    t = timing.timings
     chosen = {
-        "method": result["method"],
-        "model": result["model"],
-        "stepping_foot": result["stepping_foot"],
-        "support_foot": result["support_foot"],
-        "stepping_foot_choice": result["stepping_foot_choice"],
-        "target": result["target"],
-        "start_foot": result["start_foot"],
-        "support_position": result["support_position"],
-        "duration": result["duration"],
-        "frames": result["frames"],
-        "timings": {"t0": plan["timings"][0], "t1": plan["timings"][1],
-                    "t2": plan["timings"][2], "t3": plan["timings"][3],
-                    "source": result.get("timing_source", "estimated")},
-        "placement": result["placement"],
-        "end_pose_adjustment": result["end_pose_adjustment"],
-        "example": result.get("example"),
+        "method": result.method,
+        "model": result.model.name if result.method == "step" else None,
+        "stepping_foot": result.placement.stepping,
+        "support_foot": result.placement.support,
+        "stepping_foot_choice": result.placement.choice,
+        "stepping_foot_ambiguous": result.placement.ambiguous,
+        "target": goal.target,
+        "start_foot": goal.start,
+        "support_position": result.start.world_pos[support.ankle],
+        "duration": timing.duration,
+        "frames": {"a": result.frame_i, "b": result.frame_j, "count": result.frames},
+        "timings": {"t0": t[0], "t1": t[1], "t2": t[2], "t3": t[3],
+                    "source": timing.source if timing_source is None else timing_source},
+        "placement": _placement(result, body),
+        "end_pose_adjustment": {"pelvis_shift": goal.shift, "lowering": goal.lowering},
+        "example": example if example is not None else (None if goal.example is None else goal.example.info),
     }
-    if "foot" in plan:
-        f, c = plan["foot"], plan["com"]
-        chosen["foot_model"] = {"amplitude": f["amplitude"], "window": f["window"], "clearance": f["clearance"],
-                                "distance": f["distance"], "detour": f["detour"],
-                                "toe_pitch_deg": f.get("toe_pitch_deg", {}),
-                                "source": f.get("source", "model")}
-        chosen["com_model"] = {"D": c["length"], "theta_deg": float(np.degrees(c["theta"])),
-                               "m2": c["slopes"][1], "m2_model": c["m2_model"], "slopes": c["slopes"],
-                               "speeds": c["speeds"], "v_start": c["v_start"], "v_end": c["v_end"],
-                               "control_point": c["control"], "clamped": c["clamped"]}
-    times = np.arange(result["frames"]["count"]) * result["frame_time"]
+    if paths is not None:
+        f = paths.foot
+        chosen["foot_model"] = {"amplitude": f.amplitude, "window": f.window, "clearance": f.clearance,
+                                "distance": f.distance, "end_speeds": f.end_speeds, "detour": f.detour,
+                                "toe_pitch_deg": f.toe_pitch_deg, "source": f.source}
+        chosen["com_model"] = _com_model(paths.com)
+        chosen["support_model"] = {"contact": paths.support.contact, "pivot_offset": paths.support.offset}
+    solved = syn.solved
     per_frame = {
-        "time": times,
-        "desired_foot": result["desired_foot"],
-        "achieved_foot": result["achieved_foot"],
-        "desired_com": result["desired_com"],
-        "achieved_com": result["achieved_com"],
-        "support_foot": result["achieved_support"],
-        "pelvis_offset": None if result["solve"] is None else result["solve"]["offset"],
-        "pelvis_lowering": None if result["solve"] is None else result["solve"]["lowering"],
-        "foot_speed": plan.get("foot", {}).get("speed"),
-        "com_speed": plan.get("com", {}).get("speed"),
+        "time": timing.times,
+        "desired_foot": None if paths is None else paths.foot.position,
+        "achieved_foot": syn.world_pos[:, stepping.ankle],
+        "desired_com": None if paths is None else paths.com.position,
+        "achieved_com": result.achieved_com,
+        "support_foot": syn.world_pos[:, support.ankle],
+        "pelvis_offset": None if solved is None else solved["offset"],
+        "pelvis_lowering": None if solved is None else solved["lowering"],
+        "foot_speed": None if paths is None else paths.foot.speed,
+        "com_speed": None if paths is None else paths.com.speed,
     }
+    numbers = summary(result, body)
     out = {
         "schema_version": SCHEMA_VERSION,
         "tool": "stepcli",
         "inputs": inputs,
         "units": {"name": body.unit, "metres_per_unit": body.metres_per_unit, "up_axis": "xyz"[body.up_axis],
                   "leg_length": body.leg_length},
-        "model_parameters": result.get("model_parameters"),
+        "model_parameters": model_parameters,
         "chosen": chosen,
-        "summary": summary(result, body),
-        "summary_mm": _in_mm(summary(result, body), body.metres_per_unit),
-        "warnings": result.get("warnings", []),
+        "summary": numbers,
+        "summary_mm": _in_mm(numbers, body.metres_per_unit),
+        "warnings": list(warnings),
         "per_frame": per_frame,
     }
     if include_timing:
-        out["timing"] = {"synthesis_seconds": result["seconds"]}
+        out["timing"] = {"synthesis_seconds": result.seconds}
     return _clean(out)
 
 
@@ -181,9 +211,7 @@ def build_steps(a, motion, body, prints, durations, results, seams, inputs: dict
 
 def _start_foot(a, body, first, side):
     """The ``side`` ankle's floor point at A's frame I."""
-    frame = first["frames"]["a"]
-    _, pos = kinematics.forward(a.skeleton.parents, a.rotations[frame], a.translations[frame])
-    return body.ground(pos[body.legs[side].ankle])
+    return body.ground(first.start.world_pos[body.legs[side].ankle])
 
 
 def dumps(report: dict) -> str:

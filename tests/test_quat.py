@@ -53,3 +53,14 @@ def test_inverse_products_match_their_definitions():
     assert np.allclose(quat.mul_inv(a, b), quat.mul(a, quat.inv(b)))
     assert np.allclose(quat.mul(a, quat.inv_mul(a, b)), b)
     assert np.allclose(quat.rotate(a, quat.inv_rotate(a, v)), v)
+
+
+def test_angle_axis_maps_against_scipy():
+    rng = np.random.default_rng(9)
+    q = quat.normalize(rng.normal(size=(50, 4)))
+    v = quat.to_scaled_angle_axis(q)
+    assert np.allclose(v, Rotation.from_quat(q).as_rotvec(), atol=1e-12)
+    assert _same_rotation(quat.from_scaled_angle_axis(v), q) < 1e-12
+    tiny = np.array([[1e-14, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    assert np.allclose(quat.from_scaled_angle_axis(tiny), [[5e-15, 0, 0, 1], [0, 0, 0, 1]])
+    assert np.allclose(quat.to_scaled_angle_axis(quat.from_scaled_angle_axis(tiny)), tiny)

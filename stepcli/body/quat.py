@@ -156,3 +156,22 @@ def yaw_rotation(angle_rad, up: np.ndarray) -> np.ndarray:
     """Quaternions for rotations by ``angle_rad`` about the unit ``up`` axis."""
     half = 0.5 * np.asarray(angle_rad, dtype=float)[..., None]
     return np.concatenate([np.sin(half) * up, np.cos(half)], axis=-1)
+
+
+def to_scaled_angle_axis(q: np.ndarray) -> np.ndarray:
+    """The rotation vector (..., 3) of unit quaternions (axis times angle, radians), shortest arc: the log map."""
+    q = canonical(q)
+    s = np.linalg.norm(q[..., :3], axis=-1, keepdims=True)
+    half = np.arctan2(s, q[..., 3:4])
+    # sin(half)/half -> 1 as the angle vanishes: use the axis part itself there.
+    scale = np.where(s < 1e-12, 2.0, 2.0 * half / np.maximum(s, 1e-300))
+    return q[..., :3] * scale
+
+
+def from_scaled_angle_axis(v: np.ndarray) -> np.ndarray:
+    """Unit quaternions (..., 4) from rotation vectors (..., 3), radians: the exp map."""
+    v = np.asarray(v, float)
+    angle = np.linalg.norm(v, axis=-1, keepdims=True)
+    half = 0.5 * angle
+    scale = np.where(angle < 1e-12, 0.5, np.sin(half) / np.maximum(angle, 1e-300))
+    return np.concatenate([v * scale, np.cos(half)], axis=-1)

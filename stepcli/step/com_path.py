@@ -1,13 +1,22 @@
 """Section 5: the projected centre of mass, its path and its speed.
 
-Path: a quadratic Bezier on the floor from the start COM to the end COM whose
-middle control point lies on the line from the chord's midpoint to the
-support ankle (at the ankle in the paper). Speed along it: piecewise linear
-over three phases delimited by t0..t3 (push-off, free fall, landing), the
-free-fall slope fixed by the inverted pendulum, m2 = k g sin(theta), the other
-speeds solved so the area under the speed equals the path length D.
+The paper's model (:func:`plan`, ``--model paper``): a quadratic Bezier on the
+floor from the start COM to the end COM whose middle control point lies on the
+line from the chord's midpoint to the support ankle (at the ankle in the
+paper); the speed along it piecewise linear over three phases delimited by
+t0..t3 (push-off, free fall, landing), the free-fall slope fixed by the
+inverted pendulum, m2 = k g sin(theta), the other speeds solved so the area
+under the speed equals the path length D.
+
+The fitted model (:func:`pendulum`) takes the pendulum the paper uses to
+motivate both literally: the COM moves as a linear inverted pendulum over a
+centre of pressure that must lie under the support foot while the other is in
+the air, from A's position and velocity to B's; the path and its speed come out
+together, and the weight shifts only as far as that requires.
 Ground points are (..., 2) in the floor's two axes, file units; times seconds.
 """
+
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -115,22 +124,118 @@ def lean_slope(support_ankle, com, up_axis: int, gravity: float, gain: float) ->
     return gain * gravity * np.sin(theta), theta
 
 
-def plan(com_start, com_end, support, times, timings, model, v_start, v_end, m2) -> dict:
-    """The desired projected COM on every frame.
+@dataclass(frozen=True)
+class BezierPlan:
+    """The paper's COM plan: ``position`` (F, 2), ``speed`` (F,) along the path (units/s),
+    ``length`` D, the Bezier ``control`` point (2,), the profile's ``speeds`` at t0..t3 and
+    ``slopes`` (m1, m2, m3), what was ``clamped`` (or None), the lean ``theta`` (radians),
+    ``m2_model`` before clamping, the end speeds ``v_start``/``v_end``, and ``source``
+    ("model", or "example" when an example's progress replaced the three-phase speed)."""
 
-    com_start, com_end, support: (2,) ground points (file units).
-    times: (F,) seconds. Returns {"position": (F, 2), "speed": (F,),
-    "length": D, "control": (2,), "knots": ..., "clamped": ...}.
+    position: np.ndarray
+    speed: np.ndarray
+    length: float
+    control: np.ndarray
+    speeds: np.ndarray
+    slopes: tuple
+    clamped: str | None
+    theta: float
+    m2_model: float
+    v_start: float
+    v_end: float
+    source: str = "model"
+
+
+def plan(com_start, com_end, support, times, timings, model, v_start, v_end, m2, theta) -> BezierPlan:
+    """The paper's desired projected COM on every frame.
+
+    com_start, com_end, support: (2,) ground points (file units). times: (F,)
+    seconds; v_start, v_end: speeds along the path at t0 and t3; m2 and theta
+    the pendulum's free-fall slope and lean (:func:`lean_slope`).
     """
     p1 = control_point(com_start, com_end, support, model.com_bend)
     _, cum = arc_length(com_start, p1, com_end)
     length = float(cum[-1])
     knots = speed_knots(timings, length, v_start, v_end, m2)
     dist = np.minimum(distance_at(times, timings, knots["speeds"]), length)
-    return {
-        "position": point_at_distance(com_start, p1, com_end, dist),
-        "speed": speed_at(times, timings, knots["speeds"]),
-        "length": length,
-        "control": p1,
-        **knots,
-    }
+    return BezierPlan(
+        position=point_at_distance(com_start, p1, com_end, dist),
+        speed=speed_at(times, timings, knots["speeds"]),
+        length=length, control=p1, speeds=knots["speeds"], slopes=knots["slopes"], clamped=knots["clamped"],
+        theta=theta, m2_model=m2, v_start=v_start, v_end=v_end,
+    )
+
+
+@dataclass(frozen=True)
+class PendulumPlan:
+    """The fitted COM plan: ``position`` (F, 2), ``speed`` (F,) (units/s), path ``length``,
+    the CoP the trajectory implies ``cop`` (F, 2) and its schedule ``cop_plan`` (F, 2),
+    ``omega`` (1/s) and the pendulum ``height`` (file units)."""
+
+    position: np.ndarray
+    speed: np.ndarray
+    length: float
+    cop: np.ndarray
+    cop_plan: np.ndarray
+    omega: float
+    height: float
+    source: str = "model"
+
+
+def pendulum(com_start, com_end, v_start, v_end, cop_start, cop_end, support, times, timings,
+             height: float, gravity: float) -> PendulumPlan:
+    """The projected COM as a linear inverted pendulum over a moving centre of pressure.
+
+    Beyond the paper's path-and-speed model (which section 5 motivates with
+    the same pendulum): the COM x obeys x'' = omega^2 (x - z), z the centre of
+    pressure (CoP) on the floor, omega = sqrt(g / COM height). While the foot
+    is in the air the CoP can only be under the support foot (``support``);
+    before lift-off it moves there from A's CoP ``cop_start``, after landing
+    on to B's ``cop_end``, linearly between the timings (t0, t1, t2, t3). The
+    COM starts at ``com_start`` moving at ``v_start`` and ends at ``com_end``
+    moving at ``v_end`` (exactly: the seams continue A's and B's motion); in
+    between, frame by frame, it is the trajectory whose CoP stays closest (least
+    squares) to that schedule. So the weight shifts toward the support foot only
+    as far and as early as the pendulum needs: not again when it is already over
+    the foot, little in a small quick step, and it falls toward the landing
+    point while the foot is in the air, with no acceleration spike anywhere.
+
+    Ground points (2,) and velocities (2,) in file units and units/s; times (F,)
+    seconds at one frame time; ``height`` of the COM above the floor (file units)
+    and ``gravity`` (units/s^2) give omega.
+    """
+    omega = float(np.sqrt(gravity / max(height, 1e-12)))
+    times = np.asarray(times, float)
+    frames = len(times)
+    plan_z = np.stack([np.interp(times, np.asarray(timings, float), [c0, s, s, c3])
+                       for c0, s, c3 in zip(cop_start, support, cop_end)], axis=-1)
+    if frames < 5:
+        u = (times - times[0]) / max(times[-1] - times[0], 1e-12)
+        position = com_start + (u * u * (3.0 - 2.0 * u))[:, None] * (com_end - com_start)
+        return _pendulum_out(position, plan_z, plan_z, times, omega, height)
+    dt = float(times[1] - times[0])
+    k = 1.0 / (omega * dt) ** 2
+    # Unknowns x_2 .. x_{F-3}; x_0, x_1 and x_{F-2}, x_{F-1} fix the end positions and velocities.
+    fixed = {0: com_start, 1: com_start + v_start * dt, frames - 2: com_end - v_end * dt, frames - 1: com_end}
+    inner = frames - 4
+    # z_k = x_k - k (x_{k+1} - 2 x_k + x_{k-1}) for k = 1 .. F-2, as rows over the unknowns.
+    rows = np.zeros((frames - 2, inner))
+    rhs = plan_z[1:-1].copy()
+    for r, f in enumerate(range(1, frames - 1)):
+        for g, coef in ((f - 1, -k), (f, 1.0 + 2.0 * k), (f + 1, -k)):
+            if g in fixed:
+                rhs[r] -= coef * fixed[g]
+            else:
+                rows[r, g - 2] = coef
+    solution, *_ = np.linalg.lstsq(rows, rhs, rcond=None)
+    position = np.concatenate([[fixed[0], fixed[1]], solution, [fixed[frames - 2], fixed[frames - 1]]])
+    cop = position.copy()
+    cop[1:-1] = position[1:-1] - k * (position[2:] - 2.0 * position[1:-1] + position[:-2])
+    cop[0], cop[-1] = plan_z[0], plan_z[-1]
+    return _pendulum_out(position, cop, plan_z, times, omega, height)
+
+
+def _pendulum_out(position, cop, plan_z, times, omega, height) -> PendulumPlan:
+    steps = np.linalg.norm(np.diff(position, axis=0), axis=-1)
+    return PendulumPlan(position=position, speed=np.linalg.norm(np.gradient(position, times, axis=0), axis=-1),
+                        length=float(steps.sum()), cop=cop, cop_plan=plan_z, omega=omega, height=height)

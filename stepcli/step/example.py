@@ -18,14 +18,13 @@ Times are seconds; lengths in each clip's file units unless normalised by
 its leg length.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from ..body import com as com_model
 from ..body import kinematics, quat
 from ..body.sampling import sample
-from .com_path import point_at_distance
 
 SAME_DIRECTION_COS = 0.996  # rest offsets within about 5 degrees count as the same bone
 
@@ -162,18 +161,22 @@ def com_progress(example: ExampleUse, index) -> np.ndarray:
     return np.interp(index, np.arange(len(cum)), cum)
 
 
-def follow_foot(plan: dict, example: ExampleUse, index, start, target, up_axis, leg_length, times) -> dict:
-    """The foot plan with the example's progress and lift in place of the bell and bump."""
+def follow_foot(plan, example: ExampleUse, index, start, target, up_axis, leg_length, times):
+    """The foot plan (a :class:`~stepcli.step.foot.FootPlan`) with the example's
+    progress and lift in place of the bell and bump."""
     progress, lift = foot_profile(example, index)
     position = start + progress[:, None] * (target - start)
     position[:, up_axis] += lift * leg_length
     speed = np.gradient(progress * np.linalg.norm(target - start), times)
-    return {**plan, "position": position, "speed": speed, "progress": progress, "source": "example"}
+    return replace(plan, position=position, speed=speed, progress=progress, source="example")
 
 
-def follow_com(plan: dict, example: ExampleUse, index, start, end, times) -> dict:
-    """The COM plan with the example's progress along the (same) Bezier path in
-    place of the three-phase speed profile."""
-    distance = com_progress(example, index) * plan["length"]
-    return {**plan, "position": point_at_distance(start, plan["control"], end, distance),
-            "speed": np.gradient(distance, times), "source": "example"}
+def follow_com(plan, example: ExampleUse, index, times):
+    """The COM plan with the example's progress along the model's own path (the
+    Bezier's, or the pendulum's) in place of the model's speed along it."""
+    fraction = com_progress(example, index)
+    steps = np.linalg.norm(np.diff(plan.position, axis=0), axis=-1)
+    along = np.concatenate([[0.0], np.cumsum(steps)])
+    distance = fraction * along[-1]
+    position = np.stack([np.interp(distance, along, plan.position[:, k]) for k in range(2)], axis=-1)
+    return replace(plan, position=position, speed=np.gradient(distance, times), source="example")

@@ -9,11 +9,15 @@ normalises time by the swing instead (x = 0 at lift-off, 1 at landing) and is
 skewed (an early and a late width), because captured ankles start moving
 before contact detection sees them leave the floor and stop sharply at
 landing: its tails run on over the whole transition rather than being cut at
-lift-off and landing, eased to rest at the first and last frame (:func:`taper`). A floor (a fraction of the peak, inside 0 <= x <= 1)
-is kept for the shape the fit may ask for. Both models lift the ankle by a
-clearance bump so the foot never scrapes the floor.
+lift-off and landing, and are brought to the foot's own speeds at the two seams
+(:func:`speed_shape`: A's foot may already be lifting, B's still settling; at
+rest that eases them to zero). A floor (a fraction of the peak, inside
+0 <= x <= 1) is kept for the shape the fit may ask for. Both models lift the
+ankle by a clearance bump so the foot never scrapes the floor.
 Positions are world coordinates in file units, times in seconds.
 """
+
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -82,56 +86,109 @@ def lift_height(distance: float, model, leg_length: float) -> float:
     return (model.clearance[0] + model.clearance[1] * distance / leg_length) * leg_length
 
 
-def taper(times, model, duration: float, timings) -> np.ndarray:
-    """(F,) weight on the speed that brings the swing-window bell's tails to rest.
+def _fade(t, span: float) -> np.ndarray:
+    """1 at t = 0 easing (smoothstep) to 0 at ``span`` seconds."""
+    u = np.clip(np.asarray(t, float) / max(span, 1e-9), 0.0, 1.0)
+    return 1.0 - u * u * (3.0 - 2.0 * u)
 
-    The fitted bell's tails run past lift-off and landing, but A and B stand
-    still: the speed eases in (smoothstep) from the first frame to lift-off
-    and out from landing to the last frame, and is untouched in between. The
-    paper's bell spans the whole transition and keeps its exact shape (1).
+
+@dataclass(frozen=True)
+class FootPlan:
+    """The stepping ankle's desired trajectory (world, file units, seconds).
+
+    position (F, 3), speed (F,) along the path (units/s), progress (F,) 0..1 along
+    the chord; amplitude: the bell's scale a (units/s); window: (begin, end) s of
+    x = 0..1; clearance: peak lift; distance: floor length of the step; end_speeds:
+    the along-chord speeds at the first and last frame it matches (A's and B's);
+    detour: sideways bend around the support ankle (0 when none); toe_pitch_deg:
+    {side: largest pitch-up that kept a toe above the floor}; source: "model" or "example".
+    """
+
+    position: np.ndarray
+    speed: np.ndarray
+    progress: np.ndarray
+    amplitude: float
+    window: tuple
+    clearance: float
+    distance: float
+    end_speeds: tuple = (0.0, 0.0)
+    detour: float = 0.0
+    toe_pitch_deg: dict = field(default_factory=dict)
+    source: str = "model"
+
+
+def speed_shape(times, model, duration: float, timings, end_speeds=(0.0, 0.0)) -> tuple:
+    """(shape, a): the foot speed (units/s per unit of distance) on ``times`` as the sum
+    a * bell + seam terms, integrating to 1 over the transition.
+
+    The paper's bell spans the transition and starts and ends at rest. The fitted
+    bell spans the swing (lift-off t1 to landing t2) and its tails are brought to
+    the speeds at the two seams, ``end_speeds`` (v0, v1) per unit distance (1/s):
+    a term (v0 - a bell(0)) fading out (smoothstep) by the bell's peak, and its mirror
+    at the end, so the speed leaves A's and reaches B's exactly. Where A and B stand
+    still (v = 0) this eases the tails to rest, as a taper would.
     """
     t = np.asarray(times, float)
+    x, _, _, span = normalise(t, model, duration, timings)
+    bell_t = bell(x, model)
+    grid = _grid(duration)
+    g_bell = bell(normalise(grid, model, duration, timings)[0], model)
     if model.foot_window != "swing":
-        return np.ones_like(t)
-    t1, t2 = float(timings[1]), float(timings[2])
-    rise = np.clip(t / max(t1, 1e-9), 0.0, 1.0) if t1 > 0 else np.ones_like(t)
-    fall = np.clip((duration - t) / max(duration - t2, 1e-9), 0.0, 1.0) if duration > t2 else np.ones_like(t)
-    return rise * rise * (3 - 2 * rise) * fall * fall * (3 - 2 * fall)
+        area = _area(g_bell, grid)
+        return bell_t / area, 1.0 / area
+    v0, v1 = (max(float(v), 0.0) for v in end_speeds)
+    peak = float(timings[1]) + model.foot_centre * span
+    k0, k1 = _fade(grid, peak), _fade(duration - grid, duration - peak)
+    b0, b1 = float(g_bell[0]), float(g_bell[-1])
+    # Area 1: a * B + (v0 - a b0) K0 + (v1 - a b1) K1 = 1, linear in a.
+    big_b, big_k0, big_k1 = (_area(f, grid) for f in (g_bell, k0, k1))
+    a = (1.0 - v0 * big_k0 - v1 * big_k1) / max(big_b - b0 * big_k0 - b1 * big_k1, 1e-12)
+    if a <= 0.0:  # the seam speeds alone would carry the foot past its target: scale them down
+        scale = 1.0 / max(v0 * big_k0 + v1 * big_k1, 1e-12)
+        v0, v1, a = v0 * scale * 0.5, v1 * scale * 0.5, 0.5 / max(big_b - b0 * big_k0 - b1 * big_k1, 1e-12)
+    shape = a * bell_t + (v0 - a * b0) * _fade(t, peak) + (v1 - a * b1) * _fade(duration - t, duration - peak)
+    return np.maximum(shape, 0.0), a
+
+
+def _grid(duration: float) -> np.ndarray:
+    """GRID samples of the transition, seconds: where the speed is integrated."""
+    return np.linspace(0.0, float(duration), GRID)
+
+
+def _area(values, grid) -> float:
+    """Trapezoid integral of ``values`` over ``grid``."""
+    return float(np.sum(0.5 * (values[1:] + values[:-1]) * np.diff(grid)))
 
 
 def plan(start: np.ndarray, target: np.ndarray, times: np.ndarray, model, duration, timings,
-         up_axis: int, leg_length: float) -> dict:
-    """The stepping ankle's desired trajectory.
-
-    start, target: (3,) world ankle positions at the first and last frame.
-    times: (F,) seconds from the transition start (0 .. duration).
-    Returns {"position": (F, 3), "speed": (F,) file units/s along the path,
-    "progress": (F,), "amplitude": a (file units/s), "window": (begin, end) s,
-    "clearance": peak lift in file units, "distance": ground distance}.
-    """
-    grid = np.linspace(0.0, float(duration), GRID)
-    _, lo, hi, span = normalise(grid, model, duration, timings)
-    shape = bell(normalise(grid, model, duration, timings)[0], model) * taper(grid, model, duration, timings)
-    cum = np.concatenate([[0.0], np.cumsum(0.5 * (shape[1:] + shape[:-1]) * np.diff(grid))])
-    s = np.interp(times, grid, cum / cum[-1])
+         up_axis: int, leg_length: float, end_speeds=(0.0, 0.0)) -> FootPlan:
+    """The stepping ankle's desired trajectory from ``start`` to ``target`` ((3,) world
+    ankle positions at the first and last frame) at ``times`` (F,) seconds from the
+    transition's start; ``end_speeds``: the ankle's along-chord speeds (units/s) at the
+    two seams, used by the fitted (swing-window) bell."""
     chord = target - start
     ground = chord.copy()
     ground[up_axis] = 0.0
     distance = float(np.linalg.norm(ground))
+    length = float(np.linalg.norm(chord))
+    per_unit = tuple(v / length for v in end_speeds) if length > 1e-12 else (0.0, 0.0)
+    grid = _grid(duration)
+    shape, a = speed_shape(grid, model, duration, timings, per_unit)
+    cum = np.concatenate([[0.0], np.cumsum(0.5 * (shape[1:] + shape[:-1]) * np.diff(grid))])
+    s = np.interp(times, grid, cum / cum[-1])
     lift = lift_height(distance, model, leg_length)
     position = start + s[:, None] * chord
     position[:, up_axis] += lift * 4.0 * s * (1.0 - s)
-    amplitude = float(np.linalg.norm(chord)) / cum[-1]
-    x = normalise(times, model, duration, timings)[0]
-    return {
-        "position": position,
-        "speed": amplitude * bell(x, model) * taper(times, model, duration, timings),
-        "progress": s,
-        "amplitude": amplitude,
-        "window": window(model, duration, timings),
-        "clearance": lift,
-        "distance": distance,
-    }
+    return FootPlan(
+        position=position,
+        speed=length * speed_shape(times, model, duration, timings, per_unit)[0] / cum[-1],
+        progress=s,
+        amplitude=length * a / cum[-1],
+        window=window(model, duration, timings),
+        clearance=lift,
+        distance=distance,
+        end_speeds=tuple(float(v) for v in end_speeds),
+    )
 
 
 DETOUR_LEGS = 0.12  # the stepping ankle passes no closer than this to the support ankle, leg lengths

@@ -28,13 +28,21 @@ class Model:
     foot_window:  "transition" (the bell spans the whole transition, as in the
                   paper) or "swing" (it spans lift-off t1 to landing t2).
     clearance:    (h0, h1): peak ankle lift = (h0 + h1 * step length) leg lengths.
-    com_bend:     where the Bezier middle control point sits on the line from the
+    com_model:    "bezier" (the paper's path and three-phase speed) or "pendulum"
+                  (an inverted pendulum over a centre of pressure under the support
+                  foot in the air, from A's COM state to B's: com_path.pendulum).
+    com_bend:     bezier: where the middle control point sits on the line from the
                   chord midpoint (0) to the support ankle (1); the paper: 1.
-    free_fall_gain: k in m2 = k * g * sin(theta); the paper: 1.
-    end_velocities: start/end the COM at A's and B's COM speeds (else at rest).
+    free_fall_gain: bezier: k in m2 = k * g * sin(theta); the paper: 1.
+    end_velocities: bezier: start/end the COM at A's and B's COM speeds (else at rest).
     swing_time:   (s0, s1): lift-off to landing = s0 + s1 * step length seconds,
                   used when no example gives the timing.
-    push_share:   share of the non-swing time before lift-off.
+    push_share:   share of the non-swing time before lift-off, when A and B stand still.
+    seams:        leave A and reach B with their own velocities (step/seam.py) in the
+                  blend, the foot's speed and the timing; the paper starts and ends at rest.
+    seam_decay_s: how quickly a seam velocity dies away into the transition, seconds.
+    pivot:        the support foot turns about "ankle" (the paper) or its "contact"
+                  point (the ball, or the heel when the ball is off the floor).
     provenance:   where the numbers come from.
     """
 
@@ -45,12 +53,16 @@ class Model:
     foot_floor: float
     foot_window: str
     clearance: tuple
-    com_bend: float
-    free_fall_gain: float
-    end_velocities: bool
     swing_time: tuple
     push_share: float
     provenance: str
+    com_model: str = "bezier"
+    com_bend: float = 1.0
+    free_fall_gain: float = 1.0
+    end_velocities: bool = False
+    seams: bool = False
+    seam_decay_s: float = 0.0
+    pivot: str = "ankle"
 
     def with_foot_width(self, width: float | None) -> "Model":
         """The same model with both bell widths set to ``width`` (``--foot-width``)."""
@@ -85,14 +97,17 @@ PAPER = Model(
 FITTED_FILE = "fitted_params.json"
 
 
-def fitted() -> Model:
-    """The fitted model from the packaged parameter file."""
-    text = resources.files("stepcli.data").joinpath(FITTED_FILE).read_text()
-    data = json.loads(text)
+def from_dict(data: dict) -> Model:
+    """A Model from its fields (as :meth:`Model.as_dict` or ``stepcli fit`` write them; other keys ignored)."""
     fields = {k: data[k] for k in Model.__dataclass_fields__ if k in data}
     fields["clearance"] = tuple(fields["clearance"])
     fields["swing_time"] = tuple(fields["swing_time"])
     return Model(**fields)
+
+
+def fitted() -> Model:
+    """The fitted model from the packaged parameter file."""
+    return from_dict(json.loads(resources.files("stepcli.data").joinpath(FITTED_FILE).read_text()))
 
 
 def model(name: str) -> Model:

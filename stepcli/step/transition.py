@@ -1,35 +1,47 @@
 """Section 3: the pipeline for one step, from two standing poses to a transition.
 
-Preprocessing (the paper's steps 1-4): place B on A's support foot, take the
-stepping foot's target, adjust B's end pose by IK to land there, read the
-COM end from that pose. Generation: foot path and speed (section 4), COM path
-and speed (section 5), the starting blend rooted at the support foot and the
-per-frame solve (section 6). ``method="blend"`` gives the naive transition
-the paper argues against, for comparison.
+Five stages, each returning a small frozen record the next ones and the report read:
 
-Everything is in A's world frame and A's file units; times in seconds from
-the transition's first frame. No file I/O here: motions in, a motion and
-report data out.
+1. :func:`place_b` — which foot steps, and B placed on A's support foot (the
+   point the foot pivots on, and its heading);
+2. :func:`plan_goal` — the stepping foot's target, the database example if
+   any, and B's end pose adjusted by IK to land on the target (the paper's
+   preprocessing steps 1-4);
+3. :func:`plan_timing` — the duration, lift-off and landing;
+4. :func:`plan_paths` — the stepping foot's path and speed (section 4), the
+   projected COM's (section 5), the support foot's pivot;
+5. :func:`synthesise` — the starting blend rooted at the support foot and the
+   per-frame solve (section 6).
+
+``method="blend"`` gives the naive transition the paper argues against, for
+comparison. Everything is in A's world frame and A's file units; times in
+seconds from the transition's first frame. The pipeline reads only A's frames
+up to I and B's from J (a transition never sees what lies between), and does
+no file I/O: motions in, a motion and a :class:`Result` out.
 """
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from ..body import com as com_model
-from ..body import ik, kinematics, quat
+from ..body import contacts, ik, kinematics, quat
 from ..body.motion import Motion
 from ..body.skeleton import find_body, foot_heading
 from ..errors import StepcliError, UsageError
-from . import blend, com_path, foot, params, solve
-from . import database
+from . import blend, com_path, database, foot, params, seam, solve
 from . import example as example_step
 
 DEFAULT_DURATION = 0.8  # seconds, when neither the user nor an example gives one
 REACH_LEGS = 1.3  # longest single step, support ankle to target, in leg lengths
 COM_TOLERANCE_M = 0.005  # the solver's promise on the projected COM, metres
 REACH_MISS_M = 0.001  # a stepping foot landing farther than this from its target is an error
+AMBIGUOUS_LEGS = 0.05  # foot choice: end-pose adjustments closer than this (leg lengths) do not decide
+WEIGHT_LEAD_S = 0.2  # foot choice without a target: where A's COM will be this soon, at its velocity
+WEIGHT_AMBIGUOUS_LEGS = 0.02  # ... and a weight shift smaller than this (leg lengths) does not decide
+CONTACT_WINDOW_S = 1.0  # A's last and B's first seconds whose floor tells which support-foot points are down
+HINGE_WINDOW_S = 2.0  # seconds of A before I and of B after J searched for a bent knee
 
 
 @dataclass(frozen=True)
@@ -63,14 +75,24 @@ class Request:
     pivot: bool = False
 
 
-def frame_pose(motion: Motion, frame: int):
-    """Local rotations (J, 4) and translations (J, 3) of one frame."""
-    return motion.rotations[frame], motion.translations[frame]
+@dataclass(frozen=True)
+class Pose:
+    """One frame: local rotations (J, 4) and translations (J, 3), world rotations and positions."""
+
+    rot: np.ndarray
+    trans: np.ndarray
+    world_rot: np.ndarray
+    world_pos: np.ndarray
 
 
-def pose_world(parents, rot, trans):
-    """World rotations and positions of one pose (or a batch)."""
-    return kinematics.forward(parents, rot, trans)
+def pose_of(parents, rot, trans) -> Pose:
+    """The :class:`Pose` of local rotations (J, 4) and translations (J, 3)."""
+    return Pose(rot, trans, *kinematics.forward(parents, rot, trans))
+
+
+def frame_pose(motion: Motion, frame: int) -> Pose:
+    """The :class:`Pose` of one frame of a motion."""
+    return pose_of(motion.skeleton.parents, motion.rotations[frame], motion.translations[frame])
 
 
 def toe_point(skeleton, leg, translations):
@@ -80,22 +102,6 @@ def toe_point(skeleton, leg, translations):
         return np.asarray(translations[leg.toe], float)
     site = skeleton.end_sites[leg.ankle]
     return None if site is None else np.asarray(site, float)
-
-
-def _keep_toes_up(skeleton, body, targets, orientations, translations, end_poses) -> dict:
-    """Pitch each planned ankle orientation (in ``orientations``, changed in place)
-    so its toe stays at or above the floor under it, the lower of its heights in
-    the ``end_poses`` [(world_rot, world_pos), ...]; returns {side: largest pitch, radians}."""
-    pitch = {}
-    for side, leg in body.legs.items():
-        tip = toe_point(skeleton, leg, translations)
-        if tip is None:
-            continue
-        floor = min(pos[leg.ankle, body.up_axis] + quat.rotate(rot[leg.ankle], tip)[body.up_axis]
-                    for rot, pos in end_poses)
-        orientations[side], pitch[side] = foot.toes_above(targets[side], orientations[side], tip, floor,
-                                                          body.up_axis)
-    return pitch
 
 
 def _yaw_between(u, v) -> float:
@@ -118,7 +124,7 @@ def place(motion: Motion, body, yaw: float, pivot, destination) -> Motion:
     return motion.edited(rotations=rot, translations=trans)
 
 
-def _mover(skeleton, body) -> int:
+def mover_of(skeleton, body) -> int:
     """The joint whose world transform the solve and blend set: the pelvis when it
     animates its own translation and rotation (Bandai's Hips under joint_Root), else the root."""
     p = body.pelvis
@@ -136,32 +142,190 @@ def check_frame(motion, frame, default, name, label) -> int:
     return frame % motion.num_frames
 
 
-def _com_speed(com_ground, frame, direction, frame_time, toward_end: bool) -> float:
-    """COM speed (file units/s) along ``direction`` at ``frame``, one-sided difference."""
-    n = len(com_ground)
-    if n < 2:
-        return 0.0
-    i, j = (frame - 1, frame) if (toward_end and frame > 0) or frame == n - 1 else (frame, frame + 1)
-    v = (com_ground[j] - com_ground[i]) / frame_time
-    return max(float(np.dot(v, direction)), 0.0)
+def other(side: str) -> str:
+    return "left" if side == "right" else "right"
 
 
-def _choose_stepping_foot(request, body, a_pos, b_pos) -> tuple:
-    """(stepping side, how it was chosen)."""
+# ---- stage 1: which foot steps, and where B goes ---------------------------------------
+
+@dataclass(frozen=True)
+class Candidate:
+    """One way to read the step: ``stepping`` foot, B placed on the other foot by
+    ``yaw`` (radians) and the translation of ``pivot`` (3,) onto ``destination`` (3,).
+
+    adjustment: floor distance (file units) B's placed stepping ankle must still
+    move to reach the target (None without a target); weight_shift: how far
+    (leg lengths) A's COM is, or is heading within WEIGHT_LEAD_S, from the
+    middle of the feet toward this candidate's support foot.
+    """
+
+    stepping: str
+    yaw: float
+    pivot: np.ndarray
+    destination: np.ndarray
+    adjustment: float | None
+    weight_shift: float
+
+
+@dataclass(frozen=True)
+class Placement:
+    """Stage 1: the stepping and support feet, why (``choice``; ``ambiguous`` when the
+    figures hardly decide), both ``candidates``, the support foot's ``contact``
+    point B is placed by ("ball" or "ankle"), and B moved into A's world (``b``)."""
+
+    stepping: str
+    support: str
+    choice: str
+    ambiguous: bool
+    candidates: tuple
+    contact: str
+    yaw: float
+    pivot: np.ndarray
+    destination: np.ndarray
+    b: Motion
+
+
+def _weight_shift(body, start: Pose, com_now, com_velocity, stepping: str) -> float:
+    """Leg lengths A's COM is (or will be within WEIGHT_LEAD_S) past the middle of the feet toward the support foot."""
+    s, o = body.legs[stepping].ankle, body.legs[other(stepping)].ankle
+    toward = body.ground(start.world_pos[o] - start.world_pos[s])
+    toward = toward / max(np.linalg.norm(toward), 1e-12)
+    mid = body.ground(0.5 * (start.world_pos[o] + start.world_pos[s]))
+    ahead = body.ground(com_now) - mid + WEIGHT_LEAD_S * body.ground(com_velocity)
+    return float(ahead @ toward) / body.leg_length
+
+
+def support_contact(a, frame_i, b, frame_j, body, support: str, model) -> str:
+    """The support foot's point it pivots on: "ankle" for the paper (and feet without
+    a toe point); else the ball ("ball") unless it is off the floor at A's frame I or
+    B's frame J while the ankle is down, then the heel ("ankle")."""
+    leg = body.legs[support]
+    if model.pivot != "contact" or toe_point(a.skeleton, leg, a.translations[frame_i]) is None:
+        return "ankle"
+    span_a = int(round(CONTACT_WINDOW_S / a.frame_time))
+    span_b = int(round(CONTACT_WINDOW_S / b.frame_time))
+    for motion, window, k in ((a, slice(max(frame_i - span_a, 0), frame_i + 1), -1),
+                              (b, slice(frame_j, frame_j + span_b + 1), 0)):
+        points = contacts.foot_points(motion.frames(window), body)[support]
+        height = points[..., body.up_axis] - np.min(points[..., body.up_axis], axis=0)
+        ankle_down, ball_down = height[k] < contacts.HEIGHT_ON * body.leg_length
+        if ankle_down and not ball_down:
+            return "ankle"
+    return "ball"
+
+
+def _candidate(a, b, body, request, frame_j, start: Pose, b_first: Pose, stepping, target, com_state):
+    support = other(stepping)
+    s_leg, f_leg = body.legs[support], body.legs[stepping]
+    skeleton = a.skeleton
+    yaw = 0.0 if request.pivot else _yaw_between(foot_heading(body, b_first.world_rot, b_first.world_pos, support,
+                                                             skeleton),
+                                                 foot_heading(body, start.world_rot, start.world_pos, support,
+                                                              skeleton))
+    pivot, dest = b_first.world_pos[s_leg.ankle], start.world_pos[s_leg.ankle].copy()
+    dest[body.up_axis] = pivot[body.up_axis]
+    adjustment = None
+    if target is not None:
+        moved = place(b.frames(slice(frame_j, frame_j + 1)), body, yaw, pivot, dest)
+        landing = frame_pose(moved, 0).world_pos[f_leg.ankle]
+        adjustment = float(np.linalg.norm(body.ground(landing) - np.asarray(target, float)))
+    return Candidate(stepping, yaw, pivot, dest, adjustment, _weight_shift(body, start, *com_state, stepping))
+
+
+def choose_foot(candidates, request, body) -> tuple:
+    """(stepping side, how it was chosen, ambiguous?) from the two :class:`Candidate` s."""
     if request.stepping_foot in ("left", "right"):
-        return request.stepping_foot, "given"
-    moved = {
-        side: float(np.linalg.norm(body.ground(b_pos[leg.ankle] - a_pos[leg.ankle])))
-        for side, leg in body.legs.items()
-    }
-    side = max(moved, key=moved.get)
-    return side, f"auto: the {side} ankle moves {moved[side]:.4g} between A and B, the other {min(moved.values()):.4g}"
+        return request.stepping_foot, "given", False
+    by = {c.stepping: c for c in candidates}
+    L, unit = body.leg_length, body.unit
+    if request.target is not None:
+        side = min(by, key=lambda s: (by[s].adjustment, s))
+        gap = abs(by["left"].adjustment - by["right"].adjustment)
+        text = (f"auto: with the left foot stepping, B placed on the right foot puts the left ankle "
+                f"{by['left'].adjustment:.4g} {unit} units from the target; with the right foot, "
+                f"{by['right'].adjustment:.4g}")
+        if gap >= AMBIGUOUS_LEGS * L:
+            return side, text, False
+    else:
+        text = "auto: no target"
+        gap = 0.0
+    shifts = {s: by[s].weight_shift for s in by}
+    side = max(shifts, key=lambda s: (shifts[s], s))
+    text += (f"; A's weight is {abs(shifts[side]):.3g} leg lengths toward the {other(side)} foot"
+             if shifts[side] > 0 else f"; A's weight is centred (shift {shifts[side]:.3g} leg lengths)")
+    ambiguous = abs(shifts[side]) < WEIGHT_AMBIGUOUS_LEGS
+    return side, text + (", so the choice is ambiguous" if ambiguous else ""), ambiguous
 
 
-def select_example(db, body, skeleton, a_wrot, a_wpos, support, stepping, target):
+def place_b(a, b, body, request, frame_i, frame_j, start: Pose, model) -> Placement:
+    """Stage 1: choose the stepping foot from both ways of placing B, and place B.
+
+    The step method puts B's support foot onto A's (the point it pivots on, and its
+    heading unless ``request.pivot``); the blend aligns B's root with A's, as a
+    naive global transition would.
+    """
+    b_first = frame_pose(b, frame_j)
+    cmodel = com_model.segment_model(a.skeleton, body)
+    com_fn = lambda wr, wp: com_model.from_world(cmodel, wp, wr)  # noqa: E731
+    a_vel = seam.velocity(a, frame_i, "before")
+    com_state = (com_fn(start.world_rot, start.world_pos), a_vel.of(com_fn))
+    target = None if request.target is None else np.asarray(request.target, float)
+    candidates = tuple(_candidate(a, b, body, request, frame_j, start, b_first, side, target, com_state)
+                       for side in ("left", "right"))
+    stepping, choice, ambiguous = choose_foot(candidates, request, body)
+    support = other(stepping)
+    chosen = next(c for c in candidates if c.stepping == stepping)
+    if request.method == "blend":
+        mover = mover_of(a.skeleton, body)
+        yaw = _yaw_between(root_heading(body, a.skeleton, b_first.world_rot, b_first.world_pos),
+                           root_heading(body, a.skeleton, start.world_rot, start.world_pos))
+        pivot, dest = b_first.world_pos[mover].copy(), start.world_pos[mover].copy()
+        dest[body.up_axis] = pivot[body.up_axis]
+        return Placement(stepping, support, choice, ambiguous, candidates, "ankle", yaw, pivot, dest,
+                         place(b, body, yaw, pivot, dest))
+    if request.method != "step":
+        raise UsageError(f"--method must be 'step' or 'blend', not '{request.method}'")
+    contact = support_contact(a, frame_i, b, frame_j, body, support, model)
+    yaw, pivot, dest = chosen.yaw, chosen.pivot, chosen.destination
+    if contact == "ball":
+        # The same turn, then the translation that puts B's ball of the foot on A's (floor plane).
+        leg = body.legs[support]
+        turned = frame_pose(place(b.frames(slice(frame_j, frame_j + 1)), body, yaw, pivot, pivot), 0)
+        tip = toe_point(a.skeleton, leg, b_first.trans)
+        ball_b = turned.world_pos[leg.ankle] + quat.rotate(turned.world_rot[leg.ankle], tip)
+        ball_a = start.world_pos[leg.ankle] + quat.rotate(start.world_rot[leg.ankle], tip)
+        shift = body.from_ground(body.ground(ball_a - ball_b), 0.0)
+        dest = pivot + shift
+    # Floor-plane translation only: the support foot keeps each clip's own height
+    # and rises or sinks between them (a heel lift is not a slide).
+    return Placement(stepping, support, choice, ambiguous, candidates, contact, yaw, pivot, dest,
+                     place(b, body, yaw, pivot, dest))
+
+
+# ---- stage 2: the target, the example and B's end pose ----------------------------------
+
+@dataclass(frozen=True)
+class Goal:
+    """Stage 2: the stepping ankle's ``target`` (3,) and ``start`` (3,), the step's floor
+    ``distance`` (file units), the ``example`` used (or None), B's ``end`` pose adjusted
+    by IK to land on the target (pelvis ``shift`` (2,) in the floor and ``lowering``),
+    the knee ``hinges`` and each leg's longest allowed reach ``max_len``."""
+
+    target: np.ndarray
+    start: np.ndarray
+    distance: float
+    example: object
+    end: Pose
+    shift: np.ndarray
+    lowering: float
+    hinges: dict
+    max_len: dict
+
+
+def select_example(db, body, skeleton, start: Pose, support, stepping, target):
     """The database example nearest the requested step, ready for the pipeline
     (section 7: nearest by the target relative to the support foot, in leg lengths)."""
-    query = database.relative_target(body, a_wrot, a_wpos, support, target, skeleton)
+    query = database.relative_target(body, start.world_rot, start.world_pos, support, target, skeleton)
     chosen, distance = database.select(db, stepping, query, skeleton.signature())
     motion = database.example_motion(db, chosen)
     info = {"name": chosen.name, "source": chosen.source, "source_frames": chosen.source_frames,
@@ -172,73 +336,91 @@ def select_example(db, body, skeleton, a_wrot, a_wpos, support, stepping, target
     return example_step.ExampleUse(motion, example_body, tuple(chosen.timings), chosen.side, info)
 
 
-def estimate_timings(model, duration: float, distance: float, leg_length: float) -> tuple:
-    """(t0, t1, t2, t3) without an example: swing time from the step length, the
-    rest of the transition split by the model's push-off share."""
-    swing = model.swing_time[0] + model.swing_time[1] * distance / leg_length
-    swing = float(np.clip(swing, 0.2 * duration, 0.7 * duration))
-    t1 = model.push_share * (duration - swing)
-    return (0.0, t1, t1 + swing, duration)
-
-
-def transition(a: Motion, b: Motion, body, request: Request) -> tuple:
-    """Synthesise the transition from A's frame I to B's frame J.
-
-    ``body`` is A's :class:`~stepcli.body.skeleton.Body` (B must share A's skeleton).
-    Returns (Motion of round(duration / frame_time) + 1 frames in A's world and
-    channel layout, report dict).
-    """
-    clock = time.perf_counter()
-    skeleton = a.skeleton
-    if b.skeleton.names != skeleton.names or not np.array_equal(b.skeleton.parents, skeleton.parents):
-        raise StepcliError("A and B have different skeletons (joint names or hierarchy differ)")
-    parents = skeleton.parents
-    frame_i = check_frame(a, request.from_frame, a.num_frames - 1, "--from-frame", "A")
-    frame_j = check_frame(b, request.to_frame, 0, "--to-frame", "B")
-    model = request.model
-    example = request.example if request.method == "step" else None
-
-    a_rot, a_trans = frame_pose(a, frame_i)
-    a_wrot, a_wpos = pose_world(parents, a_rot, a_trans)
-    b_wrot0, b_wpos0 = pose_world(parents, *frame_pose(b, frame_j))
-    stepping, chosen = _choose_stepping_foot(request, body, a_wpos, b_wpos0)
-    support = "left" if stepping == "right" else "right"
-    s_leg, f_leg = body.legs[support], body.legs[stepping]
-
-    # Place B: its support foot onto A's, in position and heading (request.method
-    # "blend" instead aligns B's root, as a naive global transition would).
-    if request.method == "blend":
-        yaw = _yaw_between(_root_heading(body, skeleton, b_wrot0, b_wpos0), _root_heading(body, skeleton, a_wrot, a_wpos))
-        pivot = b_wpos0[_mover(skeleton, body)].copy()
-        dest = a_wpos[_mover(skeleton, body)].copy()
-        dest[body.up_axis] = pivot[body.up_axis]
-    elif request.method == "step":
-        yaw = 0.0 if request.pivot else _yaw_between(foot_heading(body, b_wrot0, b_wpos0, support, skeleton),
-                                                     foot_heading(body, a_wrot, a_wpos, support, skeleton))
-        # Floor-plane translation only: the support ankle keeps each clip's own
-        # height and rises or sinks between them (a heel lift is not a slide).
-        pivot, dest = b_wpos0[s_leg.ankle], a_wpos[s_leg.ankle].copy()
-        dest[body.up_axis] = pivot[body.up_axis]
-    else:
-        raise UsageError(f"--method must be 'step' or 'blend', not '{request.method}'")
-    placed = place(b, body, yaw, pivot, dest)
-    b_rot, b_trans = frame_pose(placed, frame_j)
-    b_wrot, b_wpos = pose_world(parents, b_rot, b_trans)
-
-    # The stepping foot's target; B's end pose adjusted by IK to land on it.
-    start_foot = a_wpos[f_leg.ankle]
+def plan_goal(a, b, body, request, frame_i, frame_j, start: Pose, placement: Placement) -> Goal:
+    """Stage 2: the target (the ``--foot`` point at B's ankle height, or where B puts the
+    foot), a reach check, the example, and B's end pose adjusted for the target."""
+    parents = a.skeleton.parents
+    s_leg, f_leg = body.legs[placement.support], body.legs[placement.stepping]
+    b_pose = frame_pose(placement.b, frame_j)
     if request.target is None:
-        target = b_wpos[f_leg.ankle].copy()
+        target = b_pose.world_pos[f_leg.ankle].copy()
     else:
-        target = body.from_ground(np.asarray(request.target, float), b_wpos[f_leg.ankle, body.up_axis])
-    reach = float(np.linalg.norm(body.ground(target - a_wpos[s_leg.ankle])))
+        target = body.from_ground(np.asarray(request.target, float), b_pose.world_pos[f_leg.ankle, body.up_axis])
+    reach = float(np.linalg.norm(body.ground(target - start.world_pos[s_leg.ankle])))
     if request.method == "step" and reach > REACH_LEGS * body.leg_length:
         raise StepcliError(
-            f"the target is {reach:.4g} {body.unit} units from the {support} (support) ankle; "
+            f"the target is {reach:.4g} {body.unit} units from the {placement.support} (support) ankle; "
             f"one step reaches at most {REACH_LEGS * body.leg_length:.4g} ({REACH_LEGS} leg lengths)"
         )
+    example = request.example if request.method == "step" else None
     if example is None and request.database is not None and request.method == "step":
-        example = select_example(request.database, body, skeleton, a_wrot, a_wpos, support, stepping, target)
+        example = select_example(request.database, body, a.skeleton, start, placement.support,
+                                 placement.stepping, target)
+    mover = mover_of(a.skeleton, body)
+    forward = body.from_ground(root_heading(body, a.skeleton, start.world_rot, start.world_pos), 0.0)
+    hinges = knee_hinges(a, b, frame_i, frame_j, body, forward)
+    max_len = solve.max_leg_lengths(parents, [(start.rot, start.trans), (b_pose.rot, b_pose.trans)], body)
+    # The pelvis shifts half the foot's floor displacement (keeping the body between
+    # the feet), then both legs are re-solved by IK and the pelvis lowered if a leg overstretches.
+    shift = 0.5 * body.ground(target - b_pose.world_pos[f_leg.ankle])
+    out = solve.pose_with_offset(
+        parents, b_pose.rot[None], b_pose.trans[None], shift[None], body, mover,
+        {placement.support: b_pose.world_pos[s_leg.ankle][None], placement.stepping: target[None]},
+        {placement.support: b_pose.world_rot[s_leg.ankle][None],
+         placement.stepping: b_pose.world_rot[f_leg.ankle][None]},
+        max_len, hinges,
+    )
+    end = pose_of(parents, out[0][0], out[1][0])
+    start_foot = start.world_pos[f_leg.ankle]
+    return Goal(target, start_foot, float(np.linalg.norm(body.ground(target - start_foot))), example, end,
+                shift, float(out[4][0]), hinges, max_len)
+
+
+# ---- stage 3: timing --------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Timing:
+    """Stage 3: the ``duration`` (s, a whole number of frames), frame ``times`` (F,),
+    ``timings`` t0..t3 (push-off start, lift-off, landing, settle end; seconds), how they
+    were obtained (``source``), the example frame each of our frames shows
+    (``example_index`` (F,) or None), and the stepping ankle's speeds along the step at the
+    two seams (``foot_speeds``, units/s: A's at its last frame, B's at its first)."""
+
+    duration: float
+    times: np.ndarray
+    timings: tuple
+    source: str
+    example_index: np.ndarray | None
+    foot_speeds: tuple
+
+
+def estimate_timings(model, duration: float, distance: float, leg_length: float, moving=(0.0, 0.0)) -> tuple:
+    """(t0, t1, t2, t3) without an example.
+
+    The swing lasts s0 + s1 * step length. The rest of the transition is the
+    stance on either side: split by the push-off share when A and B stand still.
+    With seams (the fitted model), a foot already moving at A's end (``moving``
+    [0] near 1) lifts off at once, and one still moving at B's start lands at the
+    end, the swing taking up the stance that is not there.
+    """
+    swing = model.swing_time[0] + model.swing_time[1] * distance / leg_length
+    if not model.seams:
+        swing = float(np.clip(swing, 0.2 * duration, 0.7 * duration))
+        t1 = model.push_share * (duration - swing)
+        return (0.0, t1, t1 + swing, duration)
+    swing = float(np.clip(swing, 0.2 * duration, duration))
+    rest_a, rest_b = (1.0 - float(np.clip(m, 0.0, 1.0)) for m in moving)
+    used = (duration - swing) * max(rest_a, rest_b)
+    before, after = model.push_share * rest_a, (1.0 - model.push_share) * rest_b
+    t1 = used * before / (before + after) if before + after > 0.0 else 0.0
+    return (0.0, t1, t1 + duration - used, duration)
+
+
+def plan_timing(a, body, request, model, placement: Placement, goal: Goal, frame_i, frame_j) -> Timing:
+    """Stage 3: the duration (given, the example's, else DEFAULT_DURATION) and the timings
+    (given, the example's time-warped, else :func:`estimate_timings` from the step length
+    and how much the stepping foot already moves at the two seams)."""
+    example = goal.example
     if request.duration is not None:
         duration = float(request.duration)
     elif example is not None:
@@ -252,116 +434,265 @@ def transition(a: Motion, b: Motion, body, request: Request) -> tuple:
         raise UsageError(f"--duration {duration} s is shorter than one frame ({a.frame_time:.4g} s)")
     duration = (frames - 1) * a.frame_time
     times = np.arange(frames) * a.frame_time
-    mover = _mover(skeleton, body)
-    forward = body.from_ground(_root_heading(body, skeleton, a_wrot, a_wpos), 0.0)
-    hinges = knee_hinges(a, b, frame_i, frame_j, body, forward)
-    max_len = solve.max_leg_lengths(parents, [(a_rot, a_trans), (b_rot, b_trans)], body)
-    end = _adjust_end_pose(parents, b_rot, b_trans, b_wrot, b_wpos, body, mover, support, stepping,
-                           target, hinges, max_len)
-    b_rot, b_trans = end["rotations"], end["translations"]
-    b_wrot, b_wpos = pose_world(parents, b_rot, b_trans)
 
-    step_distance = float(np.linalg.norm(body.ground(target - start_foot)))
+    ankle = body.legs[placement.stepping].ankle
+    chord = body.ground(goal.target - goal.start)
+    along = chord / max(np.linalg.norm(chord), 1e-12)
+    foot_speeds = tuple(float(max(body.ground(v.of(lambda wr, wp: wp[ankle])) @ along, 0.0)) if model.seams else 0.0
+                        for v in (seam.velocity(a, frame_i, "before"),
+                                  seam.velocity(placement.b, frame_j, "after")))
     if request.timings:
-        timings, timing_source = (0.0, *request.timings, duration), "given"
+        timings, source = (0.0, *request.timings, duration), "given"
     elif example is not None:
         timings = example_step.warp(example, duration, times)[0]
-        timing_source = f"example {example.info.get('name')}, time-warped to {duration:.4g} s"
+        source = f"example {example.info.get('name')}, time-warped to {duration:.4g} s"
     else:
-        timings = estimate_timings(model, duration, step_distance, body.leg_length)
-        timing_source = "estimated"
+        moving = tuple(s / (contacts.SPEED_ON * body.leg_length) for s in foot_speeds)
+        timings = estimate_timings(model, duration, goal.distance, body.leg_length, moving)
+        source = "estimated"
     example_index = None if example is None else example_step.warp(example, duration, times, timings)[1]
     timings = tuple(float(t) for t in np.clip(timings, 0.0, duration))
-    weights = blend.ease(times / duration)
-    example_info = None
+    return Timing(duration, times, timings, source, example_index, foot_speeds)
+
+
+# ---- stage 4: paths ---------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Paths:
+    """Stage 4: the stepping foot's plan (:class:`~stepcli.step.foot.FootPlan`), the
+    projected COM's (``BezierPlan`` or ``PendulumPlan``), the support foot's
+    (:class:`~stepcli.step.blend.SupportPlan`) and the blend's reference motion
+    (``ref_rot`` (F, J, 4), ``ref_trans`` (F, J, 3): B's end pose held, or the example)."""
+
+    foot: foot.FootPlan
+    com: object
+    support: blend.SupportPlan
+    ref_rot: np.ndarray
+    ref_trans: np.ndarray
+    joints_from_example: int = 0
+
+
+def _velocities(a, frame_i, placed_b, frame_j):
+    return seam.velocity(a, frame_i, "before"), seam.velocity(placed_b, frame_j, "after")
+
+
+def plan_paths(a, body, model, frame_i, frame_j, start: Pose, placement: Placement, goal: Goal,
+               timing: Timing) -> Paths:
+    """Stage 4: the stepping foot's path and speed, the projected COM's, the support foot's pivot."""
+    skeleton = a.skeleton
+    parents = skeleton.parents
+    s_leg = body.legs[placement.support]
+    end, times, duration, example = goal.end, timing.times, timing.duration, goal.example
+    frames = len(times)
+    vel_a, vel_b = _velocities(a, frame_i, placement.b, frame_j)
+
+    foot_plan = foot.plan(goal.start, goal.target, times, model, duration, timing.timings, body.up_axis,
+                          body.leg_length, end_speeds=timing.foot_speeds)
+    if example is None:
+        ref_rot = np.broadcast_to(end.rot, (frames,) + end.rot.shape)
+        ref_trans = np.broadcast_to(end.trans, (frames,) + end.trans.shape)
+        matched = []
+    else:
+        ref_rot, ref_trans, matched = example_step.reference(example, skeleton, end.rot, end.trans,
+                                                             timing.example_index, start_rot=start.rot)
+    com_plan = plan_com(a, placement, body, model, frame_i, frame_j, start, goal, timing, vel_a, vel_b)
+    if example is not None and model.name != "paper":  # the paper keeps its idealised models with examples too
+        foot_plan = example_step.follow_foot(foot_plan, example, timing.example_index, goal.start, goal.target,
+                                             body.up_axis, body.leg_length, times)
+        com_plan = example_step.follow_com(com_plan, example, timing.example_index, times)
+
+    # The support ankle's world orientation, blended over its errors like a joint.
+    ref_world_rot, _ = kinematics.forward(parents, ref_rot, ref_trans)
+    w = blend.ease(times / duration)
+    ankle = s_leg.ankle
+    if model.seams:
+        orientation = blend.seam_rotations(ref_world_rot[:, ankle], start.world_rot[ankle], end.world_rot[ankle],
+                                           vel_a.world_angular(ankle), vel_b.world_angular(ankle), times,
+                                           duration, model.seam_decay_s)
+    else:
+        orientation = blend.error_rotations(ref_world_rot[:, ankle], start.world_rot[ankle],
+                                            end.world_rot[ankle], w)
+    offset = np.zeros(3) if placement.contact == "ankle" else toe_point(skeleton, s_leg, start.trans)
+    support = blend.support_path(start.world_rot[ankle], start.world_pos[ankle], end.world_rot[ankle],
+                                 end.world_pos[ankle], orientation, offset, placement.contact, w)
+    position, bend = foot.detour(foot_plan.position, foot_plan.progress, goal.start, goal.target,
+                                 start.world_pos[ankle], body.up_axis, foot.DETOUR_LEGS * body.leg_length)
+    foot_plan = replace(foot_plan, position=position, detour=bend)
+    return Paths(foot_plan, com_plan, support, ref_rot, ref_trans, len(matched))
+
+
+def plan_com(a, placement, body, model, frame_i, frame_j, start: Pose, goal: Goal, timing: Timing, vel_a, vel_b):
+    """The desired projected COM: the paper's Bezier with three-phase speed, or the
+    fitted model's pendulum from A's COM state to B's (see :mod:`stepcli.step.com_path`)."""
+    cmodel = com_model.segment_model(a.skeleton, body)
+    com_fn = lambda wr, wp: com_model.from_world(cmodel, wp, wr)  # noqa: E731
+    com_a, com_b = com_fn(start.world_rot, start.world_pos), com_fn(goal.end.world_rot, goal.end.world_pos)
+    s_leg = body.legs[placement.support]
+    support_pos = start.world_pos[s_leg.ankle]
+    start_g, end_g, support_g = body.ground(com_a), body.ground(com_b), body.ground(support_pos)
+    gravity = params.GRAVITY_M_S2 / body.metres_per_unit
+    if model.com_model == "pendulum":
+        tip = toe_point(a.skeleton, s_leg, start.trans)
+        centre = support_pos if tip is None else support_pos + 0.5 * quat.rotate(start.world_rot[s_leg.ankle], tip)
+        floor = min(start.world_pos[s_leg.ankle, body.up_axis], centre[body.up_axis])
+        height = 0.5 * (com_a[body.up_axis] + com_b[body.up_axis]) - floor
+        return com_path.pendulum(start_g, end_g, body.ground(vel_a.of(com_fn)), body.ground(vel_b.of(com_fn)),
+                                 start_g, end_g, body.ground(centre), timing.times, timing.timings, height, gravity)
+    control = com_path.control_point(start_g, end_g, support_g, model.com_bend)
+    v_start = v_end = 0.0
+    if model.end_velocities:
+        tangents = (control - start_g, end_g - control)
+        speeds = []
+        for v, tangent in zip((vel_a, vel_b), tangents):
+            norm = np.linalg.norm(tangent)
+            speeds.append(0.0 if norm < 1e-9 else max(float(body.ground(v.of(com_fn)) @ (tangent / norm)), 0.0))
+        v_start, v_end = speeds
+    # The lean at lift-off: the COM where uniform progress would put it by t1.
+    timings = timing.timings
+    _, cum = com_path.arc_length(start_g, control, end_g)
+    at_lift = com_path.point_at_distance(start_g, control, end_g, cum[-1] * timings[1] / timings[3])
+    com_lift = body.from_ground(at_lift, com_a[body.up_axis])
+    m2, theta = com_path.lean_slope(support_pos, com_lift, body.up_axis, gravity, model.free_fall_gain)
+    return com_path.plan(start_g, end_g, support_g, timing.times, timings, model, v_start, v_end, m2, theta)
+
+
+# ---- stage 5: synthesis -----------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Synthesis:
+    """Stage 5: the local pose (``rotations`` (F, J, 4), ``translations`` (F, J, 3)), its
+    world transforms, the solve's diagnostics (None for the naive blend) and the largest
+    toe pitch-up per foot (radians)."""
+
+    rotations: np.ndarray
+    translations: np.ndarray
+    world_rot: np.ndarray
+    world_pos: np.ndarray
+    solved: dict | None
+    toe_pitch: dict = field(default_factory=dict)
+
+
+def keep_toes_up(skeleton, body, targets, orientations, translations, end_poses) -> dict:
+    """Pitch each planned ankle orientation (in ``orientations``, changed in place)
+    so its toe stays at or above the floor under it, the lower of its heights in
+    the ``end_poses`` [Pose, ...]; returns {side: largest pitch, radians}."""
+    pitch = {}
+    for side, leg in body.legs.items():
+        tip = toe_point(skeleton, leg, translations)
+        if tip is None:
+            continue
+        floor = min(p.world_pos[leg.ankle, body.up_axis] + quat.rotate(p.world_rot[leg.ankle], tip)[body.up_axis]
+                    for p in end_poses)
+        orientations[side], pitch[side] = foot.toes_above(targets[side], orientations[side], tip, floor,
+                                                          body.up_axis)
+    return pitch
+
+
+def synthesise(a, body, model, frame_i, frame_j, start: Pose, placement: Placement, goal: Goal,
+               timing: Timing, paths: Paths) -> Synthesis:
+    """Stage 5: the starting blend rooted at the support foot, then the per-frame solve
+    (pelvis in the floor plane, both legs by IK) that puts the COM on its path."""
+    skeleton, parents = a.skeleton, a.skeleton.parents
+    end, times, duration = goal.end, timing.times, timing.duration
+    mover = mover_of(skeleton, body)
+    s_leg, f_leg = body.legs[placement.support], body.legs[placement.stepping]
+    if model.seams:
+        vel_a, vel_b = _velocities(a, frame_i, placement.b, frame_j)
+        rot, trans = blend.seam_blend(paths.ref_rot, paths.ref_trans, start.rot, start.trans, end.rot, end.trans,
+                                      (vel_a.angular, vel_a.linear), (vel_b.angular, vel_b.linear), times,
+                                      duration, model.seam_decay_s)
+    else:
+        rot, trans = blend.error_blend(paths.ref_rot, paths.ref_trans, start.rot, start.trans, end.rot,
+                                       end.trans, blend.ease(times / duration))
+    rot, trans = blend.root_at_support(parents, rot, trans, mover, s_leg.ankle, paths.support.orientation,
+                                       paths.support.position)
+    blend_wrot, _ = kinematics.forward(parents, rot, trans)
+    targets = {placement.support: paths.support.position, placement.stepping: paths.foot.position}
+    orientations = {placement.support: paths.support.orientation, placement.stepping: blend_wrot[:, f_leg.ankle]}
+    toe_pitch = keep_toes_up(skeleton, body, targets, orientations, start.trans, [start, end])
+    cmodel = com_model.segment_model(skeleton, body)
+    solved = solve.solve(parents, rot, trans, body, mover, targets, orientations, paths.com.position,
+                         lambda wp, wr: com_model.from_world(cmodel, wp, wr), goal.hinges,
+                         COM_TOLERANCE_M / body.metres_per_unit, goal.max_len)
+    miss = float(solved["reach_error"][-1]) * body.metres_per_unit
+    if miss > REACH_MISS_M:
+        raise StepcliError(
+            f"the {placement.stepping} foot cannot reach the target from B's end pose: it lands "
+            f"{miss * 1000:.0f} mm short (is B's frame {frame_j} a standing pose? bring the target closer)")
+    return Synthesis(solved["rotations"], solved["translations"], solved["world_rot"], solved["world_pos"],
+                     solved, toe_pitch)
+
+
+def naive(a, body, start: Pose, goal: Goal, timing: Timing) -> Synthesis:
+    """The naive blend from A's pose to B's end pose (B's root aligned with A's)."""
+    rot, trans = blend.naive_blend(start.rot, start.trans, goal.end.rot, goal.end.trans,
+                                   blend.ease(timing.times / timing.duration))
+    return Synthesis(rot, trans, *kinematics.forward(a.skeleton.parents, rot, trans), None)
+
+
+# ---- the pipeline -----------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Result:
+    """A transition's stages and outcome, for the report (docs/report.md): the ``method``,
+    the ``model``, A's frame ``frame_i`` and B's ``frame_j``, the ``frame_time``, each stage's
+    record (``paths`` None for the naive blend), the achieved projected COM (F, 2) and the
+    seconds it took."""
+
+    method: str
+    model: params.Model
+    frame_i: int
+    frame_j: int
+    frame_time: float
+    start: Pose
+    placement: Placement
+    goal: Goal
+    timing: Timing
+    paths: Paths | None
+    synthesis: Synthesis
+    achieved_com: np.ndarray
+    seconds: float
+
+    @property
+    def frames(self) -> int:
+        return len(self.timing.times)
+
+
+def transition(a: Motion, b: Motion, body, request: Request) -> tuple:
+    """Synthesise the transition from A's frame I to B's frame J.
+
+    ``body`` is A's :class:`~stepcli.body.skeleton.Body` (B must share A's skeleton).
+    Returns (Motion of round(duration / frame_time) + 1 frames in A's world and
+    channel layout, :class:`Result`).
+    """
+    clock = time.perf_counter()
+    skeleton = a.skeleton
+    if b.skeleton.names != skeleton.names or not np.array_equal(b.skeleton.parents, skeleton.parents):
+        raise StepcliError("A and B have different skeletons (joint names or hierarchy differ)")
+    frame_i = check_frame(a, request.from_frame, a.num_frames - 1, "--from-frame", "A")
+    frame_j = check_frame(b, request.to_frame, 0, "--to-frame", "B")
+    model = request.model
+    start = frame_pose(a, frame_i)
+
+    placement = place_b(a, b, body, request, frame_i, frame_j, start, model)
+    goal = plan_goal(a, b, body, request, frame_i, frame_j, start, placement)
+    timing = plan_timing(a, body, request, model, placement, goal, frame_i, frame_j)
+    if request.method == "blend":
+        paths, synthesis = None, naive(a, body, start, goal, timing)
+    else:
+        paths = plan_paths(a, body, model, frame_i, frame_j, start, placement, goal, timing)
+        synthesis = synthesise(a, body, model, frame_i, frame_j, start, placement, goal, timing, paths)
+        paths = replace(paths, foot=replace(paths.foot, toe_pitch_deg={
+            side: float(np.degrees(angle)) for side, angle in synthesis.toe_pitch.items()}))
 
     cmodel = com_model.segment_model(skeleton, body)
-    com_fn = lambda wp, wr: com_model.from_world(cmodel, wp, wr)  # noqa: E731
-    com_a = com_fn(a_wpos, a_wrot)
-    com_b = com_fn(b_wpos, b_wrot)
-    support_pos = a_wpos[s_leg.ankle]
-    support_path = support_pos + np.outer(weights, (b_wpos[s_leg.ankle] - support_pos) * body.up)
-
-    if request.method == "blend":
-        rot, trans = blend.naive_blend(a_rot, a_trans, b_rot, b_trans, weights)
-        desired_foot = desired_com = None
-        solved = None
-        wrot, wpos = pose_world(parents, rot, trans)
-        plan = {"timings": timings}
-    else:
-        foot_plan = foot.plan(start_foot, target, times, model, duration, timings, body.up_axis,
-                              body.leg_length)
-        com_plan = _plan_com(a, placed, frame_i, frame_j, body, com_a, com_b, support_pos, times,
-                             timings, model, cmodel)
-        if example is None:
-            ref_rot = np.broadcast_to(b_rot, (frames,) + b_rot.shape)
-            ref_trans = np.broadcast_to(b_trans, (frames,) + b_trans.shape)
-        else:
-            ref_rot, ref_trans, matched = example_step.reference(example, skeleton, b_rot, b_trans, example_index,
-                                                                 start_rot=a_rot)
-            example_info = {**example.info, "joints_from_example": len(matched),
-                            "profiles_from_example": model.name != "paper"}
-            if model.name != "paper":  # the paper keeps its idealised models with examples too
-                foot_plan = example_step.follow_foot(foot_plan, example, example_index, start_foot, target,
-                                                     body.up_axis, body.leg_length, times)
-                com_plan = example_step.follow_com(com_plan, example, example_index, body.ground(com_a),
-                                                   body.ground(com_b), times)
-        foot_plan["position"], foot_plan["detour"] = foot.detour(
-            foot_plan["position"], foot_plan["progress"], start_foot, target, support_pos, body.up_axis,
-            foot.DETOUR_LEGS * body.leg_length)
-        rot, trans = blend.rooted_blend(parents, ref_rot, ref_trans, a_rot, a_trans, b_rot, b_trans,
-                                        weights, mover, s_leg.ankle, support_path)
-        blend_wrot, _ = pose_world(parents, rot, trans)
-        targets = {support: support_path, stepping: foot_plan["position"]}
-        orientations = {support: blend_wrot[:, s_leg.ankle], stepping: blend_wrot[:, f_leg.ankle]}
-        toe_pitch = _keep_toes_up(skeleton, body, targets, orientations, a_trans,
-                                  [(a_wrot, a_wpos), (b_wrot, b_wpos)])
-        tolerance = COM_TOLERANCE_M / body.metres_per_unit
-        solved = solve.solve(parents, rot, trans, body, mover, targets, orientations,
-                             com_plan["position"], com_fn, hinges, tolerance, max_len)
-        miss = float(solved["reach_error"][-1]) * body.metres_per_unit
-        if miss > REACH_MISS_M:
-            raise StepcliError(
-                f"the {stepping} foot cannot reach the target from B's end pose: it lands "
-                f"{miss * 1000:.0f} mm short (is B's frame {frame_j} a standing pose? bring the target closer)")
-        rot, trans = solved["rotations"], solved["translations"]
-        wrot, wpos = solved["world_rot"], solved["world_pos"]
-        desired_foot, desired_com = foot_plan["position"], com_plan["position"]
-        foot_plan["toe_pitch_deg"] = {side: float(np.degrees(angle)) for side, angle in toe_pitch.items()}
-        plan = {"foot": foot_plan, "com": com_plan, "timings": timings}
-
-    motion = Motion(skeleton, quat.normalize(rot), trans, a.frame_time)
-    achieved_com = body.ground(com_fn(wpos, wrot))
-    report = {
-        "method": request.method,
-        "model": model.name if request.method == "step" else None,
-        "frames": {"a": frame_i, "b": frame_j, "count": frames},
-        "frame_time": a.frame_time,
-        "duration": duration,
-        "stepping_foot": stepping,
-        "support_foot": support,
-        "stepping_foot_choice": chosen,
-        "target": target,
-        "start_foot": start_foot,
-        "support_position": support_pos,
-        "placement": {"yaw_deg": float(np.degrees(yaw)), "pivot": pivot, "destination": dest},
-        "end_pose_adjustment": {"pelvis_shift": end["shift"], "lowering": end["lowering"]},
-        "plan": plan,
-        "desired_foot": desired_foot,
-        "desired_com": desired_com,
-        "achieved_foot": wpos[:, f_leg.ankle],
-        "achieved_support": wpos[:, s_leg.ankle],
-        "achieved_com": achieved_com,
-        "solve": solved,
-        "example": example_info,
-        "timing_source": timing_source,
-        "placed_b": placed,
-        "seconds": time.perf_counter() - clock,
-    }
-    return motion, report
+    achieved_com = body.ground(com_model.from_world(cmodel, synthesis.world_pos, synthesis.world_rot))
+    motion = Motion(skeleton, quat.normalize(synthesis.rotations), synthesis.translations, a.frame_time)
+    return motion, Result(request.method, model, frame_i, frame_j, a.frame_time, start, placement, goal, timing,
+                          paths, synthesis, achieved_com, time.perf_counter() - clock)
 
 
-def _root_heading(body, skeleton, world_rot, world_pos) -> np.ndarray:
+def root_heading(body, skeleton, world_rot, world_pos) -> np.ndarray:
     """Floor-plane facing of the body: perpendicular to the right-to-left hip line,
     on the side the feet point to."""
     left, right = body.legs["left"], body.legs["right"]
@@ -370,9 +701,6 @@ def _root_heading(body, skeleton, world_rot, world_pos) -> np.ndarray:
     face /= max(np.linalg.norm(face), 1e-12)
     toes = sum(foot_heading(body, world_rot, world_pos, side, skeleton) for side in body.legs)
     return -face if np.dot(face, toes) < 0 else face
-
-
-HINGE_WINDOW_S = 2.0  # seconds of A before I and of B after J searched for a bent knee
 
 
 def knee_hinges(a, b, frame_i, frame_j, body, forward) -> dict:
@@ -384,52 +712,3 @@ def knee_hinges(a, b, frame_i, frame_j, body, forward) -> dict:
     trans = np.concatenate([a.translations[span_a:frame_i + 1], b.translations[frame_j:span_b]])
     fallback = np.cross(forward, -body.up)
     return {side: ik.hinge_axis(a.skeleton.parents, rot, trans, leg, fallback) for side, leg in body.legs.items()}
-
-
-def _adjust_end_pose(parents, rot, trans, wrot, wpos, body, mover, support, stepping, target, hinges,
-                     max_len):
-    """B's end pose with the stepping ankle moved onto ``target``: the pelvis shifts
-    half the foot's floor displacement (keeping the body between the feet), then
-    both legs are re-solved by IK and the pelvis lowered if a leg would overstretch."""
-    s_leg, f_leg = body.legs[support], body.legs[stepping]
-    shift = 0.5 * body.ground(target - wpos[f_leg.ankle])
-    out = solve.pose_with_offset(
-        parents, rot[None], trans[None], shift[None], body, mover,
-        {support: wpos[s_leg.ankle][None], stepping: target[None]},
-        {support: wrot[s_leg.ankle][None], stepping: wrot[f_leg.ankle][None]},
-        max_len, hinges,
-    )
-    return {"rotations": out[0][0], "translations": out[1][0], "shift": shift, "lowering": float(out[4][0])}
-
-
-def _plan_com(a, placed_b, frame_i, frame_j, body, com_a, com_b, support_pos, times, timings, model, cmodel):
-    """The desired projected COM: Bezier path, three-phase speed, end speeds per the model."""
-    start, end = body.ground(com_a), body.ground(com_b)
-    support = body.ground(support_pos)
-    control = com_path.control_point(start, end, support, model.com_bend)
-    tangent_start = control - start
-    tangent_end = end - control
-    v_start = v_end = 0.0
-    if model.end_velocities:
-        for motion, frame, tangent, at_end in ((a, frame_i, tangent_start, True), (placed_b, frame_j, tangent_end, False)):
-            norm = np.linalg.norm(tangent)
-            if norm < 1e-9:
-                continue
-            lo, hi = max(frame - 1, 0), min(frame + 2, motion.num_frames)
-            window = motion.frames(slice(lo, hi))
-            wr, wp = kinematics.motion_forward(window)
-            ground = body.ground(com_model.from_world(cmodel, wp, wr))
-            speed = _com_speed(ground, frame - lo, tangent / norm, motion.frame_time, at_end)
-            if at_end:
-                v_start = speed
-            else:
-                v_end = speed
-    # The lean at lift-off: the COM where uniform progress would put it by t1.
-    _, cum = com_path.arc_length(start, control, end)
-    at_lift = com_path.point_at_distance(start, control, end, cum[-1] * timings[1] / timings[3])
-    com_lift = body.from_ground(at_lift, com_a[body.up_axis])
-    gravity = params.GRAVITY_M_S2 / body.metres_per_unit
-    m2, theta = com_path.lean_slope(support_pos, com_lift, body.up_axis, gravity, model.free_fall_gain)
-    out = com_path.plan(start, end, support, times, timings, model, v_start, v_end, m2)
-    out.update({"theta": theta, "m2_model": m2, "v_start": v_start, "v_end": v_end})
-    return out

@@ -1,0 +1,128 @@
+"""What the evaluation measures on a transition, against the capture where there is one.
+
+Every measure takes a clip that runs A up to I, the transition, then B from J
+(``concat``), with ``window`` = (first, last) transition frames in it, so the
+seams are measured on the frames the user would play. Positions are world
+coordinates in file units; results are in centimetres, metres per second,
+radians per second or plain ratios, as named.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..body import com as com_model
+from ..body import kinematics, quat
+from ..step import seam
+
+
+@dataclass(frozen=True)
+class Trajectories:
+    """World joint positions (F, J, 3), local rotations (F, J, 4), projected COM
+    (F, 2) and the ankles and toe points (F, 3) of a clip, file units; frame time s."""
+
+    world_pos: np.ndarray
+    rotations: np.ndarray
+    com: np.ndarray
+    points: dict
+    frame_time: float
+
+
+def trajectories(motion, body) -> Trajectories:
+    """The :class:`Trajectories` of a whole clip."""
+    world_rot, world_pos = kinematics.motion_forward(motion)
+    cmodel = com_model.segment_model(motion.skeleton, body)
+    com = body.ground(com_model.from_world(cmodel, world_pos, world_rot))
+    sites = kinematics.end_site_positions(motion, world_rot, world_pos)
+    points = {}
+    for side, leg in body.legs.items():
+        points[f"{side}_ankle"] = world_pos[:, leg.ankle]
+        toe = world_pos[:, leg.toe] if leg.toe is not None else sites.get(leg.ankle)
+        if toe is not None:
+            points[f"{side}_toe"] = toe
+    return Trajectories(world_pos, motion.rotations, com, points, motion.frame_time)
+
+
+def cm(value, body) -> float:
+    return float(value) * body.metres_per_unit * 100.0
+
+
+def rmse(a, b) -> float:
+    """Root mean square distance between point sequences (F, D)."""
+    return float(np.sqrt(np.mean(np.sum((np.asarray(a) - np.asarray(b)) ** 2, axis=-1))))
+
+
+def speed(points, frame_time: float) -> np.ndarray:
+    """(F,) speed of points (F, D), central differences."""
+    return np.linalg.norm(np.gradient(points, frame_time, axis=0), axis=-1)
+
+
+def correlation(a, b) -> float:
+    """Pearson correlation; 0 where either side is constant."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    if a.std() < 1e-12 or b.std() < 1e-12:
+        return 0.0
+    return float(np.corrcoef(a, b)[0, 1])
+
+
+def peak_acceleration(points, window, frame_time: float) -> float:
+    """Largest second difference (units/s^2) of points (F, D) on the frames of
+    ``window`` (first, last), each using its neighbours (seams included), over
+    the span :func:`stepcli.step.seam.span_frames` gives (capture noise)."""
+    k = seam.span_frames(frame_time)
+    first, last = window
+    lo, hi = max(first, k), min(last, len(points) - 1 - k)
+    if hi < lo:
+        return 0.0
+    f = np.arange(lo, hi + 1)
+    acc = (points[f + k] - 2.0 * points[f] + points[f - k]) / (k * frame_time) ** 2
+    return float(np.linalg.norm(acc, axis=-1).max())
+
+
+def angular_speed(rotations, frame_time: float) -> np.ndarray:
+    """(F-1, J) angular speed of local rotations between successive frames, radians/s."""
+    return quat.angle(quat.inv_mul(rotations[:-1], rotations[1:])) / frame_time
+
+
+def seam_jumps(tr: Trajectories, window, body) -> dict:
+    """Velocity jumps at the two seams: |velocity after - velocity before| at frames
+    ``window`` = (first, last), for the projected COM, the pelvis, each foot (ankle) in
+    m/s, and the largest joint angular velocity jump in radians/s. Keys "start", "end"."""
+    out = {}
+    m = body.metres_per_unit
+    for name, frame in (("start", window[0]), ("end", window[1])):
+        if frame < 1 or frame > len(tr.com) - 2:
+            out[name] = None
+            continue
+
+        def jump(x):
+            return float(np.linalg.norm((x[frame + 1] - 2.0 * x[frame] + x[frame - 1]) / tr.frame_time))
+
+        root = tr.world_pos[:, body.pelvis]
+        feet = [jump(tr.points[f"{side}_ankle"]) for side in body.legs]
+        w_before = quat.to_scaled_angle_axis(quat.inv_mul(tr.rotations[frame - 1], tr.rotations[frame]))
+        w_after = quat.to_scaled_angle_axis(quat.inv_mul(tr.rotations[frame], tr.rotations[frame + 1]))
+        out[name] = {"com": jump(tr.com) * m, "root": jump(root) * m, "foot": max(feet) * m,
+                     "joint": float(np.linalg.norm(w_after - w_before, axis=-1).max() / tr.frame_time)}
+    return out
+
+
+def contact_slide(tr: Trajectories, window, body, side: str, clearance_legs: float = 0.01) -> float:
+    """Largest floor-plane slide (file units) of a foot point while it is on the floor.
+
+    Each of the foot's points (ankle, toe) counts while it is within
+    ``clearance_legs`` leg lengths of its lowest height in the window; its slide
+    is its largest floor distance from where it first was down. The foot's slide
+    is the largest over its points, so a foot that pivots on its ball while the
+    heel lifts does not count the heel, but a heel turning on the floor does."""
+    first, last = window
+    worst = 0.0
+    for key in (f"{side}_ankle", f"{side}_toe"):
+        if key not in tr.points:
+            continue
+        p = tr.points[key][first:last + 1]
+        height = p[:, body.up_axis]
+        down = height <= height.min() + clearance_legs * body.leg_length
+        g = body.ground(p[down])
+        worst = max(worst, float(np.linalg.norm(g - g[0], axis=-1).max()))
+    return worst
