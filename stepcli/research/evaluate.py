@@ -115,7 +115,11 @@ def make(method, fold, a, b, body, *, side, target, duration, same_world: bool):
         return (*baselines.naive_aligned(a, b, body, stepping=side, target=target, duration=duration), None)
     if method.kind == "industry":
         return (*baselines.industry(a, b, body, stepping=side, target=target, duration=duration), None)
-    return _stepcli(method, fold, a, b, body, target=target, duration=duration)
+    # Two cuts of one take share a world: the tool's default target (where B, placed on A's
+    # support foot, puts the stepping foot) is the captured landing but for the support
+    # foot's own drift in the capture; giving the captured point instead would ask B to be
+    # changed at its first frame, a seam no method could keep.
+    return _stepcli(method, fold, a, b, body, target=None if same_world else target, duration=duration)
 
 
 def _common(tr, window, body, rep, side, target) -> dict:
@@ -124,6 +128,8 @@ def _common(tr, window, body, rep, side, target) -> dict:
     support = "left" if side == "right" else "right"
     ankle = tr.points[f"{side}_ankle"]
     jumps = metrics.seam_jumps(tr, window, body)
+    if rep is not None:
+        target = body.ground(np.asarray(rep["chosen"]["target"], float))
     row = {
         "side_ok": None if rep is None else rep["chosen"]["stepping_foot"] == side,
         "final_foot_mm": 10.0 * metrics.cm(np.linalg.norm(body.ground(ankle[last]) - target), body),

@@ -11,9 +11,18 @@ move into and out of the cut; over all steps together we fit:
 - the foot-speed bell (section 4) over the swing window (lift-off = 0,
   landing = 1): centre, early and late widths, no floor (so the speed has no
   jump at lift-off or landing);
-- clearance (h0, h1): peak ankle lift over the chord against step length;
+- lift_peak and clearance (h0, h1): the stepping ankle's height, less the cubic
+  from A's ankle height and vertical speed to B's (:func:`stepcli.step.foot.hermite`),
+  in both protocols' windows, is fitted by the swing bump (:func:`stepcli.step.foot.swing_bump`):
+  the peak time (one for all steps) and each step's amplitude by least squares,
+  the amplitudes then against step length;
 - swing_time (s0, s1): lift-off to landing against step length;
 - push_share: the share of the stance in a cut that comes before lift-off;
+- timing_before / timing_after: least squares of the stance before lift-off
+  (after landing) in windows cut TIMING_PADS_S into the stances, on the
+  stepping foot's log speed at A's last frame (B's first), the window's
+  duration and the step length: what a user's clips show of where the swing
+  sits (:func:`stepcli.step.transition.estimate_timings`);
 - seam_decay_s: how quickly the joints' velocities at the two seams die away
   into the transition (:mod:`stepcli.step.seam`), the value whose
   interpolation of the captured joint rotations between the seams (both
@@ -42,6 +51,8 @@ from . import cases as case_set
 
 BELL_GRID = 101        # normalised-time samples per cut for the bell fit
 DECAYS = (0.0, 0.05, 0.1, 0.15, 0.2, 0.3, 0.5, 1.0)  # seam decays tried, seconds
+TIMING_PADS_S = (0.0, 0.1, 0.2, 0.3, 0.4)
+LIFT_PEAKS = np.round(np.arange(0.15, 0.86, 0.05), 2)  # swing-bump peak times tried, fractions of the swing  # stance kept before lift-off and after landing, windows for the timing fit
 FITTED_BASE = replace(params.PAPER, name="fitted", foot_window="swing", com_model="pendulum", seams=True,
                       pivot="contact", provenance="")
 
@@ -164,6 +175,71 @@ def seam_errors(case, protocol: str) -> np.ndarray:
     return np.array(out)
 
 
+def lift_samples(case, protocol: str) -> tuple:
+    """(times (F,), captured timings, the ankle's height above the seams' cubic (F,), leg lengths)."""
+    motion, body = case.clip.motion, case.clip.body
+    m = measure(case, protocol)
+    i, j = m["window"]
+    ankle = body.legs[case.side].ankle
+    up = body.up_axis
+    rises = [v.of(lambda wr, wp: wp[ankle])[up] for v in (seam.velocity(motion, i, "before"),
+                                                            seam.velocity(motion, j, "after"))]
+    z = m["ankle"][:, up]
+    base = foot.hermite(z[0], z[-1], rises[0], rises[1], m["times"], m["times"][-1])
+    return m["times"], m["timings"], (z - base) / body.leg_length
+
+
+def fit_lift(cases) -> tuple:
+    """(lift_peak, (h0, h1), RMS residual in leg lengths) of the swing bump (see the module notes)."""
+    samples = [(c, lift_samples(c, protocol)) for c in cases for protocol in case_set.PROTOCOLS]
+    best = None
+    for peak in LIFT_PEAKS:
+        amplitudes, residual = [], 0.0
+        for _, (times, timings, lift) in samples:
+            bump = foot.swing_bump(times, timings, float(peak))
+            amp = float(lift @ bump / max(bump @ bump, 1e-12))
+            amplitudes.append(amp)
+            residual += float(np.sum((lift - amp * bump) ** 2))
+        if best is None or residual < best[0]:
+            best = (residual, float(peak), amplitudes)
+    _, peak, amplitudes = best
+    h1, h0 = np.polyfit([c.distance for c, _ in samples], amplitudes, 1)
+    count = sum(len(x[0]) for _, x in samples)
+    return peak, (round(float(h0), 4), round(float(h1), 4)), float(np.sqrt(best[0] / count))
+
+
+def timing_rows(case) -> list:
+    """(features before, stance before, features after, stance after) of the case's windows
+    with TIMING_PADS_S of stance kept either side (at least the last double-stance frame)."""
+    motion, body = case.clip.motion, case.clip.body
+    ft, L = motion.frame_time, body.leg_length
+    ankle = body.legs[case.side].ankle
+    out = []
+    for pad in TIMING_PADS_S:
+        k = int(round(pad / ft))
+        i = max(case.stance_before[0], case.lift_off - 1 - k)
+        j = min(case.stance_after[1] - 1, case.landing + k)
+        duration = (j - i) * ft
+        # What A shows up to frame I and B from frame J, as the pipeline measures it.
+        speeds = [float(np.linalg.norm(v.of(lambda wr, wp: wp[ankle]))) / L
+                  for v in (seam.velocity(motion, i, "before"), seam.velocity(motion, j, "after"))]
+        feats = [np.array([1.0, np.log(v + params.TIMING_SPEED_FLOOR), duration, case.distance]) for v in speeds]
+        out.append((feats[0], (case.lift_off - i) * ft, feats[1], (j - case.landing) * ft))
+    return out
+
+
+def fit_timing(cases) -> tuple:
+    """(timing_before, timing_after, RMS residuals (s)): least-squares coefficients (see the module notes)."""
+    rows = [r for c in cases for r in timing_rows(c)]
+    out = []
+    for f, y in ((0, 1), (2, 3)):
+        x = np.array([r[f] for r in rows])
+        target = np.array([r[y] for r in rows])
+        coef, *_ = np.linalg.lstsq(x, target, rcond=None)
+        out.append((tuple(round(float(c), 5) for c in coef), float(np.sqrt(np.mean((x @ coef - target) ** 2)))))
+    return out[0][0], out[1][0], (out[0][1], out[1][1])
+
+
 def step_record(case) -> dict:
     """Everything the fit needs from one case, in leg lengths and seconds."""
     body = case.clip.body
@@ -201,14 +277,16 @@ def fit(cases) -> dict:
     dist = np.array([r["distance"] for r in recs])
     lift = np.array([r["lift"] for r in recs])
     swing = np.array([r["swing"] for r in recs])
-    h1, h0 = np.polyfit(dist, lift, 1)
+    peak, clearance_fit, lift_rms = fit_lift(cases)
     s1, s0 = np.polyfit(dist, swing, 1)
     errors = np.mean([r["seam_errors"] for r in recs], axis=0)
     decay = float(DECAYS[int(np.argmin(errors))])
+    before, after, timing_rms = fit_timing(cases)
     fitted = replace(
-        bell["model"], clearance=(round(float(h0), 4), round(float(h1), 4)),
+        bell["model"], clearance=clearance_fit, lift_peak=peak,
         swing_time=(round(float(s0), 4), round(float(s1), 4)),
         push_share=round(float(np.median([r["push_share"] for r in recs])), 4), seam_decay_s=decay,
+        timing_before=before, timing_after=after,
         foot_centre=round(bell["values"][0], 4), foot_width_early=round(bell["values"][1], 4),
         foot_width_late=round(bell["values"][2], 4), foot_floor=0.0,
     )
@@ -235,6 +313,8 @@ def fit(cases) -> dict:
             "paper": _quartiles([speed_correlation(r, params.PAPER) for r in recs]),
         },
         "lift_legs_quartiles": _quartiles(lift),
+        "lift_bump_rms_legs": round(lift_rms, 5),
+        "timing_rms_s": {"before": round(timing_rms[0], 4), "after": round(timing_rms[1], 4)},
         "seam_decay_errors_deg": {f"{d:g}": round(float(np.degrees(e)), 4) for d, e in zip(DECAYS, errors)},
         "com_path_length_over_chord_quartiles": _quartiles([c["length"] / max(c["chord"], 1e-9) for c in com]),
         "com_chord_legs_quartiles": _quartiles([c["chord"] for c in com]),

@@ -160,30 +160,59 @@ def _area(values, grid) -> float:
     return float(np.sum(0.5 * (values[1:] + values[:-1]) * np.diff(grid)))
 
 
+def hermite(z0, z1, v0, v1, times, duration: float) -> np.ndarray:
+    """Cubic from ``z0`` moving at ``v0`` to ``z1`` arriving at ``v1`` over ``duration`` seconds."""
+    u = np.clip(np.asarray(times, float) / max(duration, 1e-12), 0.0, 1.0)
+    return ((2 * u**3 - 3 * u**2 + 1) * z0 + (u**3 - 2 * u**2 + u) * duration * v0
+            + (-2 * u**3 + 3 * u**2) * z1 + (u**3 - u**2) * duration * v1)
+
+
+def swing_bump(times, timings, peak: float) -> np.ndarray:
+    """(F,) lift shape over the swing t1..t2: 0 outside, 1 at ``peak`` (a fraction of the
+    swing), u^k (1 - u) with k = peak / (1 - peak) (4u(1 - u) for a peak at the middle)."""
+    t1, t2 = float(timings[1]), float(timings[2])
+    u = np.clip((np.asarray(times, float) - t1) / max(t2 - t1, 1e-9), 0.0, 1.0)
+    k = peak / (1.0 - peak)
+    return u**k * (1.0 - u) / (peak**k * (1.0 - peak))
+
+
 def plan(start: np.ndarray, target: np.ndarray, times: np.ndarray, model, duration, timings,
-         up_axis: int, leg_length: float, end_speeds=(0.0, 0.0)) -> FootPlan:
+         up_axis: int, leg_length: float, end_speeds=(0.0, 0.0), end_rises=(0.0, 0.0)) -> FootPlan:
     """The stepping ankle's desired trajectory from ``start`` to ``target`` ((3,) world
     ankle positions at the first and last frame) at ``times`` (F,) seconds from the
-    transition's start; ``end_speeds``: the ankle's along-chord speeds (units/s) at the
-    two seams, used by the fitted (swing-window) bell."""
+    transition's start.
+
+    The paper's model: along the straight segment, lifted by 4s(1 - s) times the
+    clearance at progress s. The fitted model (``model.lift_peak`` set): along the
+    floor chord with the bell's progress, leaving and reaching the seams' speeds
+    ``end_speeds`` (units/s along the floor chord), while the height is a cubic from
+    A's ankle height rising at ``end_rises[0]`` (units/s) to B's arriving at
+    ``end_rises[1]`` (a heel already lifting goes on up for a moment), plus the
+    clearance as a bump over the swing in time (:func:`swing_bump`).
+    """
     chord = target - start
     ground = chord.copy()
     ground[up_axis] = 0.0
     distance = float(np.linalg.norm(ground))
-    length = float(np.linalg.norm(chord))
-    per_unit = tuple(v / length for v in end_speeds) if length > 1e-12 else (0.0, 0.0)
+    along = distance if model.lift_peak is not None else float(np.linalg.norm(chord))
+    per_unit = tuple(v / along for v in end_speeds) if along > 1e-12 else (0.0, 0.0)
     grid = _grid(duration)
     shape, a = speed_shape(grid, model, duration, timings, per_unit)
     cum = np.concatenate([[0.0], np.cumsum(0.5 * (shape[1:] + shape[:-1]) * np.diff(grid))])
     s = np.interp(times, grid, cum / cum[-1])
     lift = lift_height(distance, model, leg_length)
-    position = start + s[:, None] * chord
-    position[:, up_axis] += lift * 4.0 * s * (1.0 - s)
+    if model.lift_peak is None:
+        position = start + s[:, None] * chord
+        position[:, up_axis] += lift * 4.0 * s * (1.0 - s)
+    else:
+        position = start + s[:, None] * ground
+        position[:, up_axis] = hermite(start[up_axis], target[up_axis], end_rises[0], end_rises[1], times,
+                                       duration) + lift * swing_bump(times, timings, model.lift_peak)
     return FootPlan(
         position=position,
-        speed=length * speed_shape(times, model, duration, timings, per_unit)[0] / cum[-1],
+        speed=along * speed_shape(times, model, duration, timings, per_unit)[0] / cum[-1],
         progress=s,
-        amplitude=length * a / cum[-1],
+        amplitude=along * a / cum[-1],
         window=window(model, duration, timings),
         clearance=lift,
         distance=distance,

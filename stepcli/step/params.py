@@ -14,6 +14,7 @@ from importlib import resources
 from ..errors import UsageError
 
 GRAVITY_M_S2 = 9.81
+TIMING_SPEED_FLOOR = 0.01  # leg lengths/s added to a foot speed before its logarithm (a foot at rest)
 
 
 @dataclass(frozen=True)
@@ -42,7 +43,16 @@ class Model:
                   blend, the foot's speed and the timing; the paper starts and ends at rest.
     seam_decay_s: how quickly a seam velocity dies away into the transition, seconds.
     pivot:        the support foot turns about "ankle" (the paper) or its "contact"
-                  point (the ball, or the heel when the ball is off the floor).
+                  point (the ball when the heel rises or sinks about it, else the heel).
+    lift_peak:    None: the paper's clearance bump over the step's progress; a
+                  fraction of the swing: the fitted model's lift over the swing in
+                  time, peaking there, on a height that leaves A's ankle and reaches
+                  B's with their own vertical speeds (foot.plan).
+    timing_before / timing_after: coefficients on (1, ln(v + TIMING_SPEED_FLOOR),
+                  duration s, step length): the stance before lift-off from the
+                  stepping foot's speed v (leg lengths/s) at A's last frame, and the
+                  stance after landing from its speed at B's first; empty: swing_time
+                  and push_share split the transition.
     provenance:   where the numbers come from.
     """
 
@@ -63,6 +73,9 @@ class Model:
     seams: bool = False
     seam_decay_s: float = 0.0
     pivot: str = "ankle"
+    timing_before: tuple = ()
+    timing_after: tuple = ()
+    lift_peak: float | None = None
 
     def with_foot_width(self, width: float | None) -> "Model":
         """The same model with both bell widths set to ``width`` (``--foot-width``)."""
@@ -100,8 +113,9 @@ FITTED_FILE = "fitted_params.json"
 def from_dict(data: dict) -> Model:
     """A Model from its fields (as :meth:`Model.as_dict` or ``stepcli fit`` write them; other keys ignored)."""
     fields = {k: data[k] for k in Model.__dataclass_fields__ if k in data}
-    fields["clearance"] = tuple(fields["clearance"])
-    fields["swing_time"] = tuple(fields["swing_time"])
+    for name in ("clearance", "swing_time", "timing_before", "timing_after"):
+        if name in fields:
+            fields[name] = tuple(fields[name])
     return Model(**fields)
 
 

@@ -26,7 +26,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ..body import com as com_model
-from ..body import contacts, ik, kinematics, quat
+from ..body import ik, kinematics, quat
 from ..body.motion import Motion
 from ..body.skeleton import find_body, foot_heading
 from ..errors import StepcliError, UsageError
@@ -40,7 +40,9 @@ REACH_MISS_M = 0.001  # a stepping foot landing farther than this from its targe
 AMBIGUOUS_LEGS = 0.05  # foot choice: end-pose adjustments closer than this (leg lengths) do not decide
 WEIGHT_LEAD_S = 0.2  # foot choice without a target: where A's COM will be this soon, at its velocity
 WEIGHT_AMBIGUOUS_LEGS = 0.02  # ... and a weight shift smaller than this (leg lengths) does not decide
-CONTACT_WINDOW_S = 1.0  # A's last and B's first seconds whose floor tells which support-foot points are down
+PIVOT_LEGS = 0.01  # the support heel rising or sinking this much more than the ball (leg lengths) pivots it on the ball
+SAME_WORLD_LEGS = 0.05  # a placement moving B less than this (and turning it less than SAME_WORLD_DEG) ...
+SAME_WORLD_DEG = 10.0   # ... says A and B share a world, and that candidate is the step
 HINGE_WINDOW_S = 2.0  # seconds of A before I and of B after J searched for a bent knee
 
 
@@ -166,6 +168,12 @@ class Candidate:
     adjustment: float | None
     weight_shift: float
 
+    @property
+    def displacement(self) -> float:
+        """How far the placement moves B in the floor plane (file units; the destination
+        keeps the pivot's height)."""
+        return float(np.linalg.norm(np.asarray(self.destination, float) - np.asarray(self.pivot, float)))
+
 
 @dataclass(frozen=True)
 class Placement:
@@ -197,21 +205,21 @@ def _weight_shift(body, start: Pose, com_now, com_velocity, stepping: str) -> fl
 
 def support_contact(a, frame_i, b, frame_j, body, support: str, model) -> str:
     """The support foot's point it pivots on: "ankle" for the paper (and feet without
-    a toe point); else the ball ("ball") unless it is off the floor at A's frame I or
-    B's frame J while the ankle is down, then the heel ("ankle")."""
+    a toe point); for the fitted model, of the heel ("ankle") and the ball ("ball"),
+    the one whose height changes least from A's frame I to B's frame J (B keeps its
+    own heights when placed), so a heel that rises or comes down turns the foot about
+    the ball, and a foot as flat in both stays on its heel as the paper's does."""
     leg = body.legs[support]
-    if model.pivot != "contact" or toe_point(a.skeleton, leg, a.translations[frame_i]) is None:
+    tip = toe_point(a.skeleton, leg, a.translations[frame_i])
+    if model.pivot != "contact" or tip is None:
         return "ankle"
-    span_a = int(round(CONTACT_WINDOW_S / a.frame_time))
-    span_b = int(round(CONTACT_WINDOW_S / b.frame_time))
-    for motion, window, k in ((a, slice(max(frame_i - span_a, 0), frame_i + 1), -1),
-                              (b, slice(frame_j, frame_j + span_b + 1), 0)):
-        points = contacts.foot_points(motion.frames(window), body)[support]
-        height = points[..., body.up_axis] - np.min(points[..., body.up_axis], axis=0)
-        ankle_down, ball_down = height[k] < contacts.HEIGHT_ON * body.leg_length
-        if ankle_down and not ball_down:
-            return "ankle"
-    return "ball"
+    heights = []
+    for motion, frame in ((a, frame_i), (b, frame_j)):
+        pose = frame_pose(motion, frame)
+        ball = pose.world_pos[leg.ankle] + quat.rotate(pose.world_rot[leg.ankle], tip)
+        heights.append((pose.world_pos[leg.ankle, body.up_axis], ball[body.up_axis]))
+    heel_change, ball_change = (abs(heights[1][k] - heights[0][k]) for k in (0, 1))
+    return "ball" if ball_change + PIVOT_LEGS * body.leg_length < heel_change else "ankle"
 
 
 def _candidate(a, b, body, request, frame_j, start: Pose, b_first: Pose, stepping, target, com_state):
@@ -233,28 +241,38 @@ def _candidate(a, b, body, request, frame_j, start: Pose, b_first: Pose, steppin
 
 
 def choose_foot(candidates, request, body) -> tuple:
-    """(stepping side, how it was chosen, ambiguous?) from the two :class:`Candidate` s."""
+    """(stepping side, how it was chosen, ambiguous?) from the two :class:`Candidate` s.
+
+    With a target, the foot whose placement of B needs the smaller end-pose
+    adjustment to land on it; else, when one placement leaves B almost where it
+    is (A and B share a world, as two cuts of one take do), that one; else the
+    foot A's weight is leaving (its COM toward, or heading to, the other foot).
+    """
     if request.stepping_foot in ("left", "right"):
         return request.stepping_foot, "given", False
     by = {c.stepping: c for c in candidates}
     L, unit = body.leg_length, body.unit
+    notes = []
     if request.target is not None:
         side = min(by, key=lambda s: (by[s].adjustment, s))
-        gap = abs(by["left"].adjustment - by["right"].adjustment)
-        text = (f"auto: with the left foot stepping, B placed on the right foot puts the left ankle "
-                f"{by['left'].adjustment:.4g} {unit} units from the target; with the right foot, "
-                f"{by['right'].adjustment:.4g}")
-        if gap >= AMBIGUOUS_LEGS * L:
-            return side, text, False
-    else:
-        text = "auto: no target"
-        gap = 0.0
+        notes.append(f"with the left foot stepping, B placed on the right foot puts the left ankle "
+                     f"{by['left'].adjustment:.4g} {unit} units from the target; with the right foot, "
+                     f"{by['right'].adjustment:.4g}")
+        if abs(by["left"].adjustment - by["right"].adjustment) >= AMBIGUOUS_LEGS * L:
+            return side, "auto: " + notes[0], False
+    still = [s for s, c in by.items()
+             if c.displacement < SAME_WORLD_LEGS * L and abs(np.degrees(c.yaw)) < SAME_WORLD_DEG]
+    if len(still) == 1:
+        c = by[still[0]]
+        notes.append(f"B placed on the {other(c.stepping)} foot moves only {c.displacement:.4g} {unit} units and "
+                     f"turns {abs(np.degrees(c.yaw)):.3g} degrees (A and B share a world)")
+        return still[0], "auto: " + "; ".join(notes), False
     shifts = {s: by[s].weight_shift for s in by}
     side = max(shifts, key=lambda s: (shifts[s], s))
-    text += (f"; A's weight is {abs(shifts[side]):.3g} leg lengths toward the {other(side)} foot"
-             if shifts[side] > 0 else f"; A's weight is centred (shift {shifts[side]:.3g} leg lengths)")
-    ambiguous = abs(shifts[side]) < WEIGHT_AMBIGUOUS_LEGS
-    return side, text + (", so the choice is ambiguous" if ambiguous else ""), ambiguous
+    ambiguous = shifts[side] < WEIGHT_AMBIGUOUS_LEGS
+    notes.append(f"A's weight is {shifts[side]:.3g} leg lengths toward the {other(side)} foot"
+                 + (", too little to decide: the choice is ambiguous" if ambiguous else ""))
+    return side, "auto: " + "; ".join(notes), ambiguous
 
 
 def place_b(a, b, body, request, frame_i, frame_j, start: Pose, model) -> Placement:
@@ -383,8 +401,9 @@ class Timing:
     """Stage 3: the ``duration`` (s, a whole number of frames), frame ``times`` (F,),
     ``timings`` t0..t3 (push-off start, lift-off, landing, settle end; seconds), how they
     were obtained (``source``), the example frame each of our frames shows
-    (``example_index`` (F,) or None), and the stepping ankle's speeds along the step at the
-    two seams (``foot_speeds``, units/s: A's at its last frame, B's at its first)."""
+    (``example_index`` (F,) or None), and the stepping ankle's speeds along the step and
+    upwards at the two seams (``foot_speeds``, ``foot_rises``, units/s: A's at its last
+    frame, B's at its first)."""
 
     duration: float
     times: np.ndarray
@@ -392,28 +411,33 @@ class Timing:
     source: str
     example_index: np.ndarray | None
     foot_speeds: tuple
+    foot_rises: tuple
 
 
-def estimate_timings(model, duration: float, distance: float, leg_length: float, moving=(0.0, 0.0)) -> tuple:
+def estimate_timings(model, duration: float, distance: float, leg_length: float, foot_speeds=(0.0, 0.0)) -> tuple:
     """(t0, t1, t2, t3) without an example.
 
-    The swing lasts s0 + s1 * step length. The rest of the transition is the
-    stance on either side: split by the push-off share when A and B stand still.
-    With seams (the fitted model), a foot already moving at A's end (``moving``
-    [0] near 1) lifts off at once, and one still moving at B's start lands at the
-    end, the swing taking up the stance that is not there.
+    With fitted timing coefficients, the stance before lift-off and after landing
+    come from how fast the stepping foot already moves at A's last frame and B's
+    first (``foot_speeds``, leg lengths/s: a foot already unloading lifts off soon,
+    one still settling has just landed), the duration and the step length; the
+    swing takes the rest, at least a fifth of the transition. Without them (the
+    paper), the swing lasts s0 + s1 * step length and the rest is split by the
+    push-off share.
     """
+    if model.timing_before and model.timing_after:
+        stance = []
+        for coef, speed in zip((model.timing_before, model.timing_after), foot_speeds):
+            x = np.array([1.0, np.log(max(speed, 0.0) + params.TIMING_SPEED_FLOOR), duration, distance / leg_length])
+            stance.append(max(float(np.dot(coef, x)), 0.0))
+        most = 0.8 * duration
+        if sum(stance) > most:
+            stance = [v * most / sum(stance) for v in stance]
+        return (0.0, stance[0], duration - stance[1], duration)
     swing = model.swing_time[0] + model.swing_time[1] * distance / leg_length
-    if not model.seams:
-        swing = float(np.clip(swing, 0.2 * duration, 0.7 * duration))
-        t1 = model.push_share * (duration - swing)
-        return (0.0, t1, t1 + swing, duration)
-    swing = float(np.clip(swing, 0.2 * duration, duration))
-    rest_a, rest_b = (1.0 - float(np.clip(m, 0.0, 1.0)) for m in moving)
-    used = (duration - swing) * max(rest_a, rest_b)
-    before, after = model.push_share * rest_a, (1.0 - model.push_share) * rest_b
-    t1 = used * before / (before + after) if before + after > 0.0 else 0.0
-    return (0.0, t1, t1 + duration - used, duration)
+    swing = float(np.clip(swing, 0.2 * duration, 0.7 * duration))
+    t1 = model.push_share * (duration - swing)
+    return (0.0, t1, t1 + swing, duration)
 
 
 def plan_timing(a, body, request, model, placement: Placement, goal: Goal, frame_i, frame_j) -> Timing:
@@ -438,21 +462,22 @@ def plan_timing(a, body, request, model, placement: Placement, goal: Goal, frame
     ankle = body.legs[placement.stepping].ankle
     chord = body.ground(goal.target - goal.start)
     along = chord / max(np.linalg.norm(chord), 1e-12)
-    foot_speeds = tuple(float(max(body.ground(v.of(lambda wr, wp: wp[ankle])) @ along, 0.0)) if model.seams else 0.0
-                        for v in (seam.velocity(a, frame_i, "before"),
-                                  seam.velocity(placement.b, frame_j, "after")))
+    seams = (seam.velocity(a, frame_i, "before"), seam.velocity(placement.b, frame_j, "after"))
+    velocities = [v.of(lambda wr, wp: wp[ankle]) for v in seams]
+    foot_speeds = tuple(float(max(body.ground(v) @ along, 0.0)) if model.seams else 0.0 for v in velocities)
+    foot_rises = tuple(float(v[body.up_axis]) if model.seams else 0.0 for v in velocities)
     if request.timings:
         timings, source = (0.0, *request.timings, duration), "given"
     elif example is not None:
         timings = example_step.warp(example, duration, times)[0]
         source = f"example {example.info.get('name')}, time-warped to {duration:.4g} s"
     else:
-        moving = tuple(s / (contacts.SPEED_ON * body.leg_length) for s in foot_speeds)
-        timings = estimate_timings(model, duration, goal.distance, body.leg_length, moving)
+        speeds = tuple(float(np.linalg.norm(v)) / body.leg_length for v in velocities)
+        timings = estimate_timings(model, duration, goal.distance, body.leg_length, speeds)
         source = "estimated"
     example_index = None if example is None else example_step.warp(example, duration, times, timings)[1]
     timings = tuple(float(t) for t in np.clip(timings, 0.0, duration))
-    return Timing(duration, times, timings, source, example_index, foot_speeds)
+    return Timing(duration, times, timings, source, example_index, foot_speeds, foot_rises)
 
 
 # ---- stage 4: paths ---------------------------------------------------------------------
@@ -487,7 +512,7 @@ def plan_paths(a, body, model, frame_i, frame_j, start: Pose, placement: Placeme
     vel_a, vel_b = _velocities(a, frame_i, placement.b, frame_j)
 
     foot_plan = foot.plan(goal.start, goal.target, times, model, duration, timing.timings, body.up_axis,
-                          body.leg_length, end_speeds=timing.foot_speeds)
+                          body.leg_length, end_speeds=timing.foot_speeds, end_rises=timing.foot_rises)
     if example is None:
         ref_rot = np.broadcast_to(end.rot, (frames,) + end.rot.shape)
         ref_trans = np.broadcast_to(end.trans, (frames,) + end.trans.shape)
@@ -501,17 +526,13 @@ def plan_paths(a, body, model, frame_i, frame_j, start: Pose, placement: Placeme
                                              body.up_axis, body.leg_length, times)
         com_plan = example_step.follow_com(com_plan, example, timing.example_index, times)
 
-    # The support ankle's world orientation, blended over its errors like a joint.
+    # The support ankle's world orientation, blended over its errors like a joint; at rest at
+    # both ends even with seams, since the foot is on the floor (what moves it at a seam is
+    # capture noise, or the foot rolling, which the pivot does itself).
     ref_world_rot, _ = kinematics.forward(parents, ref_rot, ref_trans)
     w = blend.ease(times / duration)
     ankle = s_leg.ankle
-    if model.seams:
-        orientation = blend.seam_rotations(ref_world_rot[:, ankle], start.world_rot[ankle], end.world_rot[ankle],
-                                           vel_a.world_angular(ankle), vel_b.world_angular(ankle), times,
-                                           duration, model.seam_decay_s)
-    else:
-        orientation = blend.error_rotations(ref_world_rot[:, ankle], start.world_rot[ankle],
-                                            end.world_rot[ankle], w)
+    orientation = blend.error_rotations(ref_world_rot[:, ankle], start.world_rot[ankle], end.world_rot[ankle], w)
     offset = np.zeros(3) if placement.contact == "ankle" else toe_point(skeleton, s_leg, start.trans)
     support = blend.support_path(start.world_rot[ankle], start.world_pos[ankle], end.world_rot[ankle],
                                  end.world_pos[ankle], orientation, offset, placement.contact, w)
