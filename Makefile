@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
 OUT := out
 
-.PHONY: demo test bench fuzz fit db clean results
+.PHONY: demo test bench fuzz fit db clean results browser viewer-lib
 
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -18,7 +18,8 @@ DEMO_B := sample_bvh/cmu_131_01_end.bvh
 demo: $(STAMP)
 	@mkdir -p $(OUT)
 	$(BIN)/stepcli inspect $(DEMO_A)
-	$(BIN)/stepcli transition $(DEMO_A) $(DEMO_B) -o $(OUT)/demo_step.bvh --report $(OUT)/demo_step.json --plot $(OUT)/demo_step.png
+	$(BIN)/stepcli transition $(DEMO_A) $(DEMO_B) -o $(OUT)/demo_step.bvh --report $(OUT)/demo_step.json --plot $(OUT)/demo_step.png --view $(OUT)/demo_step.html
+	$(BIN)/stepcli sheet $(OUT)/demo_step.bvh --report $(OUT)/demo_step.json -o $(OUT)/demo_step_sheet.png
 	$(BIN)/stepcli transition $(DEMO_A) $(DEMO_B) --concat -o $(OUT)/demo_step_concat.bvh
 	$(BIN)/stepcli transition $(DEMO_A) $(DEMO_B) --method blend -o $(OUT)/demo_blend.bvh --report $(OUT)/demo_blend.json
 	$(BIN)/stepcli transition sample_bvh/reactidle_000_a.bvh sample_bvh/reactidle_000_b.bvh -o $(OUT)/demo_reactidle.bvh --report $(OUT)/demo_reactidle.json --plot $(OUT)/demo_reactidle.png
@@ -28,6 +29,8 @@ demo: $(STAMP)
 	@echo "      $(OUT)/demo_step_concat.bvh (A, the step, then B as one clip),"
 	@echo "      $(OUT)/demo_blend.bvh (the naive blend, for comparison: watch its support foot slide),"
 	@echo "      $(OUT)/demo_reactidle.bvh/.json/.png (a second skeleton: metres, no toes)."
+	@echo "      $(OUT)/demo_step_sheet.png (contact sheet: side and top views of 8 frames)."
+	@echo "viewer page (open it in a web browser): $(abspath $(OUT)/demo_step.html)"
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
@@ -73,3 +76,16 @@ db: $(STAMP)
 fuzz: $(STAMP)
 	STEPCLI_FUZZ_EXAMPLES=$${STEPCLI_FUZZ_EXAMPLES:-20000} $(BIN)/python -m pytest -q -s tests/test_fuzz_bvh.py
 	STEPCLI_FUZZ_TRANSITIONS=$${STEPCLI_FUZZ_TRANSITIONS:-300} STEPCLI_FUZZ_KILLS=$${STEPCLI_FUZZ_KILLS:-10} $(BIN)/python -m pytest -q -s tests/test_fuzz_transition.py tests/test_output_safety.py
+
+# Headless Chromium and its driver for the viewer's browser tests (tests/test_view_browser.py),
+# from Debian's packages; needs root (CI runs as root; developers: sudo make browser).
+browser:
+	@if command -v chromium >/dev/null && command -v chromedriver >/dev/null; then \
+		chromium --version; \
+	else \
+		apt-get update -q && DEBIAN_FRONTEND=noninteractive apt-get install -y -q chromium chromium-driver; \
+	fi
+
+# Refresh the three.js bundled in stepcli/viewer/three/ from the version pinned in tools/viewer/.
+viewer-lib:
+	tools/viewer/refresh.sh

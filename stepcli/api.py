@@ -6,10 +6,12 @@ import os
 import numpy as np
 
 from . import io, multistep, report
+from . import view as stepview
 from .body import contacts, kinematics
 from .concat import concatenate
 from .body.skeleton import find_body, load_joint_map
 from .errors import UsageError
+from .io.atomic import atomic_write_text
 from .step import database, params
 from .step import transition as step_transition
 
@@ -108,19 +110,36 @@ def transition(a, b, *, from_frame=None, to_frame=None, target=None, duration=No
 
 
 def transition_files(a_path, b_path, output, report_path=None, *, joint_map=None, up=None,
-                     units=None, **options) -> dict:
-    """Read A and B, synthesise, write the clip (and the report); returns the report.
+                     units=None, view=None, **options) -> dict:
+    """Read A and B, synthesise, write the clip (and the report, and the viewer page); returns the report.
 
     Nothing is written unless the whole transition succeeds; each file is
-    written atomically. ``options`` are those of :func:`transition`.
+    written atomically. ``view``: a path for the viewer page (the transition
+    beside the naive blend). ``options`` are those of :func:`transition`.
     """
-    check_writes({"A": a_path, "B": b_path, "--joint-map": joint_map}, {"-o": output, "--report": report_path})
+    check_writes({"A": a_path, "B": b_path, "--joint-map": joint_map},
+                 {"-o": output, "--report": report_path, "--view": view})
     a = io.load(a_path)
     b = io.load(b_path)
     body = body_of(a, joint_map, up, units)
     motion, rep = transition(a, b, body=body, inputs=recorded_inputs(a_path, b_path, options), **options)
+    # The page is made before anything is written, so a failure leaves no partial output.
+    page = None if view is None else transition_page(a, b, motion, rep, body, output, options)
     save_transition(motion, rep, output, report_path, body)
+    if page is not None:
+        atomic_write_text(view, page)
     return rep
+
+
+def transition_page(a, b, motion, rep: dict, body, output, options: dict) -> str:
+    """The viewer page of a transition: it, with its report, beside the naive blend between the same frames."""
+    name = "transition" if str(output) == "-" else os.path.basename(str(output))
+    if rep["chosen"]["method"] != "step":
+        return stepview.comparison_page(motion, rep, body, name)
+    if rep.get("kind") == "steps":
+        return stepview.comparison_page(motion, rep, body, name, multistep.naive_of(motion, rep))
+    blend, blend_rep = transition(a, b, body=body, **{**options, "method": "blend"})
+    return stepview.comparison_page(motion, rep, body, name, blend, blend_rep)
 
 
 def recorded_inputs(a_path, b_path, options: dict) -> dict:

@@ -14,7 +14,7 @@ import click
 
 import numpy as np
 
-from . import __version__, api, batch, dbstats, diff, plot
+from . import __version__, api, batch, dbstats, diff, plot, sheet, view
 from . import inspect as inspect_mod
 from . import convert as convert_mod
 from . import io as clip_io
@@ -84,6 +84,8 @@ class FloorPoint(click.ParamType):
 @click.option("--concat", is_flag=True, help="Write A up to I, the transition, then B after J, as one clip.")
 @click.option("--plot", "plot_path", type=click.Path(dir_okay=False),
               help="Also draw the report as a PNG here (as stepcli plot; needs the plot extra).")
+@click.option("--view", "view_path", type=click.Path(dir_okay=False),
+              help="Also write a viewer page (HTML) here: the transition beside the naive blend.")
 @click.option("--db", "db", type=click.Path(file_okay=False, exists=True),
               help="Step database folder [default: the bundled one].")
 @click.option("--no-db", is_flag=True, help="Work from the two clips alone (the paper's second mode).")
@@ -93,17 +95,17 @@ class FloorPoint(click.ParamType):
               help="Most steps to plan for a target beyond one step's reach, or a --facing turn.")
 def transition_command(a, b, output, report_path, foot, duration, stepping_foot, from_frame, to_frame,
                        method, model, foot_width, joint_map, up, units, include_timing, concat, plot_path,
-                       db, no_db, facing, max_steps):
+                       view_path, db, no_db, facing, max_steps):
     """Step from clip A (at --from-frame) into clip B (at --to-frame) and write the transition."""
     api.check_writes({"A": a, "B": b, "--joint-map": joint_map},
-                     {"-o": output, "--report": report_path, "--plot": plot_path})
+                     {"-o": output, "--report": report_path, "--plot": plot_path, "--view": view_path})
     if plot_path is not None:
         plot.require()  # before the work, not after it
     rep = api.transition_files(
         a, b, output, report_path, joint_map=joint_map, up=up, units=units,
         from_frame=from_frame, to_frame=to_frame, target=foot, duration=duration,
         stepping_foot=stepping_foot, method=method, model=model, foot_width=foot_width,
-        include_timing=include_timing, concat=concat,
+        include_timing=include_timing, concat=concat, view=view_path,
         db=None if no_db else (db or api.default_database()), facing=facing, max_steps=max_steps,
     )
     if plot_path is not None:
@@ -111,8 +113,8 @@ def transition_command(a, b, output, report_path, foot, duration, stepping_foot,
     for warning in rep["warnings"]:
         click.echo(f"stepcli: warning: {warning}", err=True)
     if output != "-":
-        click.echo(f"{output}: {api.one_line_summary(rep)}" + (f"; report {report_path}" if report_path else ""),
-                   err=True)
+        click.echo(f"{output}: {api.one_line_summary(rep)}" + (f"; report {report_path}" if report_path else "")
+                   + (f"; page {view_path}" if view_path else ""), err=True)
 
 
 @cli.command("inspect")
@@ -260,19 +262,79 @@ def evaluate_command(sources, output):
 @click.option("--joint-map", type=click.Path(dir_okay=False, exists=True), help="JSON part -> joint name map.")
 @click.option("--up", type=click.Choice(["x", "y", "z"]), help="Up axis [default: detected].")
 @click.option("--units", help="File unit: m, cm, mm, in or metres per unit [default: from leg length].")
+@click.option("--view", "view_path", type=click.Path(dir_okay=False),
+              help="Also write a viewer page (HTML) here: the steps beside the naive blend.")
 def steps_command(a, footprints, durations, step_timings, from_frame, end_path, end_frame, model, output,
-                  report_path, joint_map, up, units):
+                  report_path, joint_map, up, units, view_path):
     """Take a series of steps from clip A onto the given footprints (the paper's careful stepping)."""
     from . import multistep
 
+    api.check_writes({"A": a, "--end": end_path, "--joint-map": joint_map},
+                     {"-o": output, "--report": report_path, "--view": view_path})
     rep = multistep.steps_files(a, output, report_path, footprints, durations=durations, timings=step_timings,
                                 end_path=end_path, end_frame=end_frame, from_frame=from_frame, model=model,
-                                joint_map=joint_map, up=up, units=units)
+                                joint_map=joint_map, up=up, units=units, view=view_path)
     s = rep["summary_mm"]
     click.echo(f"{output}: {rep['summary']['steps']} steps, {rep['summary']['frames']} frames; max support slide "
                f"{s['max_support_foot_slide']:.2f} mm, max final foot error {s['max_final_foot_error']:.2f} mm, "
                f"max seam COM velocity jump {rep['summary_m_per_s']['max_seam_com_velocity_jump']:.3f} m/s"
-               + (f"; report {report_path}" if report_path else ""), err=True)
+               + (f"; report {report_path}" if report_path else "") + (f"; page {view_path}" if view_path else ""),
+               err=True)
+
+
+def _picture_options(command):
+    """The options `view` and `sheet` share: clips, reports, body overrides."""
+    options = [
+        click.argument("clips", metavar="CLIP...", nargs=-1, required=True, type=click.Path(dir_okay=False)),
+        click.option("--report", "reports", multiple=True, type=click.Path(dir_okay=False),
+                     help="A transition or steps report (JSON) of a clip; the k-th --report goes with the k-th clip."),
+        click.option("--title", help="Title [default: the clips' names]."),
+        click.option("--joint-map", type=click.Path(dir_okay=False, exists=True), help="JSON part -> joint name map."),
+        click.option("--up", type=click.Choice(["x", "y", "z"]), help="Up axis [default: the report's, else detected]."),
+        click.option("--units", help="File unit: m, cm, mm, in or metres per unit [default: the report's, else "
+                     "from leg length]."),
+    ]
+    for option in reversed(options):
+        command = option(command)
+    return command
+
+
+def _check_picture_writes(clips, reports, joint_map, output):
+    inputs = ({f"CLIP {k + 1}": c for k, c in enumerate(clips)} | {f"--report {k + 1}": r for k, r in enumerate(reports)}
+              | {"--joint-map": joint_map})
+    api.check_writes(inputs, {"-o": output})
+
+
+@cli.command("view")
+@_picture_options
+@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False), help="HTML page to write.")
+@click.option("--layout", type=click.Choice(view.LAYOUTS),
+              help="overlay: the clips in one world; side: side by side [default: overlay when they start "
+                   "within 2 m of each other].")
+@click.option("--paused", is_flag=True, help="Open at frame 0, paused, instead of playing.")
+def view_command(clips, reports, title, joint_map, up, units, output, layout, paused):
+    """Write one self-contained HTML page that plays CLIP... in 3-D on one timeline (docs/viewing.md)."""
+    _check_picture_writes(clips, reports, joint_map, output)
+    result = view.view_files(clips, output, reports, joint_map=joint_map, up=up, units=units, layout=layout,
+                             title=title, autoplay=not paused)
+    if output != "-":
+        click.echo(f"{output}: {result['clips']} clip{'s' if result['clips'] > 1 else ''}, {result['frames']} "
+                   f"frames, {result['bytes'] / 1024:.0f} KB; open it in a web browser", err=True)
+
+
+@cli.command("sheet")
+@_picture_options
+@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False), help="PNG to write (- for stdout).")
+@click.option("--frames", type=click.IntRange(1, sheet.MAX_FRAMES), default=sheet.DEFAULT_FRAMES, show_default=True,
+              help="Evenly spaced frames per clip.")
+def sheet_command(clips, reports, title, joint_map, up, units, output, frames):
+    """Draw a contact sheet of CLIP...: side and top views of evenly spaced frames, a row per clip (plot extra)."""
+    _check_picture_writes(clips, reports, joint_map, output)
+    result = sheet.sheet_files(clips, output, reports, frames=frames, joint_map=joint_map, up=up, units=units,
+                               title=title)
+    if output != "-":
+        click.echo(f"{output}: {result['clips']} clip{'s' if result['clips'] > 1 else ''} x {result['frames']} "
+                   "frames", err=True)
 
 
 def main(argv=None) -> int:

@@ -18,14 +18,18 @@ Positions are A's world frame and file units; facings radians as in
 :mod:`stepcli.step.plan`; times seconds.
 """
 
+import os
+
 import numpy as np
 
 from . import io, report
+from . import view as stepview
 from .body import com as com_model
 from .body import kinematics, quat
 from .body.skeleton import find_body, load_joint_map
 from .concat import concatenate
 from .errors import StepcliError, UsageError
+from .io.atomic import atomic_write_text
 from .step import blend, params, plan
 from .step import transition as step_transition
 
@@ -109,6 +113,12 @@ def naive_between(motion, seams):
         w = blend.ease(np.linspace(0.0, 1.0, hi - lo + 1))
         rot[lo:hi + 1], trans[lo:hi + 1] = blend.naive_blend(rot[lo], trans[lo], rot[hi], trans[hi], w)
     return motion.edited(rotations=quat.normalize(rot), translations=trans)
+
+
+def naive_of(motion, rep: dict):
+    """The naive blend between the seam frames of a steps report's clip (``--concat`` included)."""
+    first = rep.get("concat", {}).get("transition_first_frame", 0)
+    return naive_between(motion, np.asarray(rep["plan"]["seam_frames"]) + first)
 
 
 def measure(motion, body, seams, sides: list) -> dict:
@@ -255,8 +265,9 @@ def transition_far(a, b, body, request, *, facing=None, max_steps=plan.MAX_STEPS
 
 
 def steps_files(a_path, output, report_path, footprints: str, *, durations=None, timings=None,
-                end_path=None, end_frame=None, joint_map=None, up=None, units=None, **options) -> dict:
-    """Read A (and B), run :func:`steps`, write the clip and report; returns the report.
+                end_path=None, end_frame=None, joint_map=None, up=None, units=None, view=None, **options) -> dict:
+    """Read A (and B), run :func:`steps`, write the clip and report (and, with ``view``, the
+    viewer page: the steps beside the naive blend); returns the report.
     Nothing is written unless every step succeeds."""
     prints = plan.parse_footprints(footprints)
     a = io.load(a_path)
@@ -269,9 +280,13 @@ def steps_files(a_path, output, report_path, footprints: str, *, durations=None,
                                                 step_transition.DEFAULT_DURATION),
         timings=plan.parse_timings(timings, len(prints)), end=end, end_frame=end_frame, body=body,
         inputs=inputs, **options)
+    page = None if view is None else stepview.comparison_page(
+        motion, rep, body, "steps" if str(output) == "-" else os.path.basename(str(output)), naive_of(motion, rep))
     io.save(motion, output)
     if report_path is not None:
         report.write(rep, report_path)
+    if page is not None:
+        atomic_write_text(view, page)
     return rep
 
 

@@ -44,10 +44,11 @@ def load(path) -> dict:
 
 def require() -> None:
     """Raise the install hint now if matplotlib is missing (before any other work is done)."""
-    _figure_class()
+    figure_class()
 
 
-def _figure_class():
+def figure_class():
+    """matplotlib's (Figure, FigureCanvasAgg), or the install hint as a StepcliError."""
     try:
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
@@ -98,7 +99,7 @@ def _derivative(points: np.ndarray, time: np.ndarray) -> np.ndarray:
 
 def figure(rep: dict):
     """The three-panel matplotlib Figure of a report (no pyplot, no window)."""
-    Figure, FigureCanvasAgg = _figure_class()
+    Figure, FigureCanvasAgg = figure_class()
     data = series(rep)
     fig = Figure(figsize=(12, 5.6), dpi=100, layout="constrained")
     FigureCanvasAgg(fig)
@@ -201,8 +202,13 @@ def _com_speed(ax, rep, data) -> None:
 
 def png_bytes(rep: dict) -> bytes:
     """The figure as PNG bytes, with no software or date metadata."""
+    return figure_png(figure(rep))
+
+
+def figure_png(fig) -> bytes:
+    """A matplotlib Figure as PNG bytes, with no software or date metadata (deterministic)."""
     buffer = bytes_io.BytesIO()
-    figure(rep).savefig(buffer, format="png", metadata={"Software": None})
+    fig.savefig(buffer, format="png", metadata={"Software": None})
     return buffer.getvalue()
 
 
