@@ -159,7 +159,7 @@ class SceneClip:
 
     def frame_at(self, time: float) -> int:
         """The frame shown at ``time`` seconds on a shared timeline (held at the ends)."""
-        return int(min(max(math.floor(time / self.frame_time + 1e-6), 0), self.num_frames - 1))
+        return int(min(max(math.floor(time / self.frame_time + 1e-3), 0), self.num_frames - 1))
 
 
 def load_clips(paths, report_paths=(), *, joint_map=None, up=None, units=None) -> list:
@@ -445,10 +445,13 @@ def layout_offsets(clips: list) -> np.ndarray:
 
 
 def default_layout(clips: list) -> str:
-    """``overlay`` when every clip starts within 2 m of the first (one world), else ``side``."""
-    start = clips[0].points[0, clips[0].root, [0, 2]]
-    near = all(np.linalg.norm(c.points[0, c.root, [0, 2]] - start) <= 2.0 for c in clips)
-    return "overlay" if near else "side"
+    """``overlay`` when the clips look like one world (one unit and up axis, each starting
+    within 2 m of the first), else ``side``."""
+    first = clips[0]
+    start = first.points[0, first.root, [0, 2]]
+    same = all((c.frame.up_axis, c.frame.metres_per_unit) == (first.frame.up_axis, first.frame.metres_per_unit)
+               and np.linalg.norm(c.points[0, c.root, [0, 2]] - start) <= 2.0 for c in clips)
+    return "overlay" if same else "side"
 
 
 def side_and_top(points: np.ndarray, facing: np.ndarray | None) -> np.ndarray:

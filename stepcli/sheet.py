@@ -4,8 +4,7 @@ For terminals and CI artefacts, where the viewer page cannot be opened. Each
 clip gets two rows of N frames at the same N evenly spaced times of one
 shared timeline (clips shorter than it hold their last frame): a side view
 (forward against height, seen from the body's right) and a top view (forward
-against left, seen from above), forward being the first clip's facing at
-frame 0. Every cell has the same scale and, while the clips stay within
+against left, seen from above), forward being the clip's facing at frame 0. Every cell has the same scale and, while the clips stay within
 MAX_FIXED_M, the same window, so motion across the floor shows; clips that
 travel farther are followed, each cell centred on the root.
 
@@ -37,9 +36,15 @@ def frame_times(clips: list, count: int) -> np.ndarray:
     return np.linspace(0.0, end, count)
 
 
-def _windows(clips, facing, times) -> dict:
+def _facings(clips) -> list:
+    """Each clip's forward: its own facing at frame 0, else the first one found (else view x)."""
+    first = next((c.facing for c in clips if c.facing is not None), None)
+    return [first if c.facing is None else c.facing for c in clips]
+
+
+def _windows(clips, times) -> dict:
     """Cell windows in (forward, left, height) metres: fixed, or centred on the root per clip and time."""
-    flat = [scene.side_and_top(c.points, facing) for c in clips]
+    flat = [scene.side_and_top(c.points, f) for c, f in zip(clips, _facings(clips))]
     every = np.concatenate([f.reshape(-1, 2) for f in flat])
     height = max(float(c.points[..., 1].max()) for c in clips) + MARGIN_M
     span = np.ptp(every, axis=0)
@@ -60,9 +65,8 @@ def figure(clips: list, frames: int = DEFAULT_FRAMES, title: str | None = None):
     if not 1 <= frames <= MAX_FRAMES:
         raise StepcliError(f"--frames must be 1 to {MAX_FRAMES}, not {frames}", 2)
     Figure, FigureCanvasAgg = plot.figure_class()
-    facing = next((c.facing for c in clips if c.facing is not None), None)
     times = frame_times(clips, frames)
-    window = _windows(clips, facing, times)
+    window = _windows(clips, times)
     half, height = window["half"], window["height"]
     side_ratio, top_ratio = (height + MARGIN_M) / (2 * half[0]), half[1] / half[0]
     fig = Figure(figsize=(CELL_INCHES * frames + 0.6, CELL_INCHES * len(clips) * (side_ratio + top_ratio) + 0.9),
@@ -70,7 +74,7 @@ def figure(clips: list, frames: int = DEFAULT_FRAMES, title: str | None = None):
     FigureCanvasAgg(fig)
     grid = fig.add_gridspec(2 * len(clips), frames, height_ratios=[side_ratio, top_ratio] * len(clips))
     colours = scene.OVERLAY_COLOURS
-    for k, clip in enumerate(clips):
+    for k, (clip, facing) in enumerate(zip(clips, _facings(clips))):
         colour = scene.CLIP_COLOURS[k % len(scene.CLIP_COLOURS)]
         flat = scene.side_and_top(clip.points, facing)
         com = None if clip.com is None else scene.side_and_top(clip.com, facing)
@@ -123,7 +127,7 @@ def figure(clips: list, frames: int = DEFAULT_FRAMES, title: str | None = None):
                 side.set_ylabel(f"{_short(clip.name)}\nside", fontsize=7)
                 top.set_ylabel("top", fontsize=7)
     fig.suptitle((title or " vs ".join(c.name for c in clips)) + f"\ngrid {GRID_M:g} m; side view from the body's "
-                 "right, top view from above, forward to the right", fontsize=9)
+                 "right, top view from above; forward (the facing at frame 0) to the right", fontsize=9)
     return fig
 
 

@@ -43,14 +43,25 @@ const lastFrame = Math.round(endTime / dt);
 const state = { time: 0, frame: 0, playing: true, speed: 1, loop: true, layout: DATA.layout };
 
 function clipFrame(clip, time) {
-  return Math.min(Math.max(Math.floor(time / clip.frameTime + 1e-6), 0), clip.frames - 1);
+  return Math.min(Math.max(Math.floor(time / clip.frameTime + 1e-3), 0), clip.frames - 1);
 }
 
 // ---- the 3-D scene ------------------------------------------------------------------------
 
+function softwareWebGL() {
+  // True where WebGL runs on the CPU (SwiftShader, llvmpipe: no GPU): antialiasing is
+  // then left off, which halves the time a frame takes to draw there.
+  const gl = document.createElement('canvas').getContext('webgl2');
+  const info = gl && gl.getExtension('WEBGL_debug_renderer_info');
+  const name = info ? String(gl.getParameter(info.UNMASKED_RENDERER_WEBGL)) : '';
+  gl?.getExtension('WEBGL_lose_context')?.loseContext();
+  return /swiftshader|llvmpipe|software/i.test(name);
+}
+
 let renderer;
+const software = softwareWebGL();
 try {
-  renderer = new THREE.WebGLRenderer({ antialias: true });
+  renderer = new THREE.WebGLRenderer({ antialias: !software });
 } catch (error) {
   fail(`This page needs WebGL, which this browser did not give (${error.message}).`);
   throw error;
@@ -73,9 +84,9 @@ const clips = clipsData.map((data, index) => buildClip(data, index));
 const floor = new THREE.Group();
 scene.add(floor);
 
-function material(colour, opacity = 1) {
-  return new THREE.MeshStandardMaterial({ color: colour, roughness: 0.55, metalness: 0.0,
-                                          transparent: opacity < 1, opacity });
+function material(colour) {
+  // Lambert shading: cheap enough for software WebGL (no GPU), which also runs the tests.
+  return new THREE.MeshLambertMaterial({ color: colour });
 }
 
 function flat(colour, opacity) {
@@ -290,7 +301,7 @@ const scrubber = $('scrubber');
 scrubber.max = String(lastFrame);
 
 function showFrame() {
-  state.frame = Math.min(Math.floor(state.time / dt + 1e-6), lastFrame);
+  state.frame = Math.min(Math.floor(state.time / dt + 1e-3), lastFrame);
   clips.forEach((clip) => {
     const f = poseClip(clip, state.time);
     clip.counter.textContent = `frame ${f} / ${clip.data.frames - 1}`;
@@ -465,6 +476,7 @@ function fail(message) {
 
 Object.assign(hook, {
   three: THREE.REVISION,
+  softwareWebGL: software,
   frames: lastFrame + 1,
   frame: () => state.frame,
   time: () => state.time,
@@ -486,6 +498,7 @@ Object.assign(hook, {
   footprints: () => clips.map((clip) => clip.footprints.children.length),
   // For tests: hide the skeletons, so the background behind them can be compared.
   setSkeletonsVisible: (visible) => { for (const clip of clips) clip.skeleton.visible = visible; requestRender(); },
+  redraw: () => requestRender(),
 });
 
 try {
