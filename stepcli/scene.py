@@ -178,13 +178,13 @@ def load_clips(paths, report_paths=(), *, joint_map=None, up=None, units=None) -
     for k, path in enumerate(paths):
         rep = read_report(report_paths[k]) if k < len(report_paths) else None
         motion = io.load(path)
-        clip = scene_clip(motion, names[k], report=rep, report_name=report_paths[k] if rep else None,
-                          joint_map=mapping, up=up, units=units, source=path)
+        options = {"report": rep, "report_name": report_paths[k] if rep else None, "joint_map": mapping,
+                   "up": up, "units": units, "source": path}
+        clip = scene_clip(motion, names[k], **options)
         # Clips of one up axis and unit are taken to share a world, and so a floor: the first one's.
         key = (clip.frame.up_axis, clip.frame.metres_per_unit)
         if key in floors and floors[key] != clip.frame.floor:
-            clip = scene_clip(motion, names[k], report=rep, report_name=report_paths[k] if rep else None,
-                              joint_map=mapping, up=up, units=units, source=path, floor=floors[key])
+            clip = scene_clip(motion, names[k], floor=floors[key], **options)
         floors.setdefault(key, clip.frame.floor)
         out.append(clip)
     return out

@@ -2,6 +2,7 @@
 the clip drawn in its colour, the report's target only with a report, bounded sizes."""
 
 import io as bytes_io
+import os
 
 import numpy as np
 import pytest
@@ -10,7 +11,7 @@ from stepcli import scene, sheet
 from stepcli.cli import main
 from stepcli.io import bvh
 
-from .conftest import SAMPLES, mocap_file
+from .conftest import ROOT, SAMPLES, mocap_file
 from .test_view import CMU_A, CMU_B
 
 matplotlib = pytest.importorskip("matplotlib")
@@ -32,8 +33,10 @@ def near(rgb: np.ndarray, colour: str, tolerance: float = 40.0) -> int:
 def step(tmp_path_factory):
     """A 0.8 s CMU transition and its report."""
     folder = tmp_path_factory.mktemp("sheet")
-    assert main(["transition", str(CMU_A), str(CMU_B), "--duration", "0.8", "-o", str(folder / "t.bvh"),
-                 "--report", str(folder / "t.json")]) == 0
+    for method in ("step", "blend"):
+        name = "t" if method == "step" else "blend"
+        assert main(["transition", str(CMU_A), str(CMU_B), "--duration", "0.8", "--method", method,
+                     "-o", str(folder / f"{name}.bvh"), "--report", str(folder / f"{name}.json")]) == 0
     return folder
 
 
@@ -77,3 +80,21 @@ def test_sheet_usage_errors(step, tmp_path, capsys):
     assert main(["sheet", str(step / "t.bvh"), "-o", str(tmp_path / "s.png"), "--frames", "33"]) == 2
     assert not (tmp_path / "s.png").exists()
     assert "contact sheets are written as .png" in capsys.readouterr().err
+
+
+DOCS_SHEET = ROOT / "docs" / "viewing_sheet.png"
+
+
+def test_docs_contact_sheet(step):
+    """docs/viewing.md's contact sheet: the step against the naive blend. Rewritten with
+    STEPCLI_UPDATE_SCREENSHOTS=1; otherwise compared loosely (another matplotlib may draw
+    other bytes), by 16 x 16 block means."""
+    png = sheet.png_bytes(scene.load_clips([step / "t.bvh", step / "blend.bvh"],
+                                           [step / "t.json", step / "blend.json"]), 6)
+    if os.environ.get("STEPCLI_UPDATE_SCREENSHOTS"):
+        DOCS_SHEET.write_bytes(png)
+    fresh, committed = pixels(png), pixels(DOCS_SHEET.read_bytes())
+    assert fresh.shape == committed.shape, "docs/viewing_sheet.png is stale: STEPCLI_UPDATE_SCREENSHOTS=1"
+    h, w = (n // 16 * 16 for n in fresh.shape[:2])
+    blocks = lambda a: a[:h, :w].reshape(16, h // 16, 16, w // 16, 3).mean(axis=(1, 3))  # noqa: E731
+    assert np.abs(blocks(fresh) - blocks(committed)).mean() < 6, "docs/viewing_sheet.png is stale"

@@ -50,7 +50,7 @@ function clipFrame(clip, time) {
 
 function softwareWebGL() {
   // True where WebGL runs on the CPU (SwiftShader, llvmpipe: no GPU): antialiasing is
-  // then left off, which halves the time a frame takes to draw there.
+  // then left off, the largest part of a frame's cost there.
   const gl = document.createElement('canvas').getContext('webgl2');
   const info = gl && gl.getExtension('WEBGL_debug_renderer_info');
   const name = info ? String(gl.getParameter(info.UNMASKED_RENDERER_WEBGL)) : '';
