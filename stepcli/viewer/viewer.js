@@ -80,7 +80,7 @@ const camera = new THREE.PerspectiveCamera(40, 1, 0.02, 500);
 const controls = new OrbitControls(camera, renderer.domElement);
 controls.addEventListener('change', () => requestRender());
 
-const clips = clipsData.map((data, index) => buildClip(data, index));
+const clips = clipsData.map(buildClip);
 const floor = new THREE.Group();
 scene.add(floor);
 
@@ -134,7 +134,7 @@ function ring(colour, inner, outer, opacity = 0.9) {
   return new THREE.Mesh(new THREE.RingGeometry(inner, outer, 40), flat(colour, opacity));
 }
 
-function buildClip(data, index) {
+function buildClip(data) {
   const group = new THREE.Group();
   scene.add(group);
   const points = floats(data.points);
@@ -202,7 +202,7 @@ function buildClip(data, index) {
     return { ...part, desiredCom, achievedCom, target, desiredNow, frames: achievedCom.length / 3 };
   });
 
-  return { data, index, group, points, count, bones, joints, footprints, com, comPoints, comDisc, report, parts,
+  return { data, group, points, count, bones, joints, footprints, com, comPoints, comDisc, report, parts,
            skeleton };
 }
 
