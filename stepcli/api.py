@@ -1,19 +1,64 @@
 """The library face of stepcli: what the command line calls, and what users and
-tests can call directly on in-memory Motions or on files."""
+tests can call directly on in-memory Motions or on files (docs/api.md)."""
 
 import os
+from dataclasses import dataclass, replace
 
 import numpy as np
 
-from . import io, multistep, report
+from . import io, report, sheet
 from . import view as stepview
 from .body import contacts, kinematics
-from .concat import concatenate
 from .body.skeleton import find_body, load_joint_map
+from .concat import concatenate
+from .db import store
 from .errors import UsageError
 from .io.atomic import atomic_write_text
-from .step import database, params
+from .step import database, params, plan, sequence
 from .step import transition as step_transition
+
+__all__ = [
+    "TransitionOptions", "transition", "transition_files", "steps", "steps_files", "view_files", "sheet_files",
+    "body_of", "load_database", "default_database", "build_database", "fit", "evaluate", "stance_warnings",
+    "one_line_summary", "check_writes",
+]
+
+
+@dataclass(frozen=True)
+class TransitionOptions:
+    """What a transition takes besides the two clips (``stepcli transition --help``).
+
+    from_frame / to_frame: A's frame I and B's frame J (None: A's last, B's
+    first; negative counts from the end). target: (x, z) floor point for the
+    stepping ankle in A's world and file units (the floor's two axes for other
+    up axes), or None for where B puts it. duration: seconds, or None (the
+    example's, else 0.8 s). stepping_foot: "auto", "left" or "right".
+    method: "step" (the paper's) or "blend" (the naive blend, for comparison).
+    model: "fitted", "paper" or a params.Model; foot_width overrides its bell width w.
+    timings: (t1, t2) lift-off and landing seconds from the first frame, or
+    None (the example's, else estimated). db: a step database (a folder path
+    or a loaded Database) to take the nearest example from, None for the
+    example-free mode. facing: the body's final facing, degrees in A's world;
+    with it, or with a target beyond one step's reach, several steps (at most
+    ``max_steps``) are planned (docs/multistep.md). concat: return A's frames
+    before I, the transition and B's frames after J as one clip.
+    include_timing: add wall-clock times to the report (not deterministic).
+    """
+
+    from_frame: int | None = None
+    to_frame: int | None = None
+    target: tuple | None = None
+    duration: float | None = None
+    stepping_foot: str = "auto"
+    method: str = "step"
+    model: object = "fitted"
+    foot_width: float | None = None
+    timings: tuple | None = None
+    db: object = None
+    facing: float | None = None
+    max_steps: int = plan.MAX_STEPS
+    concat: bool = False
+    include_timing: bool = False
 
 
 def body_of(motion, joint_map=None, up=None, units=None):
@@ -29,7 +74,7 @@ def load_database(db):
         return db
     key = os.path.abspath(str(db))
     if key not in _DATABASES:
-        _DATABASES[key] = database.load(db)
+        _DATABASES[key] = store.load(db)
     return _DATABASES[key]
 
 
@@ -38,7 +83,29 @@ _DATABASES = {}
 
 def default_database():
     """The bundled step database's folder, or None when the package has none."""
-    return database.default_path()
+    return store.default_path()
+
+
+def build_database(sources, out_dir, *, min_distance: float = database.DEFAULT_MIN_DISTANCE,
+                   mirror: bool = False, exclude=None, progress: bool | None = None):
+    """Build a step database from the BVH files or folders ``sources`` into the
+    folder ``out_dir`` (replaced whole); returns it loaded (docs/database.md)."""
+    return store.build(sources, out_dir, min_distance=min_distance, mirror=mirror, exclude=exclude,
+                       progress=progress)
+
+
+def fit(sources) -> dict:
+    """The model's parameters fitted to the from-rest steps in the clips ``sources`` (docs/results.md)."""
+    from .research import fit as fitting
+
+    return fitting.fit(sources)
+
+
+def evaluate(sources) -> dict:
+    """The same-take and across-takes evaluations on the clips ``sources`` (docs/results.md)."""
+    from .research import evaluate as evaluation
+
+    return evaluation.run(sources)
 
 
 STANCE_WINDOW_S = 3.0  # seconds either side of a frame looked at to judge its stance
@@ -58,55 +125,126 @@ def stance_warnings(motion, body, frame: int, label: str) -> list:
     return out
 
 
-def transition(a, b, *, from_frame=None, to_frame=None, target=None, duration=None,
-               stepping_foot="auto", method="step", model="fitted", foot_width=None,
-               timings=None, body=None, include_timing=False, inputs=None, concat=False, db=None,
-               facing=None, max_steps=multistep.plan.MAX_STEPS) -> tuple:
+def transition(a, b, options: TransitionOptions = TransitionOptions(), *, body=None, inputs=None,
+               **changes) -> tuple:
     """Synthesise a stepping transition from Motion ``a`` (at ``from_frame``) to Motion ``b`` (at ``to_frame``).
 
-    target: (x, z) floor point for the stepping ankle in A's world and units (the
-    floor's two axes for other up axes), or None for where B puts it.
-    db: a step database (a folder path or a loaded Database) to take the
-    nearest example from; None for the example-free mode.
-    concat: return A's frames before I, the transition and B's frames after J
-    as one clip instead of the transition alone.
-    facing: the body's final facing, degrees in A's world; with it, or with a
-    target beyond one step's reach, several steps (at most ``max_steps``) are
-    planned (docs/multistep.md).
+    options: a :class:`TransitionOptions`; keyword arguments replace its
+    fields (``transition(a, b, duration=0.6)``). body: A's Body (found when
+    None). inputs: what the report records as its inputs.
     Returns (Motion, report dict); see docs/report.md for the report.
     """
-    if stepping_foot not in ("auto", "left", "right"):
-        raise UsageError(f"--stepping-foot must be left, right or auto, not '{stepping_foot}'")
+    options = replace(options, **changes)
+    if options.stepping_foot not in ("auto", "left", "right"):
+        raise UsageError(f"--stepping-foot must be left, right or auto, not '{options.stepping_foot}'")
     body = body_of(a) if body is None else body
-    chosen_model = params.model(model).with_foot_width(foot_width)
+    chosen_model = (options.model if isinstance(options.model, params.Model)
+                    else params.model(options.model)).with_foot_width(options.foot_width)
     request = step_transition.Request(
-        from_frame=from_frame, to_frame=to_frame,
-        target=None if target is None else tuple(float(v) for v in target),
-        duration=duration, stepping_foot=stepping_foot, method=method, model=chosen_model,
-        timings=None if timings is None else tuple(timings),
-        database=load_database(db),
+        from_frame=options.from_frame, to_frame=options.to_frame,
+        target=None if options.target is None else tuple(float(v) for v in options.target),
+        duration=options.duration, stepping_foot=options.stepping_foot, method=options.method,
+        model=chosen_model, timings=None if options.timings is None else tuple(options.timings),
+        database=load_database(options.db),
     )
-    # Beyond one step (stepcli/multistep.py): a far target or a facing plans a footprint sequence.
-    if multistep.needs_plan(a, body, request, facing):
-        return multistep.transition_far(a, b, body, request, facing=facing, max_steps=max_steps,
-                                        inputs=inputs, include_timing=include_timing, concat=concat)
+    # Beyond one step (step/sequence.py): a far target or a facing plans a footprint sequence.
+    if sequence.needs_plan(a, body, request, options.facing):
+        return _transition_far(a, b, body, request, options, inputs)
     motion, result = step_transition.transition(a, b, body, request)
-    warnings = stance_warnings(a, body, result["frames"]["a"], "A") + \
-        stance_warnings(b, body, result["frames"]["b"], "B")
-    result["warnings"] = warnings
-    if result["timing_source"] == "estimated":
-        result["timing_source"] = (
+    warnings = stance_warnings(a, body, result.frame_i, "A") + stance_warnings(b, body, result.frame_j, "B")
+    if result.placement.ambiguous:
+        warnings.append(f"the stepping foot is a guess: {result.placement.choice} (give --stepping-foot)")
+    timing_source = result.timing.source
+    if timing_source == "estimated":
+        timing_source = (
             f"estimated from step length and duration: swing = {chosen_model.swing_time[0]} s + "
             f"{chosen_model.swing_time[1]} s per leg length of step, push-off share {chosen_model.push_share}"
+            + (", shortened where the stepping foot already moves at a seam" if chosen_model.seams else "")
         )
-    result["model_parameters"] = chosen_model.as_dict() if method == "step" else None
-    rep = report.build(result, body, inputs or {}, include_timing=include_timing)
-    if concat:
-        frame_i, frame_j = result["frames"]["a"], result["frames"]["b"]
-        motion = concatenate(a, frame_i, motion, result["placed_b"], frame_j)
-        rep["concat"] = {"transition_first_frame": frame_i, "transition_frames": result["frames"]["count"],
+    rep = report.build(result, body, inputs or {}, warnings=warnings, timing_source=timing_source,
+                       model_parameters=chosen_model.as_dict() if options.method == "step" else None,
+                       include_timing=options.include_timing)
+    if options.concat:
+        motion = concatenate(a, result.frame_i, motion, result.placement.b, result.frame_j)
+        rep["concat"] = {"transition_first_frame": result.frame_i, "transition_frames": result.frames,
                          "total_frames": motion.num_frames}
     return motion, rep
+
+
+def _transition_far(a, b, body, request, options, inputs) -> tuple:
+    """A transition beyond one step or with a turn: planned footprints, each step
+    ``request.duration`` (default 0.8 s), the last into B's stance."""
+    prints, source = sequence.plan_far(a, body, request, facing=options.facing, max_steps=options.max_steps)
+    duration = step_transition.DEFAULT_DURATION if request.duration is None else request.duration
+    motion, rep, results = steps(
+        a, prints, durations=[duration] * len(prints), from_frame=request.from_frame, end=b,
+        end_frame=request.to_frame, model=request.model, body=body, inputs=inputs,
+        include_timing=options.include_timing, database=request.database, source=source)
+    if options.concat:
+        frame_i = results[0].frame_i
+        motion = concatenate(a, frame_i, motion, results[-1].placement.b, results[-1].frame_j)
+        rep["concat"] = {"transition_first_frame": frame_i, "total_frames": motion.num_frames}
+    return motion, rep
+
+
+def steps(a, prints, *, durations=None, timings=None, from_frame=None, end=None, end_frame=None,
+          model="fitted", body=None, inputs=None, include_timing=False, source="given", database=None) -> tuple:
+    """A series of steps from Motion ``a`` onto footprints (``stepcli steps``, docs/multistep.md).
+
+    prints: [:class:`stepcli.step.plan.Footprint`] or the ``--footprints`` text
+    ("L:X,Z;R:X,Z@DEG;..."). durations: seconds per step (default 0.8 each);
+    timings: optional [(t1, t2)] per step. end: a Motion whose frame
+    ``end_frame`` the last step goes into. model: "fitted", "paper" or a
+    params.Model. database: a step database (path or Database) or None.
+    Returns (Motion, report, [transition result per step]).
+    """
+    if isinstance(prints, str):
+        prints = plan.parse_footprints(prints)
+    body = find_body(a) if body is None else body
+    durations = [step_transition.DEFAULT_DURATION] * len(prints) if durations is None else list(durations)
+    if len(durations) != len(prints) or (timings is not None and len(timings) != len(prints)):
+        raise UsageError(f"give one duration (and timing) per footprint ({len(prints)})")
+    chosen_model = model if isinstance(model, params.Model) else params.model(model)
+    motion, results, seams = sequence.chain(a, body, prints, durations, timings, from_frame=from_frame, end=end,
+                                            end_frame=end_frame, model=chosen_model,
+                                            database=load_database(database))
+    rep = report.build_steps(a, motion, body, prints, durations, results, seams, inputs or {}, source,
+                             include_timing)
+    return motion, rep, results
+
+
+def steps_files(a_path, output, report_path, footprints: str, *, durations=None, timings=None,
+                end_path=None, end_frame=None, joint_map=None, up=None, units=None, view=None, **options) -> dict:
+    """Read A (and the --end clip), run :func:`steps`, write the clip and report (and,
+    with ``view``, the viewer page: the steps beside the naive blend); returns the
+    report. Nothing is written unless every step succeeds."""
+    check_writes({"A": a_path, "--end": end_path, "--joint-map": joint_map},
+                 {"-o": output, "--report": report_path, "--view": view})
+    prints = plan.parse_footprints(footprints)
+    a = io.load(a_path)
+    body = body_of(a, joint_map, up, units)
+    end = None if end_path is None else io.load(end_path)
+    inputs = {"a": str(a_path), "end": None if end_path is None else str(end_path), "footprints": footprints,
+              "durations": durations, "timings": timings, **options}
+    motion, rep, _ = steps(
+        a, prints, durations=plan.parse_numbers(durations, len(prints), "--durations",
+                                                step_transition.DEFAULT_DURATION),
+        timings=plan.parse_timings(timings, len(prints)), end=end, end_frame=end_frame, body=body,
+        inputs=inputs, **options)
+    page = None if view is None else stepview.comparison_page(
+        motion, rep, body, "steps" if str(output) == "-" else os.path.basename(str(output)), _naive_of(motion, rep))
+    io.save(motion, output)
+    if report_path is not None:
+        report.write(rep, report_path)
+    if page is not None:
+        atomic_write_text(view, page)
+    return rep
+
+
+def _naive_of(motion, rep: dict):
+    """The naive blend between the seam frames of a steps report's clip (``--concat`` included)."""
+    first = rep.get("concat", {}).get("transition_first_frame", 0)
+    return sequence.naive_between(motion, np.asarray(rep["plan"]["seam_frames"]) + first)
 
 
 def transition_files(a_path, b_path, output, report_path=None, *, joint_map=None, up=None,
@@ -137,9 +275,38 @@ def transition_page(a, b, motion, rep: dict, body, output, options: dict) -> str
     if rep["chosen"]["method"] != "step":
         return stepview.comparison_page(motion, rep, body, name)
     if rep.get("kind") == "steps":
-        return stepview.comparison_page(motion, rep, body, name, multistep.naive_of(motion, rep))
+        return stepview.comparison_page(motion, rep, body, name, _naive_of(motion, rep))
     blend, blend_rep = transition(a, b, body=body, **{**options, "method": "blend"})
     return stepview.comparison_page(motion, rep, body, name, blend, blend_rep)
+
+
+def view_files(clips, output, reports=(), *, joint_map=None, up=None, units=None, layout=None, title=None,
+               autoplay: bool = True) -> dict:
+    """`stepcli view`: one self-contained HTML page that plays the clip files ``clips``
+    on one timeline, the k-th of ``reports`` (transition or steps reports) drawn over
+    the k-th clip (docs/viewing.md). layout: "overlay", "side" or None (by distance).
+    Returns {"clips", "frames", "bytes"}."""
+    _check_picture_writes(clips, reports, joint_map, output)
+    return stepview.view_files(clips, output, reports, joint_map=joint_map, up=up, units=units, layout=layout,
+                               title=title, autoplay=autoplay)
+
+
+def sheet_files(clips, output, reports=(), *, frames: int = sheet.DEFAULT_FRAMES, joint_map=None, up=None,
+                units=None, title=None) -> dict:
+    """`stepcli sheet`: a contact sheet (PNG) of the clip files ``clips``, side and top
+    views of ``frames`` evenly spaced frames, a row pair per clip, the k-th of
+    ``reports`` over the k-th clip (the plot extra; docs/viewing.md).
+    Returns {"clips", "frames", "bytes"}."""
+    _check_picture_writes(clips, reports, joint_map, output)
+    return sheet.sheet_files(clips, output, reports, frames=frames, joint_map=joint_map, up=up, units=units,
+                             title=title)
+
+
+def _check_picture_writes(clips, reports, joint_map, output) -> None:
+    inputs = ({f"CLIP {k + 1}": c for k, c in enumerate(clips)}
+              | {f"--report {k + 1}": r for k, r in enumerate(reports or ())}
+              | {"--joint-map": joint_map})
+    check_writes(inputs, {"-o": output})
 
 
 def recorded_inputs(a_path, b_path, options: dict) -> dict:
@@ -158,11 +325,12 @@ def save_transition(motion, rep: dict, output, report_path, body) -> None:
 def check_writes(inputs: dict, outputs: dict) -> None:
     """UsageError (before any work) when a file to be written is one of the
     inputs, or two outputs are one file. inputs / outputs: {option: path or
-    None}; ``-`` (standard output) is no file."""
+    None}; an input that is no path (a joint map given as a dict) is skipped;
+    ``-`` (standard output) is no file."""
     written = [(option, path) for option, path in outputs.items() if path is not None and str(path) != "-"]
     for option, path in written:
         for source in inputs.values():
-            if source is not None and _same_file(path, source):
+            if isinstance(source, (str, os.PathLike)) and _same_file(path, source):
                 raise UsageError(f"{option} {path} would overwrite the input {source}")
     seen = {}
     for option, path in written:

@@ -14,10 +14,11 @@ import click
 
 import numpy as np
 
-from . import __version__, api, batch, dbstats, diff, plot, sheet, view
+from . import __version__, api, batch, diff, plot, sheet, view
 from . import inspect as inspect_mod
 from . import convert as convert_mod
 from . import io as clip_io
+from .db import listing
 from .errors import StepcliError
 from .step import database
 
@@ -189,8 +190,8 @@ def db_group():
 @click.option("--mirror", is_flag=True, help="Add a left/right mirrored copy of every example.")
 def db_build_command(sources, out_dir, min_distance, mirror):
     """Find every from-rest step in the BVH files or folders SRC and write a database."""
-    db = database.build(sources, out_dir, min_distance=min_distance, mirror=mirror)
-    stats = dbstats.statistics(db)
+    db = api.build_database(sources, out_dir, min_distance=min_distance, mirror=mirror)
+    stats = listing.statistics(db)
     click.echo(f"{out_dir}: {stats['examples']} examples ({stats['originals']} captured, "
                f"{stats['mirrored']} mirrored)", err=True)
 
@@ -199,7 +200,7 @@ def db_build_command(sources, out_dir, min_distance, mirror):
 @click.argument("path", metavar="DIR", type=click.Path())
 def db_list_command(path):
     """List the examples of the database DIR."""
-    click.echo(dbstats.format_list(database.load(path)), nl=False)
+    click.echo(listing.format_list(api.load_database(path)), nl=False)
 
 
 @db_group.command("show")
@@ -207,8 +208,8 @@ def db_list_command(path):
 @click.argument("name")
 def db_show_command(path, name):
     """Show one example of the database DIR in detail."""
-    db = database.load(path)
-    click.echo(dbstats.format_example(database.find(db, name)), nl=False)
+    db = api.load_database(path)
+    click.echo(listing.format_example(database.find(db, name)), nl=False)
 
 
 @db_group.command("stats")
@@ -218,10 +219,12 @@ def db_show_command(path, name):
 @click.option("--com-plot", type=click.Path(dir_okay=False), help="PNG of Figure 2 (COM speed) alone.")
 def db_stats_command(path, plot_path, foot_plot, com_plot):
     """Counts per source and direction, step lengths, fitted foot-speed widths; the paper's figures."""
-    db = database.load(path)
-    click.echo(dbstats.format_statistics(db, dbstats.statistics(db)), nl=False)
+    db = api.load_database(path)
+    click.echo(listing.format_statistics(db, listing.statistics(db)), nl=False)
     if plot_path or foot_plot or com_plot:
-        for written in dbstats.save_figures(db, combined=plot_path, foot=foot_plot, com=com_plot):
+        from .research import figures
+
+        for written in figures.save_figures(db, combined=plot_path, foot=foot_plot, com=com_plot):
             click.echo(f"wrote {written}", err=True)
 
 
@@ -230,8 +233,9 @@ def db_stats_command(path, plot_path, foot_plot, com_plot):
 @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False), help="Parameter file to write (JSON).")
 def fit_command(sources, output):
     """Fit the stepping model's parameters to the from-rest steps in clips SRC... and write them."""
-    from . import fit
-    result = fit.fit(sources)
+    from .research import fit
+
+    result = api.fit(sources)
     fit.write(result, output)
     click.echo(f"{output}: fitted on {result['measured']['steps']} steps from {len(result['measured']['sources'])} clips", err=True)
 
@@ -242,8 +246,9 @@ def fit_command(sources, output):
               help="Markdown file whose generated tables (between the results markers) are replaced.")
 def evaluate_command(sources, output):
     """Evaluate the transition on the captured steps in SRC... (same take and across takes) and write the tables."""
-    from . import evaluate
-    evaluate.write(evaluate.run(sources), output)
+    from .research import evaluate
+
+    evaluate.write(api.evaluate(sources), output)
     click.echo(f"{output}: tables written", err=True)
 
 
@@ -267,13 +272,9 @@ def evaluate_command(sources, output):
 def steps_command(a, footprints, durations, step_timings, from_frame, end_path, end_frame, model, output,
                   report_path, joint_map, up, units, view_path):
     """Take a series of steps from clip A onto the given footprints (the paper's careful stepping)."""
-    from . import multistep
-
-    api.check_writes({"A": a, "--end": end_path, "--joint-map": joint_map},
-                     {"-o": output, "--report": report_path, "--view": view_path})
-    rep = multistep.steps_files(a, output, report_path, footprints, durations=durations, timings=step_timings,
-                                end_path=end_path, end_frame=end_frame, from_frame=from_frame, model=model,
-                                joint_map=joint_map, up=up, units=units, view=view_path)
+    rep = api.steps_files(a, output, report_path, footprints, durations=durations, timings=step_timings,
+                          end_path=end_path, end_frame=end_frame, from_frame=from_frame, model=model,
+                          joint_map=joint_map, up=up, units=units, view=view_path)
     s = rep["summary_mm"]
     click.echo(f"{output}: {rep['summary']['steps']} steps, {rep['summary']['frames']} frames; max support slide "
                f"{s['max_support_foot_slide']:.2f} mm, max final foot error {s['max_final_foot_error']:.2f} mm, "
@@ -299,12 +300,6 @@ def _picture_options(command):
     return command
 
 
-def _check_picture_writes(clips, reports, joint_map, output):
-    inputs = ({f"CLIP {k + 1}": c for k, c in enumerate(clips)} | {f"--report {k + 1}": r for k, r in enumerate(reports)}
-              | {"--joint-map": joint_map})
-    api.check_writes(inputs, {"-o": output})
-
-
 @cli.command("view")
 @_picture_options
 @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False), help="HTML page to write.")
@@ -314,9 +309,8 @@ def _check_picture_writes(clips, reports, joint_map, output):
 @click.option("--paused", is_flag=True, help="Open at frame 0, paused, instead of playing.")
 def view_command(clips, reports, title, joint_map, up, units, output, layout, paused):
     """Write one self-contained HTML page that plays CLIP... in 3-D on one timeline (docs/viewing.md)."""
-    _check_picture_writes(clips, reports, joint_map, output)
-    result = view.view_files(clips, output, reports, joint_map=joint_map, up=up, units=units, layout=layout,
-                             title=title, autoplay=not paused)
+    result = api.view_files(clips, output, reports, joint_map=joint_map, up=up, units=units, layout=layout,
+                            title=title, autoplay=not paused)
     if output != "-":
         click.echo(f"{output}: {result['clips']} clip{'s' if result['clips'] > 1 else ''}, {result['frames']} "
                    f"frames, {result['bytes'] / 1024:.0f} KB; open it in a web browser", err=True)
@@ -329,9 +323,8 @@ def view_command(clips, reports, title, joint_map, up, units, output, layout, pa
               help="Evenly spaced frames per clip.")
 def sheet_command(clips, reports, title, joint_map, up, units, output, frames):
     """Draw a contact sheet of CLIP...: side and top views of evenly spaced frames, a row per clip (plot extra)."""
-    _check_picture_writes(clips, reports, joint_map, output)
-    result = sheet.sheet_files(clips, output, reports, frames=frames, joint_map=joint_map, up=up, units=units,
-                               title=title)
+    result = api.sheet_files(clips, output, reports, frames=frames, joint_map=joint_map, up=up, units=units,
+                             title=title)
     if output != "-":
         click.echo(f"{output}: {result['clips']} clip{'s' if result['clips'] > 1 else ''} x {result['frames']} "
                    "frames", err=True)

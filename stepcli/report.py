@@ -11,6 +11,7 @@ import json
 import numpy as np
 
 from .io.atomic import atomic_write_text
+from .step import com_path, sequence
 
 SCHEMA_VERSION = 1
 
@@ -38,21 +39,25 @@ def _max_norm(a, b):
     return float(np.max(np.linalg.norm(np.asarray(a) - np.asarray(b), axis=-1)))
 
 
-def summary(result: dict, body) -> dict:
-    """Headline errors of a transition (file units unless named)."""
-    support = result["achieved_support"]
-    solved = result["solve"]
-    slide = np.linalg.norm(body.ground(support - result["support_position"]), axis=-1)
-    final = np.linalg.norm(body.ground(result["achieved_foot"][-1] - result["target"]))
-    plan = result["plan"]
+def summary(result, body) -> dict:
+    """Headline errors of a transition (:class:`stepcli.step.transition.Result`), file units unless named."""
+    syn, paths = result.synthesis, result.paths
+    solved = syn.solved
+    support = body.legs[result.placement.support]
+    stepping = body.legs[result.placement.stepping]
+    slide = np.linalg.norm(body.ground(syn.world_pos[:, support.ankle] - result.start.world_pos[support.ankle]),
+                           axis=-1)
+    final = np.linalg.norm(body.ground(syn.world_pos[-1, stepping.ankle] - result.goal.target))
+    com = None if paths is None else paths.com
     return {
-        "max_stepping_foot_error": _max_norm(result["achieved_foot"], result["desired_foot"]),
+        "max_stepping_foot_error": None if paths is None else _max_norm(syn.world_pos[:, stepping.ankle],
+                                                                          paths.foot.position),
         "final_foot_error": float(final),
-        "max_com_error": _max_norm(result["achieved_com"], result["desired_com"]),
+        "max_com_error": None if com is None else _max_norm(result.achieved_com, com.position),
         "support_foot_slide": float(slide.max()),
         "max_pelvis_lowering": None if solved is None else float(solved["lowering"].max()),
         "max_leg_reach_error": None if solved is None else float(solved["reach_error"].max()),
-        "com_clamped": plan.get("com", {}).get("clamped"),
+        "com_clamped": getattr(com, "clamped", None),
         "solver_evaluations": None if solved is None else solved["evaluations"],
         "solver_function_calls": None if solved is None else solved["iterations"],
         "com_converged": None if solved is None else solved["converged"],
@@ -68,66 +73,145 @@ def _in_mm(numbers: dict, metres_per_unit: float) -> dict:
     return {k: None if numbers[k] is None else numbers[k] * metres_per_unit * 1000.0 for k in LENGTH_KEYS}
 
 
-def build(result: dict, body, inputs: dict, include_timing: bool = False) -> dict:
-    """The report dict of one transition (see docs/report.md)."""
-    plan = result["plan"]
+def _com_model(com) -> dict:
+    """What the report says of a COM plan (docs/report.md)."""
+    if isinstance(com, com_path.PendulumPlan):
+        return {"model": "pendulum", "length": com.length, "omega": com.omega, "height": com.height,
+                "cop": com.cop, "cop_plan": com.cop_plan, "source": com.source}
+    return {"model": "bezier", "D": com.length, "theta_deg": float(np.degrees(com.theta)),
+            "m2": com.slopes[1], "m2_model": com.m2_model, "slopes": com.slopes,
+            "speeds": com.speeds, "v_start": com.v_start, "v_end": com.v_end,
+            "control_point": com.control, "clamped": com.clamped, "source": com.source}
+
+
+def _placement(result, body) -> dict:
+    p = result.placement
+    return {"yaw_deg": float(np.degrees(p.yaw)), "pivot": p.pivot, "destination": p.destination,
+            "contact": p.contact,
+            "candidates": [{"stepping_foot": c.stepping, "yaw_deg": float(np.degrees(c.yaw)),
+                            "adjustment": c.adjustment, "weight_shift_leg_lengths": c.weight_shift}
+                           for c in p.candidates]}
+
+
+def build(result, body, inputs: dict, *, warnings=(), model_parameters=None, timing_source=None,
+          example=None, include_timing: bool = False) -> dict:
+    """The report dict of one transition (:class:`stepcli.step.transition.Result`; docs/report.md).
+
+    warnings: lines for the report; model_parameters: the calibration's fields;
+    timing_source: how the timings were obtained (default the pipeline's word);
+    example: what to say of the example used (default the pipeline's record).
+    """
+    timing, goal, paths, syn = result.timing, result.goal, result.paths, result.synthesis
+    stepping = body.legs[result.placement.stepping]
+    support = body.legs[result.placement.support]
+    t = timing.timings
     chosen = {
-        "method": result["method"],
-        "model": result["model"],
-        "stepping_foot": result["stepping_foot"],
-        "support_foot": result["support_foot"],
-        "stepping_foot_choice": result["stepping_foot_choice"],
-        "target": result["target"],
-        "start_foot": result["start_foot"],
-        "support_position": result["support_position"],
-        "duration": result["duration"],
-        "frames": result["frames"],
-        "timings": {"t0": plan["timings"][0], "t1": plan["timings"][1],
-                    "t2": plan["timings"][2], "t3": plan["timings"][3],
-                    "source": result.get("timing_source", "estimated")},
-        "placement": result["placement"],
-        "end_pose_adjustment": result["end_pose_adjustment"],
-        "example": result.get("example"),
+        "method": result.method,
+        "model": result.model.name if result.method == "step" else None,
+        "stepping_foot": result.placement.stepping,
+        "support_foot": result.placement.support,
+        "stepping_foot_choice": result.placement.choice,
+        "stepping_foot_ambiguous": result.placement.ambiguous,
+        "target": goal.target,
+        "start_foot": goal.start,
+        "support_position": result.start.world_pos[support.ankle],
+        "duration": timing.duration,
+        "frames": {"a": result.frame_i, "b": result.frame_j, "count": result.frames},
+        "timings": {"t0": t[0], "t1": t[1], "t2": t[2], "t3": t[3],
+                    "source": timing.source if timing_source is None else timing_source},
+        "placement": _placement(result, body),
+        "end_pose_adjustment": {"pelvis_shift": goal.shift, "lowering": goal.lowering},
+        "example": example if example is not None else (None if goal.example is None else goal.example.info),
     }
-    if "foot" in plan:
-        f, c = plan["foot"], plan["com"]
-        chosen["foot_model"] = {"amplitude": f["amplitude"], "window": f["window"], "clearance": f["clearance"],
-                                "distance": f["distance"], "detour": f["detour"],
-                                "toe_pitch_deg": f.get("toe_pitch_deg", {}),
-                                "source": f.get("source", "model")}
-        chosen["com_model"] = {"D": c["length"], "theta_deg": float(np.degrees(c["theta"])),
-                               "m2": c["slopes"][1], "m2_model": c["m2_model"], "slopes": c["slopes"],
-                               "speeds": c["speeds"], "v_start": c["v_start"], "v_end": c["v_end"],
-                               "control_point": c["control"], "clamped": c["clamped"]}
-    times = np.arange(result["frames"]["count"]) * result["frame_time"]
+    if paths is not None:
+        f = paths.foot
+        chosen["foot_model"] = {"amplitude": f.amplitude, "window": f.window, "clearance": f.clearance,
+                                "distance": f.distance, "end_speeds": f.end_speeds, "detour": f.detour,
+                                "toe_pitch_deg": f.toe_pitch_deg, "source": f.source}
+        chosen["com_model"] = _com_model(paths.com)
+        chosen["support_model"] = {"contact": paths.support.contact, "pivot_offset": paths.support.offset}
+    solved = syn.solved
     per_frame = {
-        "time": times,
-        "desired_foot": result["desired_foot"],
-        "achieved_foot": result["achieved_foot"],
-        "desired_com": result["desired_com"],
-        "achieved_com": result["achieved_com"],
-        "support_foot": result["achieved_support"],
-        "pelvis_offset": None if result["solve"] is None else result["solve"]["offset"],
-        "pelvis_lowering": None if result["solve"] is None else result["solve"]["lowering"],
-        "foot_speed": plan.get("foot", {}).get("speed"),
-        "com_speed": plan.get("com", {}).get("speed"),
+        "time": timing.times,
+        "desired_foot": None if paths is None else paths.foot.position,
+        "achieved_foot": syn.world_pos[:, stepping.ankle],
+        "desired_com": None if paths is None else paths.com.position,
+        "achieved_com": result.achieved_com,
+        "support_foot": syn.world_pos[:, support.ankle],
+        "pelvis_offset": None if solved is None else solved["offset"],
+        "pelvis_lowering": None if solved is None else solved["lowering"],
+        "foot_speed": None if paths is None else paths.foot.speed,
+        "com_speed": None if paths is None else paths.com.speed,
     }
+    numbers = summary(result, body)
     out = {
         "schema_version": SCHEMA_VERSION,
         "tool": "stepcli",
         "inputs": inputs,
         "units": {"name": body.unit, "metres_per_unit": body.metres_per_unit, "up_axis": "xyz"[body.up_axis],
                   "leg_length": body.leg_length},
-        "model_parameters": result.get("model_parameters"),
+        "model_parameters": model_parameters,
         "chosen": chosen,
-        "summary": summary(result, body),
-        "summary_mm": _in_mm(summary(result, body), body.metres_per_unit),
-        "warnings": result.get("warnings", []),
+        "summary": numbers,
+        "summary_mm": _in_mm(numbers, body.metres_per_unit),
+        "warnings": list(warnings),
         "per_frame": per_frame,
     }
     if include_timing:
-        out["timing"] = {"synthesis_seconds": result["seconds"]}
+        out["timing"] = {"synthesis_seconds": result.seconds}
     return _clean(out)
+
+
+def build_steps(a, motion, body, prints, durations, results, seams, inputs: dict, source: str,
+                include_timing: bool = False) -> dict:
+    """The report of a footprint sequence (``stepcli steps``): the plan, one
+    transition report per step, seam checks and a summary (docs/report.md)."""
+    sections = [build(r, body, {}, include_timing=include_timing) for r in results]
+    checks = sequence.measure(motion, body, seams, [fp.side for fp in prints])
+    mm = 1000.0 * body.metres_per_unit
+    summary = {
+        "steps": len(prints),
+        "frames": motion.num_frames,
+        "max_support_foot_slide": max(checks["support_slide"]),
+        "max_final_foot_error": max(s["summary"]["final_foot_error"] for s in sections),
+        "max_com_error": max(s["summary"]["max_com_error"] for s in sections),
+        "max_seam_com_velocity_jump": max(checks["com_velocity_jump"], default=0.0),
+        "max_com_velocity_change_inside": checks["max_com_velocity_change_inside"],
+        "com_converged": all(s["summary"]["com_converged"] for s in sections),
+    }
+    last = sections[-1]["summary"]
+    out = {
+        "schema_version": SCHEMA_VERSION,
+        "tool": "stepcli",
+        "kind": "steps",
+        "inputs": inputs,
+        "units": sections[0]["units"],
+        "plan": {"source": source, "footprints": [fp.as_dict() for fp in prints], "durations": durations,
+                 "seam_frames": seams},
+        # "chosen" and the one-step summary keys keep one-step readers (the CLI's line) working:
+        # they describe the sequence as one move of the last stepping foot.
+        "chosen": {"method": "step", "model": sections[0]["chosen"]["model"], "stepping_foot": prints[-1].side,
+                   "target": prints[-1].position, "start_foot": _start_foot(a, body, results[0], prints[-1].side),
+                   "duration": (motion.num_frames - 1) * motion.frame_time, "example": None,
+                   "frames": {"count": motion.num_frames}},
+        "summary": {**summary, **{k: last[k] for k in ("final_foot_error", "max_com_error")},
+                    "support_foot_slide": summary["max_support_foot_slide"]},
+        "summary_mm": {k: summary[k] * mm for k in ("max_support_foot_slide", "max_final_foot_error",
+                                                     "max_com_error")}
+        | {"support_foot_slide": summary["max_support_foot_slide"] * mm,
+           "final_foot_error": last["final_foot_error"] * mm, "max_com_error": summary["max_com_error"] * mm},
+        "summary_m_per_s": {k: summary[k] * body.metres_per_unit for k in (
+            "max_seam_com_velocity_jump", "max_com_velocity_change_inside")},
+        "seams": [{"frame": int(f), "com_velocity_jump": v} for f, v in zip(seams[1:-1], checks["com_velocity_jump"])],
+        "warnings": [w for s in sections for w in s["warnings"]],
+        "steps": sections,
+    }
+    return _clean(out)
+
+
+def _start_foot(a, body, first, side):
+    """The ``side`` ankle's floor point at A's frame I."""
+    return body.ground(first.start.world_pos[body.legs[side].ankle])
 
 
 def dumps(report: dict) -> str:

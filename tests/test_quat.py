@@ -43,3 +43,24 @@ def test_slerp_ends_and_midpoint():
     assert _same_rotation(quat.slerp(a, b, 1.0), b) < 1e-12
     mid = quat.slerp(a, b, 0.5)
     assert np.allclose(quat.angle(quat.mul(quat.inv(a), mid)), quat.angle(quat.mul(quat.inv(mid), b)))
+
+
+def test_inverse_products_match_their_definitions():
+    rng = np.random.default_rng(5)
+    a, b = (quat.normalize(rng.normal(size=(7, 4))) for _ in range(2))
+    v = rng.normal(size=(7, 3))
+    assert np.allclose(quat.inv_mul(a, b), quat.mul(quat.inv(a), b))
+    assert np.allclose(quat.mul_inv(a, b), quat.mul(a, quat.inv(b)))
+    assert np.allclose(quat.mul(a, quat.inv_mul(a, b)), b)
+    assert np.allclose(quat.rotate(a, quat.inv_rotate(a, v)), v)
+
+
+def test_angle_axis_maps_against_scipy():
+    rng = np.random.default_rng(9)
+    q = quat.normalize(rng.normal(size=(50, 4)))
+    v = quat.to_scaled_angle_axis(q)
+    assert np.allclose(v, Rotation.from_quat(q).as_rotvec(), atol=1e-12)
+    assert _same_rotation(quat.from_scaled_angle_axis(v), q) < 1e-12
+    tiny = np.array([[1e-14, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    assert np.allclose(quat.from_scaled_angle_axis(tiny), [[5e-15, 0, 0, 1], [0, 0, 0, 1]])
+    assert np.allclose(quat.to_scaled_angle_axis(quat.from_scaled_angle_axis(tiny)), tiny)

@@ -1,0 +1,258 @@
+"""Fitting the stepping model's parameters to captured steps.
+
+The steps are :func:`stepcli.research.cases.all_cases`; the evaluation fits on
+every group but the one it scores (:mod:`stepcli.research.evaluate`), and
+``stepcli fit`` (``make fit``) on all of them for the shipped parameters.
+From each step, cut with PAD_S of stance either side (protocol "b"), we
+measure the stepping ankle's progress along its chord, its lift above the
+chord, its swing time, where the swing sits in the cut, and how the joints
+move into and out of the cut; over all steps together we fit:
+
+- the foot-speed bell (section 4) over the swing window (lift-off = 0,
+  landing = 1): centre, early and late widths, no floor (so the speed has no
+  jump at lift-off or landing);
+- clearance (h0, h1): peak ankle lift over the chord against step length;
+- swing_time (s0, s1): lift-off to landing against step length;
+- push_share: the share of the stance in a cut that comes before lift-off;
+- seam_decay_s: how quickly the joints' velocities at the two seams die away
+  into the transition (:mod:`stepcli.step.seam`), the value whose
+  interpolation of the captured joint rotations between the seams (both
+  protocols) is closest to the capture.
+
+The COM needs no fitted number: the pendulum's frequency comes from the COM
+height and gravity (:func:`stepcli.step.com_path.pendulum`). What the captures
+say of the COM path (its length against its chord, how close it comes to the
+support ankle) is measured and recorded beside the parameters.
+Lengths are in leg lengths, times in seconds, unless named. Output is
+deterministic: sources and counts, no dates.
+"""
+
+import json
+from dataclasses import replace
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from ..body import com as com_model
+from ..body import kinematics, quat
+from ..errors import StepcliError
+from ..io.atomic import atomic_write_text
+from ..step import foot, params, seam
+from . import cases as case_set
+
+BELL_GRID = 101        # normalised-time samples per cut for the bell fit
+DECAYS = (0.0, 0.05, 0.1, 0.15, 0.2, 0.3, 0.5, 1.0)  # seam decays tried, seconds
+FITTED_BASE = replace(params.PAPER, name="fitted", foot_window="swing", com_model="pendulum", seams=True,
+                      pivot="contact", provenance="")
+
+
+def measure(case, protocol: str = "b") -> dict:
+    """Captured trajectories of one case's window, in the clip's world frame.
+
+    Returns {"times": (F,) s from I, "timings": (t0, t1, t2, t3) s,
+    "ankle": (F, 3) stepping ankle, "support": (3,) support ankle at I,
+    "com": (F, 3) world COM, file units; "world_pos": (F, J, 3); "window": (I, J)}.
+    """
+    motion, body = case.clip.motion, case.clip.body
+    i, j = case_set.window(case, protocol)
+    window = motion.frames(slice(i, j + 1))
+    world_rot, world_pos = kinematics.motion_forward(window)
+    cmodel = com_model.segment_model(motion.skeleton, body)
+    ft = motion.frame_time
+    times = np.arange(window.num_frames) * ft
+    return {
+        "times": times,
+        "timings": (0.0, (case.lift_off - i) * ft, (case.landing - i) * ft, times[-1]),
+        "ankle": world_pos[:, body.legs[case.side].ankle],
+        "support": world_pos[0, body.legs[case.support].ankle],
+        "com": com_model.from_world(cmodel, world_pos, world_rot),
+        "world_pos": world_pos,
+        "window": (i, j),
+    }
+
+
+def progress(ankle, body) -> tuple:
+    """(fraction of the ground chord covered (F,), ground chord length) of a stepping ankle path (F, 3)."""
+    ground = body.ground(ankle)
+    chord = ground[-1] - ground[0]
+    length = float(np.linalg.norm(chord))
+    return (ground - ground[0]) @ chord / max(length**2, 1e-12), length
+
+
+def captured_density(profile, model) -> tuple:
+    """The captured ankle speed as the bell sees it, over the cut:
+    (x (F,), d progress / dx (F,), x at the cut's start, x at its end)."""
+    times, timings = profile["times"], profile["timings"]
+    x, lo, hi, _ = foot.normalise(times, model, timings[3], timings)
+    return x, np.gradient(profile["progress"], x), lo, hi
+
+
+def _with_bell(model, values, window):
+    c, w_early, w_late, floor = values
+    return replace(model, foot_centre=c, foot_width_early=w_early, foot_width_late=w_late,
+                   foot_floor=floor, foot_window=window)
+
+
+def fit_bell(profiles: list, window: str, symmetric: bool = False, base=params.PAPER) -> dict:
+    """Least-squares bell over captured normalised speeds (each profile's frames inside the cut).
+
+    profiles: [{"times", "timings", "progress"}]. The residual is the normalised
+    speed over the whole cut, so the two windows compare on the same samples.
+    symmetric: one width (the paper's shape). The floor stays 0. Returns
+    {"values": (c, w_early, w_late, floor), "rms": residual RMS, "model": base with the bell}.
+    """
+    shaped = replace(base, foot_window=window)
+    samples = []
+    for p in profiles:
+        x, v, lo, hi = captured_density(p, shaped)
+        # Resample on a fixed grid of the cut so every step weighs the same.
+        u = np.linspace(lo, hi, BELL_GRID)
+        samples.append((u, np.interp(u, x, v), lo, hi))
+
+    def unpack(z):
+        return (z[0], z[1], z[1], 0.0) if symmetric else (z[0], z[1], z[2], 0.0)
+
+    def residual(z):
+        model = _with_bell(base, unpack(z), window)
+        return np.concatenate([foot.density(u, model, lo, hi) - v for u, v, lo, hi in samples])
+
+    start = [0.5, 0.2] if symmetric else [0.5, 0.2, 0.2]
+    lower = [0.2, 0.02] if symmetric else [0.2, 0.02, 0.02]
+    upper = [0.8, 1.0] if symmetric else [0.8, 1.5, 1.5]
+    result = least_squares(residual, start, bounds=(lower, upper), x_scale=0.1)
+    values = tuple(float(v) for v in unpack(result.x))
+    return {"values": values, "rms": float(np.sqrt(np.mean(result.fun**2))),
+            "model": _with_bell(base, values, window)}
+
+
+def speed_correlation(profile, model) -> float:
+    """Correlation over the cut of the captured ankle speed with the model's bell."""
+    x, v, lo, hi = captured_density(profile, model)
+    return float(np.corrcoef(v, foot.density(x, model, lo, hi))[0, 1])
+
+
+def clearance(ankle, body) -> float:
+    """Peak ankle lift above its start-to-end chord, leg lengths."""
+    up = ankle[:, body.up_axis]
+    u = np.linspace(0.0, 1.0, len(up))
+    return float(np.max(up - (up[0] + u * (up[-1] - up[0]))) / body.leg_length)
+
+
+def com_shape(com_ground, support_ground, body) -> dict:
+    """The captured COM ground path: its length and chord, and its closest
+    approach to the support ankle, leg lengths."""
+    steps = np.linalg.norm(np.diff(com_ground, axis=0), axis=-1)
+    return {"length": float(steps.sum()) / body.leg_length,
+            "chord": float(np.linalg.norm(com_ground[-1] - com_ground[0])) / body.leg_length,
+            "closest_to_support": float(np.linalg.norm(com_ground - support_ground, axis=-1).min()) / body.leg_length}
+
+
+def seam_errors(case, protocol: str) -> np.ndarray:
+    """Mean angle (radians) between the captured local joint rotations inside the window
+    and their seam interpolation from A's last frame to B's first, for each of DECAYS."""
+    motion = case.clip.motion
+    i, j = case_set.window(case, protocol)
+    a, b = motion.frames(slice(0, i + 1)), motion.frames(slice(j, None))
+    vel_a, vel_b = seam.velocity(a, i, "before"), seam.velocity(b, 0, "after")
+    times = np.arange(j - i + 1) * motion.frame_time
+    truth = motion.rotations[i:j + 1]
+    out = []
+    for decay in DECAYS:
+        rot = seam.rotations(motion.rotations[i], vel_a.angular, motion.rotations[j], vel_b.angular, times,
+                             times[-1], decay)
+        out.append(float(np.mean(quat.angle(quat.inv_mul(rot, truth)))))
+    return np.array(out)
+
+
+def step_record(case) -> dict:
+    """Everything the fit needs from one case, in leg lengths and seconds."""
+    body = case.clip.body
+    m = measure(case, "b")
+    frac, _ = progress(m["ankle"], body)
+    t = m["timings"]
+    stance = (t[1] - t[0]) + (t[3] - t[2])
+    return {
+        "case": case,
+        "times": m["times"],
+        "timings": t,
+        "progress": frac,
+        "distance": case.distance,
+        "swing": t[2] - t[1],
+        "push_share": (t[1] - t[0]) / stance if stance > 0 else 0.5,
+        "lift": clearance(m["ankle"], body),
+        "com": com_shape(body.ground(m["com"]), body.ground(m["support"]), body),
+        "seam_errors": seam_errors(case, "a") + seam_errors(case, "b"),
+        "metres_per_leg": body.leg_length * body.metres_per_unit,
+    }
+
+
+def _quartiles(values) -> list:
+    return [round(float(q), 4) for q in np.percentile(values, [25, 50, 75])]
+
+
+def fit(cases) -> dict:
+    """Fitted parameters (the fields of :class:`stepcli.step.params.Model`) and their
+    provenance and measurements, from the captured steps ``cases``."""
+    recs = [step_record(c) for c in cases]
+    if not recs:
+        raise StepcliError("no usable captured steps (standing stances either side): nothing to fit")
+    bell = fit_bell(recs, "swing", base=FITTED_BASE)
+    one = fit_bell(recs, "swing", symmetric=True, base=FITTED_BASE)
+    dist = np.array([r["distance"] for r in recs])
+    lift = np.array([r["lift"] for r in recs])
+    swing = np.array([r["swing"] for r in recs])
+    h1, h0 = np.polyfit(dist, lift, 1)
+    s1, s0 = np.polyfit(dist, swing, 1)
+    errors = np.mean([r["seam_errors"] for r in recs], axis=0)
+    decay = float(DECAYS[int(np.argmin(errors))])
+    fitted = replace(
+        bell["model"], clearance=(round(float(h0), 4), round(float(h1), 4)),
+        swing_time=(round(float(s0), 4), round(float(s1), 4)),
+        push_share=round(float(np.median([r["push_share"] for r in recs])), 4), seam_decay_s=decay,
+        foot_centre=round(bell["values"][0], 4), foot_width_early=round(bell["values"][1], 4),
+        foot_width_late=round(bell["values"][2], 4), foot_floor=0.0,
+    )
+    sources = sorted({r["case"].clip.source for r in recs})
+    groups = sorted({r["case"].clip.group for r in recs})
+    out = fitted.as_dict()
+    out["provenance"] = (
+        f"stepcli fit: {len(recs)} captured steps ({case_set.MIN_STEP_LEGS}-{case_set.MAX_STEP_LEGS} leg lengths, "
+        f"swing <= {case_set.MAX_SWING_S} s, stances >= {case_set.MIN_STANCE_S} s) in {len(sources)} clips "
+        f"of {', '.join(groups)}, cut {case_set.PAD_S} s into the stances"
+    )
+    com = [r["com"] for r in recs]
+    out["measured"] = {
+        "sources": {s: sum(r["case"].clip.source == s for r in recs) for s in sources},
+        "steps": len(recs),
+        "step_length_m_quartiles": _quartiles(dist * np.array([r["metres_per_leg"] for r in recs])),
+        "swing_s_quartiles": _quartiles(swing),
+        "push_share_quartiles": _quartiles([r["push_share"] for r in recs]),
+        "bell_rms": {"skewed": round(bell["rms"], 4), "one_gaussian": round(one["rms"], 4)},
+        "one_gaussian": [round(v, 4) for v in one["values"][:2]],
+        "speed_correlation_quartiles": {
+            "fitted": _quartiles([speed_correlation(r, fitted) for r in recs]),
+            "one_gaussian": _quartiles([speed_correlation(r, one["model"]) for r in recs]),
+            "paper": _quartiles([speed_correlation(r, params.PAPER) for r in recs]),
+        },
+        "lift_legs_quartiles": _quartiles(lift),
+        "seam_decay_errors_deg": {f"{d:g}": round(float(np.degrees(e)), 4) for d, e in zip(DECAYS, errors)},
+        "com_path_length_over_chord_quartiles": _quartiles([c["length"] / max(c["chord"], 1e-9) for c in com]),
+        "com_chord_legs_quartiles": _quartiles([c["chord"] for c in com]),
+        "com_closest_to_support_legs_quartiles": _quartiles([c["closest_to_support"] for c in com]),
+    }
+    return out
+
+
+def fit_files(paths) -> dict:
+    """:func:`fit` on the captured steps of the clips at ``paths``."""
+    return fit(case_set.all_cases(case_set.load(paths)))
+
+
+def model_of(result: dict) -> params.Model:
+    """The :class:`~stepcli.step.params.Model` of a :func:`fit` result."""
+    return params.from_dict(result)
+
+
+def write(result: dict, path) -> None:
+    """Write fitted parameters as sorted, indented JSON (byte-identical on reruns)."""
+    atomic_write_text(path, json.dumps(result, indent=2, sort_keys=True) + "\n")
