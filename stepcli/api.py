@@ -6,18 +6,20 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from . import io, report
+from . import io, report, sheet
+from . import view as stepview
 from .body import contacts, kinematics
 from .body.skeleton import find_body, load_joint_map
 from .concat import concatenate
 from .db import store
 from .errors import UsageError
+from .io.atomic import atomic_write_text
 from .step import database, params, plan, sequence
 from .step import transition as step_transition
 
 __all__ = [
-    "TransitionOptions", "transition", "transition_files", "steps", "steps_files", "body_of",
-    "load_database", "default_database", "build_database", "fit", "evaluate", "stance_warnings",
+    "TransitionOptions", "transition", "transition_files", "steps", "steps_files", "view_files", "sheet_files",
+    "body_of", "load_database", "default_database", "build_database", "fit", "evaluate", "stance_warnings",
     "one_line_summary", "check_writes",
 ]
 
@@ -212,9 +214,12 @@ def steps(a, prints, *, durations=None, timings=None, from_frame=None, end=None,
 
 
 def steps_files(a_path, output, report_path, footprints: str, *, durations=None, timings=None,
-                end_path=None, end_frame=None, joint_map=None, up=None, units=None, **options) -> dict:
-    """Read A (and the --end clip), run :func:`steps`, write the clip and report;
-    returns the report. Nothing is written unless every step succeeds."""
+                end_path=None, end_frame=None, joint_map=None, up=None, units=None, view=None, **options) -> dict:
+    """Read A (and the --end clip), run :func:`steps`, write the clip and report (and,
+    with ``view``, the viewer page: the steps beside the naive blend); returns the
+    report. Nothing is written unless every step succeeds."""
+    check_writes({"A": a_path, "--end": end_path, "--joint-map": joint_map},
+                 {"-o": output, "--report": report_path, "--view": view})
     prints = plan.parse_footprints(footprints)
     a = io.load(a_path)
     body = body_of(a, joint_map, up, units)
@@ -226,26 +231,82 @@ def steps_files(a_path, output, report_path, footprints: str, *, durations=None,
                                                 step_transition.DEFAULT_DURATION),
         timings=plan.parse_timings(timings, len(prints)), end=end, end_frame=end_frame, body=body,
         inputs=inputs, **options)
+    page = None if view is None else stepview.comparison_page(
+        motion, rep, body, "steps" if str(output) == "-" else os.path.basename(str(output)), _naive_of(motion, rep))
     io.save(motion, output)
     if report_path is not None:
         report.write(rep, report_path)
+    if page is not None:
+        atomic_write_text(view, page)
     return rep
 
 
+def _naive_of(motion, rep: dict):
+    """The naive blend between the seam frames of a steps report's clip (``--concat`` included)."""
+    first = rep.get("concat", {}).get("transition_first_frame", 0)
+    return sequence.naive_between(motion, np.asarray(rep["plan"]["seam_frames"]) + first)
+
+
 def transition_files(a_path, b_path, output, report_path=None, *, joint_map=None, up=None,
-                     units=None, **options) -> dict:
-    """Read A and B, synthesise, write the clip (and the report); returns the report.
+                     units=None, view=None, **options) -> dict:
+    """Read A and B, synthesise, write the clip (and the report, and the viewer page); returns the report.
 
     Nothing is written unless the whole transition succeeds; each file is
-    written atomically. ``options`` are those of :func:`transition`.
+    written atomically. ``view``: a path for the viewer page (the transition
+    beside the naive blend). ``options`` are those of :func:`transition`.
     """
-    check_writes({"A": a_path, "B": b_path, "--joint-map": joint_map}, {"-o": output, "--report": report_path})
+    check_writes({"A": a_path, "B": b_path, "--joint-map": joint_map},
+                 {"-o": output, "--report": report_path, "--view": view})
     a = io.load(a_path)
     b = io.load(b_path)
     body = body_of(a, joint_map, up, units)
     motion, rep = transition(a, b, body=body, inputs=recorded_inputs(a_path, b_path, options), **options)
+    # The page is made before anything is written, so a failure leaves no partial output.
+    page = None if view is None else transition_page(a, b, motion, rep, body, output, options)
     save_transition(motion, rep, output, report_path, body)
+    if page is not None:
+        atomic_write_text(view, page)
     return rep
+
+
+def transition_page(a, b, motion, rep: dict, body, output, options: dict) -> str:
+    """The viewer page of a transition: it, with its report, beside the naive blend between the same frames."""
+    name = "transition" if str(output) == "-" else os.path.basename(str(output))
+    if rep["chosen"]["method"] != "step":
+        return stepview.comparison_page(motion, rep, body, name)
+    if rep.get("kind") == "steps":
+        return stepview.comparison_page(motion, rep, body, name, _naive_of(motion, rep))
+    blend, blend_rep = transition(a, b, body=body, **{**options, "method": "blend"})
+    return stepview.comparison_page(motion, rep, body, name, blend, blend_rep)
+
+
+def view_files(clips, output, reports=(), *, joint_map=None, up=None, units=None, layout=None, title=None,
+               autoplay: bool = True) -> dict:
+    """`stepcli view`: one self-contained HTML page that plays the clip files ``clips``
+    on one timeline, the k-th of ``reports`` (transition or steps reports) drawn over
+    the k-th clip (docs/viewing.md). layout: "overlay", "side" or None (by distance).
+    Returns {"clips", "frames", "bytes"}."""
+    _check_picture_writes(clips, reports, joint_map, output)
+    return stepview.view_files(clips, output, reports, joint_map=joint_map, up=up, units=units, layout=layout,
+                               title=title, autoplay=autoplay)
+
+
+def sheet_files(clips, output, reports=(), *, frames: int = sheet.DEFAULT_FRAMES, joint_map=None, up=None,
+                units=None, title=None) -> dict:
+    """`stepcli sheet`: a contact sheet (PNG) of the clip files ``clips``, side and top
+    views of ``frames`` evenly spaced frames, a row pair per clip, the k-th of
+    ``reports`` over the k-th clip (the plot extra; docs/viewing.md).
+    Returns {"clips", "frames", "bytes"}."""
+    _check_picture_writes(clips, reports, joint_map, output)
+    return sheet.sheet_files(clips, output, reports, frames=frames, joint_map=joint_map, up=up, units=units,
+                             title=title)
+
+
+def _check_picture_writes(clips, reports, joint_map, output) -> None:
+    inputs = ({f"CLIP {k + 1}": c for k, c in enumerate(clips)}
+              | {f"--report {k + 1}": r for k, r in enumerate(reports or ())}
+              | {"--joint-map": joint_map})
+    check_writes(inputs, {"-o": output})
 
 
 def recorded_inputs(a_path, b_path, options: dict) -> dict:
@@ -264,11 +325,12 @@ def save_transition(motion, rep: dict, output, report_path, body) -> None:
 def check_writes(inputs: dict, outputs: dict) -> None:
     """UsageError (before any work) when a file to be written is one of the
     inputs, or two outputs are one file. inputs / outputs: {option: path or
-    None}; ``-`` (standard output) is no file."""
+    None}; an input that is no path (a joint map given as a dict) is skipped;
+    ``-`` (standard output) is no file."""
     written = [(option, path) for option, path in outputs.items() if path is not None and str(path) != "-"]
     for option, path in written:
         for source in inputs.values():
-            if source is not None and _same_file(path, source):
+            if isinstance(source, (str, os.PathLike)) and _same_file(path, source):
                 raise UsageError(f"{option} {path} would overwrite the input {source}")
     seen = {}
     for option, path in written:
