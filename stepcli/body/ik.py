@@ -6,7 +6,7 @@ unit quaternions as named; every function broadcasts over leading axes.
 The knee bends about its hinge axis, fixed in the thigh's frame and taken
 once from a pose where the knee is clearly bent (:func:`hinge_axis`), so a
 nearly straight or slightly hyperextended knee in the input can never make
-the solve bend it backwards (the usual law-of-cosines solve takes the bend
+the solve bend it further backwards (the usual law-of-cosines solve takes the bend
 plane from the current knee, whose normal flips sign as the knee passes
 straight). The knee angle that gives the wanted hip-ankle distance is solved
 exactly for rotation about that axis, then the whole leg swings about the hip
@@ -97,7 +97,9 @@ def two_bone(hip_pos, knee_pos, ankle_pos, hip_rot, knee_rot, target, hinge, max
     best = None
     for d in (phi - spread, phi + spread):
         d = (d + np.pi) % (2.0 * np.pi) - np.pi
-        natural = bend_now + d >= -1e-9  # the knee must end bent forward about n
+        # The knee must not bend further backwards than the input already is: forward
+        # about n, or as hyperextended as it came (capture often has a few degrees).
+        natural = bend_now + d >= np.minimum(bend_now, 0.0) - 1e-9
         score = np.where(natural, np.abs(d), np.abs(d) + 10.0)
         best = (d, score) if best is None else (np.where(score < best[1], d, best[0]),
                                                 np.minimum(score, best[1]))

@@ -52,7 +52,7 @@ from . import cases as case_set
 BELL_GRID = 101        # normalised-time samples per cut for the bell fit
 DECAYS = (0.0, 0.05, 0.1, 0.15, 0.2, 0.3, 0.5, 1.0)  # seam decays tried, seconds
 TIMING_PADS_S = (0.0, 0.1, 0.2, 0.3, 0.4)
-LIFT_PEAKS = np.round(np.arange(0.15, 0.86, 0.05), 2)  # swing-bump peak times tried, fractions of the swing  # stance kept before lift-off and after landing, windows for the timing fit
+LIFT_PEAKS = np.round(np.arange(0.35, 0.86, 0.05), 2)  # swing-bump peak times tried, fractions of the swing  # stance kept before lift-off and after landing, windows for the timing fit
 FITTED_BASE = replace(params.PAPER, name="fitted", foot_window="swing", com_model="pendulum", seams=True,
                       pivot="contact", provenance="")
 

@@ -107,7 +107,7 @@ def seam_jumps(tr: Trajectories, window, body) -> dict:
     return out
 
 
-def contact_slide(tr: Trajectories, window, body, side: str, clearance_legs: float = 0.01) -> float:
+def contact_slide(tr: Trajectories, window, body, side: str, clearance_legs: float = 0.003) -> float:
     """Largest floor-plane slide (file units) of a foot point while it is on the floor.
 
     Each of the foot's points (ankle, toe) counts while it is within

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 SAMPLES = 1025  # Bezier samples for the arc-length table
+WEIGHT_SHIFT_S = 0.15  # pendulum: how long the centre of pressure takes to move onto the support foot and back
 
 
 def control_point(start, end, support, bend: float) -> np.ndarray:
@@ -190,8 +191,9 @@ def pendulum(com_start, com_end, v_start, v_end, cop_start, cop_end, support, ti
     the same pendulum): the COM x obeys x'' = omega^2 (x - z), z the centre of
     pressure (CoP) on the floor, omega = sqrt(g / COM height). While the foot
     is in the air the CoP can only be under the support foot (``support``);
-    before lift-off it moves there from A's CoP ``cop_start``, after landing
-    on to B's ``cop_end``, linearly between the timings (t0, t1, t2, t3). The
+    in the WEIGHT_SHIFT_S before lift-off it moves there from A's CoP
+    ``cop_start``, in the WEIGHT_SHIFT_S after landing on to B's ``cop_end``
+    (timings t0..t3; where the stances are shorter, within them). The
     COM starts at ``com_start`` moving at ``v_start`` and ends at ``com_end``
     moving at ``v_end`` (exactly: the seams continue A's and B's motion); in
     between, frame by frame, it is the trajectory whose CoP stays closest (least
@@ -207,7 +209,11 @@ def pendulum(com_start, com_end, v_start, v_end, cop_start, cop_end, support, ti
     omega = float(np.sqrt(gravity / max(height, 1e-12)))
     times = np.asarray(times, float)
     frames = len(times)
-    plan_z = np.stack([np.interp(times, np.asarray(timings, float), [c0, s, s, c3])
+    t0, t1, t2, t3 = (float(t) for t in timings)
+    # The weight goes over to the support foot in the WEIGHT_SHIFT_S before lift-off and
+    # back onto both feet in the WEIGHT_SHIFT_S after landing (or what the stances leave).
+    knots = [t0, max(t0, t1 - WEIGHT_SHIFT_S), t1, t2, min(t3, t2 + WEIGHT_SHIFT_S), t3]
+    plan_z = np.stack([np.interp(times, knots, [c0, c0, s, s, c3, c3])
                        for c0, s, c3 in zip(cop_start, support, cop_end)], axis=-1)
     if frames < 5:
         u = (times - times[0]) / max(times[-1] - times[0], 1e-12)

@@ -169,15 +169,19 @@ def hermite(z0, z1, v0, v1, times, duration: float) -> np.ndarray:
 
 def swing_bump(times, timings, peak: float) -> np.ndarray:
     """(F,) lift shape over the swing t1..t2: 0 outside, 1 at ``peak`` (a fraction of the
-    swing), u^k (1 - u) with k = peak / (1 - peak) (4u(1 - u) for a peak at the middle)."""
+    swing, at least 0.35), (u^k (1 - u))^2 with k = peak / (1 - peak): flat where it
+    starts and ends, so a swing that begins at A's last frame or ends at B's first
+    adds no jump to the foot's vertical speed there."""
     t1, t2 = float(timings[1]), float(timings[2])
     u = np.clip((np.asarray(times, float) - t1) / max(t2 - t1, 1e-9), 0.0, 1.0)
+    peak = max(peak, 0.35)
     k = peak / (1.0 - peak)
-    return u**k * (1.0 - u) / (peak**k * (1.0 - peak))
+    return (u**k * (1.0 - u) / (peak**k * (1.0 - peak))) ** 2
 
 
 def plan(start: np.ndarray, target: np.ndarray, times: np.ndarray, model, duration, timings,
-         up_axis: int, leg_length: float, end_speeds=(0.0, 0.0), end_rises=(0.0, 0.0)) -> FootPlan:
+         up_axis: int, leg_length: float, end_speeds=(0.0, 0.0), end_rises=(0.0, 0.0),
+         end_drifts=(0.0, 0.0)) -> FootPlan:
     """The stepping ankle's desired trajectory from ``start`` to ``target`` ((3,) world
     ankle positions at the first and last frame) at ``times`` (F,) seconds from the
     transition's start.
@@ -188,7 +192,9 @@ def plan(start: np.ndarray, target: np.ndarray, times: np.ndarray, model, durati
     ``end_speeds`` (units/s along the floor chord), while the height is a cubic from
     A's ankle height rising at ``end_rises[0]`` (units/s) to B's arriving at
     ``end_rises[1]`` (a heel already lifting goes on up for a moment), plus the
-    clearance as a bump over the swing in time (:func:`swing_bump`).
+    clearance as a bump over the swing in time (:func:`swing_bump`); sideways, the
+    path leaves the chord and comes back to it with the seams' floor speeds across
+    it, ``end_drifts`` (units/s, positive to the left of the chord: up x chord).
     """
     chord = target - start
     ground = chord.copy()
@@ -208,6 +214,9 @@ def plan(start: np.ndarray, target: np.ndarray, times: np.ndarray, model, durati
         position = start + s[:, None] * ground
         position[:, up_axis] = hermite(start[up_axis], target[up_axis], end_rises[0], end_rises[1], times,
                                        duration) + lift * swing_bump(times, timings, model.lift_peak)
+        if distance > 1e-12:
+            across = np.cross(np.eye(3)[up_axis], ground / distance)
+            position += hermite(0.0, 0.0, end_drifts[0], end_drifts[1], times, duration)[:, None] * across
     return FootPlan(
         position=position,
         speed=along * speed_shape(times, model, duration, timings, per_unit)[0] / cum[-1],

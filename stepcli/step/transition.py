@@ -40,10 +40,12 @@ REACH_MISS_M = 0.001  # a stepping foot landing farther than this from its targe
 AMBIGUOUS_LEGS = 0.05  # foot choice: end-pose adjustments closer than this (leg lengths) do not decide
 WEIGHT_LEAD_S = 0.2  # foot choice without a target: where A's COM will be this soon, at its velocity
 WEIGHT_AMBIGUOUS_LEGS = 0.02  # ... and a weight shift smaller than this (leg lengths) does not decide
-PIVOT_LEGS = 0.01  # the support heel rising or sinking this much more than the ball (leg lengths) pivots it on the ball
-SAME_WORLD_LEGS = 0.05  # a placement moving B less than this (and turning it less than SAME_WORLD_DEG) ...
-SAME_WORLD_DEG = 10.0   # ... says A and B share a world, and that candidate is the step
+PIVOT_LEGS = 0.01  # the support heel moving this much more than the ball (leg lengths) pivots the foot on the ball
+PIVOT_SEAM_S = 0.1  # a pivot candidate's speed at the seams counts as the distance it covers in this long
+SAME_WORLD_DEG = 45.0  # a placement's size: floor displacement in leg lengths plus its turn in these degrees ...
+SAME_WORLD_SIZE = 0.5  # ... at most this, and at most half the other's, says A and B share a world
 HINGE_WINDOW_S = 2.0  # seconds of A before I and of B after J searched for a bent knee
+HANDOVER_S = 0.2  # seconds after A and before B over which the foot and COM plans take over from the blend
 
 
 @dataclass(frozen=True)
@@ -206,20 +208,24 @@ def _weight_shift(body, start: Pose, com_now, com_velocity, stepping: str) -> fl
 def support_contact(a, frame_i, b, frame_j, body, support: str, model) -> str:
     """The support foot's point it pivots on: "ankle" for the paper (and feet without
     a toe point); for the fitted model, of the heel ("ankle") and the ball ("ball"),
-    the one whose height changes least from A's frame I to B's frame J (B keeps its
-    own heights when placed), so a heel that rises or comes down turns the foot about
-    the ball, and a foot as flat in both stays on its heel as the paper's does."""
+    the one that stays put best: its height changing least from A's frame I to B's
+    frame J (B keeps its own heights when placed) and moving least at the two seams
+    (counted over PIVOT_SEAM_S). So a heel that rises or comes down, or a foot
+    rolling onto its toes, turns about the ball, and a foot as flat in both stays on
+    its heel as the paper's does."""
     leg = body.legs[support]
     tip = toe_point(a.skeleton, leg, a.translations[frame_i])
     if model.pivot != "contact" or tip is None:
         return "ankle"
-    heights = []
-    for motion, frame in ((a, frame_i), (b, frame_j)):
-        pose = frame_pose(motion, frame)
-        ball = pose.world_pos[leg.ankle] + quat.rotate(pose.world_rot[leg.ankle], tip)
-        heights.append((pose.world_pos[leg.ankle, body.up_axis], ball[body.up_axis]))
-    heel_change, ball_change = (abs(heights[1][k] - heights[0][k]) for k in (0, 1))
-    return "ball" if ball_change + PIVOT_LEGS * body.leg_length < heel_change else "ankle"
+    points = {"ankle": lambda wr, wp: wp[leg.ankle], "ball": lambda wr, wp: wp[leg.ankle] + quat.rotate(wr[leg.ankle], tip)}
+    seams = (seam.velocity(a, frame_i, "before"), seam.velocity(b, frame_j, "after"))
+    poses = (frame_pose(a, frame_i), frame_pose(b, frame_j))
+    score = {}
+    for name, fn in points.items():
+        heights = [fn(p.world_rot, p.world_pos)[body.up_axis] for p in poses]
+        moving = sum(float(np.linalg.norm(v.of(fn))) for v in seams)
+        score[name] = abs(heights[1] - heights[0]) + PIVOT_SEAM_S * moving
+    return "ball" if score["ball"] + PIVOT_LEGS * body.leg_length < score["ankle"] else "ankle"
 
 
 def _candidate(a, b, body, request, frame_j, start: Pose, b_first: Pose, stepping, target, com_state):
@@ -260,13 +266,14 @@ def choose_foot(candidates, request, body) -> tuple:
                      f"{by['right'].adjustment:.4g}")
         if abs(by["left"].adjustment - by["right"].adjustment) >= AMBIGUOUS_LEGS * L:
             return side, "auto: " + notes[0], False
-    still = [s for s, c in by.items()
-             if c.displacement < SAME_WORLD_LEGS * L and abs(np.degrees(c.yaw)) < SAME_WORLD_DEG]
-    if len(still) == 1:
-        c = by[still[0]]
-        notes.append(f"B placed on the {other(c.stepping)} foot moves only {c.displacement:.4g} {unit} units and "
-                     f"turns {abs(np.degrees(c.yaw)):.3g} degrees (A and B share a world)")
-        return still[0], "auto: " + "; ".join(notes), False
+    size = {s: c.displacement / L + abs(np.degrees(c.yaw)) / SAME_WORLD_DEG for s, c in by.items()}
+    small = min(size, key=lambda s: (size[s], s))
+    if size[small] <= SAME_WORLD_SIZE and size[small] <= 0.5 * size[other(small)]:
+        c = by[small]
+        notes.append(f"B placed on the {other(small)} foot moves only {c.displacement:.4g} {unit} units and "
+                     f"turns {abs(np.degrees(c.yaw)):.3g} degrees (A and B share a world), on the "
+                     f"{small} foot {by[other(small)].displacement:.4g} and {abs(np.degrees(by[other(small)].yaw)):.3g}")
+        return small, "auto: " + "; ".join(notes), False
     shifts = {s: by[s].weight_shift for s in by}
     side = max(shifts, key=lambda s: (shifts[s], s))
     ambiguous = shifts[side] < WEIGHT_AMBIGUOUS_LEGS
@@ -305,19 +312,32 @@ def place_b(a, b, body, request, frame_i, frame_j, start: Pose, model) -> Placem
         raise UsageError(f"--method must be 'step' or 'blend', not '{request.method}'")
     contact = support_contact(a, frame_i, b, frame_j, body, support, model)
     yaw, pivot, dest = chosen.yaw, chosen.pivot, chosen.destination
-    if contact == "ball":
-        # The same turn, then the translation that puts B's ball of the foot on A's (floor plane).
+    if model.pivot == "contact":
+        # The same turn, then the translation that puts B's pivot point on A's, its height
+        # included: clips of other takes stand on floors at other heights.
         leg = body.legs[support]
         turned = frame_pose(place(b.frames(slice(frame_j, frame_j + 1)), body, yaw, pivot, pivot), 0)
-        tip = toe_point(a.skeleton, leg, b_first.trans)
-        ball_b = turned.world_pos[leg.ankle] + quat.rotate(turned.world_rot[leg.ankle], tip)
-        ball_a = start.world_pos[leg.ankle] + quat.rotate(start.world_rot[leg.ankle], tip)
-        shift = body.from_ground(body.ground(ball_a - ball_b), 0.0)
-        dest = pivot + shift
-    # Floor-plane translation only: the support foot keeps each clip's own height
-    # and rises or sinks between them (a heel lift is not a slide).
+        tip = np.zeros(3) if contact == "ankle" else toe_point(a.skeleton, leg, b_first.trans)
+        point_b = turned.world_pos[leg.ankle] + quat.rotate(turned.world_rot[leg.ankle], tip)
+        point_a = start.world_pos[leg.ankle] + quat.rotate(start.world_rot[leg.ankle], tip)
+        dest = pivot + point_a - point_b
+    # The paper's placement: floor-plane translation only, the support foot keeps each
+    # clip's own height and rises or sinks between them (a heel lift is not a slide).
     return Placement(stepping, support, choice, ambiguous, candidates, contact, yaw, pivot, dest,
                      place(b, body, yaw, pivot, dest))
+
+
+def support_point(a, body, placement: Placement):
+    """``fn(world_rot, world_pos) -> (3,)``: the support foot's point B is placed by (its pivot)."""
+    leg = body.legs[placement.support]
+    tip = np.zeros(3) if placement.contact == "ankle" else toe_point(a.skeleton, leg, a.translations[-1])
+    return lambda wr, wp: wp[leg.ankle] + quat.rotate(wr[leg.ankle], tip)
+
+
+def relative_velocity(velocity, point_fn, support_fn) -> np.ndarray:
+    """A point's velocity at a seam relative to the support foot's pivot (units/s): the
+    transition pins that point, so a capture's own support-foot slide is left out."""
+    return velocity.of(point_fn) - velocity.of(support_fn)
 
 
 # ---- stage 2: the target, the example and B's end pose ----------------------------------
@@ -401,9 +421,9 @@ class Timing:
     """Stage 3: the ``duration`` (s, a whole number of frames), frame ``times`` (F,),
     ``timings`` t0..t3 (push-off start, lift-off, landing, settle end; seconds), how they
     were obtained (``source``), the example frame each of our frames shows
-    (``example_index`` (F,) or None), and the stepping ankle's speeds along the step and
-    upwards at the two seams (``foot_speeds``, ``foot_rises``, units/s: A's at its last
-    frame, B's at its first)."""
+    (``example_index`` (F,) or None), and the stepping ankle's speeds along the step,
+    upwards and across it at the two seams (``foot_speeds``, ``foot_rises``, ``foot_drifts``,
+    units/s: A's at its last frame, B's at its first)."""
 
     duration: float
     times: np.ndarray
@@ -412,6 +432,7 @@ class Timing:
     example_index: np.ndarray | None
     foot_speeds: tuple
     foot_rises: tuple
+    foot_drifts: tuple
 
 
 def estimate_timings(model, duration: float, distance: float, leg_length: float, foot_speeds=(0.0, 0.0)) -> tuple:
@@ -463,9 +484,11 @@ def plan_timing(a, body, request, model, placement: Placement, goal: Goal, frame
     chord = body.ground(goal.target - goal.start)
     along = chord / max(np.linalg.norm(chord), 1e-12)
     seams = (seam.velocity(a, frame_i, "before"), seam.velocity(placement.b, frame_j, "after"))
-    velocities = [v.of(lambda wr, wp: wp[ankle]) for v in seams]
+    velocities = [relative_velocity(v, lambda wr, wp: wp[ankle], support_point(a, body, placement)) for v in seams]
     foot_speeds = tuple(float(max(body.ground(v) @ along, 0.0)) if model.seams else 0.0 for v in velocities)
     foot_rises = tuple(float(v[body.up_axis]) if model.seams else 0.0 for v in velocities)
+    left = body.ground(np.cross(body.up, body.from_ground(along, 0.0)))
+    foot_drifts = tuple(float(body.ground(v) @ left) if model.seams else 0.0 for v in velocities)
     if request.timings:
         timings, source = (0.0, *request.timings, duration), "given"
     elif example is not None:
@@ -477,7 +500,7 @@ def plan_timing(a, body, request, model, placement: Placement, goal: Goal, frame
         source = "estimated"
     example_index = None if example is None else example_step.warp(example, duration, times, timings)[1]
     timings = tuple(float(t) for t in np.clip(timings, 0.0, duration))
-    return Timing(duration, times, timings, source, example_index, foot_speeds, foot_rises)
+    return Timing(duration, times, timings, source, example_index, foot_speeds, foot_rises, foot_drifts)
 
 
 # ---- stage 4: paths ---------------------------------------------------------------------
@@ -486,14 +509,15 @@ def plan_timing(a, body, request, model, placement: Placement, goal: Goal, frame
 class Paths:
     """Stage 4: the stepping foot's plan (:class:`~stepcli.step.foot.FootPlan`), the
     projected COM's (``BezierPlan`` or ``PendulumPlan``), the support foot's
-    (:class:`~stepcli.step.blend.SupportPlan`) and the blend's reference motion
-    (``ref_rot`` (F, J, 4), ``ref_trans`` (F, J, 3): B's end pose held, or the example)."""
+    (:class:`~stepcli.step.blend.SupportPlan`), the starting blend rooted at the support
+    foot (local ``rotations`` (F, J, 4) and ``translations`` (F, J, 3); its reference is
+    B's end pose held, or the example), and how many joints the example lends."""
 
     foot: foot.FootPlan
     com: object
     support: blend.SupportPlan
-    ref_rot: np.ndarray
-    ref_trans: np.ndarray
+    rotations: np.ndarray
+    translations: np.ndarray
     joints_from_example: int = 0
 
 
@@ -503,7 +527,8 @@ def _velocities(a, frame_i, placed_b, frame_j):
 
 def plan_paths(a, body, model, frame_i, frame_j, start: Pose, placement: Placement, goal: Goal,
                timing: Timing) -> Paths:
-    """Stage 4: the stepping foot's path and speed, the projected COM's, the support foot's pivot."""
+    """Stage 4: the stepping foot's path and speed, the support foot's pivot, the starting
+    blend rooted at the support foot, and the projected COM's path and speed."""
     skeleton = a.skeleton
     parents = skeleton.parents
     s_leg = body.legs[placement.support]
@@ -512,7 +537,8 @@ def plan_paths(a, body, model, frame_i, frame_j, start: Pose, placement: Placeme
     vel_a, vel_b = _velocities(a, frame_i, placement.b, frame_j)
 
     foot_plan = foot.plan(goal.start, goal.target, times, model, duration, timing.timings, body.up_axis,
-                          body.leg_length, end_speeds=timing.foot_speeds, end_rises=timing.foot_rises)
+                          body.leg_length, end_speeds=timing.foot_speeds, end_rises=timing.foot_rises,
+                          end_drifts=timing.foot_drifts)
     if example is None:
         ref_rot = np.broadcast_to(end.rot, (frames,) + end.rot.shape)
         ref_trans = np.broadcast_to(end.trans, (frames,) + end.trans.shape)
@@ -520,15 +546,8 @@ def plan_paths(a, body, model, frame_i, frame_j, start: Pose, placement: Placeme
     else:
         ref_rot, ref_trans, matched = example_step.reference(example, skeleton, end.rot, end.trans,
                                                              timing.example_index, start_rot=start.rot)
-    com_plan = plan_com(a, placement, body, model, frame_i, frame_j, start, goal, timing, vel_a, vel_b)
-    if example is not None and model.name != "paper":  # the paper keeps its idealised models with examples too
-        foot_plan = example_step.follow_foot(foot_plan, example, timing.example_index, goal.start, goal.target,
-                                             body.up_axis, body.leg_length, times)
-        com_plan = example_step.follow_com(com_plan, example, timing.example_index, times)
 
-    # The support ankle's world orientation, blended over its errors like a joint; at rest at
-    # both ends even with seams, since the foot is on the floor (what moves it at a seam is
-    # capture noise, or the foot rolling, which the pivot does itself).
+    # The support ankle's world orientation, blended over its errors like a joint.
     ref_world_rot, _ = kinematics.forward(parents, ref_rot, ref_trans)
     w = blend.ease(times / duration)
     ankle = s_leg.ankle
@@ -536,15 +555,53 @@ def plan_paths(a, body, model, frame_i, frame_j, start: Pose, placement: Placeme
     offset = np.zeros(3) if placement.contact == "ankle" else toe_point(skeleton, s_leg, start.trans)
     support = blend.support_path(start.world_rot[ankle], start.world_pos[ankle], end.world_rot[ankle],
                                  end.world_pos[ankle], orientation, offset, placement.contact, w)
+    if model.seams:
+        # Every joint, the pelvis included, leaves A and reaches B with their own velocities;
+        # the legs' IK then pins the support foot. Rooting this blend at the support foot (the
+        # paper's) would carry the support leg's joint velocities into the pelvis as if that
+        # foot could not roll or turn, where A's and B's own did.
+        rot, trans = blend.seam_blend(ref_rot, ref_trans, start.rot, start.trans, end.rot, end.trans,
+                                      (vel_a.angular, vel_a.linear), (vel_b.angular, vel_b.linear), times,
+                                      duration, model.seam_decay_s)
+    else:
+        rot, trans = blend.error_blend(ref_rot, ref_trans, start.rot, start.trans, end.rot, end.trans, w)
+        rot, trans = blend.root_at_support(parents, rot, trans, mover_of(skeleton, body), ankle,
+                                           support.orientation, support.position)
+
+    com_plan = plan_com(a, placement, body, model, start, goal, timing, vel_a, vel_b, (rot, trans))
+    if example is not None and model.name != "paper":  # the paper keeps its idealised models with examples too
+        foot_plan = example_step.follow_foot(foot_plan, example, timing.example_index, goal.start, goal.target,
+                                             body.up_axis, body.leg_length, times)
+        com_plan = example_step.follow_com(com_plan, example, timing.example_index, times)
     position, bend = foot.detour(foot_plan.position, foot_plan.progress, goal.start, goal.target,
                                  start.world_pos[ankle], body.up_axis, foot.DETOUR_LEGS * body.leg_length)
     foot_plan = replace(foot_plan, position=position, detour=bend)
-    return Paths(foot_plan, com_plan, support, ref_rot, ref_trans, len(matched))
+    if model.seams:
+        foot_plan, com_plan = hand_over(a.skeleton, body, placement, rot, trans, foot_plan, com_plan, times, duration)
+    return Paths(foot_plan, com_plan, support, rot, trans, len(matched))
 
 
-def plan_com(a, placement, body, model, frame_i, frame_j, start: Pose, goal: Goal, timing: Timing, vel_a, vel_b):
+def hand_over(skeleton, body, placement, rot, trans, foot_plan, com_plan, times, duration):
+    """The stepping foot's and the COM's plans starting on the blend and handing over to the
+    models within HANDOVER_S of each seam (smoothstep), so the legs' IK and the pelvis solve
+    change nothing at the seams: the blend there continues A's and B's own motion, and a near
+    straight leg would turn a few millimetres of difference into a knee jump."""
+    world_rot, world_pos = kinematics.forward(skeleton.parents, rot, trans)
+    cmodel = com_model.segment_model(skeleton, body)
+    blend_com = body.ground(com_model.from_world(cmodel, world_pos, world_rot))
+    h = blend.ease(times / HANDOVER_S) * blend.ease((duration - times) / HANDOVER_S)
+    blend_foot = world_pos[:, body.legs[placement.stepping].ankle]
+    return (replace(foot_plan, position=blend_foot + h[:, None] * (foot_plan.position - blend_foot)),
+            replace(com_plan, position=blend_com + h[:, None] * (com_plan.position - blend_com)))
+
+
+def plan_com(a, placement, body, model, start: Pose, goal: Goal, timing: Timing, vel_a, vel_b, blended):
     """The desired projected COM: the paper's Bezier with three-phase speed, or the
-    fitted model's pendulum from A's COM state to B's (see :mod:`stepcli.step.com_path`)."""
+    fitted model's pendulum from A's COM state to B's (see :mod:`stepcli.step.com_path`).
+
+    The pendulum leaves and reaches the COM velocities the starting blend ``blended``
+    ((rotations, translations)) has at its two ends: A's and B's own, but for what a
+    support foot that is pinned here moved in the capture (a slide, a roll)."""
     cmodel = com_model.segment_model(a.skeleton, body)
     com_fn = lambda wr, wp: com_model.from_world(cmodel, wp, wr)  # noqa: E731
     com_a, com_b = com_fn(start.world_rot, start.world_pos), com_fn(goal.end.world_rot, goal.end.world_pos)
@@ -557,7 +614,10 @@ def plan_com(a, placement, body, model, frame_i, frame_j, start: Pose, goal: Goa
         centre = support_pos if tip is None else support_pos + 0.5 * quat.rotate(start.world_rot[s_leg.ankle], tip)
         floor = min(start.world_pos[s_leg.ankle, body.up_axis], centre[body.up_axis])
         height = 0.5 * (com_a[body.up_axis] + com_b[body.up_axis]) - floor
-        return com_path.pendulum(start_g, end_g, body.ground(vel_a.of(com_fn)), body.ground(vel_b.of(com_fn)),
+        ends = kinematics.forward(a.skeleton.parents, blended[0][[0, 1, -2, -1]], blended[1][[0, 1, -2, -1]])
+        com_ends = body.ground(com_fn(*ends))
+        dt = timing.times[1] - timing.times[0]
+        return com_path.pendulum(start_g, end_g, (com_ends[1] - com_ends[0]) / dt, (com_ends[3] - com_ends[2]) / dt,
                                  start_g, end_g, body.ground(centre), timing.times, timing.timings, height, gravity)
     control = com_path.control_point(start_g, end_g, support_g, model.com_bend)
     v_start = v_end = 0.0
@@ -614,19 +674,10 @@ def synthesise(a, body, model, frame_i, frame_j, start: Pose, placement: Placeme
     """Stage 5: the starting blend rooted at the support foot, then the per-frame solve
     (pelvis in the floor plane, both legs by IK) that puts the COM on its path."""
     skeleton, parents = a.skeleton, a.skeleton.parents
-    end, times, duration = goal.end, timing.times, timing.duration
+    end = goal.end
     mover = mover_of(skeleton, body)
-    s_leg, f_leg = body.legs[placement.support], body.legs[placement.stepping]
-    if model.seams:
-        vel_a, vel_b = _velocities(a, frame_i, placement.b, frame_j)
-        rot, trans = blend.seam_blend(paths.ref_rot, paths.ref_trans, start.rot, start.trans, end.rot, end.trans,
-                                      (vel_a.angular, vel_a.linear), (vel_b.angular, vel_b.linear), times,
-                                      duration, model.seam_decay_s)
-    else:
-        rot, trans = blend.error_blend(paths.ref_rot, paths.ref_trans, start.rot, start.trans, end.rot,
-                                       end.trans, blend.ease(times / duration))
-    rot, trans = blend.root_at_support(parents, rot, trans, mover, s_leg.ankle, paths.support.orientation,
-                                       paths.support.position)
+    f_leg = body.legs[placement.stepping]
+    rot, trans = paths.rotations, paths.translations
     blend_wrot, _ = kinematics.forward(parents, rot, trans)
     targets = {placement.support: paths.support.position, placement.stepping: paths.foot.position}
     orientations = {placement.support: paths.support.orientation, placement.stepping: blend_wrot[:, f_leg.ankle]}
