@@ -181,16 +181,27 @@ def test_joint_map_overrides_and_is_checked(tmp_path):
         skeleton.load_joint_map(bad)
 
 
-def test_missing_feet_are_named_in_the_error():
+def test_feet_without_foot_names_are_found_by_shape():
     motion = mixamo_tpose()
     renamed = tuple(n.replace("Foot", "Paw") for n in motion.skeleton.names)
     sk = Skeleton(renamed, motion.skeleton.parents, motion.skeleton.offsets, motion.skeleton.channels,
                   motion.skeleton.end_sites)
+    body = skeleton.find_body(Motion(sk, motion.rotations, motion.translations, motion.frame_time))
+    assert [renamed[j] for j in (body.legs["left"].ankle, body.legs["right"].ankle)] == [
+        "mixamorig:LeftPaw", "mixamorig:RightPaw"]
+
+
+def test_a_skeleton_without_legs_is_an_error_naming_what_is_missing():
+    # A single chain (a tail, a prop): no two chains hang from one joint.
+    names = ("Base", "Seg1", "Seg2", "Seg3", "Tip")
+    sk = Skeleton(names, np.array([-1, 0, 1, 2, 3]), np.array([[0.0, 1.0, 0.0]] + [[0.0, 0.0, 10.0]] * 4),
+                  tuple(ROOT_CHANNELS if k == 0 else JOINT_CHANNELS for k in range(5)))
+    motion = Motion(sk, np.tile([0.0, 0.0, 0.0, 1.0], (2, 5, 1)), np.tile(sk.offsets, (2, 1, 1)), 1 / 30)
     with pytest.raises(StepcliError) as e:
-        skeleton.find_body(Motion(sk, motion.rotations, motion.translations, motion.frame_time))
+        skeleton.find_body(motion)
     message = str(e.value)
-    assert "left ankle" in message and "right ankle" in message and "--joint-map" in message
-    assert "\n" not in message
+    assert "cannot find the legs" in message and "--joint-map" in message and "\n" not in message
+    assert skeleton.survey(motion).legs == {}
 
 
 def test_legs_only_skeleton_has_no_arms_or_head():

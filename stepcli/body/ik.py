@@ -59,8 +59,27 @@ def hinge_axis(parents, rotations, translations, leg, fallback) -> np.ndarray:
     k = int(np.argmax(bend))
     axis = normal[k] if bend[k] >= MIN_BEND else np.asarray(fallback, float)
     local = quat.rotate(quat.inv(world_rot[k, leg.hip]), _unit(axis))
-    along = _unit(translations[k, leg.knee])
+    along = _unit(chain_vector(rotations[k], translations[k], leg.thigh, leg.knee))
     return _unit(local - np.dot(local, along) * along)
+
+
+def chain_vector(rotations, translations, between, joint) -> np.ndarray:
+    """(..., 3) position of ``joint`` in the frame of the joint above ``between``
+    (the joints between them, top down, e.g. a Leg's ``thigh``), file units:
+    ``joint``'s local translation carried up through them."""
+    v = translations[..., joint, :]
+    for j in reversed(between):
+        v = translations[..., j, :] + quat.rotate(rotations[..., j, :], v)
+    return v
+
+
+def below(world, rotations, between) -> np.ndarray:
+    """World rotation (..., 4) of the last of ``between`` (joints top down) when the
+    joint above them has world rotation ``world``; ``world`` itself when there are none.
+    With it a knee's local rotation is found under a thigh twist bone."""
+    for j in between:
+        world = quat.mul(world, rotations[..., j, :])
+    return world
 
 
 def two_bone(hip_pos, knee_pos, ankle_pos, hip_rot, knee_rot, target, hinge, max_reach=None):

@@ -1,12 +1,37 @@
 """Finding the body parts stepping needs (pelvis, legs, feet, and the spine,
-arms and head the centre-of-mass model weighs) on any skeleton.
+arms and head the centre-of-mass model weighs) on any humanoid skeleton.
 
-Joint names differ between capture sources (``LeftFoot``, ``LeftAnkle``,
-``Foot_L``, ``foot.L``, ``mixamorig:LeftFoot``), so names are split into
-lower-case word tokens and matched on side and part; the leg chain is then
-read off the hierarchy (ankle -> its parent the knee -> its parent the hip).
-A JSON joint map overrides any of it. The up axis and the file's unit are
-inferred from the pose and the leg length, and may be overridden too.
+Legs come from the skeleton's shape; joint names only break ties
+(docs/skeletons.md shows the conventions this is tested on):
+
+1. Control-rig nodes (names with ``ctrl``, ``control``, ``ik``, ``effector``,
+   ``pole`` ...) and everything below them are set aside.
+2. In the first frame, along each candidate up axis (Y, then Z, then X), the
+   two lowest joint tips (a leaf joint, or its End Site) whose nearest common
+   ancestor has at least three joints down to each and stands above each by
+   half the chain's length are the feet: that ancestor is the pelvis, the two
+   chains from it to the tips are the legs, and the up axis is the one along
+   which they hang straightest (arms in a T-pose, or a body lying down, do not).
+3. On each chain, by lengths along it (so a clip that starts mid-step or
+   kneeling maps as one standing): the ankle is the first joint below which the
+   chain (the foot) is shorter than FOOT_SHARE of the leg above it (a joint
+   named ``ankle``/``foot`` on the chain's lower half wins); the knee is the
+   joint half way along the hip-to-ankle path (one named ``knee``/``shin``/
+   ``calf`` ... near there wins); the hip is the top of the straight thigh, so
+   twist bones along the thigh (MakeHuman ``upperleg02.L``, Rigify
+   ``DEF-thigh.L.001``) and zero-length joints above it (CMU ``LHipJoint``)
+   are passed over; the toe is the ankle's child reaching farthest (toes, not a
+   heel; one named ``toe``/``ball`` wins).
+4. Left and right come from the names (``Left``, ``_L``, ``.L``, ``l`` glued
+   to a part as in ``lfemur``); without them, left is up x forward, forward
+   being the feet's heel-to-toe direction.
+
+Arms and head are found by name (wrist, elbow, shoulder words) with twist
+bones passed over the same way. A JSON joint map overrides any part
+(docs/joint-map.md). The file's unit is the one (m, dm, cm, mm, in) that puts
+the leg (hip to ankle) within human bounds, HUMAN_LEG_M; when none does, the
+unit is "unknown" and inferred from a typical leg if that gives a unit between
+a millimetre and a metre (CMU's 5.644 cm), else it must be given (--units).
 """
 
 import json
@@ -19,24 +44,58 @@ from ..errors import StepcliError
 from . import kinematics, quat
 
 SIDES = ("left", "right")
-ANKLE_WORDS = {"foot", "ankle"}
-TOE_WORDS = {"toe", "toes", "ball", "toebase"}
+ANKLE_WORDS = {"ankle"}
+FOOT_WORDS = {"foot", "feet"}
+TOE_WORDS = {"toe", "toes", "ball", "toebase", "metatarsals", "phalanges"}
+KNEE_WORDS = {"knee", "shin", "calf", "tibia", "crus", "lowerleg", "shank"}
 WRIST_WORDS = {"hand", "wrist"}
-ELBOW_WORDS = {"forearm", "elbow", "lowerarm"}
+ELBOW_WORDS = {"forearm", "elbow", "lowerarm", "radius"}
 HEAD_WORDS = {"head", "face", "skull"}
-# Typical adult hip-to-ankle length, metres: used only to name the file's unit.
+# A joint named with one of these is a control-rig node, not a bone of the body.
+CONTROL_WORDS = {"ctrl", "control", "controls", "controller", "ik", "effector", "pole", "locator"}
+TWIST_WORDS = {"twist", "roll"}
+# Tokens that say nothing about the body part (prefixes of rig exporters).
+GENERIC_WORDS = {"def", "org", "mch", "character", "bip", "bone", "jnt", "joint", "j", "b", "drv", "mixamorig"}
+# Body words a side letter may be glued to (CMU ASF ``lfemur``, ``rhand``): ``l`` + word splits.
+GLUED_WORDS = ("hipjoint", "hip", "femur", "tibia", "foot", "toes", "toe", "thigh", "shin", "knee", "ankle",
+               "leg", "upleg", "humerus", "radius", "ulna", "wrist", "hand", "fingers", "finger", "thumb",
+               "clavicle", "collar", "shoulder", "shldr", "arm", "forearm", "elbow", "heel", "ball")
+# Typical adult hip-to-ankle length, metres: names the unit when no named one fits.
 TYPICAL_LEG_M = 0.85
-UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001, "in": 0.0254}
+HUMAN_LEG_M = (0.4, 1.3)  # hip-to-ankle lengths taken as human
+INFERRED_UNIT_M = (0.001, 1.0)  # an inferred unit must lie between a millimetre and a metre
+UNITS = {"m": 1.0, "dm": 0.1, "cm": 0.01, "mm": 0.001, "in": 0.0254}
+UP_ORDER = (1, 2, 0)  # candidate up axes, most common first
+HANGING = 0.5  # a leg hangs down: the pelvis stands above the foot's tip by this fraction of the leg's length
+ON_LINE = 0.02  # a twist bone lies within this fraction of its bone's length from the bone's line
+FOOT_SHARE = 0.45  # unnamed ankle: the chain below it is shorter than this share of the leg above it
+JOINT_MAP_PARTS = ("hip", "knee", "ankle", "toe", "shoulder", "elbow", "wrist")
+JOINT_MAP_KEYS = ("pelvis",) + tuple(f"{s}_{p}" for s in SIDES for p in JOINT_MAP_PARTS) + ("head",)
+MAP_HINT = "give them with --joint-map FILE.json (stepcli inspect CLIP --joint-map-template writes one)"
 
 
 @dataclass(frozen=True)
 class Leg:
-    """Joint indices of one leg; ``toe`` is None on skeletons without toes."""
+    """Joint indices of one leg; ``toe`` is None on skeletons without toes.
+
+    ``thigh`` and ``shin`` are the joints strictly between hip and knee and
+    between knee and ankle, top down: twist bones (MakeHuman ``upperleg02.L``,
+    DAZ ``lThighTwist``), empty when each joint is the next one's parent.
+    """
 
     hip: int
     knee: int
     ankle: int
     toe: int | None
+    thigh: tuple = ()
+    shin: tuple = ()
+
+    def length(self, translations: np.ndarray) -> np.ndarray:
+        """Thigh + shin, file units, from local translations (..., J, 3): the
+        offsets from the hip down to the ankle."""
+        def norm(j):
+            return np.linalg.norm(translations[..., j, :], axis=-1)
+        return sum(norm(j) for j in (*self.thigh, self.knee)) + sum(norm(j) for j in (*self.shin, self.ankle))
 
 
 @dataclass(frozen=True)
@@ -60,8 +119,9 @@ class Body:
     legs:    {"left": Leg, "right": Leg}.
     up_axis: 0, 1 or 2, the world axis pointing up (Y for most BVH).
     metres_per_unit: file units to metres.
-    unit:    "m", "cm", "mm", "in", or "unknown" when the leg length fits none
-             and ``metres_per_unit`` was inferred from a typical leg length.
+    unit:    "m", "dm", "cm", "mm", "in", "custom" (given as a number), or
+             "unknown" when the leg length fits none and ``metres_per_unit``
+             was inferred from a typical leg length.
     leg_length: hip-to-ankle bone length (thigh + shin), file units, mean of both legs.
     arms:    {"left": Arm, "right": Arm}, or {} when the skeleton has no arms.
     spine:   joint indices from the pelvis up to the chest joint the arms (or,
@@ -85,6 +145,11 @@ class Body:
         return tuple(a for a in range(3) if a != self.up_axis)
 
     @property
+    def floor_names(self) -> str:
+        """The floor axes as an option's metavar: ``X,Z`` for Y-up, ``X,Y`` for Z-up."""
+        return ",".join("XYZ"[a] for a in self.ground_axes)
+
+    @property
     def up(self) -> np.ndarray:
         """Unit up vector in world coordinates."""
         return np.eye(3)[self.up_axis]
@@ -100,12 +165,61 @@ class Body:
         out[..., self.up_axis] = height
         return out
 
+    def length_text(self, length: float) -> str:
+        """A length in file units as ``0.312 m (31.2 cm)``, metres first then the file's unit."""
+        metres = length * self.metres_per_unit
+        unit = self.unit if self.unit in UNITS and self.unit != "m" else "units"
+        return f"{metres:.3g} m" if self.unit == "m" else f"{metres:.3g} m ({length:.4g} {unit})"
+
+
+@dataclass(frozen=True)
+class Survey:
+    """Everything the search found on one skeleton, complete or not
+    (what ``stepcli inspect`` shows; :meth:`body` is what the tool works with).
+
+    pelvis, up_axis, head: joint or axis indices, or None when not found.
+    legs, arms: {side: Leg / Arm} of the parts found.
+    leg_length: file units or None; unit / metres_per_unit: as in :class:`Body`,
+    None when the unit could not be told. control: joints set aside as
+    control-rig nodes. sides_from: "names", "geometry" or "joint map".
+    problems: one line each, what could not be found (empty when complete).
+    """
+
+    pelvis: int | None
+    legs: dict
+    up_axis: int | None
+    leg_length: float | None
+    unit: str | None
+    metres_per_unit: float | None
+    arms: dict
+    spine: tuple
+    head: int | None
+    control: tuple
+    sides_from: str | None
+    problems: tuple
+
+    def body(self) -> Body:
+        """The :class:`Body`; StepcliError with the problems when something is missing."""
+        if self.problems:
+            raise StepcliError("; ".join(self.problems))
+        return Body(self.pelvis, self.legs, self.up_axis, self.metres_per_unit, self.unit, self.leg_length,
+                    self.arms, self.spine, self.head)
+
+
+# ---- names ---------------------------------------------------------------------------
 
 def tokens(name: str) -> list:
-    """Lower-case word tokens of a joint name: ``LHipJoint`` -> [l, hip, joint]."""
+    """Lower-case word tokens of a joint name: ``LHipJoint`` -> [l, hip, joint],
+    ``lfemur`` -> [l, femur] (a side letter glued to a body word splits off)."""
     name = name.split(":")[-1]
     words = re.findall(r"[A-Z]+(?=[A-Z][a-z]|[^A-Za-z]|$)|[A-Z]?[a-z]+|[A-Z]", name)
-    return [w.lower() for w in words]
+    out = []
+    for w in (w.lower() for w in words):
+        if len(w) > 2 and w[0] in "lr" and w[1:].startswith(GLUED_WORDS):
+            out += [w[0], w[1:]]
+        else:
+            out.append(w)
+    return out
 
 
 def side_of(name: str) -> str | None:
@@ -118,138 +232,517 @@ def side_of(name: str) -> str | None:
     return "left" if left else "right"
 
 
+def _words(name: str) -> set:
+    """The tokens of a name that say which body part it is (no side, no rig prefix)."""
+    return set(tokens(name)) - {"left", "right", "l", "r"} - GENERIC_WORDS
+
+
+def _has(name, words) -> bool:
+    return bool(set(tokens(name)) & words)
+
+
+def _is_knee_name(name) -> bool:
+    t = set(tokens(name))
+    return bool(t & KNEE_WORDS) or ("leg" in t and not t & {"up", "upper", "thigh", "upleg"})
+
+
+# ---- the search ------------------------------------------------------------------------
+
 def find_body(motion, joint_map: dict | None = None, up: str | None = None, units=None) -> Body:
-    """Map a motion's skeleton to a :class:`Body`.
+    """Map a motion's skeleton to a :class:`Body` (see the module notes).
 
-    joint_map: optional {"pelvis": name, "left_ankle": name, "right_ankle": name,
-               "left_knee"/"left_hip"/"left_toe" ...: name, "left_wrist"/
-               "left_elbow"/"left_shoulder" ...: name, "head": name}
-               overriding the search.
+    joint_map: optional {part: joint name} overriding the search; parts are
+               JOINT_MAP_KEYS ("pelvis", "left_ankle", "right_knee", "head" ...),
+               a null value means "find it".
     up:        "x", "y" or "z" to force the up axis; default: inferred from frame 0.
-    units:     "m", "cm", "mm", "in" or metres-per-unit as a number; default:
-               inferred from the leg length.
-    Raises StepcliError naming the parts it could not find.
+    units:     "m", "dm", "cm", "mm", "in" or metres-per-unit as a number;
+               default: inferred from the leg length.
+    Raises StepcliError naming the parts (or the unit) it could not find.
     """
-    skeleton = motion.skeleton
-    joint_map = dict(joint_map or {})
-    _check_map_names(skeleton, joint_map)
-    legs, missing = {}, []
-    for side in SIDES:
-        try:
-            legs[side] = _find_leg(skeleton, side, joint_map)
-        except LookupError as e:
-            missing.append(str(e))
-    if missing:
-        raise StepcliError(
-            "cannot find " + "; ".join(missing) + " (give them with --joint-map FILE.json)"
-        )
-    pelvis = _index(skeleton, joint_map["pelvis"]) if "pelvis" in joint_map else _common_ancestor(
-        skeleton, legs["left"].hip, legs["right"].hip
-    )
-    rest = motion.translations[0]
-    leg_length = float(np.mean([
-        np.linalg.norm(rest[leg.knee]) + np.linalg.norm(rest[leg.ankle]) for leg in legs.values()
-    ]))
-    if leg_length <= 0:
-        raise StepcliError("the legs have zero length")
-    up_axis = _up_axis(motion, pelvis, legs, up)
-    unit, scale = _units(leg_length, units)
-    arms = {side: _find_arm(skeleton, side, joint_map) for side in SIDES}
-    arms = arms if all(arms.values()) else {}
-    head = _find_head(skeleton, joint_map)
-    spine = _spine(skeleton, pelvis, arms, head)
-    return Body(pelvis, legs, up_axis, scale, unit, leg_length, arms, spine, head)
+    return survey(motion, joint_map, up, units).body()
 
+
+def survey(motion, joint_map: dict | None = None, up: str | None = None, units=None) -> Survey:
+    """Search a skeleton for its body parts (arguments as :func:`find_body`);
+    raises only for a bad request (an unknown joint-map key, a bad --units),
+    never for a skeleton it cannot map: that is in ``problems``."""
+    sk = motion.skeleton
+    joint_map = check_joint_map(joint_map or {}, sk)
+    forced = None if up is None else _axis(up)
+    given_unit = parse_units(units)
+    world_rot, pos = kinematics.forward(sk.parents, motion.rotations[0], motion.translations[0])
+    control = _control_joints(sk)
+    found = None
+    for skip in (control, frozenset()) if control else (control,):
+        # Without the nodes set aside as a last resort: the whole skeleton may hang under a "control" node.
+        control, tips = skip, _tips(sk, world_rot, pos, skip)
+        # A forced up axis is used for the search when the legs hang along it, else only reported.
+        found = (forced is not None and _feet(sk, pos, tips, (forced,))) or _feet(sk, pos, tips, UP_ORDER)
+        if found:
+            break
+    up_axis, pelvis, ends = found if found else (None, None, ())
+    if "pelvis" in joint_map:
+        pelvis = sk.index(joint_map["pelvis"])
+    given = [sk.index(joint_map[f"{side}_ankle"]) for side in SIDES if f"{side}_ankle" in joint_map]
+    if len(given) == 2:
+        pelvis = _common_ancestor(sk, *given) if pelvis is None else pelvis
+        if up_axis is None and pelvis is not None:  # the search failed: up is where the pelvis is above the ankles
+            down = np.mean(pos[given], axis=0) - pos[pelvis]
+            up_axis = int(np.argmax(np.abs(down)))
+    legs, sides_from, problems = _legs(sk, pos, world_rot, tips, up_axis, pelvis, ends, joint_map)
+    if not legs and not problems:
+        problems.append(f"cannot find the legs: no two joint chains hang down from one joint to the lowest "
+                        f"joints, up along X, Y or Z; {MAP_HINT}")
+    if forced is not None:
+        up_axis = forced
+    leg_length = unit = scale = None
+    if len(legs) == 2 and not problems:
+        leg_length = float(np.mean([leg.length(motion.translations[0]) for leg in legs.values()]))
+        if not leg_length > 0:
+            problems.append("the legs have zero length")
+        elif given_unit is not None:
+            unit, scale = given_unit
+        else:
+            try:
+                unit, scale = _infer_units(leg_length, legs, sk)
+            except StepcliError as e:
+                problems.append(str(e))
+    arms = {side: _find_arm(sk, side, joint_map, pos, control) for side in SIDES}
+    arms = arms if all(arms.values()) else {}
+    head = _find_head(sk, joint_map, control)
+    spine = _spine(sk, pelvis, arms, head) if pelvis is not None else ()
+    return Survey(pelvis, legs, up_axis, leg_length, unit, scale, arms, spine, head,
+                  tuple(sorted(control)), sides_from, tuple(problems))
+
+
+def _axis(up) -> int:
+    if str(up).lower() not in ("x", "y", "z"):
+        raise StepcliError(f"--up must be x, y or z, not '{up}'", 2)
+    return "xyz".index(str(up).lower())
+
+
+def _control_joints(sk) -> frozenset:
+    """Control-rig nodes (named with a CONTROL_WORDS token) and every joint below them."""
+    out = set()
+    for j, (name, p) in enumerate(zip(sk.names, sk.parents)):
+        if p in out or set(tokens(name)) & CONTROL_WORDS:
+            out.add(j)
+    return frozenset(out)
+
+
+def _tips(sk, world_rot, pos, control) -> dict:
+    """{leaf joint: (its world position, its End Site's or None)} for the joints
+    outside ``control`` with no children outside it (see :func:`_tip_point`)."""
+    kids = np.zeros(sk.num_joints, dtype=bool)
+    for j, p in enumerate(sk.parents):
+        if p >= 0 and j not in control:
+            kids[p] = True
+    out = {}
+    for j in range(sk.num_joints):
+        if j in control or kids[j]:
+            continue
+        site = sk.end_sites[j]
+        end = None if site is None else pos[j] + quat.rotate(world_rot[j], np.asarray(site, float))
+        out[j] = (pos[j], end)
+    return out
+
+
+def _tip_point(tip, axis) -> np.ndarray:
+    """The lower of a tip's joint position and End Site along ``axis``."""
+    joint, end = tip
+    return joint if end is None or joint[axis] <= end[axis] else end
+
+
+def _feet(sk, pos, tips, axes):
+    """(up axis, pelvis, (tip joint, tip joint)) of the best way up, or None.
+
+    Along each axis: the pair of tips whose higher one is lowest, among pairs
+    whose common ancestor has at least three joints (hip, knee, ankle) on each
+    chain down to them and stands above each by HANGING of that chain's length
+    (legs hang down; arms in a T-pose or a skeleton lying down do not). The
+    axis along which the chains hang straightest wins."""
+    # Distance from the root along the hierarchy, so a path's length is a difference.
+    along = np.zeros(sk.num_joints)
+    for j, p in enumerate(sk.parents):
+        if p >= 0:
+            along[j] = along[p] + np.linalg.norm(pos[j] - pos[p])
+    ancestors = {j: _ancestors(sk, j) for j in tips}
+    above = {j: set(a) for j, a in ancestors.items()}
+    best = None
+    for axis in axes:
+        point = {j: _tip_point(t, axis) for j, t in tips.items()}
+        height = {j: float(point[j][axis]) for j in tips}
+        reach = {j: along[j] + float(np.linalg.norm(point[j] - pos[j])) for j in tips}
+        order = sorted(tips, key=lambda j: (height[j], j))
+
+        def hang(top, tip):
+            length = reach[tip] - along[top]
+            return (pos[top, axis] - height[tip]) / length if length > 0 else 0.0
+
+        pair = None
+        for k, high in enumerate(order):
+            for low in order[:k]:
+                top = next((a for a in ancestors[high] if a in above[low]), None)
+                if top is None or min(ancestors[low].index(top), ancestors[high].index(top)) < 3:
+                    continue
+                if min(hang(top, low), hang(top, high)) >= HANGING:
+                    pair = (top, low, high)
+                    break
+            if pair is not None:
+                break
+        if pair is None:
+            continue
+        top, low, high = pair
+        score = 0.5 * (hang(top, low) + hang(top, high))
+        if best is None or score > best[0] + 1e-9:
+            best = (score, axis, top, (low, high))
+    return None if best is None else best[1:]
+
+
+def _legs(sk, pos, world_rot, tips, up_axis, pelvis, ends, joint_map) -> tuple:
+    """({side: Leg}, where the sides came from, [problems]): the legs on the
+    chains from ``pelvis`` down to the two found tip joints ``ends`` (or down
+    to the joint map's ankles), their parts where the map does not give them."""
+    if up_axis is None or pelvis is None:
+        return {}, None, []
+    chains, found, problems = {}, {}, []
+    for tip in ends:
+        chain = _chain_to(sk, pos, tips, up_axis, pelvis, tip)
+        if chain is None:
+            return {}, None, [f"the joint map's pelvis '{sk.names[pelvis]}' is not above '{sk.names[tip]}'"]
+        chains[tip] = chain
+        try:
+            found[tip] = _leg(sk, pos, tips, *chain, {})
+        except LookupError as e:
+            problems.append(f"{e}; {MAP_HINT}")
+    sides, sides_from = _assign_sides(sk, pos, world_rot, found, up_axis) if len(found) == 2 else ({}, None)
+    legs = {}
+    for side in SIDES:
+        leg_map = {part: joint_map.get(f"{side}_{part}") for part in ("hip", "knee", "ankle", "toe")}
+        if leg_map["ankle"] is not None:
+            chain = _chain_to(sk, pos, tips, up_axis, pelvis, sk.index(leg_map["ankle"]))
+            if chain is None:
+                problems.append(f"the pelvis '{sk.names[pelvis]}' is not above the {side} ankle "
+                                f"'{leg_map['ankle']}' of the joint map")
+                continue
+            sides_from = "joint map"
+        elif side in sides:
+            chain = chains[sides[side]]
+            if not any(leg_map.values()):
+                legs[side] = found[sides[side]]
+                continue
+        else:
+            continue
+        try:
+            legs[side] = _leg(sk, pos, tips, *chain, leg_map)
+        except LookupError as e:
+            problems.append(f"the {side} leg: {e}; {MAP_HINT}")
+    if len(legs) == 1 and not problems:
+        problems.append(f"cannot find the {[s for s in SIDES if s not in legs][0]} leg; {MAP_HINT}")
+    return legs, sides_from, problems
+
+
+def _chain_to(sk, pos, tips, up_axis, pelvis, joint):
+    """(joints from ``pelvis`` down through ``joint`` to the lowest tip at or
+    below it, that tip's point), or None when ``pelvis`` is not above ``joint``."""
+    path = _path(sk, pelvis, joint)
+    if path is None:
+        return None
+    below = [j for j in tips if _is_below(sk, j, joint)]
+    if not below:
+        return path, pos[joint]
+    tip = min(below, key=lambda j: (_tip_point(tips[j], up_axis)[up_axis], j))
+    return path + _path(sk, joint, tip)[1:], _tip_point(tips[tip], up_axis)
+
+
+def _assign_sides(sk, pos, world_rot, legs, up_axis) -> tuple:
+    """({"left": key, "right": key}, "names" or "geometry") for two legs {key: Leg}."""
+    votes = {}
+    for key, leg in legs.items():
+        named = [side_of(sk.names[j]) for j in (leg.hip, *leg.thigh, leg.knee, *leg.shin, leg.ankle)]
+        left, right = named.count("left"), named.count("right")
+        votes[key] = None if left == right else ("left" if left > right else "right")
+    if sorted(filter(None, votes.values())) == ["left", "right"]:
+        return {side: key for key, side in votes.items()}, "names"
+    # Left is up x forward; forward is the feet's mean heel-to-toe direction on the floor.
+    up = np.eye(3)[up_axis]
+    front = {k: toe_point(sk, leg, world_rot, pos) for k, leg in legs.items()}
+    forward = sum(_unit(_flat(front[k] - pos[leg.ankle], up_axis)) for k, leg in legs.items() if front[k] is not None)
+    left = np.cross(up, _unit(forward))
+    a, b = legs
+    across = (pos[legs[a].hip] + pos[legs[a].knee] - pos[legs[b].hip] - pos[legs[b].knee]) @ left
+    return ({"left": a, "right": b} if across >= 0 else {"left": b, "right": a}), "geometry"
+
+
+def toe_point(sk, leg, world_rot, world_pos) -> np.ndarray | None:
+    """World point (3,) of a foot's front: the toe joint, else the ankle's End Site, else None.
+    world_rot (J, 4), world_pos (J, 3): one pose."""
+    if leg.toe is not None:
+        return world_pos[leg.toe]
+    site = sk.end_sites[leg.ankle]
+    return None if site is None else world_pos[leg.ankle] + quat.rotate(world_rot[leg.ankle], np.asarray(site, float))
+
+
+def _leg(sk, pos, tips, chain, tip, leg_map) -> Leg:
+    """The Leg on ``chain`` (joints from the pelvis down to the foot's tip joint,
+    pelvis first) ending at world point ``tip``; parts in ``leg_map`` are given.
+
+    Lengths along the chain, not the first frame's pose, place the ankle and
+    the knee, so a clip that starts mid-step or kneeling maps as one standing."""
+    top = chain[0]
+    get = {part: None if leg_map.get(part) is None else sk.index(leg_map[part]) for part in ("hip", "knee", "ankle", "toe")}
+    # Path length from the pelvis to each chain joint, and on to the tip.
+    along = np.cumsum([0.0] + [np.linalg.norm(pos[b] - pos[a]) for a, b in zip(chain[:-1], chain[1:])])
+    total = along[-1] + np.linalg.norm(tip - pos[chain[-1]])
+    # Joints still at the pelvis (zero offsets, CMU's LHipJoint) are not the hip.
+    moved = [k for k in range(1, len(chain)) if along[k] > 1e-4 * total]
+    if not moved:
+        raise LookupError(f"the chain down to '{sk.names[chain[-1]]}' has no length")
+    first = moved[0]
+
+    def lower(k, share):  # joint k is more than ``share`` of the way from the hip to the tip
+        return along[k] - along[first] > share * (total - along[first])
+
+    ankle = get["ankle"]
+    if ankle is None:
+        names = [sk.names[j] for j in chain]
+        named = [k for k in moved if _has(names[k], ANKLE_WORDS)] or \
+            [k for k in moved if _has(names[k], FOOT_WORDS) and not _has(names[k], TOE_WORDS)]
+        named = [k for k in named if lower(k, 0.5)]
+        # Unnamed: the first joint from which the rest of the chain (the foot) is
+        # short beside the leg above it: a foot is about a third of a leg.
+        foot = [k for k in moved if total - along[k] < FOOT_SHARE * (along[k] - along[first])]
+        ankle = chain[named[0] if named else foot[0] if foot else len(chain) - 1]
+    above = chain[:chain.index(ankle)] if ankle in chain else _ancestors(sk, ankle)[::-1]
+    if get["hip"] is not None:
+        hip = get["hip"]
+    else:
+        knee0 = get["knee"] if get["knee"] is not None else _middle(sk, pos, above, chain[first], ankle)
+        if knee0 is None:
+            raise LookupError(f"the leg above '{sk.names[ankle]}' has no knee: a leg needs hip, knee and ankle joints")
+        hip = _climb(sk, pos, knee0, stop=chain[first])
+    knee = get["knee"] if get["knee"] is not None else _middle(sk, pos, above, hip, ankle)
+    if knee is None or hip == knee:
+        raise LookupError(f"the leg above '{sk.names[ankle]}' has no knee between hip '{sk.names[hip]}' and ankle")
+    toe = get["toe"] if get["toe"] is not None else _toe(sk, pos, ankle, tips)
+    thigh, shin = _path(sk, hip, knee), _path(sk, knee, ankle)
+    if thigh is None or shin is None:
+        raise LookupError(f"hip '{sk.names[hip]}', knee '{sk.names[knee]}' and ankle '{sk.names[ankle]}' "
+                          f"are not one chain down the leg")
+    if toe is not None and sk.parents[toe] != ankle:
+        raise LookupError(f"the toe '{sk.names[toe]}' is not a child of the ankle '{sk.names[ankle]}'")
+    return Leg(int(hip), int(knee), int(ankle), None if toe is None else int(toe),
+               tuple(thigh[1:-1]), tuple(shin[1:-1]))
+
+
+def _middle(sk, pos, chain, top, bottom):
+    """The joint of ``chain`` strictly between ``top`` and ``bottom`` half way
+    along the path (a knee-named one within its middle half first), or None."""
+    if top is None or top not in chain:
+        path = _path(sk, top, bottom) if top is not None else None
+        if path is None:
+            return None
+    else:
+        path = chain[chain.index(top):] + [bottom]
+    inner = path[1:-1]
+    if not inner:
+        return None
+    steps = [np.linalg.norm(pos[b] - pos[a]) for a, b in zip(path[:-1], path[1:])]
+    along = np.cumsum([0.0] + steps)
+    fraction = along / max(along[-1], 1e-12)
+    named = [j for k, j in enumerate(inner, 1) if 0.25 <= fraction[k] <= 0.75 and _is_knee_name(sk.names[j])]
+    if named:
+        return named[0]
+    return inner[int(np.argmin([abs(fraction[k] - 0.5) for k in range(1, len(path) - 1)]))]
+
+
+def _climb(sk, pos, joint, stop, named: bool = False) -> int:
+    """The top of the straight bone ending at ``joint``: from its parent up over
+    joints on that bone's line (twist bones), never above ``stop``. With
+    ``named`` a joint is passed over only if its name says it is a twist bone
+    or the same part as the joint above it (arms: a T-posed collarbone is on
+    the arm's line too)."""
+    c = int(sk.parents[joint])
+    while c != stop and sk.parents[c] >= 0:
+        p = int(sk.parents[c])
+        if not _on_line(pos[c], pos[p], pos[joint]):
+            break
+        if named and not (_words(sk.names[c]) & TWIST_WORDS or _words(sk.names[c]) == _words(sk.names[p])):
+            break
+        c = p
+    return c
+
+
+def _on_line(x, a, b) -> bool:
+    """Whether point ``x`` lies on the segment a-b (within ON_LINE of its length)."""
+    d = b - a
+    length2 = float(d @ d)
+    if length2 <= 0:
+        return False
+    t = float((x - a) @ d) / length2
+    return -ON_LINE <= t <= 1 + ON_LINE and np.linalg.norm(x - (a + t * d)) <= ON_LINE * np.sqrt(length2)
+
+
+def _toe(sk, pos, ankle, tips):
+    """The ankle's child reaching farthest along the skeleton below it (toes, not
+    a heel; a toe-named child first), or None."""
+    def reach(c):
+        return max(_length_below(sk, pos, ankle, j) + (0.0 if t[1] is None else np.linalg.norm(t[1] - t[0]))
+                   for j, t in tips.items() if _is_below(sk, j, c))
+    kids = [c for c in sk.children(ankle) if any(_is_below(sk, j, c) for j in tips)]
+    named = [c for c in kids if _has(sk.names[c], TOE_WORDS)]
+    pool = named or kids
+    return max(pool, key=lambda c: (reach(c), -c)) if pool else None
+
+
+def _length_below(sk, pos, top, joint) -> float:
+    """Path length (file units, the first frame's positions) from ``top`` down to ``joint``."""
+    path = _path(sk, top, joint)
+    return float(sum(np.linalg.norm(pos[b] - pos[a]) for a, b in zip(path[:-1], path[1:])))
+
+
+def _flat(v, up_axis) -> np.ndarray:
+    out = np.array(v, dtype=float)
+    out[..., up_axis] = 0.0
+    return out
+
+
+def _unit(v) -> np.ndarray:
+    n = np.linalg.norm(v)
+    return v / n if n > 1e-12 else v
+
+
+# ---- units -----------------------------------------------------------------------------
+
+def parse_units(units) -> tuple | None:
+    """(name, metres per unit) of a --units value ("m", "dm", "cm", "mm", "in" or
+    metres per unit as a number), None for None; StepcliError (exit 2) otherwise."""
+    if units is None:
+        return None
+    if isinstance(units, str) and units in UNITS:
+        return units, UNITS[units]
+    try:
+        scale = float(units)
+    except (TypeError, ValueError):
+        raise StepcliError(f"--units must be one of {', '.join(UNITS)} or metres per unit, not '{units}'",
+                           2) from None
+    if not 0 < scale < float("inf"):
+        raise StepcliError("--units must be a positive number of metres per unit", 2)
+    return "custom", scale
+
+
+def _infer_units(leg_length, legs, sk) -> tuple:
+    """(unit name, metres per unit) from the leg length (file units); see the module notes."""
+    fits = [(abs(np.log(leg_length * s / TYPICAL_LEG_M)), name, s) for name, s in UNITS.items()
+            if HUMAN_LEG_M[0] <= leg_length * s <= HUMAN_LEG_M[1]]
+    if fits:
+        _, name, scale = min(fits)
+        return name, scale
+    scale = TYPICAL_LEG_M / leg_length
+    if INFERRED_UNIT_M[0] <= scale <= INFERRED_UNIT_M[1]:
+        return "unknown", scale
+    leg = legs["left"]
+    raise StepcliError(
+        f"cannot tell the unit: the legs ('{sk.names[leg.hip]}' to '{sk.names[leg.ankle]}') measure "
+        f"{leg_length:.4g} units, a human leg ({HUMAN_LEG_M[0]}-{HUMAN_LEG_M[1]} m) in no unit from mm to m; "
+        f"give --units ({', '.join(UNITS)} or metres per unit)")
+
+
+# ---- joint maps --------------------------------------------------------------------------
 
 def load_joint_map(path) -> dict:
-    """Read a joint-map JSON file: an object of part name to joint name."""
+    """Read a joint-map JSON file (docs/joint-map.md): an object of part to
+    joint name (or null); unknown parts are an error naming them and the file."""
     try:
         with open(path) as f:
             data = json.load(f)
     except (OSError, ValueError) as e:
         raise StepcliError(f"{path}: cannot read joint map: {e}") from None
-    if not isinstance(data, dict) or not all(isinstance(v, str) for v in data.values()):
-        raise StepcliError(f"{path}: a joint map is a JSON object of part -> joint name")
-    return data
+    if not isinstance(data, dict) or not all(v is None or isinstance(v, str) for v in data.values()):
+        raise StepcliError(f"{path}: a joint map is a JSON object of part -> joint name (or null)")
+    try:
+        return check_joint_map(data)
+    except StepcliError as e:
+        raise StepcliError(f"{path}: {e}") from None
 
 
-def _check_map_names(skeleton, joint_map):
-    unknown = sorted(v for v in joint_map.values() if v not in skeleton.names)
+def check_joint_map(joint_map: dict, skeleton=None) -> dict:
+    """The map without null entries; StepcliError naming unknown parts, or joints
+    ``skeleton`` (if given) lacks."""
+    unknown = sorted(k for k in joint_map if k not in JOINT_MAP_KEYS)
     if unknown:
-        raise StepcliError("joint map names joints the skeleton lacks: " + ", ".join(unknown))
+        raise StepcliError(f"unknown joint-map key(s) {', '.join(repr(k) for k in unknown)} "
+                           f"(keys: {', '.join(JOINT_MAP_KEYS)})")
+    out = {k: v for k, v in joint_map.items() if v is not None}
+    if skeleton is not None:
+        missing = sorted(v for v in out.values() if v not in skeleton.names)
+        if missing:
+            raise StepcliError("joint map names joints the skeleton lacks: " + ", ".join(repr(v) for v in missing))
+    return out
 
 
-def _index(skeleton, name):
-    return skeleton.index(name)
+def joint_map_of(sk, found: Survey) -> dict:
+    """The joint map (all JOINT_MAP_KEYS, null where not found) of a survey."""
+    name = lambda j: None if j is None else sk.names[j]  # noqa: E731
+    out = {"pelvis": name(found.pelvis)}
+    for side in SIDES:
+        leg, arm = found.legs.get(side), found.arms.get(side)
+        for part in ("hip", "knee", "ankle", "toe"):
+            out[f"{side}_{part}"] = name(getattr(leg, part)) if leg else None
+        for part in ("shoulder", "elbow", "wrist"):
+            out[f"{side}_{part}"] = name(getattr(arm, part)) if arm else None
+    out["head"] = name(found.head)
+    return {k: out[k] for k in JOINT_MAP_KEYS}
 
 
-def _find_leg(skeleton, side, joint_map) -> Leg:
-    key = f"{side}_ankle"
-    if key in joint_map:
-        ankle = _index(skeleton, joint_map[key])
-    else:
-        found = [
-            j for j, n in enumerate(skeleton.names)
-            if side_of(n) == side and set(tokens(n)) & ANKLE_WORDS and not set(tokens(n)) & TOE_WORDS
-        ]
-        found = [j for j in found if _depth(skeleton, j) >= 2]
-        if not found:
-            raise LookupError(f"the {side} ankle (a joint named like {side.title()}Foot or foot.{side[0].upper()})")
-        ankle = min(found, key=lambda j: _depth(skeleton, j))
-    knee = _index(skeleton, joint_map[f"{side}_knee"]) if f"{side}_knee" in joint_map else int(skeleton.parents[ankle])
-    hip = _index(skeleton, joint_map[f"{side}_hip"]) if f"{side}_hip" in joint_map else int(skeleton.parents[knee])
-    if knee < 0 or hip < 0:
-        raise LookupError(f"the {side} knee and hip above '{skeleton.names[ankle]}'")
-    if f"{side}_toe" in joint_map:
-        toe = _index(skeleton, joint_map[f"{side}_toe"])
-    else:
-        kids = skeleton.children(ankle)
-        toe = kids[0] if kids else None
-    return Leg(hip, knee, ankle, toe)
+# ---- arms, head, spine ---------------------------------------------------------------------
 
-
-def _named(skeleton, words, side=None) -> list:
+def _named(skeleton, words, side=None, control=frozenset()) -> list:
     """Joints whose name has one of ``words`` as a token, on ``side`` if given."""
     return [
         j for j, n in enumerate(skeleton.names)
-        if set(tokens(n)) & words and (side is None or side_of(n) == side)
+        if j not in control and set(tokens(n)) & words and (side is None or side_of(n) == side)
     ]
 
 
-def _find_arm(skeleton, side, joint_map) -> Arm | None:
-    """The arm on ``side``, found from the wrist (or, without hands, the elbow) upward."""
+def _find_arm(skeleton, side, joint_map, pos, control) -> Arm | None:
+    """The arm on ``side``, found from the wrist (or, without hands, the elbow) upward;
+    twist bones between the joints are passed over."""
     def get(part):
         key = f"{side}_{part}"
-        return _index(skeleton, joint_map[key]) if key in joint_map else None
+        return skeleton.index(joint_map[key]) if key in joint_map else None
 
     wrist, elbow = get("wrist"), get("elbow")
     if wrist is None and elbow is None:
-        wrists = [j for j in _named(skeleton, WRIST_WORDS, side) if _depth(skeleton, j) >= 3]
+        wrists = [j for j in _named(skeleton, WRIST_WORDS, side, control) if _depth(skeleton, j) >= 3]
         if wrists:
             wrist = min(wrists, key=lambda j: _depth(skeleton, j))
         else:
-            elbows = [j for j in _named(skeleton, ELBOW_WORDS, side) if skeleton.end_sites[j] is not None]
+            elbows = [j for j in _named(skeleton, ELBOW_WORDS, side, control) if skeleton.end_sites[j] is not None]
             elbows += [
                 j for j, n in enumerate(skeleton.names)
-                if {"lower", "arm"} <= set(tokens(n)) and side_of(n) == side and skeleton.end_sites[j] is not None
+                if j not in control and {"lower", "arm"} <= set(tokens(n)) and side_of(n) == side
+                and skeleton.end_sites[j] is not None
             ]
             if not elbows:
                 return None
             elbow = min(elbows, key=lambda j: _depth(skeleton, j))
     if elbow is None:
-        elbow = int(skeleton.parents[wrist])
+        if skeleton.parents[wrist] < 0:
+            return None
+        elbow = _climb(skeleton, pos, wrist, stop=-1, named=True)
     shoulder = get("shoulder")
     if shoulder is None:
-        shoulder = int(skeleton.parents[elbow]) if elbow >= 0 else -1
+        shoulder = _climb(skeleton, pos, elbow, stop=-1, named=True) if skeleton.parents[elbow] >= 0 else -1
     if elbow < 0 or shoulder < 0:
         return None
     return Arm(shoulder, elbow, wrist)
 
 
-def _find_head(skeleton, joint_map) -> int | None:
+def _find_head(skeleton, joint_map, control) -> int | None:
     if "head" in joint_map:
-        return _index(skeleton, joint_map["head"])
-    heads = [j for j in _named(skeleton, HEAD_WORDS) if side_of(skeleton.names[j]) is None]
+        return skeleton.index(joint_map["head"])
+    heads = [j for j in _named(skeleton, HEAD_WORDS, control=control) if side_of(skeleton.names[j]) is None]
     return min(heads, key=lambda j: _depth(skeleton, j)) if heads else None
 
 
@@ -261,11 +754,15 @@ def _spine(skeleton, pelvis, arms, head) -> tuple:
         top = int(skeleton.parents[head])
     else:
         return (pelvis,)
+    if top is None:
+        return (pelvis,)
     path = _ancestors(skeleton, top)
     if pelvis not in path:
         return (pelvis,)
     return tuple(reversed(path[: path.index(pelvis) + 1]))
 
+
+# ---- hierarchy helpers -----------------------------------------------------------------------
 
 def _depth(skeleton, j) -> int:
     d = 0
@@ -276,47 +773,27 @@ def _depth(skeleton, j) -> int:
 
 
 def _ancestors(skeleton, j) -> list:
+    """``j`` and its ancestors, ``j`` first."""
     out = []
     while j >= 0:
-        out.append(j)
+        out.append(int(j))
         j = int(skeleton.parents[j])
     return out
 
 
-def _common_ancestor(skeleton, a, b) -> int:
+def _path(skeleton, top, bottom) -> list | None:
+    """Joints from ``top`` down to ``bottom`` (both included), or None if ``top`` is not above it."""
+    up = _ancestors(skeleton, bottom)
+    return None if top not in up else up[: up.index(top) + 1][::-1]
+
+
+def _is_below(skeleton, j, top) -> bool:
+    return top in _ancestors(skeleton, j)
+
+
+def _common_ancestor(skeleton, a, b) -> int | None:
     up_a = _ancestors(skeleton, a)
-    for j in _ancestors(skeleton, b):
-        if j in up_a:
-            return j
-    raise StepcliError("the two legs do not hang from one joint")
-
-
-def _up_axis(motion, pelvis, legs, up) -> int:
-    if up is not None:
-        if up.lower() not in ("x", "y", "z"):
-            raise StepcliError(f"--up must be x, y or z, not '{up}'", 2)
-        return "xyz".index(up.lower())
-    _, pos = kinematics.forward(motion.skeleton.parents, motion.rotations[0], motion.translations[0])
-    down = np.mean([pos[leg.ankle] for leg in legs.values()], axis=0) - pos[pelvis]
-    axis = int(np.argmax(np.abs(down)))
-    return axis
-
-
-def _units(leg_length, units) -> tuple:
-    if units is not None:
-        if isinstance(units, str) and units in UNITS:
-            return units, UNITS[units]
-        try:
-            scale = float(units)
-        except (TypeError, ValueError):
-            raise StepcliError(f"--units must be one of {', '.join(UNITS)} or metres per unit, not '{units}'", 2) from None
-        if not scale > 0:
-            raise StepcliError("--units must be positive", 2)
-        return "custom", scale
-    for name, scale in UNITS.items():
-        if 0.45 <= leg_length * scale <= 1.2:
-            return name, scale
-    return "unknown", TYPICAL_LEG_M / leg_length
+    return next((j for j in _ancestors(skeleton, b) if j in up_a), None)
 
 
 def foot_heading(body, world_rot, world_pos, side, skeleton) -> np.ndarray:

@@ -28,7 +28,7 @@ MAX_LEG_FRACTION = 0.995  # longest allowed hip-ankle distance, as a fraction of
 
 def leg_lengths(translations, leg) -> float:
     """Thigh + shin length (file units) of a leg, from local translations (J, 3)."""
-    return float(np.linalg.norm(translations[leg.knee]) + np.linalg.norm(translations[leg.ankle]))
+    return float(leg.length(translations))
 
 
 def pose_with_offset(parents, rot, trans, offset, body, mover, targets, orientations, max_len,
@@ -60,8 +60,7 @@ def pose_with_offset(parents, rot, trans, offset, body, mover, targets, orientat
         reach = targets[side] - hip
         flat = np.linalg.norm(reach[:, list(body.ground_axes)], axis=-1)
         height = -reach[:, up]
-        limit = np.minimum(max_len[side], np.linalg.norm(trans[:, leg.knee], axis=-1)
-                           + np.linalg.norm(trans[:, leg.ankle], axis=-1))
+        limit = np.minimum(max_len[side], leg.length(trans))
         allowed = np.sqrt(np.maximum(limit**2 - flat**2, 0.0))
         lowering = np.maximum(lowering, height - allowed)
     lowering = np.maximum(lowering, 0.0)
@@ -79,8 +78,8 @@ def pose_with_offset(parents, rot, trans, offset, body, mover, targets, orientat
         )
         hip_parent = world_rot[:, parents[leg.hip]]
         rot[:, leg.hip] = quat.mul(quat.inv(hip_parent), hip_new)
-        rot[:, leg.knee] = quat.mul(quat.inv(hip_new), knee_new)
-        rot[:, leg.ankle] = quat.mul(quat.inv(knee_new), orientations[side])
+        rot[:, leg.knee] = quat.mul(quat.inv(ik.below(hip_new, rot, leg.thigh)), knee_new)
+        rot[:, leg.ankle] = quat.mul(quat.inv(ik.below(knee_new, rot, leg.shin)), orientations[side])
     world_rot, world_pos = kinematics.forward(parents, rot, trans)
     for side, leg in body.legs.items():
         reach_error = np.maximum(reach_error, np.linalg.norm(world_pos[:, leg.ankle] - targets[side], axis=-1))
