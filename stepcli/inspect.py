@@ -1,7 +1,11 @@
-"""What `stepcli inspect` reports about a clip: skeleton, body mapping, contacts, steps.
+"""What `stepcli inspect` reports about a clip: skeleton, the body parts found
+(or what could not be found), where the feet are, contacts, steps.
 
-:func:`inspect_motion` returns a plain dict (JSON-ready, keys in a fixed
-order); :func:`format_text` renders it for people.
+Any readable BVH or FBX gets a report, humanoid or not: the parts the search
+(:func:`stepcli.body.skeleton.survey`) could not find are listed as problems,
+and the sections that need them (contacts, steps) are null. :func:`inspect_motion`
+returns a plain dict (JSON-ready, keys in a fixed order); :func:`format_text`
+renders it for people.
 """
 
 import json
@@ -11,65 +15,87 @@ import numpy as np
 
 from . import io
 from .body import contacts as contacts_mod
-from .body import skeleton
+from .body import kinematics, skeleton
+from .body.skeleton import Body
+from .errors import StepcliError
+from .step import database
 
 TIMELINE_WIDTH = 100
 # Timeline characters by contact state: neither, left only, right only, both.
 STATE_CHARS = "-LRB"
+MAX_INDENT = 24  # hierarchy levels indented in the text; deeper ones show their depth instead
 
 
-def inspect_motion(motion, body) -> dict:
-    """Summary of ``motion`` with its parts found in ``body``, as a dict.
+def inspect_motion(motion, found) -> dict:
+    """Summary of ``motion`` with its parts as ``found`` (a
+    :class:`~stepcli.body.skeleton.Survey`, or a Body), as a dict.
 
-    Lengths are in file units (``*_m`` keys in metres), times in seconds,
-    frames counted from 0.
+    Lengths are in file units (``*_m`` keys in metres, null when the unit is
+    not known), times in seconds, frames counted from 0.
     """
+    if isinstance(found, Body):
+        found = _as_survey(found)
     sk = motion.skeleton
 
     def name(j):
         return None if j is None else sk.names[j]
 
-    contacts = contacts_mod.foot_contacts(motion, body)
-    steps = contacts_mod.find_steps(motion, body, contacts)
-    per_char, text = timeline(contacts)
+    scale = found.metres_per_unit
+    metres = (lambda v: None if scale is None or v is None else round(v * scale, 6))  # noqa: E731
+    body = _working_body(found)
     ft = motion.frame_time
-    return {
+    out = {
         "skeleton": {
             "joints": sk.num_joints,
             "channels": sum(len(c) for c in sk.channels),
             "end_sites": sum(e is not None for e in sk.end_sites),
+            "roots": int(np.sum(sk.parents < 0)),
             "signature": sk.signature(),
         },
         "frames": motion.num_frames,
         "fps": round(motion.fps, 6),
         "duration_s": round(motion.duration, 6),
-        "units": {"unit": body.unit, "metres_per_unit": round(body.metres_per_unit, 9)},
-        "up_axis": "xyz"[body.up_axis],
-        "leg_length": round(body.leg_length, 6),
-        "leg_length_m": round(body.leg_length * body.metres_per_unit, 6),
+        "units": {"unit": found.unit, "metres_per_unit": None if scale is None else round(scale, 9)},
+        "up_axis": None if found.up_axis is None else "xyz"[found.up_axis],
+        "floor_axes": None if found.up_axis is None else ",".join(a for a in "xyz" if a != "xyz"[found.up_axis]),
+        "leg_length": None if found.leg_length is None else round(found.leg_length, 6),
+        "leg_length_m": metres(found.leg_length),
+        "problems": list(found.problems),
         "body": {
-            "pelvis": name(body.pelvis),
+            "pelvis": name(found.pelvis),
             "legs": {
-                side: {"hip": name(leg.hip), "knee": name(leg.knee), "ankle": name(leg.ankle), "toe": name(leg.toe)}
-                for side, leg in body.legs.items()
+                side: {"hip": name(leg.hip), "knee": name(leg.knee), "ankle": name(leg.ankle), "toe": name(leg.toe),
+                       "twist": [name(j) for j in (*leg.thigh, *leg.shin)]}
+                for side, leg in found.legs.items()
             },
+            "sides_from": found.sides_from,
             "arms": {
                 side: {
                     "shoulder": name(arm.shoulder), "elbow": name(arm.elbow),
                     "wrist": name(arm.wrist) if arm.wrist is not None else f"{name(arm.elbow)} End Site",
                 }
-                for side, arm in body.arms.items()
+                for side, arm in found.arms.items()
             },
-            "spine": [name(j) for j in body.spine],
-            "head": name(body.head),
+            "spine": [name(j) for j in found.spine],
+            "head": name(found.head),
+            "control": [name(j) for j in found.control],
         },
-        "contacts": {
+        "feet": feet(motion, found),
+        "contacts": None,
+        "steps": None,
+        "hierarchy": hierarchy(sk, found),
+    }
+    if body is not None:
+        contacts = contacts_mod.foot_contacts(motion, body)
+        steps = contacts_mod.find_steps(motion, body, contacts)
+        per_char, text = timeline(contacts)
+        out["contacts"] = {
             "contact_fraction": {side: round(float(np.mean(c)), 6) for side, c in contacts.items()},
             "double_stance_fraction": round(float(np.mean(contacts_mod.double_stance(contacts))), 6),
             "timeline_frames_per_char": per_char,
             "timeline": text,
-        },
-        "steps": [
+        }
+        out["steps"] = [
             {
                 "side": s.side,
                 "lift_off": s.lift_off,
@@ -80,20 +106,109 @@ def inspect_motion(motion, body) -> dict:
                 "stance_before": list(s.stance_before),
                 "stance_after": list(s.stance_after),
                 "distance": round(s.distance, 6),
-                "distance_m": round(s.distance * body.metres_per_unit, 6),
+                "distance_m": metres(s.distance),
             }
             for s in steps
-        ],
-    }
+        ]
+    return out
+
+
+def _as_survey(body: Body):
+    return skeleton.Survey(body.pelvis, body.legs, body.up_axis, body.leg_length, body.unit, body.metres_per_unit,
+                           body.arms, body.spine, body.head, (), None, ())
+
+
+def _working_body(found) -> Body | None:
+    """A Body for contacts (which measure in leg lengths) once the legs are found, even if the unit is not."""
+    if found.pelvis is None or len(found.legs) < 2 or found.up_axis is None or not found.leg_length:
+        return None
+    return Body(found.pelvis, found.legs, found.up_axis, found.metres_per_unit or float("nan"),
+                found.unit or "not known", found.leg_length, found.arms, found.spine, found.head)
+
+
+def feet(motion, found) -> list:
+    """World positions (file units) of both ankles and toes at the first and the
+    last frame: [{"frame", "left_ankle", "left_toe", "right_ankle", "right_toe",
+    "left_from_right", "right_from_left"}, ...]; a toe is the toe joint, else the
+    ankle's End Site, else null. ``left_from_right`` is the left ankle in the
+    right foot's frame, (forward, left) metres, as ``--step`` takes it (null
+    without the unit or a foot direction)."""
+    if not found.legs:
+        return []
+    body = _working_body(found)
+    out = []
+    for frame in sorted({0, motion.num_frames - 1}):
+        rot, pos = kinematics.forward(motion.skeleton.parents, motion.rotations[frame], motion.translations[frame])
+        row = {"frame": frame}
+        for side in skeleton.SIDES:
+            leg = found.legs.get(side)
+            if leg is None:
+                continue
+            row[f"{side}_ankle"] = [round(float(v), 6) for v in pos[leg.ankle]]
+            toe = skeleton.toe_point(motion.skeleton, leg, rot, pos)
+            row[f"{side}_toe"] = None if toe is None else [round(float(v), 6) for v in toe]
+        for side, other in (("left", "right"), ("right", "left")):
+            usable = body is not None and found.metres_per_unit and row.get(f"{other}_toe") is not None
+            row[f"{side}_from_{other}"] = None if not usable else [round(float(v) * found.metres_per_unit, 6) for v in (
+                database.in_frame(database.support_frame(body, rot, pos, other, motion.skeleton),
+                                  pos[body.legs[side].ankle]))]
+        out.append(row)
+    return out
+
+
+def hierarchy(sk, found) -> list:
+    """[{"name", "parent", "depth", "part"}] in file order; ``part`` names what the
+    joint was found to be ("left ankle", "pelvis", "control" ...) or is null."""
+    parts = {}
+    if found.pelvis is not None:
+        parts[found.pelvis] = "pelvis"
+    for j in found.spine[1:]:
+        parts[j] = "spine"
+    if found.head is not None:
+        parts[found.head] = "head"
+    for side, leg in found.legs.items():
+        for part in ("hip", "knee", "ankle", "toe"):
+            j = getattr(leg, part)
+            if j is not None:
+                parts[j] = f"{side} {part}"
+        for j in (*leg.thigh, *leg.shin):
+            parts[j] = f"{side} leg twist"
+    for side, arm in found.arms.items():
+        for part in ("shoulder", "elbow", "wrist"):
+            j = getattr(arm, part)
+            if j is not None:
+                parts[j] = f"{side} {part}"
+    for j in found.control:
+        parts[j] = "control (set aside)"
+    depth = np.zeros(sk.num_joints, dtype=int)
+    for j, p in enumerate(sk.parents):
+        depth[j] = 0 if p < 0 else depth[p] + 1
+    return [{"name": n, "parent": None if p < 0 else sk.names[p], "depth": int(d), "part": parts.get(j)}
+            for j, (n, p, d) in enumerate(zip(sk.names, sk.parents, depth))]
 
 
 def inspect_file(path, joint_map=None, up=None, units=None) -> dict:
-    """Load the clip at ``path``, map its body (``joint_map`` a JSON file path,
-    ``up`` and ``units`` as in :func:`stepcli.body.skeleton.find_body`) and inspect it."""
+    """Load the clip at ``path``, search its body parts (``joint_map`` a JSON file
+    path, ``up`` and ``units`` as in :func:`stepcli.body.skeleton.find_body`) and inspect it."""
     motion = io.load(path)
+    return inspect_motion(motion, survey_file(motion, path, joint_map, up, units))
+
+
+def survey_file(motion, path, joint_map=None, up=None, units=None):
+    """The survey of a loaded clip; errors (a joint map naming joints it lacks) name ``path``."""
     mapping = skeleton.load_joint_map(joint_map) if joint_map else None
-    body = skeleton.find_body(motion, mapping, up=up, units=units)
-    return inspect_motion(motion, body)
+    try:
+        return skeleton.survey(motion, mapping, up=up, units=units)
+    except StepcliError as e:
+        raise e.naming(joint_map if "joint map" in str(e) else None).naming(path) from None
+
+
+def joint_map_template(path, joint_map=None, up=None, units=None) -> str:
+    """A joint-map JSON (docs/joint-map.md) with every part found in the clip at
+    ``path``, null where none was found."""
+    motion = io.load(path)
+    found = survey_file(motion, path, joint_map, up, units)
+    return json.dumps(skeleton.joint_map_of(motion.skeleton, found), indent=2) + "\n"
 
 
 def timeline(contacts: dict, width: int = TIMELINE_WIDTH) -> tuple:
@@ -114,32 +229,98 @@ def to_json(result: dict) -> str:
     return json.dumps(result, indent=2) + "\n"
 
 
+def _shown(name) -> str:
+    """A joint name safe to print: control characters escaped."""
+    return "".join(c if c.isprintable() else f"\\x{ord(c):02x}" for c in str(name))
+
+
 def format_text(result: dict) -> str:
-    """The report for people, a few lines, newline-terminated."""
-    sk, b, c, u = result["skeleton"], result["body"], result["contacts"], result["units"]
+    """The report for people, newline-terminated."""
+    sk, b, u = result["skeleton"], result["body"], result["units"]
+    scale = u["metres_per_unit"]
     lines = [
-        f"skeleton   {sk['joints']} joints, {sk['channels']} channels, {sk['end_sites']} end sites (signature {sk['signature']})",
+        f"skeleton   {sk['joints']} joints, {sk['channels']} channels, {sk['end_sites']} end sites, "
+        f"{sk['roots']} root{'s' if sk['roots'] != 1 else ''} (signature {sk['signature']})",
         f"timing     {result['frames']} frames at {result['fps']:.3f} fps, {result['duration_s']:.3f} s",
-        f"units      {u['unit']} ({u['metres_per_unit']:g} m per unit), up axis {result['up_axis']}, "
-        f"leg length {result['leg_length']:.4g} ({result['leg_length_m']:.3f} m)",
-        f"pelvis     {b['pelvis']}",
     ]
-    for side, leg in b["legs"].items():
-        lines.append(f"{side + ' leg':<10} {leg['hip']} > {leg['knee']} > {leg['ankle']} > {leg['toe'] or '(no toe)'}")
+    if u["unit"] is None:
+        lines.append("units      not known (give --units)")
+    else:
+        how = {"unknown": ", inferred from a typical 0.85 m leg: give --units if wrong", "custom": ", as given"}
+        lines.append(f"units      {u['unit']} ({scale:g} m per unit{how.get(u['unit'], '')}), "
+                     f"leg length {result['leg_length']:.4g} units ({result['leg_length_m']:.3f} m)")
+    if result["up_axis"] is not None:
+        lines.append(f"up axis    {result['up_axis']} (floor axes {result['floor_axes'].upper()}: "
+                     f"give --foot as {result['floor_axes'].upper()})")
+    lines.append(f"pelvis     {_shown(b['pelvis']) if b['pelvis'] else 'not found'}")
+    for side in ("left", "right"):
+        leg = b["legs"].get(side)
+        if leg is None:
+            lines.append(f"{side + ' leg':<10} not found")
+            continue
+        twist = f" (twist bones: {', '.join(map(_shown, leg['twist']))})" if leg["twist"] else ""
+        lines.append(f"{side + ' leg':<10} {_shown(leg['hip'])} > {_shown(leg['knee'])} > {_shown(leg['ankle'])} > "
+                     f"{_shown(leg['toe']) if leg['toe'] else '(no toe)'}{twist}")
+    if b["sides_from"]:
+        lines.append(f"sides      from {b['sides_from']}")
     for side, arm in b["arms"].items():
-        lines.append(f"{side + ' arm':<10} {arm['shoulder']} > {arm['elbow']} > {arm['wrist']}")
-    lines.append(f"spine      {' > '.join(b['spine'])}; head {b['head'] or '(none)'}")
-    frac = c["contact_fraction"]
-    lines.append(
-        f"contacts   left {frac['left']:.0%}, right {frac['right']:.0%}, both {c['double_stance_fraction']:.0%} of frames"
-    )
-    lines.append(f"timeline   1 char = {c['timeline_frames_per_char']} frames (L left, R right, B both, - none)")
-    lines.append(f"  {c['timeline']}")
-    steps = result["steps"]
-    lines.append(f"steps      {len(steps)} ({sum(s['from_rest'] for s in steps)} from rest)")
-    for s in steps:
-        lines.append(
-            f"  {s['side']:<5} lift-off {s['lift_off']:>6} ({s['lift_off_s']:8.3f} s)  landing {s['landing']:>6} "
-            f"({s['landing_s']:8.3f} s)  {s['distance_m']:.3f} m{'  from rest' if s['from_rest'] else ''}"
-        )
+        lines.append(f"{side + ' arm':<10} {_shown(arm['shoulder'])} > {_shown(arm['elbow'])} > {_shown(arm['wrist'])}")
+    if not b["arms"]:
+        lines.append("arms       not found (their mass counts with the chest)")
+    lines.append(f"spine      {' > '.join(map(_shown, b['spine'])) or 'not found'}; head {_shown(b['head']) if b['head'] else '(none)'}")
+    if b["control"]:
+        shown = ", ".join(map(_shown, b["control"][:6])) + (" ..." if len(b["control"]) > 6 else "")
+        lines.append(f"control    {len(b['control'])} control-rig joints set aside: {shown}")
+    for problem in result["problems"]:
+        lines.append(f"not found  {problem}")
+    lines += _feet_lines(result)
+    c = result["contacts"]
+    if c is None:
+        lines.append("contacts   (need the legs)")
+    else:
+        frac = c["contact_fraction"]
+        lines.append(f"contacts   left {frac['left']:.0%}, right {frac['right']:.0%}, both "
+                     f"{c['double_stance_fraction']:.0%} of frames")
+        lines.append(f"timeline   1 char = {c['timeline_frames_per_char']} frames (L left, R right, B both, - none)")
+        lines.append(f"  {c['timeline']}")
+        steps = result["steps"]
+        lines.append(f"steps      {len(steps)} ({sum(s['from_rest'] for s in steps)} from rest)")
+        for s in steps:
+            length = f"{s['distance_m']:.3f} m" if s["distance_m"] is not None else f"{s['distance']:.4g} units"
+            lines.append(
+                f"  {s['side']:<5} lift-off {s['lift_off']:>6} ({s['lift_off_s']:8.3f} s)  landing {s['landing']:>6} "
+                f"({s['landing_s']:8.3f} s)  {length}{'  from rest' if s['from_rest'] else ''}"
+            )
+    lines.append("hierarchy")
+    for row in result["hierarchy"]:
+        d = row["depth"]
+        indent = "  " * min(d, MAX_INDENT) + (f"[depth {d}] " if d > MAX_INDENT else "")
+        lines.append(f"  {indent}{_shown(row['name'])}" + (f"  [{row['part']}]" if row["part"] else ""))
     return "\n".join(lines) + "\n"
+
+
+def _feet_lines(result) -> list:
+    """Ankles and toes at the first and last frame: floor point (the --foot form), height, metres."""
+    if not result["feet"]:
+        return []
+    up = "xyz".index(result["up_axis"])
+    floor = [a for a in range(3) if a != up]
+    scale = result["units"]["metres_per_unit"]
+    lines = [f"feet       floor {result['floor_axes'].upper()} and height, file units"
+             + (" (metres)" if scale and scale != 1.0 else "")]
+    for row in result["feet"]:
+        for key in ("left_ankle", "left_toe", "right_ankle", "right_toe"):
+            p = row.get(key)
+            if p is None:
+                continue
+            point = ",".join(f"{p[a]:.4g}" for a in floor)
+            text = f"  frame {row['frame']:<6} {key.replace('_', ' '):<12} {point:>20}  height {p[up]:.4g}"
+            if scale and scale != 1.0:
+                text += f"  ({','.join(f'{p[a] * scale:.3f}' for a in floor)} m, height {p[up] * scale:.3f} m)"
+            lines.append(text)
+        for side, other in (("left", "right"), ("right", "left")):
+            where = row.get(f"{side}_from_{other}")
+            if where is not None:
+                lines.append(f"  frame {row['frame']:<6} {side} ankle from the {other} foot: {where[0]:.3f},{where[1]:.3f} m "
+                             f"(FORWARD,LEFT, as --step)")
+    return lines
