@@ -2,6 +2,7 @@
 tests can call directly on in-memory Motions or on files."""
 
 import os
+import re
 
 import numpy as np
 
@@ -9,16 +10,23 @@ from . import io, multistep, report
 from .body import contacts, kinematics
 from .concat import concatenate
 from .body.skeleton import find_body, load_joint_map
-from .errors import UsageError
+from .errors import StepcliError, UsageError
 from .step import database, params
 from .step import transition as step_transition
 
+BUNDLED = "bundled"  # how reports name the bundled step database
 
-def body_of(motion, joint_map=None, up=None, units=None):
-    """The :class:`~stepcli.body.skeleton.Body` of a motion (``joint_map`` a dict or a JSON path)."""
-    if isinstance(joint_map, str):
-        joint_map = load_joint_map(joint_map)
-    return find_body(motion, joint_map=joint_map, up=up, units=units)
+
+def body_of(motion, joint_map=None, up=None, units=None, source=None):
+    """The :class:`~stepcli.body.skeleton.Body` of a motion (``joint_map`` a dict or a JSON path);
+    errors name ``source`` (the clip's path) when given."""
+    map_path = joint_map if isinstance(joint_map, (str, os.PathLike)) else None
+    if map_path is not None:
+        joint_map = load_joint_map(map_path)
+    try:
+        return find_body(motion, joint_map=joint_map, up=up, units=units)
+    except StepcliError as e:
+        raise e.naming(map_path if "joint map" in str(e) else None).naming(source) from None
 
 
 def load_database(db):
@@ -56,7 +64,7 @@ def stance_warnings(motion, body, frame: int, label: str) -> list:
     return out
 
 
-def transition(a, b, *, from_frame=None, to_frame=None, target=None, duration=None,
+def transition(a, b, *, from_frame=None, to_frame=None, target=None, step=None, duration=None,
                stepping_foot="auto", method="step", model="fitted", foot_width=None,
                timings=None, body=None, include_timing=False, inputs=None, concat=False, db=None,
                facing=None, max_steps=multistep.plan.MAX_STEPS) -> tuple:
@@ -64,6 +72,8 @@ def transition(a, b, *, from_frame=None, to_frame=None, target=None, duration=No
 
     target: (x, z) floor point for the stepping ankle in A's world and units (the
     floor's two axes for other up axes), or None for where B puts it.
+    step: instead of ``target``, (forward, left) metres: where the stepping ankle
+    lands in the support foot's frame at A's frame I (:func:`target_of_step`).
     db: a step database (a folder path or a loaded Database) to take the
     nearest example from; None for the example-free mode.
     concat: return A's frames before I, the transition and B's frames after J
@@ -76,19 +86,30 @@ def transition(a, b, *, from_frame=None, to_frame=None, target=None, duration=No
     if stepping_foot not in ("auto", "left", "right"):
         raise UsageError(f"--stepping-foot must be left, right or auto, not '{stepping_foot}'")
     body = body_of(a) if body is None else body
+    if step is not None:
+        if target is not None:
+            raise UsageError("give the stepping foot's target as --foot or as --step, not both")
+        target, stepping_foot = target_of_step(a, body, step, stepping_foot, from_frame)
     chosen_model = params.model(model).with_foot_width(foot_width)
+    db = load_database(db)
     request = step_transition.Request(
         from_frame=from_frame, to_frame=to_frame,
         target=None if target is None else tuple(float(v) for v in target),
         duration=duration, stepping_foot=stepping_foot, method=method, model=chosen_model,
         timings=None if timings is None else tuple(timings),
-        database=load_database(db),
+        database=db,
     )
     # Beyond one step (stepcli/multistep.py): a far target or a facing plans a footprint sequence.
     if multistep.needs_plan(a, body, request, facing):
-        return multistep.transition_far(a, b, body, request, facing=facing, max_steps=max_steps,
-                                        inputs=inputs, include_timing=include_timing, concat=concat)
-    motion, result = step_transition.transition(a, b, body, request)
+        motion, rep = _in_metres(body, request.target is not None, lambda: multistep.transition_far(
+            a, b, body, request, facing=facing, max_steps=max_steps, inputs=inputs,
+            include_timing=include_timing, concat=concat))
+        for section in rep["steps"]:
+            describe_example(section["chosen"], db)
+        rep["warnings"] += [label + n.text for label, n in report.labelled_notes(rep, duration is not None)]
+        return motion, rep
+    motion, result = _in_metres(body, request.target is not None,
+                                lambda: step_transition.transition(a, b, body, request))
     warnings = stance_warnings(a, body, result["frames"]["a"], "A") + \
         stance_warnings(b, body, result["frames"]["b"], "B")
     result["warnings"] = warnings
@@ -99,6 +120,8 @@ def transition(a, b, *, from_frame=None, to_frame=None, target=None, duration=No
         )
     result["model_parameters"] = chosen_model.as_dict() if method == "step" else None
     rep = report.build(result, body, inputs or {}, include_timing=include_timing)
+    describe_example(rep["chosen"], db)
+    rep["warnings"] += [label + n.text for label, n in report.labelled_notes(rep, duration is not None)]
     if concat:
         frame_i, frame_j = result["frames"]["a"], result["frames"]["b"]
         motion = concatenate(a, frame_i, motion, result["placed_b"], frame_j)
@@ -117,16 +140,117 @@ def transition_files(a_path, b_path, output, report_path=None, *, joint_map=None
     check_writes({"A": a_path, "B": b_path, "--joint-map": joint_map}, {"-o": output, "--report": report_path})
     a = io.load(a_path)
     b = io.load(b_path)
-    body = body_of(a, joint_map, up, units)
-    motion, rep = transition(a, b, body=body, inputs=recorded_inputs(a_path, b_path, options), **options)
+    body = body_of(a, joint_map, up, units, source=a_path)
+    try:
+        motion, rep = transition(a, b, body=body, inputs=recorded_inputs(a_path, b_path, options), **options)
+    except StepcliError as e:
+        named = str(a_path) in str(e) or str(b_path) in str(e)
+        raise e.naming(None if named else f"{a_path} -> {b_path}") from None
     save_transition(motion, rep, output, report_path, body)
     return rep
 
 
 def recorded_inputs(a_path, b_path, options: dict) -> dict:
-    """The report's ``inputs``: the clips' paths as given and the options (not --timings)."""
-    return {"a": str(a_path), "b": str(b_path),
-            **{k: _jsonable(v) for k, v in options.items() if k != "include_timing"}}
+    """The report's ``inputs``: the clips' paths as given and the options (not --timings);
+    the bundled step database is named ``"bundled"``, not by where the package lies."""
+    out = {"a": str(a_path), "b": str(b_path),
+           **{k: _jsonable(v) for k, v in options.items() if k != "include_timing"}}
+    if out.get("db") is not None and default_database() is not None and _same_file(out["db"], default_database()):
+        out["db"] = BUNDLED
+    return out
+
+
+def target_of_step(a, body, step, stepping_foot: str, from_frame=None) -> tuple:
+    """(floor target (2,) in A's world and units, stepping foot) of ``--step FORWARD,LEFT``.
+
+    step: (forward, left) metres, where the stepping ankle lands relative to the
+    support ankle at A's frame I, along the support foot's facing frame
+    (:func:`stepcli.step.database.support_frame`: forward = ankle to toe on the
+    floor, left = up x forward). With ``stepping_foot`` "auto" the sign of
+    ``left`` picks the foot: a target to the left of the support foot is the left foot's.
+    """
+    forward_m, left_m = (float(v) for v in step)
+    if stepping_foot == "auto":
+        if left_m == 0.0:
+            raise UsageError(f"--step {forward_m:g},0 lands straight ahead of the support foot, so either foot "
+                             f"could take it: give --stepping-foot left or right")
+        stepping_foot = "left" if left_m > 0 else "right"
+    support = "right" if stepping_foot == "left" else "left"
+    frame = step_transition.check_frame(a, from_frame, a.num_frames - 1, "--from-frame", "A")
+    wrot, wpos = kinematics.forward(a.skeleton.parents, a.rotations[frame], a.translations[frame])
+    origin, forward, left = database.support_frame(body, wrot, wpos, support, a.skeleton)
+    point = origin + (forward_m * forward + left_m * left) / body.metres_per_unit
+    return tuple(float(v) for v in body.ground(point)), stepping_foot
+
+
+# Lengths in pipeline messages: "2300 in units", "200 units", "at most 9.781 and", "at most 45.2 (".
+_FILE_UNITS = re.compile(r"(?<![\w.])(\d[\d.]*(?:e[+-]?\d+)?)(?: (?:m|dm|cm|mm|in|custom|unknown))? units\b"
+                         r"|(?<=at most )(\d[\d.]*(?:e[+-]?\d+)?)(?= and | \()")
+
+
+def _in_metres(body, targeted: bool, work):
+    """Run ``work()``; a pipeline error giving lengths in file units gets them in metres too
+    (the pipeline measures in file units), and, for a ``targeted`` request on a
+    non-Y-up clip, names its floor axes."""
+    try:
+        return work()
+    except StepcliError as e:
+        text = _FILE_UNITS.sub(lambda m: body.length_text(float(m.group(1) or m.group(2))), str(e))
+        if body.up_axis != 1 and targeted:
+            text += f" (the floor axes of this {'XYZ'[body.up_axis]}-up clip are {body.floor_names}: --foot {body.floor_names})"
+        if text == str(e):
+            raise
+        raise e.reworded(text) from None
+
+
+def describe_example(chosen: dict, db) -> None:
+    """Make a report's ``chosen.example`` say where the example is and under which
+    licence, in paths a user can use: ``clip`` inside the ``database`` (as the
+    user named it, or "bundled"), ``source`` the capture's folder and file name
+    (not the path the database was built from), ``licence`` {name, restricted}."""
+    info = chosen.get("example")
+    if not info or db is None:
+        return
+    try:
+        example = database.find(db, info["name"])
+    except StepcliError:
+        return
+    bundled = default_database() is not None and _same_file(db.path, default_database())
+    info["database"] = BUNDLED if bundled else db.path
+    info["clip"] = example.file
+    info["source"] = "/".join(example.source.replace("\\", "/").split("/")[-2:])
+    info["licence"] = licence_of(db, example)
+
+
+# "LICENSE: CC BY-NC 4.0 for both datasets (per README)." -> "CC BY-NC 4.0"
+LICENCE_LINE = re.compile(r"LICEN[CS]E:\s*(.*?)\s*(?:\(|\. |\.$|,|;| for |$)", re.MULTILINE)
+RESTRICTED = re.compile(r"\bNC\b|\bND\b|non-?commercial|no ?derivatives", re.IGNORECASE)
+
+
+def licence_of(db, example) -> dict | None:
+    """{"name", "restricted", "file"} of the licence file the database keeps for the
+    example's source folder (``<FOLDER>_*LICENSE*``, see docs/database.md), or None.
+    ``restricted``: non-commercial or no-derivatives terms (CC BY-NC, ND)."""
+    folder = os.path.basename(os.path.dirname(example.source.replace("\\", "/"))).upper()
+    for name in db.licences:
+        if not name.startswith(folder + "_"):
+            continue
+        key = (os.path.abspath(db.path), name)
+        if key not in _LICENCES:
+            try:
+                with open(os.path.join(db.path, name), encoding="utf-8", errors="replace") as f:
+                    text = f.read(20_000)
+            except OSError:
+                continue
+            match = LICENCE_LINE.search(text)
+            terms = match.group(1).strip() if match else ""
+            _LICENCES[key] = {"name": terms or f"see {name}", "restricted": bool(RESTRICTED.search(terms or text)),
+                              "file": name}
+        return _LICENCES[key]
+    return None
+
+
+_LICENCES = {}
 
 
 def save_transition(motion, rep: dict, output, report_path, body) -> None:
@@ -138,9 +262,12 @@ def save_transition(motion, rep: dict, output, report_path, body) -> None:
 
 def check_writes(inputs: dict, outputs: dict) -> None:
     """UsageError (before any work) when a file to be written is one of the
-    inputs, or two outputs are one file. inputs / outputs: {option: path or
+    inputs, or two outputs are one file; StepcliError (exit 1) when an output's
+    folder is missing or not writable. inputs / outputs: {option: path or
     None}; ``-`` (standard output) is no file."""
     written = [(option, path) for option, path in outputs.items() if path is not None and str(path) != "-"]
+    for option, path in written:
+        check_folder(option, path)
     for option, path in written:
         for source in inputs.values():
             if source is not None and _same_file(path, source):
@@ -153,8 +280,21 @@ def check_writes(inputs: dict, outputs: dict) -> None:
         seen[key] = (option, path)
 
 
+def check_folder(option, path) -> None:
+    """StepcliError (exit 1) naming ``path`` when it is a folder, or its folder is missing or not writable."""
+    folder = os.path.dirname(os.path.abspath(path))
+    if os.path.isdir(path):
+        raise StepcliError(f"{option} {path}: is a folder, not a file")
+    if not os.path.isdir(folder):
+        raise StepcliError(f"{option} {path}: the folder {os.path.dirname(str(path)) or folder} does not exist")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise StepcliError(f"{option} {path}: cannot write in the folder {os.path.dirname(str(path)) or folder} "
+                           f"(permission denied)")
+
+
 def one_line_summary(rep: dict) -> str:
-    """A human summary of a transition report: frames, the step, the headline errors in mm."""
+    """A human summary of a transition report: frames, the step, the headline errors in mm,
+    then what they do not show (a lowered pelvis, no step, the example's origin: :func:`stepcli.report.notes`)."""
     chosen, mm = rep["chosen"], rep["summary_mm"]
     frames = rep["concat"]["total_frames"] if "concat" in rep else chosen["frames"]["count"]
     metres = np.linalg.norm(np.subtract(chosen["target"], chosen["start_foot"])) * rep["units"]["metres_per_unit"]
@@ -164,7 +304,8 @@ def one_line_summary(rep: dict) -> str:
             f"support slide {mm['support_foot_slide']:.2f} mm, final foot error {mm['final_foot_error']:.2f} mm")
     if mm["max_com_error"] is not None:
         text += f", max COM error {mm['max_com_error']:.2f} mm"
-    return text
+    given = rep["inputs"].get("duration") is not None
+    return text + "".join(f"; {label}{n.short}" for label, n in report.labelled_notes(rep, given))
 
 
 def _jsonable(v):

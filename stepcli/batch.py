@@ -73,10 +73,11 @@ def _number(value, name):
 
 
 def _floor_point(value, name):
-    """``"x,z"`` (as ``--foot``) or a JSON pair [x, z]."""
+    """``"x,z"`` (as ``--foot``; ``"forward,left"`` as ``--step``) or a JSON pair [x, z]."""
     parts = value.split(",") if isinstance(value, str) else value
     if not isinstance(parts, list | tuple) or len(parts) != 2:
-        raise ValueError(f"{name} must be two numbers 'X,Z', not {json.dumps(value)}")
+        form = "FORWARD,LEFT" if name == "step" else "X,Z"
+        raise ValueError(f"{name} must be two numbers '{form}', not {json.dumps(value)}")
     return tuple(_number(p, name) for p in parts)
 
 
@@ -104,7 +105,7 @@ FIELDS = {
     "a": (_text, None), "b": (_text, None), "output": (_text, None), "report": (_text, None),
     "joint_map": (_text, None), "up": (_choice("x", "y", "z"), None), "units": (_text, None),
     "from_frame": (_integer, "from_frame"), "to_frame": (_integer, "to_frame"),
-    "foot": (_floor_point, "target"), "duration": (_number, "duration"),
+    "foot": (_floor_point, "target"), "step": (_floor_point, "step"), "duration": (_number, "duration"),
     "stepping_foot": (_choice("auto", "left", "right"), "stepping_foot"),
     "method": (_choice("step", "blend"), "method"), "model": (_choice("fitted", "paper"), "model"),
     "foot_width": (_number, "foot_width"), "concat": (_flag, "concat"),
@@ -113,7 +114,7 @@ FIELDS = {
 }
 # The api.transition keywords `stepcli transition` passes, in its order, with
 # the api's defaults (which are the command line's).
-OPTION_ORDER = ("from_frame", "to_frame", "target", "duration", "stepping_foot", "method", "model",
+OPTION_ORDER = ("from_frame", "to_frame", "target", "step", "duration", "stepping_foot", "method", "model",
                 "foot_width", "concat", "db", "facing", "max_steps")
 OPTION_DEFAULTS = {name: inspect.signature(api.transition).parameters[name].default for name in OPTION_ORDER}
 

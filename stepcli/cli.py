@@ -8,18 +8,37 @@ an impossible request on these clips, a diff over tolerance), 2 bad usage,
 
 import os
 import signal
+import sys
 import threading
 
 import click
-
 import numpy as np
+from tqdm import tqdm
 
-from . import __version__, api, batch, dbstats, diff, plot
+from . import __version__, api, batch, dbstats, diff, plot, report
 from . import inspect as inspect_mod
 from . import convert as convert_mod
 from . import io as clip_io
+from .body.skeleton import load_joint_map
 from .errors import StepcliError
 from .step import database
+
+
+def quiet_option(command):
+    """Every subcommand's ``--quiet``: nothing on stderr but errors."""
+    return click.option("-q", "--quiet", is_flag=True,
+                        help="Print nothing on stderr but errors (no progress, warnings or summary line).")(command)
+
+
+def _say(quiet: bool, text: str) -> None:
+    if not quiet:
+        click.echo(text, err=True)
+
+
+# Input files: a missing one is bad usage (exit 2) in every command, named by click.
+CLIP = click.Path(dir_okay=False, exists=True)
+FLOOR_HELP = ("the floor's two axes in A's world and units: X,Z on a Y-up clip, X,Y on a Z-up one "
+              "(stepcli inspect says which)")
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
@@ -29,25 +48,29 @@ def cli():
 
 
 @cli.command("diff")
-@click.argument("a", type=click.Path(dir_okay=False))
-@click.argument("b", type=click.Path(dir_okay=False))
+@click.argument("a", type=CLIP)
+@click.argument("b", type=CLIP)
 @click.option("--tol-pos", type=click.FloatRange(min=0.0), default=diff.DEFAULT_TOL_POS, show_default=True,
               help="Largest allowed world joint-position difference, file units.")
 @click.option("--tol-rot", type=click.FloatRange(min=0.0), default=diff.DEFAULT_TOL_ROT, show_default=True,
               help="Largest allowed local joint-rotation difference, degrees.")
 @click.option("--json", "as_json", is_flag=True, help="Print the full result as JSON (for CI).")
+@click.option("-q", "--quiet", is_flag=True, help="Print nothing: the exit code alone says whether the clips match.")
 @click.pass_context
-def diff_command(ctx, a, b, tol_pos, tol_rot, as_json):
+def diff_command(ctx, a, b, tol_pos, tol_rot, as_json, quiet):
     """Compare clips A and B of one skeleton: exit 0 if they match within tolerance, 1 if not, 2 if unreadable."""
     result = diff.compare_files(a, b, tol_pos, tol_rot)
-    click.echo(diff.to_json(result) if as_json else diff.format_text(result), nl=False)
+    if not quiet:
+        click.echo(diff.to_json(result) if as_json else diff.format_text(result), nl=False)
     ctx.exit(0 if result["ok"] else 1)
 
 
 class FloorPoint(click.ParamType):
-    """``X,Z``: a floor point (negative values work: ``--foot=-28.7,33`` or ``--foot -28.7,33``)."""
+    """Two numbers ``A,B``: a floor point or a step (negative values work:
+    ``--foot=-28.7,33`` or ``--foot -28.7,33``)."""
 
-    name = "X,Z"
+    def __init__(self, name="X,Z", meaning=FLOOR_HELP):
+        self.name, self.meaning = name, meaning
 
     def convert(self, value, param, ctx):
         if isinstance(value, tuple):
@@ -55,21 +78,28 @@ class FloorPoint(click.ParamType):
         try:
             x, z = (float(v) for v in str(value).split(","))
         except ValueError:
-            self.fail(f"expected two numbers 'X,Z', got '{value}'", param, ctx)
+            self.fail(f"expected two numbers {self.name} ({self.meaning}), got '{value}'", param, ctx)
         if not all(np.isfinite([x, z])):
             self.fail(f"'{value}' is not a finite point", param, ctx)
         return (x, z)
 
 
 @cli.command("transition")
-@click.argument("a", type=click.Path(dir_okay=False))
-@click.argument("b", type=click.Path(dir_okay=False))
+@click.argument("a", type=CLIP)
+@click.argument("b", type=CLIP)
 @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
               help="Output clip (.bvh, .fbx, or - for BVH on stdout).")
 @click.option("--report", "report_path", type=click.Path(dir_okay=False), help="Write the JSON report here.")
-@click.option("--foot", type=FloorPoint(), help="Stepping ankle target X,Z on the floor, A's world and units.")
-@click.option("--duration", type=float, help="Transition length in seconds [default: 0.8].")
-@click.option("--stepping-foot", type=click.Choice(["auto", "left", "right"]), default="auto", show_default=True)
+@click.option("--foot", type=FloorPoint(), help=f"Where the stepping ankle lands: a point in {FLOOR_HELP}.")
+@click.option("--step", type=FloorPoint("FORWARD,LEFT", "metres"),
+              help="Where the stepping ankle lands, in metres from the support ankle along the support foot "
+                   "(FORWARD heel to toe, LEFT to its left): 0.3,-0.2 puts the right foot 30 cm ahead of the "
+                   "left and 20 cm to its right. With --stepping-foot auto the sign of LEFT picks the foot.")
+@click.option("--duration", type=float,
+              help="Transition length in seconds [default: the chosen step example's; 0.8 without one, "
+                   "as with --no-db].")
+@click.option("--stepping-foot", type=click.Choice(["auto", "left", "right"]), default="auto", show_default=True,
+              help="The foot that steps; auto: the one that has to move most (with --step, the sign of LEFT).")
 @click.option("--from-frame", type=int, help="A's frame I where the transition starts [default: last].")
 @click.option("--to-frame", type=int, help="B's frame J where it ends [default: first].")
 @click.option("--method", type=click.Choice(["step", "blend"]), default="step", show_default=True,
@@ -77,9 +107,10 @@ class FloorPoint(click.ParamType):
 @click.option("--model", type=click.Choice(["fitted", "paper"]), default="fitted", show_default=True,
               help="Calibration: the paper's constants or ones fitted to captures.")
 @click.option("--foot-width", type=float, help="Override the foot-speed bell width w.")
-@click.option("--joint-map", type=click.Path(dir_okay=False, exists=True), help="JSON part -> joint name map.")
+@click.option("--joint-map", type=click.Path(dir_okay=False, exists=True),
+              help="JSON part -> joint name map (docs/joint-map.md; stepcli inspect --joint-map-template writes one).")
 @click.option("--up", type=click.Choice(["x", "y", "z"]), help="Up axis [default: detected].")
-@click.option("--units", help="File unit: m, cm, mm, in or metres per unit [default: from leg length].")
+@click.option("--units", help="File unit: m, dm, cm, mm, in or metres per unit [default: from the leg length].")
 @click.option("--timings", "include_timing", is_flag=True, help="Add wall-clock times to the report (not deterministic).")
 @click.option("--concat", is_flag=True, help="Write A up to I, the transition, then B after J, as one clip.")
 @click.option("--plot", "plot_path", type=click.Path(dir_okay=False),
@@ -91,9 +122,10 @@ class FloorPoint(click.ParamType):
               "turns beyond one step become several steps.")
 @click.option("--max-steps", type=click.IntRange(min=1), default=8, show_default=True,
               help="Most steps to plan for a target beyond one step's reach, or a --facing turn.")
-def transition_command(a, b, output, report_path, foot, duration, stepping_foot, from_frame, to_frame,
+@quiet_option
+def transition_command(a, b, output, report_path, foot, step, duration, stepping_foot, from_frame, to_frame,
                        method, model, foot_width, joint_map, up, units, include_timing, concat, plot_path,
-                       db, no_db, facing, max_steps):
+                       db, no_db, facing, max_steps, quiet):
     """Step from clip A (at --from-frame) into clip B (at --to-frame) and write the transition."""
     api.check_writes({"A": a, "B": b, "--joint-map": joint_map},
                      {"-o": output, "--report": report_path, "--plot": plot_path})
@@ -101,7 +133,7 @@ def transition_command(a, b, output, report_path, foot, duration, stepping_foot,
         plot.require()  # before the work, not after it
     rep = api.transition_files(
         a, b, output, report_path, joint_map=joint_map, up=up, units=units,
-        from_frame=from_frame, to_frame=to_frame, target=foot, duration=duration,
+        from_frame=from_frame, to_frame=to_frame, target=foot, step=step, duration=duration,
         stepping_foot=stepping_foot, method=method, model=model, foot_width=foot_width,
         include_timing=include_timing, concat=concat,
         db=None if no_db else (db or api.default_database()), facing=facing, max_steps=max_steps,
@@ -109,68 +141,81 @@ def transition_command(a, b, output, report_path, foot, duration, stepping_foot,
     if plot_path is not None:
         plot.plot_report(rep, plot_path)
     for warning in rep["warnings"]:
-        click.echo(f"stepcli: warning: {warning}", err=True)
+        _say(quiet, f"stepcli: warning: {warning}")
     if output != "-":
-        click.echo(f"{output}: {api.one_line_summary(rep)}" + (f"; report {report_path}" if report_path else ""),
-                   err=True)
+        _say(quiet, f"{output}: {api.one_line_summary(rep)}" + (f"; report {report_path}" if report_path else ""))
 
 
 @cli.command("inspect")
-@click.argument("clip", type=click.Path(dir_okay=False))
+@click.argument("clip", type=CLIP)
 @click.option("--json", "as_json", is_flag=True, help="Print the report as JSON.")
-@click.option("--joint-map", type=click.Path(dir_okay=False, exists=True), help="JSON part -> joint name map.")
+@click.option("--joint-map-template", "template", is_flag=True,
+              help="Print a joint map (JSON, docs/joint-map.md) filled with the parts found, null where none was, "
+                   "to edit and give back with --joint-map.")
+@click.option("--joint-map", type=click.Path(dir_okay=False, exists=True),
+              help="JSON part -> joint name map (docs/joint-map.md).")
 @click.option("--up", type=click.Choice(["x", "y", "z"]), help="Up axis [default: detected].")
-@click.option("--units", help="File unit: m, cm, mm, in or metres per unit [default: from leg length].")
-def inspect_command(clip, as_json, joint_map, up, units):
-    """Summarise CLIP: skeleton, legs and feet found, foot contacts and steps."""
+@click.option("--units", help="File unit: m, dm, cm, mm, in or metres per unit [default: from the leg length].")
+@quiet_option
+def inspect_command(clip, as_json, template, joint_map, up, units, quiet):
+    """Describe CLIP, any BVH or FBX: skeleton and hierarchy, the legs, feet and arms found (or what could
+    not be), where the ankles and toes are at the first and last frame, foot contacts and steps."""
+    if template:
+        click.echo(inspect_mod.joint_map_template(clip, joint_map, up=up, units=units), nl=False)
+        return
     result = inspect_mod.inspect_file(clip, joint_map, up=up, units=units)
     click.echo(inspect_mod.to_json(result) if as_json else inspect_mod.format_text(result), nl=False)
 
 
 @cli.command("convert")
-@click.argument("src", metavar="IN", type=click.Path(dir_okay=False))
+@click.argument("src", metavar="IN", type=CLIP)
 @click.argument("dst", metavar="OUT", type=click.Path(dir_okay=False))
 @click.option("--frames", help="Keep frames I:J (Python slice; negative counts from the end).")
 @click.option("--fps", type=float, help="Resample to this many frames per second.")
 @click.option("--rotation-order", help="Rewrite every rotating joint's channels in this order, e.g. ZXY.")
-def convert_command(src, dst, frames, fps, rotation_order):
+@quiet_option
+def convert_command(src, dst, frames, fps, rotation_order, quiet):
     """Copy clip IN to OUT, optionally cut, resampled and with new rotation orders."""
     api.check_writes({"IN": src}, {"OUT": dst})
     frame_range = None if frames is None else convert_mod.parse_frame_range(frames)
     motion = clip_io.load(src)
     result = convert_mod.convert(motion, frames=frame_range, fps=fps, rotation_order=rotation_order)
     clip_io.save(result, dst)
-    click.echo(f"{dst}: {result.num_frames} frames at {result.fps:.6g} fps", err=True)
+    _say(quiet, f"{dst}: {result.num_frames} frames at {result.fps:.6g} fps")
 
 
 @cli.command("batch")
-@click.argument("jobs_file", metavar="JOBS", type=click.Path(dir_okay=False))
+@click.argument("jobs_file", metavar="JOBS", type=CLIP)
 @click.option("-o", "--output-dir", "outdir", required=True, type=click.Path(file_okay=False),
               help="Folder the jobs' output and report paths are relative to (created if missing).")
 @click.option("-j", "--jobs", "workers", type=click.IntRange(min=1), help="Worker processes [default: one per core].")
-@click.option("--quiet", is_flag=True, help="No progress bar (it is drawn only on a terminal anyway).")
+@click.option("-q", "--quiet", is_flag=True,
+              help="No progress bar (it is drawn only on a terminal anyway) and no summary; errors still show.")
 @click.pass_context
 def batch_command(ctx, jobs_file, outdir, workers, quiet):
     """Run the transitions listed in JOBS (CSV with a header row, or a JSON list) in parallel.
 
-    Fields: a, b, output (required); report, foot (X,Z), duration, stepping_foot,
+    Fields: a, b, output (required); report, foot (X,Z), step (FORWARD,LEFT), duration, stepping_foot,
     from_frame, to_frame, model, method, foot_width, concat, joint_map, up, units, db, no_db,
     facing, max_steps.
     Exit 0 if every job succeeded, 1 if any failed, 2 for an unusable jobs file.
     """
     result = batch.run(batch.read_jobs(jobs_file, outdir), workers=workers, quiet=quiet)
-    click.echo(batch.format_summary(result), err=True)
+    _say(quiet and not result.failed, batch.format_summary(result))
     ctx.exit(1 if result.failed else 0)
 
 
 @cli.command("plot")
-@click.argument("report_path", metavar="REPORT.json", type=click.Path(dir_okay=False))
+@click.argument("report_path", metavar="REPORT.json", type=CLIP)
 @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False), help="PNG to write (- for stdout).")
-def plot_command(report_path, output):
-    """Draw a transition report: top view of foot and COM paths, foot speed, COM speed (needs the plot extra)."""
+@quiet_option
+def plot_command(report_path, output, quiet):
+    """Draw a transition or steps report: top view of foot and COM paths, foot speed, COM speed
+    (needs the plot extra)."""
+    api.check_writes({"REPORT.json": report_path}, {"-o": output})
     plot.plot_file(report_path, output)
     if output != "-":
-        click.echo(f"{output}: figure of {report_path}", err=True)
+        _say(quiet, f"{output}: figure of {report_path}")
 
 
 @cli.group("db")
@@ -179,100 +224,152 @@ def db_group():
 
 
 @db_group.command("build")
-@click.argument("sources", metavar="SRC...", nargs=-1, required=True, type=click.Path())
+@click.argument("sources", metavar="SRC...", nargs=-1, required=True, type=click.Path(exists=True))
 @click.option("-o", "--output", "out_dir", required=True, type=click.Path(file_okay=False),
               help="Database folder to write (replaced whole if it is one already).")
 @click.option("--min-distance", type=click.FloatRange(min=0.0), default=database.DEFAULT_MIN_DISTANCE,
               show_default=True, help="Shortest step kept, leg lengths.")
 @click.option("--mirror", is_flag=True, help="Add a left/right mirrored copy of every example.")
-def db_build_command(sources, out_dir, min_distance, mirror):
-    """Find every from-rest step in the BVH files or folders SRC and write a database."""
-    db = database.build(sources, out_dir, min_distance=min_distance, mirror=mirror)
+@click.option("--joint-map", type=click.Path(dir_okay=False, exists=True),
+              help="JSON part -> joint name map for every source (docs/joint-map.md); kept in the database.")
+@quiet_option
+def db_build_command(sources, out_dir, min_distance, mirror, joint_map, quiet):
+    """Find every from-rest step in the BVH files or folders SRC and write a database.
+
+    A file that cannot be read or mapped is left out with one warning line, and counted in the summary."""
+    mapping = None if joint_map is None else load_joint_map(joint_map)
+    skipped = []
+
+    def skip(path, message):
+        skipped.append(path)
+        if not quiet:
+            tqdm.write(f"stepcli: warning: skipped {message if str(path) in message else f'{path}: {message}'}",
+                       file=sys.stderr)
+
+    files = database.source_files(sources)
+    db = database.build(sources, out_dir, min_distance=min_distance, mirror=mirror, joint_map=mapping, skip=skip,
+                        progress=False if quiet else None)
+    if skipped and len(skipped) == len(files):
+        raise StepcliError(f"{out_dir}: none of the {len(files)} source files could be read or mapped "
+                           f"(the database written has no examples)")
     stats = dbstats.statistics(db)
-    click.echo(f"{out_dir}: {stats['examples']} examples ({stats['originals']} captured, "
-               f"{stats['mirrored']} mirrored)", err=True)
+    _say(quiet, f"{out_dir}: {stats['examples']} examples ({stats['originals']} captured, {stats['mirrored']} "
+                f"mirrored) from {len(files) - len(skipped)} files"
+                + (f"; {len(skipped)} skipped (cannot be read or mapped)" if skipped else ""))
 
 
 @db_group.command("list")
-@click.argument("path", metavar="DIR", type=click.Path())
-def db_list_command(path):
-    """List the examples of the database DIR."""
-    click.echo(dbstats.format_list(database.load(path)), nl=False)
+@click.argument("path", metavar="[DIR]", required=False, type=click.Path(exists=True, file_okay=False))
+@quiet_option
+def db_list_command(path, quiet):
+    """List the examples of the database DIR [default: the bundled one]."""
+    click.echo(dbstats.format_list(_database(path)), nl=False)
+
+
+def _database(path):
+    """The database at ``path``, or the bundled one when ``path`` is None."""
+    if path is None:
+        path = api.default_database()
+        if path is None:
+            raise StepcliError("this stepcli has no bundled step database (give DIR)")
+    return database.load(path)
 
 
 @db_group.command("show")
-@click.argument("path", metavar="DIR", type=click.Path())
+@click.argument("path", metavar="DIR", type=click.Path(exists=True, file_okay=False))
 @click.argument("name")
-def db_show_command(path, name):
+@quiet_option
+def db_show_command(path, name, quiet):
     """Show one example of the database DIR in detail."""
     db = database.load(path)
     click.echo(dbstats.format_example(database.find(db, name)), nl=False)
 
 
 @db_group.command("stats")
-@click.argument("path", metavar="DIR", type=click.Path())
+@click.argument("path", metavar="[DIR]", required=False, type=click.Path(exists=True, file_okay=False))
 @click.option("--plot", "plot_path", type=click.Path(dir_okay=False), help="PNG with Figures 1 and 2 side by side.")
 @click.option("--foot-plot", type=click.Path(dir_okay=False), help="PNG of Figure 1 (foot speed) alone.")
 @click.option("--com-plot", type=click.Path(dir_okay=False), help="PNG of Figure 2 (COM speed) alone.")
-def db_stats_command(path, plot_path, foot_plot, com_plot):
-    """Counts per source and direction, step lengths, fitted foot-speed widths; the paper's figures."""
-    db = database.load(path)
+@quiet_option
+def db_stats_command(path, plot_path, foot_plot, com_plot, quiet):
+    """Counts per source and direction, step lengths, fitted foot-speed widths; the paper's figures
+    (DIR defaults to the bundled database)."""
+    api.check_writes({}, {"--plot": plot_path, "--foot-plot": foot_plot, "--com-plot": com_plot})
+    db = _database(path)
     click.echo(dbstats.format_statistics(db, dbstats.statistics(db)), nl=False)
     if plot_path or foot_plot or com_plot:
         for written in dbstats.save_figures(db, combined=plot_path, foot=foot_plot, com=com_plot):
-            click.echo(f"wrote {written}", err=True)
+            _say(quiet, f"wrote {written}")
 
 
 @cli.command("fit")
 @click.argument("sources", metavar="SRC...", nargs=-1, required=True, type=click.Path(dir_okay=False, exists=True))
 @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False), help="Parameter file to write (JSON).")
-def fit_command(sources, output):
+@quiet_option
+def fit_command(sources, output, quiet):
     """Fit the stepping model's parameters to the from-rest steps in clips SRC... and write them."""
     from . import fit
+    api.check_writes({f"SRC {k + 1}": src for k, src in enumerate(sources)}, {"-o": output})
     result = fit.fit(sources)
     fit.write(result, output)
-    click.echo(f"{output}: fitted on {result['measured']['steps']} steps from {len(result['measured']['sources'])} clips", err=True)
+    _say(quiet, f"{output}: fitted on {result['measured']['steps']} steps from {len(result['measured']['sources'])} clips")
 
 
 @cli.command("evaluate")
 @click.argument("sources", metavar="SRC...", nargs=-1, required=True, type=click.Path(dir_okay=False, exists=True))
 @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
               help="Markdown file whose generated tables (between the results markers) are replaced.")
-def evaluate_command(sources, output):
+@quiet_option
+def evaluate_command(sources, output, quiet):
     """Evaluate the transition on the captured steps in SRC... (same take and across takes) and write the tables."""
     from . import evaluate
+    api.check_writes({}, {"-o": output})
     evaluate.write(evaluate.run(sources), output)
-    click.echo(f"{output}: tables written", err=True)
+    _say(quiet, f"{output}: tables written")
 
 
 @cli.command("steps")
-@click.argument("a", type=click.Path(dir_okay=False))
+@click.argument("a", type=CLIP)
 @click.option("--footprints", required=True,
               help="Steps in order: 'L:X,Z;R:X,Z@DEG;...' (stepping ankle floor point, optional body facing in degrees).")
 @click.option("--durations", help="Seconds per step, comma-separated, or one for all [default: 0.8].")
 @click.option("--timings", "step_timings", help="Lift-off:landing seconds from each step's start, e.g. 0.2:0.5,0.1:0.4.")
 @click.option("--from-frame", type=int, help="A's frame I where the first step starts [default: last].")
-@click.option("--end", "end_path", type=click.Path(dir_okay=False), help="The last step goes into this clip's stance.")
+@click.option("--end", "end_path", type=CLIP, help="The last step goes into this clip's stance.")
 @click.option("--end-frame", type=int, help="Frame of --end the last step ends on [default: first].")
-@click.option("--model", type=click.Choice(["fitted", "paper"]), default="fitted", show_default=True)
+@click.option("--model", type=click.Choice(["fitted", "paper"]), default="fitted", show_default=True,
+              help="Calibration: the paper's constants or ones fitted to captures.")
 @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False), help="Output clip (.bvh, .fbx).")
 @click.option("--report", "report_path", type=click.Path(dir_okay=False), help="Write the JSON report here.")
-@click.option("--joint-map", type=click.Path(dir_okay=False, exists=True), help="JSON part -> joint name map.")
+@click.option("--plot", "plot_path", type=click.Path(dir_okay=False),
+              help="Also draw the report as a PNG here (as stepcli plot; needs the plot extra).")
+@click.option("--joint-map", type=click.Path(dir_okay=False, exists=True),
+              help="JSON part -> joint name map (docs/joint-map.md).")
 @click.option("--up", type=click.Choice(["x", "y", "z"]), help="Up axis [default: detected].")
-@click.option("--units", help="File unit: m, cm, mm, in or metres per unit [default: from leg length].")
+@click.option("--units", help="File unit: m, dm, cm, mm, in or metres per unit [default: from the leg length].")
+@quiet_option
 def steps_command(a, footprints, durations, step_timings, from_frame, end_path, end_frame, model, output,
-                  report_path, joint_map, up, units):
+                  report_path, plot_path, joint_map, up, units, quiet):
     """Take a series of steps from clip A onto the given footprints (the paper's careful stepping)."""
     from . import multistep
 
+    api.check_writes({"A": a, "--end": end_path, "--joint-map": joint_map},
+                     {"-o": output, "--report": report_path, "--plot": plot_path})
+    if plot_path is not None:
+        plot.require()  # before the work, not after it
     rep = multistep.steps_files(a, output, report_path, footprints, durations=durations, timings=step_timings,
                                 end_path=end_path, end_frame=end_frame, from_frame=from_frame, model=model,
                                 joint_map=joint_map, up=up, units=units)
+    if plot_path is not None:
+        plot.plot_report(rep, plot_path)
+    for warning in rep["warnings"]:
+        _say(quiet, f"stepcli: warning: {warning}")
     s = rep["summary_mm"]
-    click.echo(f"{output}: {rep['summary']['steps']} steps, {rep['summary']['frames']} frames; max support slide "
-               f"{s['max_support_foot_slide']:.2f} mm, max final foot error {s['max_final_foot_error']:.2f} mm, "
-               f"max seam COM velocity jump {rep['summary_m_per_s']['max_seam_com_velocity_jump']:.3f} m/s"
-               + (f"; report {report_path}" if report_path else ""), err=True)
+    notes = [label + n.short for label, n in report.labelled_notes(rep, duration_given=True)]
+    _say(quiet, f"{output}: {rep['summary']['steps']} steps, {rep['summary']['frames']} frames; max support slide "
+                f"{s['max_support_foot_slide']:.2f} mm, max final foot error {s['max_final_foot_error']:.2f} mm, "
+                f"max seam COM velocity jump {rep['summary_m_per_s']['max_seam_com_velocity_jump']:.3f} m/s"
+                + "".join(f"; {n}" for n in notes) + (f"; report {report_path}" if report_path else ""))
 
 
 def main(argv=None) -> int:
@@ -317,6 +414,10 @@ def _run(argv) -> int:
         click.echo("stepcli: interrupted", err=True)
         return 130
     except BrokenPipeError:
+        return 1
+    except OSError as e:  # a folder that vanished, a full disk: the file and the problem, not a traceback
+        where = f"{e.filename}: " if e.filename else ""
+        click.echo(f"stepcli: error: {where}{e.strerror or e}", err=True)
         return 1
     except Exception as e:  # an internal bug: say so in one line, keep the traceback opt-in
         if os.environ.get("STEPCLI_DEBUG"):

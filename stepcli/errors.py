@@ -15,6 +15,15 @@ class StepcliError(Exception):
         if exit_code is not None:
             self.exit_code = exit_code
 
+    def reworded(self, text: str) -> "StepcliError":
+        """An error of the same kind (usage or data) and exit code with the message ``text``."""
+        kind = UsageError if isinstance(self, UsageError) else StepcliError
+        return kind(text, self.exit_code)
+
+    def naming(self, path) -> "StepcliError":
+        """This error with its message prefixed by ``path``, unless it names it already (or ``path`` is None)."""
+        return self if path is None or str(path) in str(self) else self.reworded(f"{path}: {self}")
+
 
 class BVHError(StepcliError):
     """A BVH file that cannot be read; the message names the file and line."""

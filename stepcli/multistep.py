@@ -186,6 +186,32 @@ def build_report(a, motion, body, prints, durations, results, seams, inputs: dic
     return report._clean(out)
 
 
+def as_one(rep: dict) -> dict:
+    """A ``steps`` report as one transition report for drawing (:mod:`stepcli.plot`):
+    the steps' per-frame arrays end to end, times running on, with a row of NaN
+    between steps (the stepping foot changes there, so lines break), and the
+    first step's choices with the last step's target and the whole duration."""
+    sections = rep["steps"]
+    per_frame, offset = {}, 0.0
+    for key in sections[0]["per_frame"]:
+        if any(s["per_frame"][key] is None for s in sections):
+            per_frame[key] = None
+            continue
+        parts, offset = [], 0.0
+        for k, section in enumerate(sections):
+            values = np.asarray(section["per_frame"][key], float)
+            if key == "time":
+                values = values + offset
+                offset += float(section["per_frame"]["time"][-1])
+            if k > 0:
+                parts.append(np.full((1,) + values.shape[1:], np.nan))
+            parts.append(values)
+        per_frame[key] = np.concatenate(parts)
+    chosen = dict(sections[0]["chosen"], target=sections[-1]["chosen"]["target"],
+                  duration=rep["chosen"]["duration"])
+    return {**sections[0], "inputs": rep["inputs"], "chosen": chosen, "per_frame": per_frame}
+
+
 def steps(a, prints: list, *, durations=None, timings=None, from_frame=None, end=None, end_frame=None,
           model="fitted", body=None, inputs=None, include_timing=False, source="given", database=None) -> tuple:
     """The `stepcli steps` library call for a footprint list: (Motion, report,
@@ -260,15 +286,22 @@ def steps_files(a_path, output, report_path, footprints: str, *, durations=None,
     Nothing is written unless every step succeeds."""
     prints = plan.parse_footprints(footprints)
     a = io.load(a_path)
-    body = find_body(a, joint_map=None if joint_map is None else load_joint_map(joint_map), up=up, units=units)
+    try:
+        body = find_body(a, joint_map=None if joint_map is None else load_joint_map(joint_map), up=up, units=units)
+    except StepcliError as e:
+        raise e.naming(a_path) from None
     end = None if end_path is None else io.load(end_path)
     inputs = {"a": str(a_path), "end": None if end_path is None else str(end_path), "footprints": footprints,
               "durations": durations, "timings": timings, **options}
-    motion, rep, _ = steps(
-        a, prints, durations=plan.parse_numbers(durations, len(prints), "--durations",
-                                                step_transition.DEFAULT_DURATION),
-        timings=plan.parse_timings(timings, len(prints)), end=end, end_frame=end_frame, body=body,
-        inputs=inputs, **options)
+    try:
+        motion, rep, _ = steps(
+            a, prints, durations=plan.parse_numbers(durations, len(prints), "--durations",
+                                                    step_transition.DEFAULT_DURATION),
+            timings=plan.parse_timings(timings, len(prints)), end=end, end_frame=end_frame, body=body,
+            inputs=inputs, **options)
+    except StepcliError as e:
+        raise e.naming(a_path) from None
+    rep["warnings"] += [label + n.text for label, n in report.labelled_notes(rep, duration_given=True)]
     io.save(motion, output)
     if report_path is not None:
         report.write(rep, report_path)

@@ -37,8 +37,8 @@ def load(path) -> dict:
         raise StepcliError(f"{path}: cannot read report: {e.strerror}") from None
     except ValueError as e:
         raise StepcliError(f"{path}: not a JSON report: {e}") from None
-    if not isinstance(rep, dict) or rep.get("tool") != "stepcli" or "per_frame" not in rep:
-        raise StepcliError(f"{path}: not a stepcli transition report")
+    if not isinstance(rep, dict) or rep.get("tool") != "stepcli" or ("per_frame" not in rep and not rep.get("steps")):
+        raise StepcliError(f"{path}: not a stepcli transition or steps report")
     return rep
 
 
@@ -99,6 +99,9 @@ def _derivative(points: np.ndarray, time: np.ndarray) -> np.ndarray:
 def figure(rep: dict):
     """The three-panel matplotlib Figure of a report (no pyplot, no window)."""
     Figure, FigureCanvasAgg = _figure_class()
+    if rep.get("kind") == "steps":
+        from .multistep import as_one
+        rep = as_one(rep)
     data = series(rep)
     fig = Figure(figsize=(12, 5.6), dpi=100, layout="constrained")
     FigureCanvasAgg(fig)

@@ -7,12 +7,15 @@ differ from run to run. Positions are A's world coordinates in A's file units.
 """
 
 import json
+from dataclasses import dataclass
 
 import numpy as np
 
 from .io.atomic import atomic_write_text
 
 SCHEMA_VERSION = 1
+LOWERED_NOTE_M = 0.01  # a pelvis lowered more than this (metres) is said
+SHORT_STEP_M = 0.01  # a stepping foot moving less than this (metres) takes no step
 
 
 def _clean(value):
@@ -128,6 +131,85 @@ def build(result: dict, body, inputs: dict, include_timing: bool = False) -> dic
     if include_timing:
         out["timing"] = {"synthesis_seconds": result["seconds"]}
     return _clean(out)
+
+
+@dataclass(frozen=True)
+class Note:
+    """Something a report's headline errors do not show: ``short`` for the
+    one-line summary, ``text`` (one line) for the report's ``warnings``."""
+
+    short: str
+    text: str
+
+
+def notes(rep: dict, duration_given: bool) -> list:
+    """What one transition's report (as :func:`build` makes it, with
+    ``chosen.example.licence`` when the database has one) must say beside its
+    near-zero errors: the pelvis lowered by more than LOWERED_NOTE_M; a step
+    shorter than SHORT_STEP_M; an example from another skeleton or under a
+    restricted licence; timing or duration (when not ``duration_given``) taken
+    from the example; a unit inferred from the leg length. Lengths in metres
+    and file units."""
+    chosen, units = rep["chosen"], rep["units"]
+    scale = units["metres_per_unit"]
+    out = []
+
+    def length(metres):
+        return f"{metres * 1000:.0f} mm" + ("" if units["name"] == "mm" else f" ({metres / scale:.4g} units)")
+
+    lowered = max(rep["summary"]["max_pelvis_lowering"] or 0.0,
+                  chosen["end_pose_adjustment"]["lowering"] or 0.0) * scale
+    if lowered > LOWERED_NOTE_M:
+        out.append(Note(f"pelvis lowered {lowered * 1000:.0f} mm",
+                        f"the pelvis was lowered by up to {length(lowered)} where a leg could not reach otherwise: "
+                        f"the feet are farther apart than the legs allow"))
+    up = "xyz".index(units["up_axis"])
+    move = np.delete(np.subtract(chosen["target"], chosen["start_foot"]), up)
+    step = float(np.linalg.norm(move)) * scale
+    if step < SHORT_STEP_M and chosen["method"] == "step":
+        out.append(Note(f"no step ({step * 1000:.1f} mm): try --method blend",
+                        f"the {chosen['stepping_foot']} foot moves only {step * 1000:.1f} mm: A's and B's stances "
+                        f"are the same, so there is no step to take (--method blend joins the poses without one)"))
+    example = chosen.get("example") or {}
+    name = example.get("name")
+    if name and example.get("same_skeleton") is False:
+        used = (f"{example['joints_from_example']} joints' angles" if example.get("joints_from_example")
+                else "none of its joint angles")
+        source = f" ({example['source']})" if example.get("source") else ""
+        out.append(Note("example from another skeleton",
+                        f"the step example {name}{source} is from another skeleton: its timing and foot and COM "
+                        f"profiles are used, {used}"))
+    licence = example.get("licence") or {}
+    if licence.get("restricted"):
+        out.append(Note(f"example under {licence['name']}",
+                        f"the step example {name} comes from a capture under {licence['name']} "
+                        f"({licence['file']}); where that does not allow your use, build a database from your own "
+                        f"captures (stepcli db build) or use --no-db"))
+    source = chosen["timings"]["source"]
+    if name and str(source).startswith("example"):
+        if duration_given:
+            out.append(Note("timing from the example",
+                            f"the lift-off and landing times come from the step example {name}, time-warped to "
+                            f"the {chosen['duration']:.3g} s asked for"))
+        else:
+            out.append(Note(f"duration {chosen['duration']:.2f} s from the example",
+                            f"the duration ({chosen['duration']:.3g} s) and the lift-off and landing times come "
+                            f"from the step example {name}: give --duration to choose the length"))
+    if units["name"] == "unknown":
+        out.append(Note("unit inferred",
+                        f"the file's unit is none of m, dm, cm, mm or in: a typical 0.85 m leg makes it "
+                        f"{scale:.4g} m per unit (the legs measure {units['leg_length']:.4g} units); "
+                        f"give --units if that is wrong"))
+    return out
+
+
+def labelled_notes(rep: dict, duration_given: bool) -> list:
+    """[(label, Note)] of a transition report, or of each step of a ``steps``
+    report (label "step k: "; each step's duration is always given)."""
+    if rep.get("kind") == "steps":
+        return [(f"step {k}: ", n) for k, section in enumerate(rep["steps"], 1)
+                for n in notes(section, duration_given=True)]
+    return [("", n) for n in notes(rep, duration_given)]
 
 
 def dumps(report: dict) -> str:

@@ -149,9 +149,10 @@ def test_cli_one_line_exit_1_no_output(content, line, words, tmp_path, capsys):
 
 
 def test_missing_file(tmp_path, capsys):
-    assert main(["convert", str(tmp_path / "nope.bvh"), str(tmp_path / "out.bvh")]) == 1
+    # A missing input is bad usage (exit 2) in every command (tests/test_cli.py checks them all).
+    assert main(["convert", str(tmp_path / "nope.bvh"), str(tmp_path / "out.bvh")]) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "nope.bvh: cannot read file: No such file" in err
+    assert err.count("\n") == 1 and "nope.bvh' does not exist" in err
     assert list(tmp_path.iterdir()) == []
 
 

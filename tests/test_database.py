@@ -228,4 +228,60 @@ def test_db_commands(built, tmp_path, capsys):
     out = capsys.readouterr().out
     assert "per source (captured): reactidle" in out and "foot-speed w" in out
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    assert main(["db", "list", str(tmp_path / "none")]) == 1
+    assert main(["db", "list", str(tmp_path / "none")]) == 2  # a missing folder is bad usage
+    (tmp_path / "empty").mkdir()
+    assert main(["db", "list", str(tmp_path / "empty")]) == 1  # a folder without an index is bad data
+
+
+def test_db_list_without_a_folder_lists_the_bundled_database(bundled, capsys):
+    assert main(["db", "list"]) == 0
+    out = capsys.readouterr().out
+    assert len(out.strip().splitlines()) == len(bundled.examples) + 3
+    assert out.strip().splitlines()[-1].startswith(f"{len(bundled.examples)} examples in {bundled.path}")
+    assert main(["db", "stats", "-q"]) == 0
+    assert "per source (captured)" in capsys.readouterr().out
+
+
+def test_build_skips_unreadable_files_with_one_warning_each(tmp_path, capsys):
+    from tools import skeletons as conventions
+    src = tmp_path / "src"
+    src.mkdir()
+    for key in ("poser", "kinect_v2"):  # one from-rest step each, on two skeletons
+        shutil.copy(conventions.OUT / f"{key}.bvh", src / f"{key}.bvh")
+    (src / "broken.bvh").write_text("HIERARCHY\nROOT Hips\n{\n")
+    (src / "tail.bvh").write_text("HIERARCHY\nROOT Base\n{\n OFFSET 0 0 0\n CHANNELS 6 Xposition Yposition "
+                                  "Zposition Zrotation Xrotation Yrotation\n JOINT Tip\n {\n  OFFSET 0 10 0\n"
+                                  "  CHANNELS 3 Zrotation Xrotation Yrotation\n  End Site\n  {\n   OFFSET 0 10 0\n"
+                                  "  }\n }\n}\nMOTION\nFrames: 2\nFrame Time: 0.0333333\n" + "0 0 0 0 0 0 0 0 0\n" * 2)
+    out = tmp_path / "db"
+    assert main(["db", "build", str(src), "-o", str(out)]) == 0
+    err = capsys.readouterr().err.strip().splitlines()
+    warnings = [line for line in err if line.startswith("stepcli: warning: skipped")]
+    assert len(warnings) == 2
+    assert any(str(src / "broken.bvh") in w for w in warnings) and any(
+        str(src / "tail.bvh") in w and "cannot find the legs" in w for w in warnings)
+    assert err[-1] == f"{out}: 2 examples (2 captured, 0 mirrored) from 2 files; 2 skipped (cannot be read or mapped)"
+    # Nothing readable: an error, exit 1.
+    only_bad = tmp_path / "bad"
+    only_bad.mkdir()
+    shutil.copy(src / "broken.bvh", only_bad / "broken.bvh")
+    assert main(["db", "build", str(only_bad), "-o", str(tmp_path / "db2"), "-q"]) == 1
+    assert "none of the 1 source files could be read" in capsys.readouterr().err
+
+
+def test_build_with_a_joint_map_keeps_it_for_the_examples(tmp_path, capsys):
+    from tools import skeletons as conventions
+    src = conventions.OUT / "kinect_v2.bvh"
+    # Make the ankle the search would not pick: the toe joint is called the ankle here.
+    joint_map = tmp_path / "map.json"
+    joint_map.write_text(json.dumps({"left_ankle": "AnkleLeft", "right_ankle": "AnkleRight", "left_toe": None}))
+    out = tmp_path / "db"
+    assert main(["db", "build", str(src), "-o", str(out), "--joint-map", str(joint_map), "--mirror", "-q"]) == 0
+    assert capsys.readouterr().err == ""
+    db = database.load(out)
+    assert db.joint_map == {"left_ankle": "AnkleLeft", "right_ankle": "AnkleRight"}
+    assert len(db.examples) == 2 and database.example_motion(db, db.examples[1]).num_frames > 0
+    wrong = tmp_path / "wrong.json"
+    wrong.write_text(json.dumps({"left_ankle": "LeftFoot"}))
+    assert main(["db", "build", str(src), "-o", str(tmp_path / "db3"), "--joint-map", str(wrong)]) == 1
+    assert "'LeftFoot'" in capsys.readouterr().err

@@ -96,16 +96,16 @@ def test_without_matplotlib_the_message_names_the_extra_and_nothing_is_written(t
     assert list(tmp_path.iterdir()) == []
 
 
-@pytest.mark.parametrize("content, message", [
-    (None, "cannot read report"),
-    ("{not json", "not a JSON report"),
-    (json.dumps({"tool": "other"}), "not a stepcli transition report"),
+@pytest.mark.parametrize("content, message, code", [
+    (None, "does not exist", 2),
+    ("{not json", "not a JSON report", 1),
+    (json.dumps({"tool": "other"}), "not a stepcli transition or steps report", 1),
 ])
-def test_unreadable_reports_are_one_line_errors(tmp_path, capsys, content, message):
+def test_unreadable_reports_are_one_line_errors(tmp_path, capsys, content, message, code):
     path = tmp_path / "r.json"
     if content is not None:
         path.write_text(content)
-    assert main(["plot", str(path), "-o", str(tmp_path / "r.png")]) == 1
+    assert main(["plot", str(path), "-o", str(tmp_path / "r.png")]) == code
     err = capsys.readouterr().err.strip()
     assert message in err and str(path) in err and "\n" not in err
     assert not (tmp_path / "r.png").exists()

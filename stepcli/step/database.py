@@ -22,7 +22,7 @@ import os
 import re
 import shutil
 import tempfile
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 from importlib import resources
 
 import numpy as np
@@ -111,13 +111,15 @@ class Example:
 
 @dataclass(frozen=True)
 class Database:
-    """A loaded step database: its folder, the examples in index order, build settings."""
+    """A loaded step database: its folder, the examples in index order, build settings
+    (``joint_map``: the one it was built with, for reading its examples' bodies; {} for none)."""
 
     path: str
     examples: tuple
     min_distance: float
     mirror: bool
     licences: tuple
+    joint_map: dict = field(default_factory=dict)
 
 
 # ---- the support foot's facing frame -------------------------------------------------
@@ -276,16 +278,17 @@ def example_name(source: str, lift: int, side: str, mirrored: bool) -> str:
     return f"{safe(folder)}-{safe(stem)}-{lift:05d}-{side}" + ("-mirrored" if mirrored else "")
 
 
-def examples_of_file(path: str, min_distance: float, mirror: bool) -> list:
+def examples_of_file(path: str, min_distance: float, mirror: bool, joint_map: dict | None = None) -> list:
     """(Example fields dict, Motion) for every upright from-rest step of one capture.
 
     A mirrored example shares its original's BVH file (``mirrored`` says to
     mirror it on reading, see :func:`example_motion`): the database stays
-    half the size and the mirror is recomputed exactly.
+    half the size and the mirror is recomputed exactly. ``joint_map``: as
+    :func:`stepcli.body.skeleton.find_body` takes it.
     """
     motion = io.load(path)
     try:
-        body = find_body(motion)
+        body = find_body(motion, joint_map)
     except StepcliError as e:
         raise StepcliError(f"{path}: {e}") from None
     out = []
@@ -310,12 +313,15 @@ def examples_of_file(path: str, min_distance: float, mirror: bool) -> list:
 
 
 def build(sources, out_dir, min_distance: float = DEFAULT_MIN_DISTANCE, mirror: bool = False,
-          exclude=None, progress: bool | None = None) -> Database:
+          exclude=None, progress: bool | None = None, joint_map: dict | None = None, skip=None) -> Database:
     """Scan ``sources`` (BVH files or folders) and write a database to ``out_dir``.
 
     exclude: optional predicate on a source path (as given); files it accepts
     are skipped (for leave-one-subject-out databases). progress: show a tqdm
-    bar on stderr (None: only when stderr is a terminal). The folder is
+    bar on stderr (None: only when stderr is a terminal). joint_map: for every
+    source's skeleton. skip: optional callable(path, message); given, a source
+    that cannot be read or mapped is passed to it and left out instead of
+    stopping the build. The folder is
     written whole in a temporary sibling and then swapped in, so a failed
     build leaves the old one; an existing ``out_dir`` must be a step database
     or empty. Returns the database as :func:`load` reads it.
@@ -332,7 +338,13 @@ def build(sources, out_dir, min_distance: float = DEFAULT_MIN_DISTANCE, mirror: 
     tmp = tempfile.mkdtemp(dir=parent, prefix="." + os.path.basename(out_dir) + ".")
     try:
         for path in bar:
-            found = examples_of_file(path, min_distance, mirror)
+            try:
+                found = examples_of_file(path, min_distance, mirror, joint_map)
+            except StepcliError as e:
+                if skip is None:
+                    raise
+                skip(path, str(e))
+                continue
             for info, motion in found:
                 if not info["mirrored"]:
                     io.save(motion, os.path.join(tmp, info["file"]))
@@ -355,6 +367,8 @@ def build(sources, out_dir, min_distance: float = DEFAULT_MIN_DISTANCE, mirror: 
             "frames": "(forward, left) in the support foot's facing frame at lift-off; see docs/database.md",
             "examples": [_jsonable(e) for e in entries],
         }
+        if joint_map:
+            index["joint_map"] = dict(joint_map)
         atomic_write_text(os.path.join(tmp, INDEX), json.dumps(index, indent=1) + "\n")
         os.chmod(tmp, 0o755)
         _swap_in(tmp, out_dir)
@@ -433,7 +447,7 @@ def load(path) -> Database:
         raise StepcliError(f"{index_path}: 'examples' must be a list")
     examples = tuple(_example(e, i, index_path, folder) for i, e in enumerate(raw))
     return Database(folder, examples, float(data.get("min_distance", 0.0)), bool(data.get("mirror", False)),
-                    tuple(data.get("licences", ())))
+                    tuple(data.get("licences", ())), dict(data.get("joint_map") or {}))
 
 
 def _example(entry, i, index_path, folder) -> Example:
@@ -507,7 +521,7 @@ def example_motion(db: Database, example: Example):
     if key not in _MOTIONS:
         motion = io.load(os.path.join(db.path, example.file))
         if example.mirrored:
-            motion = mirror_motion(motion, find_body(motion, units=example.metres_per_unit))
+            motion = mirror_motion(motion, find_body(motion, db.joint_map, units=example.metres_per_unit))
         _MOTIONS[key] = motion
     return _MOTIONS[key]
 

@@ -168,7 +168,7 @@ def select_example(db, body, skeleton, a_wrot, a_wpos, support, stepping, target
             "mirrored": chosen.mirrored, "relative_target": chosen.relative_target,
             "query": query, "distance_leg_lengths": distance,
             "same_skeleton": chosen.signature == skeleton.signature()}
-    example_body = find_body(motion, units=chosen.metres_per_unit)
+    example_body = find_body(motion, db.joint_map, units=chosen.metres_per_unit)
     return example_step.ExampleUse(motion, example_body, tuple(chosen.timings), chosen.side, info)
 
 
