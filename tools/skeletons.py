@@ -566,25 +566,34 @@ def check(conv: Convention, path=None) -> dict:
 
 def table_lines() -> list:
     """The generated block of docs/skeletons.md, markers included."""
+    from stepcli import report
+
     lines = [MARK_BEGIN, "",
-             "| convention | file | joints | unit, up | legs found | legs and sides right | unit right "
-             "| transition (A = frames 0-18, B = frames 44-60, bundled database) |",
-             "|---|---|---|---|---|---|---|---|"]
+             "Legs found: the search found pelvis, both legs and the unit. Legs right: pelvis, hips, knees, ankles "
+             "and toes are the convention's, on the right sides. Unit right: the named unit, or for an `unknown` "
+             "one within 10 % of the truth. Transition: `api.transition` from A = frames 0-18 (standing) into B = "
+             "frames 44-60 (standing after the step), with the bundled step database; the notes are what its "
+             "one-line summary adds (docs/report.md).", "",
+             "| convention | file | joints | unit, up (truth) | legs found | legs right | unit found | up found "
+             "| transition | summary notes |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for conv in CONVENTIONS:
         r = check(conv)
         rep = r["transition"]
         if rep is not None:
             c, mm = rep["chosen"], rep["summary_mm"]
             metres = np.linalg.norm(np.subtract(c["target"], c["start_foot"])) * rep["units"]["metres_per_unit"]
-            runs = (f"yes: {c['stepping_foot']} foot {metres:.2f} m, final foot error {mm['final_foot_error']:.2f} mm, "
+            runs = (f"{c['stepping_foot']} foot {metres:.2f} m; final foot error {mm['final_foot_error']:.2f} mm, "
                     f"support slide {mm['support_foot_slide']:.2f} mm")
+            notes = "; ".join(n.short for _, n in report.labelled_notes(rep, duration_given=False)) or "none"
         else:
-            runs = f"no: {r['error'] or 'legs not found'}"
+            runs, notes = f"no: {r['error'] or 'legs not found'}", ""
+        truth = f"{conv.metres_per_unit:.4g} m" if conv.unit == "unknown" else conv.unit
         unit = f"{r['unit']} ({r['metres_per_unit']:.4g} m)" if r["unit"] else "not found"
-        lines.append(f"| {conv.title} | `{conv.path.name}` | {r['joints']} | {conv.unit if conv.unit != 'unknown' else 'CMU unit'}, "
-                     f"{conv.up.upper()} up | {'yes' if r['found'] else 'no'} | "
-                     f"{'yes' if r['legs_right'] else 'no: ' + str(r['wrong'])} | "
-                     f"{'yes' if r['units_right'] else 'no'}: {unit} | {runs} |")
+        legs = "yes" if r["legs_right"] else "no: " + ", ".join(f"{k} {g} (not {w})" for k, (g, w) in r["wrong"].items())
+        lines.append(f"| {conv.title} | `{conv.path.name}` | {r['joints']} | {truth}, {conv.up.upper()} | "
+                     f"{'yes' if r['found'] else 'no'} | {legs} | {'yes' if r['units_right'] else 'no'}: {unit} | "
+                     f"{'yes' if r['up_right'] else 'no'} | {runs} | {notes} |")
     lines += ["", MARK_END]
     return lines
 
