@@ -183,11 +183,6 @@ def target_of_step(a, body, step, stepping_foot: str, from_frame=None) -> tuple:
     return tuple(float(v) for v in body.ground(point)), stepping_foot
 
 
-# Lengths in pipeline messages: "2300 in units", "200 units", "at most 9.781 and", "at most 45.2 (".
-_FILE_UNITS = re.compile(r"(?<![\w.])(\d[\d.]*(?:e[+-]?\d+)?)(?: (?:m|dm|cm|mm|in|custom|unknown))? units\b"
-                         r"|(?<=at most )(\d[\d.]*(?:e[+-]?\d+)?)(?= and | \()")
-
-
 def _in_metres(body, targeted: bool, work):
     """Run ``work()``; a pipeline error giving lengths in file units gets them in metres too
     (the pipeline measures in file units), and, for a ``targeted`` request on a
@@ -195,9 +190,10 @@ def _in_metres(body, targeted: bool, work):
     try:
         return work()
     except StepcliError as e:
-        text = _FILE_UNITS.sub(lambda m: body.length_text(float(m.group(1) or m.group(2))), str(e))
+        text = body.in_metres(str(e))
         if body.up_axis != 1 and targeted:
-            text += f" (the floor axes of this {'XYZ'[body.up_axis]}-up clip are {body.floor_names}: --foot {body.floor_names})"
+            axes = body.floor_names
+            text += f" (the floor axes of this {'XYZ'[body.up_axis]}-up clip are {axes}: --foot {axes})"
         if text == str(e):
             raise
         raise e.reworded(text) from None

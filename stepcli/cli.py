@@ -177,9 +177,12 @@ def inspect_command(clip, as_json, template, joint_map, up, units, quiet):
 def convert_command(src, dst, frames, fps, rotation_order, quiet):
     """Copy clip IN to OUT, optionally cut, resampled and with new rotation orders."""
     api.check_writes({"IN": src}, {"OUT": dst})
-    frame_range = None if frames is None else convert_mod.parse_frame_range(frames)
-    motion = clip_io.load(src)
-    result = convert_mod.convert(motion, frames=frame_range, fps=fps, rotation_order=rotation_order)
+    try:
+        frame_range = None if frames is None else convert_mod.parse_frame_range(frames)
+        motion = clip_io.load(src)
+        result = convert_mod.convert(motion, frames=frame_range, fps=fps, rotation_order=rotation_order)
+    except StepcliError as e:
+        raise e.naming(src) from None
     clip_io.save(result, dst)
     _say(quiet, f"{dst}: {result.num_frames} frames at {result.fps:.6g} fps")
 

@@ -267,7 +267,8 @@ def format_text(result: dict) -> str:
         lines.append(f"{side + ' arm':<10} {_shown(arm['shoulder'])} > {_shown(arm['elbow'])} > {_shown(arm['wrist'])}")
     if not b["arms"]:
         lines.append("arms       not found (their mass counts with the chest)")
-    lines.append(f"spine      {' > '.join(map(_shown, b['spine'])) or 'not found'}; head {_shown(b['head']) if b['head'] else '(none)'}")
+    head = _shown(b["head"]) if b["head"] else "(none)"
+    lines.append(f"spine      {' > '.join(map(_shown, b['spine'])) or 'not found'}; head {head}")
     if b["control"]:
         shown = ", ".join(map(_shown, b["control"][:6])) + (" ..." if len(b["control"]) > 6 else "")
         lines.append(f"control    {len(b['control'])} control-rig joints set aside: {shown}")
@@ -321,6 +322,6 @@ def _feet_lines(result) -> list:
         for side, other in (("left", "right"), ("right", "left")):
             where = row.get(f"{side}_from_{other}")
             if where is not None:
-                lines.append(f"  frame {row['frame']:<6} {side} ankle from the {other} foot: {where[0]:.3f},{where[1]:.3f} m "
-                             f"(FORWARD,LEFT, as --step)")
+                lines.append(f"  frame {row['frame']:<6} {side} ankle from the {other} foot: "
+                             f"{where[0]:.3f},{where[1]:.3f} m (FORWARD,LEFT, as --step)")
     return lines

@@ -300,7 +300,7 @@ def steps_files(a_path, output, report_path, footprints: str, *, durations=None,
             timings=plan.parse_timings(timings, len(prints)), end=end, end_frame=end_frame, body=body,
             inputs=inputs, **options)
     except StepcliError as e:
-        raise e.naming(a_path) from None
+        raise e.reworded(body.in_metres(str(e))).naming(a_path) from None
     rep["warnings"] += [label + n.text for label, n in report.labelled_notes(rep, duration_given=True)]
     io.save(motion, output)
     if report_path is not None:

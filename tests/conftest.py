@@ -14,6 +14,13 @@ MOCAP = Path(os.environ.get("STEPCLI_MOCAP", ROOT.parent / "shared" / "mocap"))
 SAMPLES = ROOT / "sample_bvh"
 
 
+# A BVH with no legs: one chain of two joints (a tail, a prop), still, two frames.
+NO_LEGS_BVH = ("HIERARCHY\nROOT Base\n{\n OFFSET 0 0 0\n CHANNELS 6 Xposition Yposition Zposition Zrotation "
+               "Xrotation Yrotation\n JOINT Tip\n {\n  OFFSET 0 10 0\n  CHANNELS 3 Zrotation Xrotation Yrotation\n"
+               "  End Site\n  {\n   OFFSET 0 10 0\n  }\n }\n}\nMOTION\nFrames: 2\nFrame Time: 0.0333333\n"
+               + "0 0 0 0 0 0 0 0 0\n" * 2)
+
+
 def mocap_file(relative: str) -> Path:
     """Path of a shared capture, e.g. ``mocap_file("lafan1/push1_subject2.bvh")``; skips if absent."""
     path = MOCAP / relative

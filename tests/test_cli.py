@@ -8,7 +8,7 @@ import click
 import numpy as np
 import pytest
 
-from tests.conftest import ROOT, SAMPLES
+from tests.conftest import NO_LEGS_BVH, ROOT, SAMPLES
 from stepcli import api, io
 from stepcli.body import kinematics, skeleton
 from stepcli.cli import cli, main
@@ -184,10 +184,7 @@ def test_errors_on_a_z_up_clip_name_its_floor_axes_and_give_metres(tmp_path, cap
 
 def test_errors_name_the_file(tmp_path, capsys):
     chain = tmp_path / "chain.bvh"
-    chain.write_text("HIERARCHY\nROOT Base\n{\n OFFSET 0 0 0\n CHANNELS 6 Xposition Yposition Zposition "
-                     "Zrotation Xrotation Yrotation\n JOINT Tip\n {\n  OFFSET 0 10 0\n  CHANNELS 3 Zrotation "
-                     "Xrotation Yrotation\n  End Site\n  {\n   OFFSET 0 10 0\n  }\n }\n}\nMOTION\nFrames: 2\n"
-                     "Frame Time: 0.0333333\n" + "0 0 0 0 0 0 0 0 0\n" * 2)
+    chain.write_text(NO_LEGS_BVH)
     for argv in (["transition", str(chain), str(chain), "-o", str(tmp_path / "o.bvh")],
                  ["steps", str(chain), "--footprints", "L:0,0", "-o", str(tmp_path / "o.bvh")]):
         assert main(argv) == 1

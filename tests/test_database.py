@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tests.conftest import mocap_file
+from tests.conftest import NO_LEGS_BVH, mocap_file
 from stepcli import dbstats, io
 from stepcli.body import contacts, kinematics
 from stepcli.body.mirror import mirror
@@ -249,10 +249,7 @@ def test_build_skips_unreadable_files_with_one_warning_each(tmp_path, capsys):
     for key in ("poser", "kinect_v2"):  # one from-rest step each, on two skeletons
         shutil.copy(conventions.OUT / f"{key}.bvh", src / f"{key}.bvh")
     (src / "broken.bvh").write_text("HIERARCHY\nROOT Hips\n{\n")
-    (src / "tail.bvh").write_text("HIERARCHY\nROOT Base\n{\n OFFSET 0 0 0\n CHANNELS 6 Xposition Yposition "
-                                  "Zposition Zrotation Xrotation Yrotation\n JOINT Tip\n {\n  OFFSET 0 10 0\n"
-                                  "  CHANNELS 3 Zrotation Xrotation Yrotation\n  End Site\n  {\n   OFFSET 0 10 0\n"
-                                  "  }\n }\n}\nMOTION\nFrames: 2\nFrame Time: 0.0333333\n" + "0 0 0 0 0 0 0 0 0\n" * 2)
+    (src / "tail.bvh").write_text(NO_LEGS_BVH)
     out = tmp_path / "db"
     assert main(["db", "build", str(src), "-o", str(out)]) == 0
     err = capsys.readouterr().err.strip().splitlines()

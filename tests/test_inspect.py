@@ -8,7 +8,7 @@ import sys
 import numpy as np
 import pytest
 
-from tests.conftest import ROOT, mocap_file
+from tests.conftest import NO_LEGS_BVH, ROOT, mocap_file
 from stepcli import io
 from stepcli.body import contacts, kinematics, skeleton
 from stepcli.io import bvh
@@ -122,10 +122,7 @@ def test_inspect_describes_every_test_file(path, capsys):
 
 def test_inspect_describes_a_skeleton_without_legs(tmp_path, capsys):
     path = tmp_path / "tail.bvh"
-    path.write_text("HIERARCHY\nROOT Base\n{\n OFFSET 0 0 0\n CHANNELS 6 Xposition Yposition Zposition "
-                    "Zrotation Xrotation Yrotation\n JOINT Tip\n {\n  OFFSET 0 10 0\n  CHANNELS 3 Zrotation "
-                    "Xrotation Yrotation\n  End Site\n  {\n   OFFSET 0 10 0\n  }\n }\n}\nMOTION\nFrames: 2\n"
-                    "Frame Time: 0.0333333\n" + "0 0 0 0 0 0 0 0 0\n" * 2)
+    path.write_text(NO_LEGS_BVH)
     assert main(["inspect", str(path)]) == 0
     out = capsys.readouterr().out
     assert "left leg   not found" in out and "not found  cannot find the legs" in out

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from tests.conftest import mocap_file
+from tests.conftest import mocap_file, mocap_params
 from stepcli import io
 from stepcli.body import skeleton
 from stepcli.body.motion import Motion, Skeleton
@@ -114,6 +114,30 @@ def test_shared_skeletons_are_mapped(relative):
         skeleton._ancestors(motion.skeleton, body.arms["left"].shoulder),
         skeleton._ancestors(motion.skeleton, body.arms["right"].shoulder),
     ).max())
+
+
+# Per source: (hip, knee, ankle, toe) of the left leg, and the unit, as found before the shape-based search.
+BY_SOURCE = {
+    "lafan1": (("LeftUpLeg", "LeftLeg", "LeftFoot", "LeftToe"), "cm"),
+    "bandai": (("UpperLeg_L", "LowerLeg_L", "Foot_L", "Toes_L"), "cm"),
+    "cmu": (("LeftHip", "LeftKnee", "LeftAnkle", "LeftToe"), "unknown"),
+    "reactidle": (("thigh.L", "shin.L", "foot.L", None), "m"),
+}
+
+
+@pytest.mark.parametrize("path", mocap_params())
+def test_every_shared_capture_keeps_its_joints_and_unit(path):
+    motion = io.load(path)
+    body = skeleton.find_body(motion)
+    names = motion.skeleton.names
+    want, unit = BY_SOURCE[path.parent.name]
+    leg = body.legs["left"]
+    assert tuple(None if j is None else names[j] for j in (leg.hip, leg.knee, leg.ankle, leg.toe)) == want
+    right = body.legs["right"]
+    assert names[right.ankle] == want[2].replace("Left", "Right").replace("_L", "_R").replace(".L", ".R")
+    assert (body.unit, body.up_axis, leg.thigh, leg.shin) == (unit, 1, (), ())
+    if unit == "unknown":  # CMU: a typical 0.85 m leg, as before
+        assert body.metres_per_unit == pytest.approx(skeleton.TYPICAL_LEG_M / body.leg_length)
 
 
 def test_cmu_unit_is_inferred_near_the_cgspeed_scale():

@@ -171,6 +171,16 @@ class Body:
         unit = self.unit if self.unit in UNITS and self.unit != "m" else "units"
         return f"{metres:.3g} m" if self.unit == "m" else f"{metres:.3g} m ({length:.4g} {unit})"
 
+    def in_metres(self, text: str) -> str:
+        """A message whose lengths are in file units ("34.29 unknown units", "200 units",
+        "at most 9.781 and ...") with each given as :meth:`length_text`."""
+        return _FILE_UNITS.sub(lambda m: self.length_text(float(m.group(1) or m.group(2))), text)
+
+
+# Lengths in the pipeline's messages, which measure in file units.
+_FILE_UNITS = re.compile(r"(?<![\w.])(\d[\d.]*(?:e[+-]?\d+)?)(?: (?:m|dm|cm|mm|in|custom|unknown))? units\b"
+                         r"|(?<=at most )(\d[\d.]*(?:e[+-]?\d+)?)(?= and | \()")
+
 
 @dataclass(frozen=True)
 class Survey:
@@ -489,8 +499,8 @@ def _leg(sk, pos, tips, chain, tip, leg_map) -> Leg:
 
     Lengths along the chain, not the first frame's pose, place the ankle and
     the knee, so a clip that starts mid-step or kneeling maps as one standing."""
-    top = chain[0]
-    get = {part: None if leg_map.get(part) is None else sk.index(leg_map[part]) for part in ("hip", "knee", "ankle", "toe")}
+    get = {part: None if leg_map.get(part) is None else sk.index(leg_map[part])
+           for part in ("hip", "knee", "ankle", "toe")}
     # Path length from the pelvis to each chain joint, and on to the tip.
     along = np.cumsum([0.0] + [np.linalg.norm(pos[b] - pos[a]) for a, b in zip(chain[:-1], chain[1:])])
     total = along[-1] + np.linalg.norm(tip - pos[chain[-1]])
@@ -513,7 +523,7 @@ def _leg(sk, pos, tips, chain, tip, leg_map) -> Leg:
         # short beside the leg above it: a foot is about a third of a leg.
         foot = [k for k in moved if total - along[k] < FOOT_SHARE * (along[k] - along[first])]
         ankle = chain[named[0] if named else foot[0] if foot else len(chain) - 1]
-    above = chain[:chain.index(ankle)] if ankle in chain else _ancestors(sk, ankle)[::-1]
+    above = chain[:chain.index(ankle)]
     if get["hip"] is not None:
         hip = get["hip"]
     else:
