@@ -15,11 +15,11 @@ import click
 import numpy as np
 from tqdm import tqdm
 
-from . import __version__, api, batch, dbstats, diff, plot, report
+from . import __version__, api, batch, diff, plot, report
 from . import inspect as inspect_mod
 from . import convert as convert_mod
 from . import io as clip_io
-from .body.skeleton import load_joint_map
+from .db import listing, store
 from .errors import StepcliError
 from .step import database
 
@@ -240,7 +240,6 @@ def db_build_command(sources, out_dir, min_distance, mirror, joint_map, quiet):
     """Find every from-rest step in the BVH files or folders SRC and write a database.
 
     A file that cannot be read or mapped is left out with one warning line, and counted in the summary."""
-    mapping = None if joint_map is None else load_joint_map(joint_map)
     skipped = []
 
     def skip(path, message):
@@ -249,13 +248,13 @@ def db_build_command(sources, out_dir, min_distance, mirror, joint_map, quiet):
             tqdm.write(f"stepcli: warning: skipped {message if str(path) in message else f'{path}: {message}'}",
                        file=sys.stderr)
 
-    files = database.source_files(sources)
-    db = database.build(sources, out_dir, min_distance=min_distance, mirror=mirror, joint_map=mapping, skip=skip,
-                        progress=False if quiet else None)
+    files = store.source_files(sources)
+    db = api.build_database(sources, out_dir, min_distance=min_distance, mirror=mirror, joint_map=joint_map,
+                            skip=skip, progress=False if quiet else None)
     if skipped and len(skipped) == len(files):
         raise StepcliError(f"{out_dir}: none of the {len(files)} source files could be read or mapped "
                            f"(the database written has no examples)")
-    stats = dbstats.statistics(db)
+    stats = listing.statistics(db)
     _say(quiet, f"{out_dir}: {stats['examples']} examples ({stats['originals']} captured, {stats['mirrored']} "
                 f"mirrored) from {len(files) - len(skipped)} files"
                 + (f"; {len(skipped)} skipped (cannot be read or mapped)" if skipped else ""))
@@ -266,7 +265,7 @@ def db_build_command(sources, out_dir, min_distance, mirror, joint_map, quiet):
 @quiet_option
 def db_list_command(path, quiet):
     """List the examples of the database DIR [default: the bundled one]."""
-    click.echo(dbstats.format_list(_database(path)), nl=False)
+    click.echo(listing.format_list(_database(path)), nl=False)
 
 
 def _database(path):
@@ -275,7 +274,7 @@ def _database(path):
         path = api.default_database()
         if path is None:
             raise StepcliError("this stepcli has no bundled step database (give DIR)")
-    return database.load(path)
+    return api.load_database(path)
 
 
 @db_group.command("show")
@@ -284,8 +283,8 @@ def _database(path):
 @quiet_option
 def db_show_command(path, name, quiet):
     """Show one example of the database DIR in detail."""
-    db = database.load(path)
-    click.echo(dbstats.format_example(database.find(db, name)), nl=False)
+    db = api.load_database(path)
+    click.echo(listing.format_example(database.find(db, name)), nl=False)
 
 
 @db_group.command("stats")
@@ -299,9 +298,11 @@ def db_stats_command(path, plot_path, foot_plot, com_plot, quiet):
     (DIR defaults to the bundled database)."""
     api.check_writes({}, {"--plot": plot_path, "--foot-plot": foot_plot, "--com-plot": com_plot})
     db = _database(path)
-    click.echo(dbstats.format_statistics(db, dbstats.statistics(db)), nl=False)
+    click.echo(listing.format_statistics(db, listing.statistics(db)), nl=False)
     if plot_path or foot_plot or com_plot:
-        for written in dbstats.save_figures(db, combined=plot_path, foot=foot_plot, com=com_plot):
+        from .research import figures
+
+        for written in figures.save_figures(db, combined=plot_path, foot=foot_plot, com=com_plot):
             _say(quiet, f"wrote {written}")
 
 
@@ -311,9 +312,10 @@ def db_stats_command(path, plot_path, foot_plot, com_plot, quiet):
 @quiet_option
 def fit_command(sources, output, quiet):
     """Fit the stepping model's parameters to the from-rest steps in clips SRC... and write them."""
-    from . import fit
+    from .research import fit
+
     api.check_writes({f"SRC {k + 1}": src for k, src in enumerate(sources)}, {"-o": output})
-    result = fit.fit(sources)
+    result = api.fit(sources)
     fit.write(result, output)
     _say(quiet, f"{output}: fitted on {result['measured']['steps']} steps from {len(result['measured']['sources'])} clips")
 
@@ -325,9 +327,10 @@ def fit_command(sources, output, quiet):
 @quiet_option
 def evaluate_command(sources, output, quiet):
     """Evaluate the transition on the captured steps in SRC... (same take and across takes) and write the tables."""
-    from . import evaluate
+    from .research import evaluate
+
     api.check_writes({}, {"-o": output})
-    evaluate.write(evaluate.run(sources), output)
+    evaluate.write(api.evaluate(sources), output)
     _say(quiet, f"{output}: tables written")
 
 
@@ -354,13 +357,11 @@ def evaluate_command(sources, output, quiet):
 def steps_command(a, footprints, durations, step_timings, from_frame, end_path, end_frame, model, output,
                   report_path, plot_path, joint_map, up, units, quiet):
     """Take a series of steps from clip A onto the given footprints (the paper's careful stepping)."""
-    from . import multistep
-
     api.check_writes({"A": a, "--end": end_path, "--joint-map": joint_map},
                      {"-o": output, "--report": report_path, "--plot": plot_path})
     if plot_path is not None:
         plot.require()  # before the work, not after it
-    rep = multistep.steps_files(a, output, report_path, footprints, durations=durations, timings=step_timings,
+    rep = api.steps_files(a, output, report_path, footprints, durations=durations, timings=step_timings,
                                 end_path=end_path, end_frame=end_frame, from_frame=from_frame, model=model,
                                 joint_map=joint_map, up=up, units=units)
     if plot_path is not None:

@@ -100,8 +100,7 @@ def figure(rep: dict):
     """The three-panel matplotlib Figure of a report (no pyplot, no window)."""
     Figure, FigureCanvasAgg = _figure_class()
     if rep.get("kind") == "steps":
-        from .multistep import as_one
-        rep = as_one(rep)
+        rep = report.as_one(rep)
     data = series(rep)
     fig = Figure(figsize=(12, 5.6), dpi=100, layout="constrained")
     FigureCanvasAgg(fig)
