@@ -29,7 +29,7 @@ def test_a_lowered_pelvis_and_a_borrowed_example_are_said(cmu, capsys):
     assert lowered > 100  # this demo really lowers the pelvis: 118 mm
     assert any(w.startswith(f"the pelvis was lowered by up to {lowered:.0f} mm") for w in warnings)
     example = rep["chosen"]["example"]
-    assert example["same_skeleton"] is False and example["joints_from_example"] == 0
+    assert example["same_skeleton"] is False and not example.get("joints_from_example")
     assert any("is from another skeleton" in w and "none of its joint angles" in w for w in warnings)
     assert example["licence"] == {"name": "CC BY-NC 4.0", "restricted": True, "file": "BANDAI_SOURCE_AND_LICENSE.txt"}
     assert any("under CC BY-NC 4.0" in w and "--no-db" in w for w in warnings)
