@@ -231,3 +231,26 @@ def test_a_skeleton_without_legs_is_an_error_naming_what_is_missing():
 def test_legs_only_skeleton_has_no_arms_or_head():
     body = skeleton.find_body(mixamo_tpose(legs_only=True))
     assert body.arms == {} and body.head is None and body.spine == (body.pelvis,)
+
+
+def _fan_or_chain(parents, offsets) -> Motion:
+    parents, offsets = np.array(parents), np.array(offsets, float)
+    sk = Skeleton(tuple(f"j{k}" for k in range(len(parents))), parents, offsets,
+                  tuple(ROOT_CHANNELS if p < 0 else JOINT_CHANNELS for p in parents))
+    return Motion(sk, np.tile([0.0, 0.0, 0.0, 1.0], (2, len(parents), 1)), np.tile(offsets, (2, 1, 1)), 1 / 30)
+
+
+def test_hostile_skeletons_are_searched_in_bounded_work():
+    # A 5,000-deep chain and a root with 3,000 leaves: no legs, said in a line; only the lowest
+    # LOWEST_TIPS leaves are paired, so the search does not grow with the square of the leaves.
+    from stepcli import inspect
+    deep = _fan_or_chain([-1] + list(range(4999)), [[0.0, 0.0, 0.0]] + [[0.0, -0.01, 0.001]] * 4999)
+    angles = np.arange(3000)
+    wide = _fan_or_chain([-1] + [0] * 3000, [[0.0, 1.0, 0.0]] + list(np.stack(
+        [np.cos(angles), -0.5 + 1e-4 * angles, np.sin(angles)], axis=1)))
+    for motion in (deep, wide):
+        found = skeleton.survey(motion)
+        assert found.legs == {} and found.problems[0].startswith("cannot find the legs")
+    text = inspect.format_text(inspect.inspect_motion(deep, skeleton.survey(deep)))
+    tree = text.split("\nhierarchy\n", 1)[1].splitlines()
+    assert len(tree) == 5000 and max(len(line) for line in tree) < 80  # the indentation is capped

@@ -66,6 +66,7 @@ HUMAN_LEG_M = (0.4, 1.3)  # hip-to-ankle lengths taken as human
 INFERRED_UNIT_M = (0.001, 1.0)  # an inferred unit must lie between a millimetre and a metre
 UNITS = {"m": 1.0, "dm": 0.1, "cm": 0.01, "mm": 0.001, "in": 0.0254}
 UP_ORDER = (1, 2, 0)  # candidate up axes, most common first
+LOWEST_TIPS = 64  # tips looked at as feet, lowest first (bounds the work on skeletons with many leaves)
 HANGING = 0.5  # a leg hangs down: the pelvis stands above the foot's tip by this fraction of the leg's length
 ON_LINE = 0.02  # a twist bone lies within this fraction of its bone's length from the bone's line
 FOOT_SHARE = 0.45  # unnamed ankle: the chain below it is shorter than this share of the leg above it
@@ -383,7 +384,7 @@ def _feet(sk, pos, tips, axes):
         point = {j: _tip_point(t, axis) for j, t in tips.items()}
         height = {j: float(point[j][axis]) for j in tips}
         reach = {j: along[j] + float(np.linalg.norm(point[j] - pos[j])) for j in tips}
-        order = sorted(tips, key=lambda j: (height[j], j))
+        order = sorted(tips, key=lambda j: (height[j], j))[:LOWEST_TIPS]
 
         def hang(top, tip):
             length = reach[tip] - along[top]
