@@ -195,3 +195,18 @@ def test_errors_name_the_file(tmp_path, capsys):
     assert main(["transition", str(A), str(B), "-o", str(tmp_path / "o.bvh"), "--joint-map", str(joint_map)]) == 1
     err = one_line_error(capsys)
     assert str(joint_map) in err and "'left_foot'" in err
+
+
+def test_batch_jobs_take_step_as_the_command_line_does(tmp_path, capsys):
+    a, b = smpl_clips()
+    io.save(a, tmp_path / "a.bvh")
+    io.save(b, tmp_path / "b.bvh")
+    (tmp_path / "jobs.csv").write_text("a,b,output,report,step,stepping_foot,no_db\n"
+                                       "a.bvh,b.bvh,o.bvh,o.json,\"0.25,0\",left,true\n")
+    assert main(["batch", str(tmp_path / "jobs.csv"), "-o", str(tmp_path / "out"), "-j", "1", "-q"]) == 0
+    assert main(["transition", str(tmp_path / "a.bvh"), str(tmp_path / "b.bvh"), "-o", str(tmp_path / "c.bvh"),
+                 "--report", str(tmp_path / "c.json"), "--step", "0.25,0", "--stepping-foot", "left", "--no-db",
+                 "-q"]) == 0
+    batch_report = json.loads((tmp_path / "out" / "o.json").read_text())
+    assert batch_report["inputs"]["step"] == [0.25, 0.0]
+    assert batch_report["chosen"]["target"] == json.loads((tmp_path / "c.json").read_text())["chosen"]["target"]
