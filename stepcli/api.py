@@ -2,6 +2,7 @@
 tests can call directly on in-memory Motions or on files (docs/api.md)."""
 
 import os
+import re
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -12,7 +13,7 @@ from .body import contacts, kinematics
 from .body.skeleton import find_body, load_joint_map
 from .concat import concatenate
 from .db import store
-from .errors import UsageError
+from .errors import StepcliError, UsageError
 from .io.atomic import atomic_write_text
 from .step import database, params, plan, sequence
 from .step import transition as step_transition
@@ -20,8 +21,10 @@ from .step import transition as step_transition
 __all__ = [
     "TransitionOptions", "transition", "transition_files", "steps", "steps_files", "view_files", "sheet_files",
     "body_of", "load_database", "default_database", "build_database", "fit", "evaluate", "stance_warnings",
-    "one_line_summary", "check_writes",
+    "one_line_summary", "check_writes", "target_of_step",
 ]
+
+BUNDLED = "bundled"  # how reports name the bundled step database
 
 
 @dataclass(frozen=True)
@@ -31,7 +34,9 @@ class TransitionOptions:
     from_frame / to_frame: A's frame I and B's frame J (None: A's last, B's
     first; negative counts from the end). target: (x, z) floor point for the
     stepping ankle in A's world and file units (the floor's two axes for other
-    up axes), or None for where B puts it. duration: seconds, or None (the
+    up axes), or None for where B puts it. step: instead of ``target``,
+    (forward, left) metres: where the stepping ankle lands in the support
+    foot's frame at A's frame I (:func:`target_of_step`). duration: seconds, or None (the
     example's, else 0.8 s). stepping_foot: "auto", "left" or "right".
     method: "step" (the paper's) or "blend" (the naive blend, for comparison).
     model: "fitted", "paper" or a params.Model; foot_width overrides its bell width w.
@@ -48,6 +53,7 @@ class TransitionOptions:
     from_frame: int | None = None
     to_frame: int | None = None
     target: tuple | None = None
+    step: tuple | None = None
     duration: float | None = None
     stepping_foot: str = "auto"
     method: str = "step"
@@ -61,11 +67,16 @@ class TransitionOptions:
     include_timing: bool = False
 
 
-def body_of(motion, joint_map=None, up=None, units=None):
-    """The :class:`~stepcli.body.skeleton.Body` of a motion (``joint_map`` a dict or a JSON path)."""
-    if isinstance(joint_map, str):
-        joint_map = load_joint_map(joint_map)
-    return find_body(motion, joint_map=joint_map, up=up, units=units)
+def body_of(motion, joint_map=None, up=None, units=None, source=None):
+    """The :class:`~stepcli.body.skeleton.Body` of a motion (``joint_map`` a dict or a JSON path);
+    errors name ``source`` (the clip's path) when given."""
+    map_path = joint_map if isinstance(joint_map, (str, os.PathLike)) else None
+    if map_path is not None:
+        joint_map = load_joint_map(map_path)
+    try:
+        return find_body(motion, joint_map=joint_map, up=up, units=units)
+    except StepcliError as e:
+        raise e.naming(map_path if "joint map" in str(e) else None).naming(source) from None
 
 
 def load_database(db):
@@ -87,11 +98,16 @@ def default_database():
 
 
 def build_database(sources, out_dir, *, min_distance: float = database.DEFAULT_MIN_DISTANCE,
-                   mirror: bool = False, exclude=None, progress: bool | None = None):
+                   mirror: bool = False, exclude=None, progress: bool | None = None, joint_map=None, skip=None):
     """Build a step database from the BVH files or folders ``sources`` into the
-    folder ``out_dir`` (replaced whole); returns it loaded (docs/database.md)."""
+    folder ``out_dir`` (replaced whole); returns it loaded (docs/database.md).
+    joint_map: a dict or a JSON path, for every source (kept in the database);
+    skip: callable(path, message) that is told of each source left out because
+    it cannot be read or mapped (without it such a source stops the build)."""
+    if isinstance(joint_map, (str, os.PathLike)):
+        joint_map = load_joint_map(joint_map)
     return store.build(sources, out_dir, min_distance=min_distance, mirror=mirror, exclude=exclude,
-                       progress=progress)
+                       progress=progress, joint_map=joint_map, skip=skip)
 
 
 def fit(sources) -> dict:
@@ -138,6 +154,12 @@ def transition(a, b, options: TransitionOptions = TransitionOptions(), *, body=N
     if options.stepping_foot not in ("auto", "left", "right"):
         raise UsageError(f"--stepping-foot must be left, right or auto, not '{options.stepping_foot}'")
     body = body_of(a) if body is None else body
+    if options.step is not None:
+        if options.target is not None:
+            raise UsageError("give the stepping foot's target as --foot or as --step, not both")
+        target, foot = target_of_step(a, body, options.step, options.stepping_foot, options.from_frame)
+        options = replace(options, target=target, stepping_foot=foot)
+    db = load_database(options.db)
     chosen_model = (options.model if isinstance(options.model, params.Model)
                     else params.model(options.model)).with_foot_width(options.foot_width)
     request = step_transition.Request(
@@ -145,12 +167,17 @@ def transition(a, b, options: TransitionOptions = TransitionOptions(), *, body=N
         target=None if options.target is None else tuple(float(v) for v in options.target),
         duration=options.duration, stepping_foot=options.stepping_foot, method=options.method,
         model=chosen_model, timings=None if options.timings is None else tuple(options.timings),
-        database=load_database(options.db),
+        database=db,
     )
+    targeted = request.target is not None
     # Beyond one step (step/sequence.py): a far target or a facing plans a footprint sequence.
     if sequence.needs_plan(a, body, request, options.facing):
-        return _transition_far(a, b, body, request, options, inputs)
-    motion, result = step_transition.transition(a, b, body, request)
+        motion, rep = _in_metres(body, targeted, lambda: _transition_far(a, b, body, request, options, inputs))
+        for section in rep["steps"]:
+            describe_example(section["chosen"], db)
+        rep["warnings"] += [label + n.text for label, n in report.labelled_notes(rep, options.duration is not None)]
+        return motion, rep
+    motion, result = _in_metres(body, targeted, lambda: step_transition.transition(a, b, body, request))
     warnings = stance_warnings(a, body, result.frame_i, "A") + stance_warnings(b, body, result.frame_j, "B")
     if result.placement.ambiguous:
         warnings.append(f"the stepping foot is a guess: {result.placement.choice} (give --stepping-foot)")
@@ -164,6 +191,8 @@ def transition(a, b, options: TransitionOptions = TransitionOptions(), *, body=N
     rep = report.build(result, body, inputs or {}, warnings=warnings, timing_source=timing_source,
                        model_parameters=chosen_model.as_dict() if options.method == "step" else None,
                        include_timing=options.include_timing)
+    describe_example(rep["chosen"], db)
+    rep["warnings"] += [label + n.text for label, n in report.labelled_notes(rep, options.duration is not None)]
     if options.concat:
         motion = concatenate(a, result.frame_i, motion, result.placement.b, result.frame_j)
         rep["concat"] = {"transition_first_frame": result.frame_i, "transition_frames": result.frames,
@@ -222,15 +251,19 @@ def steps_files(a_path, output, report_path, footprints: str, *, durations=None,
                  {"-o": output, "--report": report_path, "--view": view})
     prints = plan.parse_footprints(footprints)
     a = io.load(a_path)
-    body = body_of(a, joint_map, up, units)
+    body = body_of(a, joint_map, up, units, source=a_path)
     end = None if end_path is None else io.load(end_path)
     inputs = {"a": str(a_path), "end": None if end_path is None else str(end_path), "footprints": footprints,
               "durations": durations, "timings": timings, **options}
-    motion, rep, _ = steps(
-        a, prints, durations=plan.parse_numbers(durations, len(prints), "--durations",
-                                                step_transition.DEFAULT_DURATION),
-        timings=plan.parse_timings(timings, len(prints)), end=end, end_frame=end_frame, body=body,
-        inputs=inputs, **options)
+    try:
+        motion, rep, _ = steps(
+            a, prints, durations=plan.parse_numbers(durations, len(prints), "--durations",
+                                                    step_transition.DEFAULT_DURATION),
+            timings=plan.parse_timings(timings, len(prints)), end=end, end_frame=end_frame, body=body,
+            inputs=inputs, **options)
+    except StepcliError as e:
+        raise e.reworded(body.in_metres(str(e))).naming(a_path) from None
+    rep["warnings"] += [label + n.text for label, n in report.labelled_notes(rep, duration_given=True)]
     page = None if view is None else stepview.comparison_page(
         motion, rep, body, "steps" if str(output) == "-" else os.path.basename(str(output)), _naive_of(motion, rep))
     io.save(motion, output)
@@ -259,8 +292,12 @@ def transition_files(a_path, b_path, output, report_path=None, *, joint_map=None
                  {"-o": output, "--report": report_path, "--view": view})
     a = io.load(a_path)
     b = io.load(b_path)
-    body = body_of(a, joint_map, up, units)
-    motion, rep = transition(a, b, body=body, inputs=recorded_inputs(a_path, b_path, options), **options)
+    body = body_of(a, joint_map, up, units, source=a_path)
+    try:
+        motion, rep = transition(a, b, body=body, inputs=recorded_inputs(a_path, b_path, options), **options)
+    except StepcliError as e:
+        named = str(a_path) in str(e) or str(b_path) in str(e)
+        raise e.naming(None if named else f"{a_path} -> {b_path}") from None
     # The page is made before anything is written, so a failure leaves no partial output.
     page = None if view is None else transition_page(a, b, motion, rep, body, output, options)
     save_transition(motion, rep, output, report_path, body)
@@ -310,9 +347,102 @@ def _check_picture_writes(clips, reports, joint_map, output) -> None:
 
 
 def recorded_inputs(a_path, b_path, options: dict) -> dict:
-    """The report's ``inputs``: the clips' paths as given and the options (not --timings)."""
-    return {"a": str(a_path), "b": str(b_path),
-            **{k: _jsonable(v) for k, v in options.items() if k != "include_timing"}}
+    """The report's ``inputs``: the clips' paths as given and the options (not --timings);
+    the bundled step database is named ``"bundled"``, not by where the package lies."""
+    out = {"a": str(a_path), "b": str(b_path),
+           **{k: _jsonable(v) for k, v in options.items() if k != "include_timing"}}
+    if out.get("db") is not None and default_database() is not None and _same_file(out["db"], default_database()):
+        out["db"] = BUNDLED
+    return out
+
+
+def target_of_step(a, body, step, stepping_foot: str, from_frame=None) -> tuple:
+    """(floor target (2,) in A's world and units, stepping foot) of ``--step FORWARD,LEFT``.
+
+    step: (forward, left) metres, where the stepping ankle lands relative to the
+    support ankle at A's frame I, along the support foot's facing frame
+    (:func:`stepcli.step.database.support_frame`: forward = ankle to toe on the
+    floor, left = up x forward). With ``stepping_foot`` "auto" the sign of
+    ``left`` picks the foot: a target to the left of the support foot is the left foot's.
+    """
+    forward_m, left_m = (float(v) for v in step)
+    if stepping_foot == "auto":
+        if left_m == 0.0:
+            raise UsageError(f"--step {forward_m:g},0 lands straight ahead of the support foot, so either foot "
+                             f"could take it: give --stepping-foot left or right")
+        stepping_foot = "left" if left_m > 0 else "right"
+    support = "right" if stepping_foot == "left" else "left"
+    frame = step_transition.check_frame(a, from_frame, a.num_frames - 1, "--from-frame", "A")
+    wrot, wpos = kinematics.forward(a.skeleton.parents, a.rotations[frame], a.translations[frame])
+    origin, forward, left = database.support_frame(body, wrot, wpos, support, a.skeleton)
+    point = origin + (forward_m * forward + left_m * left) / body.metres_per_unit
+    return tuple(float(v) for v in body.ground(point)), stepping_foot
+
+
+def _in_metres(body, targeted: bool, work):
+    """Run ``work()``; a pipeline error giving lengths in file units gets them in metres too
+    (the pipeline measures in file units), and, for a ``targeted`` request on a
+    non-Y-up clip, names its floor axes."""
+    try:
+        return work()
+    except StepcliError as e:
+        text = body.in_metres(str(e))
+        if body.up_axis != 1 and targeted:
+            axes = body.floor_names
+            text += f" (the floor axes of this {'XYZ'[body.up_axis]}-up clip are {axes}: --foot {axes})"
+        if text == str(e):
+            raise
+        raise e.reworded(text) from None
+
+
+def describe_example(chosen: dict, db) -> None:
+    """Make a report's ``chosen.example`` say where the example is and under which
+    licence, in paths a user can use: ``clip`` inside the ``database`` (as the
+    user named it, or "bundled"), ``source`` the capture's folder and file name
+    (not the path the database was built from), ``licence`` {name, restricted}."""
+    info = chosen.get("example")
+    if not info or db is None:
+        return
+    try:
+        example = database.find(db, info["name"])
+    except StepcliError:
+        return
+    bundled = default_database() is not None and _same_file(db.path, default_database())
+    info["database"] = BUNDLED if bundled else db.path
+    info["clip"] = example.file
+    info["source"] = "/".join(example.source.replace("\\", "/").split("/")[-2:])
+    info["licence"] = licence_of(db, example)
+
+
+# "LICENSE: CC BY-NC 4.0 for both datasets (per README)." -> "CC BY-NC 4.0"
+LICENCE_LINE = re.compile(r"LICEN[CS]E:\s*(.*?)\s*(?:\(|\. |\.$|,|;| for |$)", re.MULTILINE)
+RESTRICTED = re.compile(r"\bNC\b|\bND\b|non-?commercial|no ?derivatives", re.IGNORECASE)
+
+
+def licence_of(db, example) -> dict | None:
+    """{"name", "restricted", "file"} of the licence file the database keeps for the
+    example's source folder (``<FOLDER>_*LICENSE*``, see docs/database.md), or None.
+    ``restricted``: non-commercial or no-derivatives terms (CC BY-NC, ND)."""
+    folder = os.path.basename(os.path.dirname(example.source.replace("\\", "/"))).upper()
+    for name in db.licences:
+        if not name.startswith(folder + "_"):
+            continue
+        key = (os.path.abspath(db.path), name)
+        if key not in _LICENCES:
+            try:
+                with open(os.path.join(db.path, name), encoding="utf-8", errors="replace") as f:
+                    text = f.read(20_000)
+            except OSError:
+                continue
+            match = LICENCE_LINE.search(text)
+            terms = match.group(1).strip() if match else ""
+            _LICENCES[key] = {"name": terms or f"see {name}", "restricted": bool(RESTRICTED.search(terms or text)),
+                              "file": name}
+        return _LICENCES[key]
+    return None
+
+
+_LICENCES = {}
 
 
 def save_transition(motion, rep: dict, output, report_path, body) -> None:
@@ -324,10 +454,13 @@ def save_transition(motion, rep: dict, output, report_path, body) -> None:
 
 def check_writes(inputs: dict, outputs: dict) -> None:
     """UsageError (before any work) when a file to be written is one of the
-    inputs, or two outputs are one file. inputs / outputs: {option: path or
+    inputs, or two outputs are one file; StepcliError (exit 1) when an output's
+    folder is missing or not writable. inputs / outputs: {option: path or
     None}; an input that is no path (a joint map given as a dict) is skipped;
     ``-`` (standard output) is no file."""
     written = [(option, path) for option, path in outputs.items() if path is not None and str(path) != "-"]
+    for option, path in written:
+        check_folder(option, path)
     for option, path in written:
         for source in inputs.values():
             if isinstance(source, (str, os.PathLike)) and _same_file(path, source):
@@ -340,8 +473,21 @@ def check_writes(inputs: dict, outputs: dict) -> None:
         seen[key] = (option, path)
 
 
+def check_folder(option, path) -> None:
+    """StepcliError (exit 1) naming ``path`` when it is a folder, or its folder is missing or not writable."""
+    folder = os.path.dirname(os.path.abspath(path))
+    if os.path.isdir(path):
+        raise StepcliError(f"{option} {path}: is a folder, not a file")
+    if not os.path.isdir(folder):
+        raise StepcliError(f"{option} {path}: the folder {os.path.dirname(str(path)) or folder} does not exist")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise StepcliError(f"{option} {path}: cannot write in the folder {os.path.dirname(str(path)) or folder} "
+                           f"(permission denied)")
+
+
 def one_line_summary(rep: dict) -> str:
-    """A human summary of a transition report: frames, the step, the headline errors in mm."""
+    """A human summary of a transition report: frames, the step, the headline errors in mm,
+    then what they do not show (a lowered pelvis, no step, the example's origin: :func:`stepcli.report.notes`)."""
     chosen, mm = rep["chosen"], rep["summary_mm"]
     frames = rep["concat"]["total_frames"] if "concat" in rep else chosen["frames"]["count"]
     metres = np.linalg.norm(np.subtract(chosen["target"], chosen["start_foot"])) * rep["units"]["metres_per_unit"]
@@ -351,7 +497,8 @@ def one_line_summary(rep: dict) -> str:
             f"support slide {mm['support_foot_slide']:.2f} mm, final foot error {mm['final_foot_error']:.2f} mm")
     if mm["max_com_error"] is not None:
         text += f", max COM error {mm['max_com_error']:.2f} mm"
-    return text
+    given = rep["inputs"].get("duration") is not None
+    return text + "".join(f"; {label}{n.short}" for label, n in report.labelled_notes(rep, given))
 
 
 def _jsonable(v):

@@ -120,19 +120,26 @@ def test_any_up_axis_and_unit_give_the_same_picture(tmp_path):
     assert page_data((tmp_path / "z.html").read_text())["clips"][0]["units"] == "cm (0.01 m per unit), Z up"
 
 
-def footless(motion):
-    """The motion with joint names that say nothing of legs or feet."""
-    names = tuple(f"segment{k}" for k in range(motion.skeleton.num_joints))
-    return replace(motion, skeleton=replace(motion.skeleton, names=names))
+def rope(joints: int = 9, length_m: float = 1.6):
+    """A hanging chain of ``joints`` joints, ``length_m`` metres long, swaying: no legs to find."""
+    def joint(k):
+        inner = joint(k + 1) if k + 1 < joints else "End Site\n{\nOFFSET 0 -0.1 0\n}\n"
+        channels = "CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation" if k == 0 \
+            else "CHANNELS 3 Zrotation Xrotation Yrotation"
+        offset = f"0 {length_m} 0" if k == 0 else f"0 {-length_m / joints:.6f} 0"
+        return f"{'ROOT' if k == 0 else 'JOINT'} link{k}\n{{\nOFFSET {offset}\n{channels}\n{inner}}}\n"
+    frames = [" ".join(["0", f"{length_m}", "0"] + [f"{5 * np.sin(f / 4 + k):.4f} 0 0" for k in range(joints)])
+              for f in range(24)]
+    return bvh.parse("HIERARCHY\n" + joint(0) + f"MOTION\nFrames: 24\nFrame Time: 0.041667\n" + "\n".join(frames) + "\n")
 
 
 def test_a_skeleton_without_feet_found_shows_as_bones(tmp_path):
-    motion = footless(bvh.read(REACT))
+    motion = rope()
     clip = scene.scene_clip(motion, "anonymous")
-    assert clip.note.startswith("bones only: cannot find the left ankle")
+    assert clip.note.startswith("bones only: ")
     assert clip.com is None and clip.footprints == () and clip.facing is None
-    assert len(clip.bones) == len(scene.scene_clip(bvh.read(REACT), "r").bones)
-    assert (clip.frame.up_axis, clip.frame.unit) == (1, "m")  # the tallest axis; 1.6 m tall in metres
+    assert len(clip.bones) == motion.skeleton.num_joints  # every link, and the End Site
+    assert clip.frame.up_axis == 1 and clip.frame.unit == "m"  # the tallest axis; 1.7 m tall in metres
     assert abs(float(clip.points[..., 1].min())) < 0.03
     path = tmp_path / "anonymous.bvh"
     bvh.write(motion, path)

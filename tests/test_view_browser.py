@@ -27,7 +27,7 @@ import pytest
 from stepcli.cli import main
 
 from .conftest import ROOT, SAMPLES, mocap_file
-from .test_view import CMU_A, CMU_B, FOUR_STEPS, footless, page_data, z_up_centimetres
+from .test_view import CMU_A, CMU_B, FOUR_STEPS, page_data, rope, z_up_centimetres
 
 VIEWPORT = (1200, 700)
 CHROMIUM_FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader", "--disable-quic",
@@ -321,10 +321,10 @@ def test_any_up_axis_and_a_skeleton_without_feet(browser, tmp_path):
     motion = bvh.read(SAMPLES / "reactidle_000_a.bvh")
     paths = [tmp_path / "zup_cm.bvh", tmp_path / "no_feet.bvh"]
     bvh.write(z_up_centimetres(motion), paths[0])
-    bvh.write(footless(motion), paths[1])
+    bvh.write(rope(), paths[1])
     page_path = tmp_path / "odd.html"
     assert main(["view", *map(str, paths), "-o", str(page_path), "--layout", "side"]) == 0
-    page = Page(browser, page_path, "#frame=30")
+    page = Page(browser, page_path, "#frame=20")
     assert_skeletons_drawn(page, 2)
     assert "bones only" in page.text("clips")
     assert page.console_errors() == []

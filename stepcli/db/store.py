@@ -65,16 +65,17 @@ def example_name(source: str, lift: int, side: str, mirrored: bool) -> str:
     return f"{safe(folder)}-{safe(stem)}-{lift:05d}-{side}" + ("-mirrored" if mirrored else "")
 
 
-def examples_of_file(path: str, min_distance: float, mirror: bool) -> list:
+def examples_of_file(path: str, min_distance: float, mirror: bool, joint_map: dict | None = None) -> list:
     """(Example fields dict, Motion) for every upright from-rest step of one capture.
 
     A mirrored example shares its original's BVH file (``mirrored`` says to
     mirror it on reading, see :func:`example_motion`): the database stays
-    half the size and the mirror is recomputed exactly.
+    half the size and the mirror is recomputed exactly. ``joint_map``: as
+    :func:`stepcli.body.skeleton.find_body` takes it.
     """
     motion = io.load(path)
     try:
-        body = find_body(motion)
+        body = find_body(motion, joint_map)
     except StepcliError as e:
         raise StepcliError(f"{path}: {e}") from None
     out = []
@@ -99,12 +100,15 @@ def examples_of_file(path: str, min_distance: float, mirror: bool) -> list:
 
 
 def build(sources, out_dir, min_distance: float = DEFAULT_MIN_DISTANCE, mirror: bool = False,
-          exclude=None, progress: bool | None = None) -> Database:
+          exclude=None, progress: bool | None = None, joint_map: dict | None = None, skip=None) -> Database:
     """Scan ``sources`` (BVH files or folders) and write a database to ``out_dir``.
 
     exclude: optional predicate on a source path (as given); files it accepts
     are skipped (for leave-one-subject-out databases). progress: show a tqdm
-    bar on stderr (None: only when stderr is a terminal). The folder is
+    bar on stderr (None: only when stderr is a terminal). joint_map: for every
+    source's skeleton, kept in the index. skip: optional callable(path,
+    message); given, a source that cannot be read or mapped is passed to it
+    and left out instead of stopping the build. The folder is
     written whole in a temporary sibling and then swapped in, so a failed
     build leaves the old one; an existing ``out_dir`` must be a step database
     or empty. Returns the database as :func:`load` reads it.
@@ -121,7 +125,13 @@ def build(sources, out_dir, min_distance: float = DEFAULT_MIN_DISTANCE, mirror: 
     tmp = tempfile.mkdtemp(dir=parent, prefix="." + os.path.basename(out_dir) + ".")
     try:
         for path in bar:
-            found = examples_of_file(path, min_distance, mirror)
+            try:
+                found = examples_of_file(path, min_distance, mirror, joint_map)
+            except StepcliError as e:
+                if skip is None:
+                    raise
+                skip(path, str(e))
+                continue
             for info, motion in found:
                 if not info["mirrored"]:
                     io.save(motion, os.path.join(tmp, info["file"]))
@@ -144,6 +154,8 @@ def build(sources, out_dir, min_distance: float = DEFAULT_MIN_DISTANCE, mirror: 
             "frames": "(forward, left) in the support foot's facing frame at lift-off; see docs/database.md",
             "examples": [_jsonable(e) for e in entries],
         }
+        if joint_map:
+            index["joint_map"] = dict(joint_map)
         atomic_write_text(os.path.join(tmp, INDEX), json.dumps(index, indent=1) + "\n")
         os.chmod(tmp, 0o755)
         _swap_in(tmp, out_dir)
@@ -219,8 +231,10 @@ def load(path) -> Database:
     if not isinstance(raw, list):
         raise StepcliError(f"{index_path}: 'examples' must be a list")
     examples = tuple(_example(e, i, index_path, folder) for i, e in enumerate(raw))
+    joint_map = dict(data.get("joint_map") or {})
     return Database(folder, examples, float(data.get("min_distance", 0.0)), bool(data.get("mirror", False)),
-                    tuple(data.get("licences", ())), read=functools.partial(read_example, folder))
+                    tuple(data.get("licences", ())), read=functools.partial(read_example, folder, joint_map=joint_map),
+                    joint_map=joint_map)
 
 
 def _example(entry, i, index_path, folder) -> Example:
@@ -263,15 +277,16 @@ def _numbers(v, name):
     return values
 
 
-def read_example(folder: str, example: Example):
+def read_example(folder: str, example: Example, joint_map: dict | None = None):
     """The example's clip as a Motion: its BVH in the database ``folder``, mirrored
-    left/right for a mirrored example (whose file is its original's). Read once
-    per process (a batch worker reuses it for every job)."""
+    left/right for a mirrored example (whose file is its original's; its body found
+    with the database's ``joint_map``). Read once per process (a batch worker
+    reuses it for every job)."""
     key = (os.path.abspath(folder), example.name)
     if key not in _MOTIONS:
         motion = io.load(os.path.join(folder, example.file))
         if example.mirrored:
-            motion = mirror_motion(motion, find_body(motion, units=example.metres_per_unit))
+            motion = mirror_motion(motion, find_body(motion, joint_map, units=example.metres_per_unit))
         _MOTIONS[key] = motion
     return _MOTIONS[key]
 

@@ -94,8 +94,9 @@ class Example:
 @dataclass(frozen=True)
 class Database:
     """A loaded step database: its folder, the examples in index order, build
-    settings, and ``read(example) -> Motion``, the example's clip (mirrored for
-    a mirrored example), which the storage layer supplies."""
+    settings (``joint_map``: the one it was built with, by which its examples'
+    bodies are found; {} for none), and ``read(example) -> Motion``, the
+    example's clip (mirrored for a mirrored example), which the storage layer supplies."""
 
     path: str
     examples: tuple
@@ -103,6 +104,7 @@ class Database:
     mirror: bool
     licences: tuple
     read: object = field(default=None, compare=False, repr=False)
+    joint_map: dict = field(default_factory=dict)
 
 
 def support_frame(body, world_rot, world_pos, support_side, skeleton=None) -> tuple:
