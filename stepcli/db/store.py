@@ -16,7 +16,7 @@ import os
 import re
 import shutil
 import tempfile
-from dataclasses import fields
+from dataclasses import MISSING, fields
 from importlib import resources
 
 import numpy as np
@@ -241,14 +241,18 @@ def _example(entry, i, index_path, folder) -> Example:
     where = f"{index_path}: example {i}"
     if not isinstance(entry, dict):
         raise StepcliError(f"{where} is not an object")
-    missing = [f.name for f in fields(Example) if f.name not in entry]
+    missing = [f.name for f in fields(Example) if f.name not in entry and f.default is MISSING]
     if missing:
         raise StepcliError(f"{where} lacks {', '.join(missing)}")
     try:
         values = {}
         for f in fields(Example):
+            if f.name not in entry:
+                continue
             v = entry[f.name]
-            if f.type is tuple:
+            if f.name == "parts":
+                values[f.name] = tuple((str(k), None if j is None else str(j)) for k, j in v)
+            elif f.type is tuple:
                 values[f.name] = tuple(v if f.name == "names" else _numbers(v, f.name))
             elif f.type is float:
                 values[f.name] = float(v)
@@ -286,7 +290,8 @@ def read_example(folder: str, example: Example, joint_map: dict | None = None):
     if key not in _MOTIONS:
         motion = io.load(os.path.join(folder, example.file))
         if example.mirrored:
-            motion = mirror_motion(motion, find_body(motion, joint_map, units=example.metres_per_unit))
+            parts = dict(example.parts) if example.parts else joint_map
+            motion = mirror_motion(motion, find_body(motion, parts, units=example.metres_per_unit))
         _MOTIONS[key] = motion
     return _MOTIONS[key]
 

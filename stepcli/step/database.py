@@ -23,7 +23,7 @@ import numpy as np
 
 from ..body import com as com_model
 from ..body import contacts, kinematics
-from ..body.skeleton import foot_heading
+from ..body.skeleton import foot_heading, joint_map_of
 from ..errors import StepcliError
 from . import com_path, foot
 
@@ -52,6 +52,8 @@ class Example:
     foot_width: w of the least-squares Gaussian (centre 0.5, peak 1) on the
         stepping ankle's peak-normalised speed over the swing window t1..t2.
     leg_length (file units), metres_per_unit, frame_time (seconds), mirrored.
+    parts: ((part, joint name or None), ...): the joint map of the skeleton's parts as
+        found on the whole source capture (a short cut may hide them from the search).
     """
 
     name: str
@@ -75,6 +77,7 @@ class Example:
     metres_per_unit: float
     frame_time: float
     mirrored: bool
+    parts: tuple = ()
 
     @property
     def support(self) -> str:
@@ -210,6 +213,7 @@ def describe(motion, body, side: str, lift: int, landing: int) -> dict:
         "leg_length": L,
         "metres_per_unit": body.metres_per_unit,
         "frame_time": dt,
+        "parts": tuple(joint_map_of(motion.skeleton, body).items()),
     }
 
 

@@ -212,8 +212,11 @@ def plan(start: np.ndarray, target: np.ndarray, times: np.ndarray, model, durati
         position[:, up_axis] += lift * 4.0 * s * (1.0 - s)
     else:
         position = start + s[:, None] * ground
-        position[:, up_axis] = hermite(start[up_axis], target[up_axis], end_rises[0], end_rises[1], times,
-                                       duration) + lift * swing_bump(times, timings, model.lift_peak)
+        # The cubic may dip below both ends (a heel coming down fast, a foot rising again
+        # after landing): the ankle goes no lower than the lower of its two heights.
+        height = np.maximum(hermite(start[up_axis], target[up_axis], end_rises[0], end_rises[1], times, duration),
+                            min(start[up_axis], target[up_axis]))
+        position[:, up_axis] = height + lift * swing_bump(times, timings, model.lift_peak)
         if distance > 1e-12:
             across = np.cross(np.eye(3)[up_axis], ground / distance)
             position += hermite(0.0, 0.0, end_drifts[0], end_drifts[1], times, duration)[:, None] * across

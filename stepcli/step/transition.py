@@ -26,9 +26,9 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ..body import com as com_model
-from ..body import ik, kinematics, quat
+from ..body import contacts, ik, kinematics, quat
 from ..body.motion import Motion
-from ..body.skeleton import find_body, foot_heading
+from ..body.skeleton import find_body, foot_heading, joint_map_of
 from ..errors import StepcliError, UsageError
 from . import blend, com_path, database, foot, params, seam, solve
 from . import example as example_step
@@ -41,6 +41,7 @@ AMBIGUOUS_LEGS = 0.05  # foot choice: end-pose adjustments closer than this (leg
 WEIGHT_LEAD_S = 0.2  # foot choice without a target: where A's COM will be this soon, at its velocity
 WEIGHT_AMBIGUOUS_LEGS = 0.02  # ... and a weight shift smaller than this (leg lengths) does not decide
 PIVOT_LEGS = 0.01  # the support heel moving this much more than the ball (leg lengths) pivots the foot on the ball
+CONTACT_WINDOW_S = 1.0  # A's last and B's first second tell where each one's floor is
 PIVOT_SEAM_S = 0.1  # a pivot candidate's speed at the seams counts as the distance it covers in this long
 SAME_WORLD_DEG = 45.0  # a placement's size: floor displacement in leg lengths plus its turn in these degrees ...
 SAME_WORLD_SIZE = 0.5  # ... at most this, and at most half the other's, says A and B share a world
@@ -208,8 +209,8 @@ def _weight_shift(body, start: Pose, com_now, com_velocity, stepping: str) -> fl
 def support_contact(a, frame_i, b, frame_j, body, support: str, model) -> str:
     """The support foot's point it pivots on: "ankle" for the paper (and feet without
     a toe point); for the fitted model, of the heel ("ankle") and the ball ("ball"),
-    the one that stays put best: its height changing least from A's frame I to B's
-    frame J (B keeps its own heights when placed) and moving least at the two seams
+    the one that stays put best: its height above its clip's floor changing least from
+    A's frame I to B's frame J and moving least at the two seams
     (counted over PIVOT_SEAM_S). So a heel that rises or comes down, or a foot
     rolling onto its toes, turns about the ball, and a foot as flat in both stays on
     its heel as the paper's does."""
@@ -220,12 +221,21 @@ def support_contact(a, frame_i, b, frame_j, body, support: str, model) -> str:
     points = {"ankle": lambda wr, wp: wp[leg.ankle], "ball": lambda wr, wp: wp[leg.ankle] + quat.rotate(wr[leg.ankle], tip)}
     seams = (seam.velocity(a, frame_i, "before"), seam.velocity(b, frame_j, "after"))
     poses = (frame_pose(a, frame_i), frame_pose(b, frame_j))
+    floors = (floor_of(a, frame_i, body, "before"), floor_of(b, frame_j, body, "after"))
     score = {}
     for name, fn in points.items():
-        heights = [fn(p.world_rot, p.world_pos)[body.up_axis] for p in poses]
+        heights = [fn(p.world_rot, p.world_pos)[body.up_axis] - floor for p, floor in zip(poses, floors)]
         moving = sum(float(np.linalg.norm(v.of(fn))) for v in seams)
         score[name] = abs(heights[1] - heights[0]) + PIVOT_SEAM_S * moving
     return "ball" if score["ball"] + PIVOT_LEGS * body.leg_length < score["ankle"] else "ankle"
+
+
+def floor_of(motion, frame: int, body, side: str) -> float:
+    """The floor's height under the feet (file units along up): the grounded height of the toes
+    (:func:`stepcli.body.contacts.floor_heights`) over CONTACT_WINDOW_S of the clip before or after ``frame``."""
+    span = int(round(CONTACT_WINDOW_S / motion.frame_time))
+    window = slice(max(frame - span, 0), frame + 1) if side == "before" else slice(frame, frame + span + 1)
+    return float(contacts.floor_heights(contacts.foot_points(motion.frames(window), body), body)[1])
 
 
 def _candidate(a, b, body, request, frame_j, start: Pose, b_first: Pose, stepping, target, com_state):
@@ -313,14 +323,16 @@ def place_b(a, b, body, request, frame_i, frame_j, start: Pose, model) -> Placem
     contact = support_contact(a, frame_i, b, frame_j, body, support, model)
     yaw, pivot, dest = chosen.yaw, chosen.pivot, chosen.destination
     if model.pivot == "contact":
-        # The same turn, then the translation that puts B's pivot point on A's, its height
-        # included: clips of other takes stand on floors at other heights.
+        # The same turn, then the floor-plane translation that puts B's pivot point on A's,
+        # and the vertical one that puts B's floor on A's: clips of other takes stand on
+        # floors at other heights.
         leg = body.legs[support]
         turned = frame_pose(place(b.frames(slice(frame_j, frame_j + 1)), body, yaw, pivot, pivot), 0)
         tip = np.zeros(3) if contact == "ankle" else toe_point(a.skeleton, leg, b_first.trans)
         point_b = turned.world_pos[leg.ankle] + quat.rotate(turned.world_rot[leg.ankle], tip)
         point_a = start.world_pos[leg.ankle] + quat.rotate(start.world_rot[leg.ankle], tip)
-        dest = pivot + point_a - point_b
+        dest = pivot + body.from_ground(body.ground(point_a - point_b), 0.0)
+        dest[body.up_axis] += floor_of(a, frame_i, body, "before") - floor_of(b, frame_j, body, "after")
     # The paper's placement: floor-plane translation only, the support foot keeps each
     # clip's own height and rises or sinks between them (a heel lift is not a slide).
     return Placement(stepping, support, choice, ambiguous, candidates, contact, yaw, pivot, dest,
@@ -370,7 +382,11 @@ def select_example(db, body, skeleton, start: Pose, support, stepping, target):
             "mirrored": chosen.mirrored, "relative_target": chosen.relative_target,
             "query": query, "distance_leg_lengths": distance,
             "same_skeleton": chosen.signature == skeleton.signature()}
-    example_body = find_body(motion, db.joint_map, units=chosen.metres_per_unit)
+    # An example of A's own skeleton has A's parts (a short cut, a foot high in the air,
+    # may hide them from the search); another skeleton's are found with the database's map.
+    joint_map = (joint_map_of(skeleton, body) if motion.skeleton.names == skeleton.names
+                 else dict(chosen.parts) if chosen.parts else db.joint_map)
+    example_body = find_body(motion, joint_map, units=chosen.metres_per_unit)
     return example_step.ExampleUse(motion, example_body, tuple(chosen.timings), chosen.side, info)
 
 
@@ -591,7 +607,11 @@ def hand_over(skeleton, body, placement, rot, trans, foot_plan, com_plan, times,
     blend_com = body.ground(com_model.from_world(cmodel, world_pos, world_rot))
     h = blend.ease(times / HANDOVER_S) * blend.ease((duration - times) / HANDOVER_S)
     blend_foot = world_pos[:, body.legs[placement.stepping].ankle]
-    return (replace(foot_plan, position=blend_foot + h[:, None] * (foot_plan.position - blend_foot)),
+    position = blend_foot + h[:, None] * (foot_plan.position - blend_foot)
+    # The blend's foot may pass below the floor (it is a blend): no lower than both ends.
+    up = body.up_axis
+    position[:, up] = np.maximum(position[:, up], min(position[0, up], position[-1, up]))
+    return (replace(foot_plan, position=position),
             replace(com_plan, position=blend_com + h[:, None] * (com_plan.position - blend_com)))
 
 
