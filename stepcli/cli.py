@@ -1,6 +1,9 @@
 """The ``stepcli`` command line: parses options, calls :mod:`stepcli.api`, prints.
 
-No algorithm lives here. Exit codes: 0 success, 1 bad data (a malformed file,
+No algorithm lives here, and a command's modules are imported when it runs
+(a one-shot ``stepcli transition`` pays for nothing else: tests check that
+scipy, matplotlib, tqdm, the FBX reader, research code, diff, batch and plot
+stay unimported). Exit codes: 0 success, 1 bad data (a malformed file,
 an impossible request on these clips, a diff over tolerance), 2 bad usage,
 130 interrupted. Errors are one line on stderr, never a traceback (set
 ``STEPCLI_DEBUG=1`` to see one for an internal error).
@@ -14,35 +17,55 @@ import click
 
 import numpy as np
 
-from . import __version__, api, batch, diff, plot
-from . import inspect as inspect_mod
-from . import convert as convert_mod
-from . import io as clip_io
-from .db import listing
+from . import __version__, api
 from .errors import StepcliError
 from .step import database
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+class LazyGroup(click.Group):
+    """A click group whose commands listed in ``lazy`` ({name: function returning
+    the command}) are built on first use, for commands whose options need their
+    module (``diff``'s tolerances): it is imported only when the command runs
+    or is listed by ``--help``."""
+
+    def __init__(self, *args, lazy=None, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.lazy = dict(lazy or {})
+
+    def list_commands(self, ctx):
+        return sorted(set(super().list_commands(ctx)) | set(self.lazy))
+
+    def get_command(self, ctx, name):
+        if name in self.lazy and name not in self.commands:
+            self.add_command(self.lazy[name](), name)
+        return super().get_command(ctx, name)
+
+
+def _diff_command():
+    from . import diff
+
+    @click.command("diff")
+    @click.argument("a", type=click.Path(dir_okay=False))
+    @click.argument("b", type=click.Path(dir_okay=False))
+    @click.option("--tol-pos", type=click.FloatRange(min=0.0), default=diff.DEFAULT_TOL_POS, show_default=True,
+                  help="Largest allowed world joint-position difference, file units.")
+    @click.option("--tol-rot", type=click.FloatRange(min=0.0), default=diff.DEFAULT_TOL_ROT, show_default=True,
+                  help="Largest allowed local joint-rotation difference, degrees.")
+    @click.option("--json", "as_json", is_flag=True, help="Print the full result as JSON (for CI).")
+    @click.pass_context
+    def diff_command(ctx, a, b, tol_pos, tol_rot, as_json):
+        """Compare clips A and B of one skeleton: exit 0 if they match within tolerance, 1 if not, 2 if unreadable."""
+        result = diff.compare_files(a, b, tol_pos, tol_rot)
+        click.echo(diff.to_json(result) if as_json else diff.format_text(result), nl=False)
+        ctx.exit(0 if result["ok"] else 1)
+
+    return diff_command
+
+
+@click.group(cls=LazyGroup, lazy={"diff": _diff_command}, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="stepcli")
 def cli():
     """Make a character step between two standing motion-capture clips."""
-
-
-@cli.command("diff")
-@click.argument("a", type=click.Path(dir_okay=False))
-@click.argument("b", type=click.Path(dir_okay=False))
-@click.option("--tol-pos", type=click.FloatRange(min=0.0), default=diff.DEFAULT_TOL_POS, show_default=True,
-              help="Largest allowed world joint-position difference, file units.")
-@click.option("--tol-rot", type=click.FloatRange(min=0.0), default=diff.DEFAULT_TOL_ROT, show_default=True,
-              help="Largest allowed local joint-rotation difference, degrees.")
-@click.option("--json", "as_json", is_flag=True, help="Print the full result as JSON (for CI).")
-@click.pass_context
-def diff_command(ctx, a, b, tol_pos, tol_rot, as_json):
-    """Compare clips A and B of one skeleton: exit 0 if they match within tolerance, 1 if not, 2 if unreadable."""
-    result = diff.compare_files(a, b, tol_pos, tol_rot)
-    click.echo(diff.to_json(result) if as_json else diff.format_text(result), nl=False)
-    ctx.exit(0 if result["ok"] else 1)
 
 
 class FloorPoint(click.ParamType):
@@ -99,6 +122,8 @@ def transition_command(a, b, output, report_path, foot, duration, stepping_foot,
     api.check_writes({"A": a, "B": b, "--joint-map": joint_map},
                      {"-o": output, "--report": report_path, "--plot": plot_path})
     if plot_path is not None:
+        from . import plot
+
         plot.require()  # before the work, not after it
     rep = api.transition_files(
         a, b, output, report_path, joint_map=joint_map, up=up, units=units,
@@ -124,6 +149,8 @@ def transition_command(a, b, output, report_path, foot, duration, stepping_foot,
 @click.option("--units", help="File unit: m, cm, mm, in or metres per unit [default: from leg length].")
 def inspect_command(clip, as_json, joint_map, up, units):
     """Summarise CLIP: skeleton, legs and feet found, foot contacts and steps."""
+    from . import inspect as inspect_mod
+
     result = inspect_mod.inspect_file(clip, joint_map, up=up, units=units)
     click.echo(inspect_mod.to_json(result) if as_json else inspect_mod.format_text(result), nl=False)
 
@@ -136,6 +163,9 @@ def inspect_command(clip, as_json, joint_map, up, units):
 @click.option("--rotation-order", help="Rewrite every rotating joint's channels in this order, e.g. ZXY.")
 def convert_command(src, dst, frames, fps, rotation_order):
     """Copy clip IN to OUT, optionally cut, resampled and with new rotation orders."""
+    from . import convert as convert_mod
+    from . import io as clip_io
+
     api.check_writes({"IN": src}, {"OUT": dst})
     frame_range = None if frames is None else convert_mod.parse_frame_range(frames)
     motion = clip_io.load(src)
@@ -159,6 +189,8 @@ def batch_command(ctx, jobs_file, outdir, workers, quiet):
     facing, max_steps.
     Exit 0 if every job succeeded, 1 if any failed, 2 for an unusable jobs file.
     """
+    from . import batch
+
     result = batch.run(batch.read_jobs(jobs_file, outdir), workers=workers, quiet=quiet)
     click.echo(batch.format_summary(result), err=True)
     ctx.exit(1 if result.failed else 0)
@@ -169,6 +201,8 @@ def batch_command(ctx, jobs_file, outdir, workers, quiet):
 @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False), help="PNG to write (- for stdout).")
 def plot_command(report_path, output):
     """Draw a transition report: top view of foot and COM paths, foot speed, COM speed (needs the plot extra)."""
+    from . import plot
+
     plot.plot_file(report_path, output)
     if output != "-":
         click.echo(f"{output}: figure of {report_path}", err=True)
@@ -188,6 +222,8 @@ def db_group():
 @click.option("--mirror", is_flag=True, help="Add a left/right mirrored copy of every example.")
 def db_build_command(sources, out_dir, min_distance, mirror):
     """Find every from-rest step in the BVH files or folders SRC and write a database."""
+    from .db import listing
+
     db = api.build_database(sources, out_dir, min_distance=min_distance, mirror=mirror)
     stats = listing.statistics(db)
     click.echo(f"{out_dir}: {stats['examples']} examples ({stats['originals']} captured, "
@@ -198,6 +234,8 @@ def db_build_command(sources, out_dir, min_distance, mirror):
 @click.argument("path", metavar="DIR", type=click.Path())
 def db_list_command(path):
     """List the examples of the database DIR."""
+    from .db import listing
+
     click.echo(listing.format_list(api.load_database(path)), nl=False)
 
 
@@ -206,6 +244,8 @@ def db_list_command(path):
 @click.argument("name")
 def db_show_command(path, name):
     """Show one example of the database DIR in detail."""
+    from .db import listing
+
     db = api.load_database(path)
     click.echo(listing.format_example(database.find(db, name)), nl=False)
 
@@ -217,6 +257,8 @@ def db_show_command(path, name):
 @click.option("--com-plot", type=click.Path(dir_okay=False), help="PNG of Figure 2 (COM speed) alone.")
 def db_stats_command(path, plot_path, foot_plot, com_plot):
     """Counts per source and direction, step lengths, fitted foot-speed widths; the paper's figures."""
+    from .db import listing
+
     db = api.load_database(path)
     click.echo(listing.format_statistics(db, listing.statistics(db)), nl=False)
     if plot_path or foot_plot or com_plot:

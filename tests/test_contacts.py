@@ -8,6 +8,7 @@ frame it is down and nearly still again.
 
 import numpy as np
 import pytest
+from scipy import ndimage
 from scipy.spatial.transform import Rotation
 
 from tests.conftest import mocap_file
@@ -93,6 +94,15 @@ def test_one_noisy_frame_does_not_split_a_contact():
     after = contacts.foot_contacts(motion.edited(translations=translations), body)
     for side in contacts.SIDES:
         assert np.array_equal(before[side], after[side])
+
+
+def test_running_median_is_scipys_median_filter():
+    rng = np.random.default_rng(4)
+    for shape in [(1, 2), (2, 2), (5, 2), (300, 2), (40, 3, 2)]:
+        values = rng.normal(size=shape)
+        for width in (3, 5, 13):
+            expected = ndimage.median_filter(values, size=(width,) + (1,) * (values.ndim - 1), mode="nearest")
+            assert np.array_equal(contacts.running_median(values, width), expected)
 
 
 def test_clean_fills_short_gaps_and_drops_short_contacts():

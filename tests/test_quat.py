@@ -53,3 +53,35 @@ def test_inverse_products_match_their_definitions():
     assert np.allclose(quat.mul_inv(a, b), quat.mul(a, quat.inv(b)))
     assert np.allclose(quat.mul(a, quat.inv_mul(a, b)), b)
     assert np.allclose(quat.rotate(a, quat.inv_rotate(a, v)), v)
+
+
+@pytest.mark.parametrize("order", ORDERS)
+def test_canonical_euler_is_scipys_including_gimbal_lock(order):
+    rng = np.random.default_rng(8)
+    angles = rng.uniform(-180, 180, (2000, 3))
+    angles[:500, 1] = rng.choice([-90.0, 90.0], 500) + rng.normal(scale=1e-6, size=500)  # at or near the lock
+    q = np.concatenate([Rotation.from_euler(order, angles, degrees=True).as_quat(), rng.normal(size=(2000, 4))])
+    with np.errstate(all="ignore"), pytest.warns(UserWarning):  # scipy warns at gimbal lock
+        expected = Rotation.from_quat(q).as_euler(order, degrees=True)
+    ours = quat.euler_candidates(order, q)
+    diff = np.abs(ours[0] - expected)
+    assert np.minimum(diff, 360.0 - diff).max() < 1e-10
+    # The second triple is the same rotation as the first (which, at the lock, is q to about 1e-7).
+    assert _same_rotation(quat.from_euler(order, ours[1]), quat.from_euler(order, ours[0])) < 1e-12
+    assert _same_rotation(quat.from_euler(order, ours[0][500:]), quat.normalize(q[500:])) < 1e-12
+
+
+def test_matrices_match_scipy():
+    rng = np.random.default_rng(9)
+    q = rng.normal(size=(500, 4))
+    m = Rotation.from_quat(q).as_matrix()
+    assert np.abs(quat.to_matrix(q) - m).max() < 1e-15
+    assert quat.to_matrix(q.reshape(50, 10, 4)).shape == (50, 10, 3, 3)
+    # Near-rotations (noise beyond scipy's orthogonality test on some) go to the nearest rotation, as in scipy.
+    noisy = m + rng.normal(scale=1e-6, size=m.shape) * (rng.random((500, 1, 1)) < 0.3)
+    for matrices in (m, noisy):
+        assert _same_rotation(quat.from_matrix(matrices), Rotation.from_matrix(matrices).as_quat()) < 1e-15
+    # Every branch of Shepperd's method: half-turns about each axis have a dominant diagonal entry.
+    for axis in np.eye(3):
+        turn = Rotation.from_rotvec(np.pi * axis).as_matrix()
+        assert _same_rotation(quat.from_matrix(turn), Rotation.from_matrix(turn).as_quat()) < 1e-15

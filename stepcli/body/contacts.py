@@ -14,7 +14,7 @@ units; frame indices count from 0.
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import ndimage
+from numpy.lib.stride_tricks import sliding_window_view
 
 from . import kinematics
 
@@ -99,7 +99,17 @@ def speeds(points: np.ndarray, frame_time: float) -> np.ndarray:
     velocity = np.gradient(points, frame_time, axis=0) if len(points) > 1 else np.zeros_like(points)
     speed = np.linalg.norm(velocity, axis=-1)
     width = max(3, int(round(SMOOTH_S / frame_time)) | 1)
-    return ndimage.median_filter(speed, size=(width,) + (1,) * (speed.ndim - 1), mode="nearest")
+    return running_median(speed, width)
+
+
+def running_median(values: np.ndarray, width: int) -> np.ndarray:
+    """Median over ``width`` (odd) consecutive frames centred on each frame of
+    ``values`` (F, ...), the ends repeated beyond the clip: scipy's
+    ``ndimage.median_filter(values, (width, 1, ...), mode="nearest")``, exactly,
+    since a median of an odd count is one of the values."""
+    half = width // 2
+    padded = np.concatenate([np.repeat(values[:1], half, axis=0), values, np.repeat(values[-1:], half, axis=0)])
+    return np.median(sliding_window_view(padded, width, axis=0), axis=-1)
 
 
 def hysteresis(on: np.ndarray, stay: np.ndarray) -> np.ndarray:

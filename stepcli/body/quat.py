@@ -1,17 +1,15 @@
 """Small broadcasting functions on unit quaternions stored as ``(..., 4)`` arrays.
 
 Layout is scipy's scalar-last ``(x, y, z, w)`` so arrays pass straight to
-``scipy.spatial.transform.Rotation.from_quat``. Conversions to and from Euler
-angles and matrices go through ``Rotation``; the products below are written
-out because forward kinematics and the per-frame optimiser call them many
+``scipy.spatial.transform.Rotation.from_quat``. Everything, Euler angles and
+matrices included, is written out in numpy rather than taken from scipy's
+``Rotation``: forward kinematics and the per-frame solve call these many
 thousand times on small arrays, where building ``Rotation`` objects costs more
-than the arithmetic itself.
+than the arithmetic, and importing scipy alone costs more than a whole
+one-shot transition (tests check the results against ``Rotation``).
 """
 
-import warnings
-
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 IDENTITY = np.array([0.0, 0.0, 0.0, 1.0])
 
@@ -125,13 +123,36 @@ def euler_candidates(order: str, q: np.ndarray) -> np.ndarray:
     A Tait-Bryan order has two triples in (-180, 180]: scipy's canonical one
     (middle angle within +-90) and ``(a + 180, 180 - b, c + 180)``.
     """
-    shape = q.shape[:-1]
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", UserWarning)  # gimbal lock: any valid triple will do
-        e = Rotation.from_quat(q.reshape(-1, 4)).as_euler(order, degrees=True)
-    e = e.reshape(*shape, 3)
+    e = _canonical_euler(order, q)
     alt = np.stack([e[..., 0] + 180.0, 180.0 - e[..., 1], e[..., 2] + 180.0], axis=-1)
     return np.stack([e, alt], axis=0)
+
+
+def _canonical_euler(order: str, q: np.ndarray) -> np.ndarray:
+    """scipy's ``Rotation.from_quat(q).as_euler(order, degrees=True)`` for an intrinsic
+    Tait-Bryan ``order``: the method of Bernardes and Viollet (2022, "Quaternion to
+    Euler angles conversion: a direct, general and computationally efficient
+    method") as scipy implements it, step for step. At gimbal lock (middle angle
+    within 1e-7 rad of +-90 degrees) the last angle is set to zero, as scipy does."""
+    q = np.asarray(q, float)
+    q = q / np.sqrt(q[..., 0] * q[..., 0] + q[..., 1] * q[..., 1] + q[..., 2] * q[..., 2]
+                    + q[..., 3] * q[..., 3])[..., None]
+    # An intrinsic order is the extrinsic one reversed; (i, j, k) is a permutation of the axes.
+    i, j, k = ("XYZ".index(axis) for axis in reversed(order))
+    sign = (i - j) * (j - k) * (k - i) // 2  # +1 for an even permutation, -1 for odd
+    a = q[..., 3] - q[..., j]
+    b = q[..., i] + q[..., k] * sign
+    c = q[..., j] + q[..., 3]
+    d = q[..., k] * sign - q[..., i]
+    middle = 2.0 * np.arctan2(np.hypot(c, d), np.hypot(a, b))
+    half_sum, half_diff = np.arctan2(b, a), np.arctan2(d, c)
+    at_zero = np.abs(middle) <= 1e-7
+    locked = at_zero | (np.abs(middle - np.pi) <= 1e-7)
+    first = np.where(locked, np.where(at_zero, 2.0 * half_sum, 2.0 * half_diff), half_sum + half_diff) * sign
+    last = np.where(locked, 0.0, half_sum - half_diff)
+    out = np.stack([first, middle - 0.5 * np.pi, last], axis=-1)
+    out = np.where(out < -np.pi, out + 2.0 * np.pi, np.where(out > np.pi, out - 2.0 * np.pi, out))
+    return np.rad2deg(out)
 
 
 def nearest_euler(candidates: np.ndarray, reference: np.ndarray) -> np.ndarray:
@@ -150,6 +171,48 @@ def to_euler(order: str, q: np.ndarray, reference: np.ndarray | None = None) -> 
     """
     cands = euler_candidates(order, q)
     return cands[0] if reference is None else nearest_euler(cands, reference)
+
+
+def to_matrix(q: np.ndarray) -> np.ndarray:
+    """Rotation matrices (..., 3, 3) of quaternions (..., 4), normalised first
+    (as ``Rotation.from_quat(q).as_matrix()``)."""
+    q = normalize(np.asarray(q, float))
+    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    xx, yy, zz, ww = x * x, y * y, z * z, w * w
+    xy, xz, xw, yz, yw, zw = x * y, x * z, x * w, y * z, y * w, z * w
+    return np.stack([
+        np.stack([xx - yy - zz + ww, 2.0 * (xy - zw), 2.0 * (xz + yw)], axis=-1),
+        np.stack([2.0 * (xy + zw), -xx + yy - zz + ww, 2.0 * (yz - xw)], axis=-1),
+        np.stack([2.0 * (xz - yw), 2.0 * (yz + xw), -xx - yy + zz + ww], axis=-1),
+    ], axis=-2)
+
+
+def from_matrix(m: np.ndarray) -> np.ndarray:
+    """Unit quaternions (..., 4) of rotation matrices (..., 3, 3), as
+    ``Rotation.from_matrix(m).as_quat()``: a matrix that is not orthonormal by
+    scipy's test (``m m^T`` off the identity by more than 1e-12, 1e-5 on the
+    diagonal) is first replaced by the nearest rotation (``U Vt`` of its SVD);
+    then Shepperd's method works from the largest of the trace and the diagonal
+    for accuracy."""
+    m = np.array(m, float)
+    gram = m @ np.swapaxes(m, -1, -2)
+    skew = ~np.all(np.abs(gram - np.eye(3)) <= 1e-12 + 1e-5 * np.eye(3), axis=(-2, -1))
+    if np.any(skew):
+        u, _, vt = np.linalg.svd(m[skew])
+        m[skew] = u @ vt
+    trace = m[..., 0, 0] + m[..., 1, 1] + m[..., 2, 2]
+    choice = np.argmax(np.stack([m[..., 0, 0], m[..., 1, 1], m[..., 2, 2], trace], axis=-1), axis=-1)
+    q = np.stack([m[..., 2, 1] - m[..., 1, 2], m[..., 0, 2] - m[..., 2, 0], m[..., 1, 0] - m[..., 0, 1],
+                  1.0 + trace], axis=-1)
+    for i in range(3):
+        j, k = (i + 1) % 3, (i + 2) % 3
+        big = np.empty_like(q)
+        big[..., i] = 1.0 - trace + 2.0 * m[..., i, i]
+        big[..., j] = m[..., j, i] + m[..., i, j]
+        big[..., k] = m[..., k, i] + m[..., i, k]
+        big[..., 3] = m[..., k, j] - m[..., j, k]
+        q = np.where((choice == i)[..., None], big, q)
+    return normalize(q)
 
 
 def yaw_rotation(angle_rad, up: np.ndarray) -> np.ndarray:

@@ -20,7 +20,6 @@ from dataclasses import fields
 from importlib import resources
 
 import numpy as np
-from tqdm import tqdm
 
 from .. import io
 from ..body import contacts
@@ -109,6 +108,8 @@ def build(sources, out_dir, min_distance: float = DEFAULT_MIN_DISTANCE, mirror: 
     build leaves the old one; an existing ``out_dir`` must be a step database
     or empty. Returns the database as :func:`load` reads it.
     """
+    from tqdm import tqdm  # building only: kept off the transition path, which loads databases
+
     if not min_distance >= 0:
         raise StepcliError(f"--min-distance must be >= 0, not {min_distance}", 2)
     out_dir = os.fspath(out_dir)

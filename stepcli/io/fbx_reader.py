@@ -23,7 +23,6 @@ pufbx does not expose GlobalSettings, so frame rate, unit and axes come from
 import warnings
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from ..body import quat
 from ..body.motion import POSITION_CHANNELS, ROTATION_CHANNELS, Motion, Skeleton
@@ -177,7 +176,7 @@ def _world(parents, local) -> np.ndarray:
     """World 4x4 matrices (F, N, 4, 4) from local TRS, parents first."""
     t, q, s = local
     m = np.zeros(t.shape[:2] + (4, 4))
-    m[..., :3, :3] = Rotation.from_quat(q.reshape(-1, 4)).as_matrix().reshape(t.shape[:2] + (3, 3)) * s[..., None, :]
+    m[..., :3, :3] = quat.to_matrix(q) * s[..., None, :]
     m[..., :3, 3] = t
     m[..., 3, 3] = 1.0
     world = np.empty_like(m)
@@ -209,8 +208,7 @@ def _joint_locals(path, names, joints, joint_parents, parents, local, axes):
     if bad.size:
         raise StepcliError(f"{path}: joint '{names[bad[0][1]]}' is scaled unevenly (frame {bad[0][0]}), "
                            "which a BVH-style skeleton cannot hold")
-    rot = Rotation.from_matrix((basis / norms[..., None, :]).reshape(-1, 3, 3)).as_quat()
-    rot = rot.reshape(basis.shape[:2] + (4,))
+    rot = quat.from_matrix(basis / norms[..., None, :])
     pos = world[..., :3, 3]
     local_rot, local_pos = rot.copy(), pos.copy()
     for j, p in enumerate(joint_parents):
