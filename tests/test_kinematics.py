@@ -107,3 +107,16 @@ def test_to_local_inverts_forward_on_real_captures(relative):
     assert np.allclose(trans, motion.translations, atol=1e-9 * np.abs(motion.translations).max())
     assert np.allclose(np.abs(np.sum(rot * motion.rotations, axis=-1)), 1.0, atol=1e-12)
     assert np.allclose(again_pos, world_pos, atol=1e-9 * np.abs(world_pos).max())
+
+
+def test_forward_joints_recomputes_a_subtree_as_full_forward_kinematics_does():
+    motion = bvh.read(mocap_file(ONE_PER_SOURCE[2]))
+    parents = motion.skeleton.parents
+    rot, trans = motion.rotations[:40].copy(), motion.translations[:40]
+    world_rot, world_pos = kinematics.forward(parents, rot, trans)
+    leg = np.flatnonzero(kinematics.subtree(parents, motion.skeleton.index("LHipJoint")))
+    rng = np.random.default_rng(0)
+    rot[:, leg] = quat.normalize(rng.normal(size=rot[:, leg].shape))
+    expected = kinematics.forward(parents, rot, trans)
+    kinematics.forward_joints(parents, rot, trans, world_rot, world_pos, leg)
+    assert np.array_equal(world_rot, expected[0]) and np.array_equal(world_pos, expected[1])

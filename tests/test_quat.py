@@ -85,3 +85,15 @@ def test_matrices_match_scipy():
     for axis in np.eye(3):
         turn = Rotation.from_rotvec(np.pi * axis).as_matrix()
         assert _same_rotation(quat.from_matrix(turn), Rotation.from_matrix(turn).as_quat()) < 1e-15
+
+
+def test_small_and_large_arrays_give_the_same_bits():
+    # quat.mul takes a table form on small arrays and the written-out one on large ones.
+    rng = np.random.default_rng(10)
+    a, b = (quat.normalize(rng.normal(size=(3 * quat.SMALL, 4))) for _ in range(2))
+    v = rng.normal(size=(3 * quat.SMALL, 3))
+    whole, rotated = quat.mul(a, b), quat.rotate(a, v)
+    pieces = [quat.mul(a[i:i + 7], b[i:i + 7]) for i in range(0, len(a), 7)]
+    assert np.array_equal(np.concatenate(pieces), whole)
+    assert np.array_equal(np.concatenate([quat.rotate(a[i:i + 7], v[i:i + 7]) for i in range(0, len(a), 7)]), rotated)
+    assert np.array_equal(quat.cross(v[:-1], v[1:]), np.cross(v[:-1], v[1:]))

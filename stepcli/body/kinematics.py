@@ -4,6 +4,8 @@ World frame is the file's own (its up axis, its units); every function
 broadcasts over leading (frame) axes.
 """
 
+import functools
+
 import numpy as np
 
 from . import quat
@@ -13,21 +15,51 @@ def forward(parents: np.ndarray, rotations: np.ndarray, translations: np.ndarray
     """World rotations (..., J, 4) and positions (..., J, 3) of every joint.
 
     ``rotations`` (..., J, 4) and ``translations`` (..., J, 3) are local, in
-    each joint's parent frame; joints come parents first, so one pass over the
-    joints suffices (each step vectorised over all frames).
+    each joint's parent frame; joints come parents first.
     """
     world_rot = np.empty_like(rotations)
     world_pos = np.empty_like(translations)
-    for j, p in enumerate(parents):
-        if p < 0:
-            world_rot[..., j, :] = rotations[..., j, :]
-            world_pos[..., j, :] = translations[..., j, :]
-        else:
-            world_rot[..., j, :] = quat.mul(world_rot[..., p, :], rotations[..., j, :])
-            world_pos[..., j, :] = world_pos[..., p, :] + quat.rotate(
-                world_rot[..., p, :], translations[..., j, :]
-            )
+    roots, levels = _levels(tuple(np.asarray(parents).tolist()), None)
+    world_rot[..., roots, :] = rotations[..., roots, :]
+    world_pos[..., roots, :] = translations[..., roots, :]
+    _descend(levels, rotations, translations, world_rot, world_pos)
     return world_rot, world_pos
+
+
+def forward_joints(parents, rotations, translations, world_rot, world_pos, joints) -> None:
+    """Recompute, in place, the world transforms (``world_rot`` (..., J, 4),
+    ``world_pos`` (..., J, 3)) of ``joints`` (none a root) from the local
+    ``rotations`` and ``translations`` and their parents' world transforms: the
+    joints a local change moves (say a leg below its hip), when every other
+    joint's world transform is known already."""
+    _, levels = _levels(tuple(np.asarray(parents).tolist()), tuple(int(j) for j in joints))
+    _descend(levels, rotations, translations, world_rot, world_pos)
+
+
+def _descend(levels, rotations, translations, world_rot, world_pos) -> None:
+    # One step per depth of the hierarchy, each over all its joints and frames
+    # at once: numpy's per-call cost, not the arithmetic, is what FK pays for on
+    # these small arrays, and a skeleton is 3-4 times shallower than it has joints.
+    for joints, parents in levels:
+        parent_rot = world_rot[..., parents, :]
+        world_rot[..., joints, :] = quat.mul(parent_rot, rotations[..., joints, :])
+        world_pos[..., joints, :] = world_pos[..., parents, :] + quat.rotate(parent_rot, translations[..., joints, :])
+
+
+@functools.lru_cache(maxsize=256)
+def _levels(parents: tuple, joints: tuple | None) -> tuple:
+    """(roots, [(joints, their parents), ...] by increasing depth): the roots and the
+    non-root joints of the hierarchy (or only those in ``joints``), grouped by depth."""
+    depth = []
+    for p in parents:
+        depth.append(0 if p < 0 else depth[p] + 1)
+    wanted = range(len(parents)) if joints is None else joints
+    groups = {}
+    for j in wanted:
+        if depth[j] > 0:
+            groups.setdefault(depth[j], []).append(j)
+    roots = np.array([j for j, p in enumerate(parents) if p < 0], dtype=int)
+    return roots, [(np.array(js), np.array([parents[j] for j in js])) for _, js in sorted(groups.items())]
 
 
 def to_local(parents: np.ndarray, world_rot: np.ndarray, world_pos: np.ndarray):

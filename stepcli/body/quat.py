@@ -14,8 +14,21 @@ import numpy as np
 IDENTITY = np.array([0.0, 0.0, 0.0, 1.0])
 
 
+# The Hamilton product as a table: component i of a * b is the sum over k of
+# a[_A[i, k]] * b[_B[i, k]] * _SIGN[i, k], term for term as written out in mul.
+_A = np.array([[3, 0, 1, 2]] * 4)
+_B = np.array([[0, 3, 2, 1], [1, 2, 3, 0], [2, 1, 0, 3], [3, 0, 1, 2]])
+_SIGN = np.array([[1, 1, 1, -1], [1, -1, 1, 1], [1, 1, -1, 1], [1, -1, -1, -1]], dtype=float)
+SMALL = 1600  # array elements up to which the table form is the faster
+
+
 def mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Hamilton product ``a * b`` (apply ``b`` first, then ``a``)."""
+    if np.size(a) <= SMALL and np.size(b) <= SMALL:
+        # Small arrays (a pose, a few joints over a transition's frames) cost numpy per
+        # call, not per element: the table's five calls beat the thirty below. numpy sums
+        # the four terms one by one in this order, so both give the same bits.
+        return np.sum(a[..., _A] * b[..., _B] * _SIGN, axis=-1)
     ax, ay, az, aw = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
     bx, by, bz, bw = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
     return np.stack(
@@ -51,17 +64,19 @@ def inv_rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
 
 def rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     """Rotate vectors ``v`` (..., 3) by unit quaternions ``q`` (..., 4)."""
-    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    vx, vy, vz = v[..., 0], v[..., 1], v[..., 2]
-    # v + 2w (u x v) + 2 u x (u x v), written out: np.cross costs more than the arithmetic here.
-    tx = 2.0 * (y * vz - z * vy)
-    ty = 2.0 * (z * vx - x * vz)
-    tz = 2.0 * (x * vy - y * vx)
-    return np.stack([
-        vx + w * tx + (y * tz - z * ty),
-        vy + w * ty + (z * tx - x * tz),
-        vz + w * tz + (x * ty - y * tx),
-    ], axis=-1)
+    # v + 2w (u x v) + 2 u x (u x v), u the vector part.
+    u = q[..., :3]
+    t = 2.0 * cross(u, v)
+    return v + q[..., 3:] * t + cross(u, t)
+
+
+_NEXT, _AFTER = np.array([1, 2, 0]), np.array([2, 0, 1])
+
+
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cross products of 3-vectors (..., 3), broadcasting (``np.cross`` costs several
+    times more on the small arrays forward kinematics and IK work on)."""
+    return a[..., _NEXT] * b[..., _AFTER] - a[..., _AFTER] * b[..., _NEXT]
 
 
 def normalize(q: np.ndarray) -> np.ndarray:
