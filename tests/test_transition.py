@@ -126,6 +126,22 @@ def test_two_bone_ik_reaches_bends_forward_and_keeps_bone_lengths(hyperextended)
     assert bend.min() >= -1e-9  # never bent backwards, whatever the input knee did
 
 
+def test_two_bone_ik_is_exact_for_the_smallest_swings():
+    # Targets a hair from the current ankle, as on a transition's first and last frames: the
+    # swing's rotation must not lose digits (an arccos of a dot product near 1 misses by ~1e-8 legs).
+    rng = np.random.default_rng(1)
+    n = 5000
+    hip = np.zeros((n, 3))
+    knee = np.tile([0.0, -1.0, 0.05], (n, 1))
+    ankle = np.tile([0.0, -1.98, 0.0], (n, 1))
+    target = ankle + rng.normal(size=(n, 3)) * 10.0 ** rng.uniform(-9, -2, size=(n, 1))
+    target *= np.minimum(1.0, 1.98 / np.linalg.norm(target, axis=-1, keepdims=True))  # within reach
+    ident = np.tile(quat.IDENTITY, (n, 1))
+    hip_rot, knee_rot = ik.two_bone(hip, knee, ankle, ident, ident, target, np.array([1.0, 0.0, 0.0]))
+    new_ankle = quat.rotate(hip_rot, knee) + quat.rotate(knee_rot, ankle - knee)
+    assert np.abs(new_ankle - target).max() < 1e-13
+
+
 def _cli(*args):
     return subprocess.run([sys.executable, "-m", "stepcli", *args], capture_output=True, text=True)
 

@@ -13,6 +13,8 @@ exactly for rotation about that axis, then the whole leg swings about the hip
 onto the target.
 """
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from . import kinematics, quat
@@ -26,20 +28,19 @@ def _unit(v):
     return v / np.maximum(n, EPS)
 
 
-def _axis_angle(axis, angle):
-    half = 0.5 * np.asarray(angle)[..., None]
-    return np.concatenate([np.sin(half) * _unit(axis), np.cos(half)], axis=-1)
-
-
 def _between(u, v):
-    """The shortest-arc rotation taking direction ``u`` onto direction ``v``."""
+    """The shortest-arc rotation taking direction ``u`` onto direction ``v``: the
+    quaternion (u x v, 1 + u . v) of unit u, v, normalised (exact for small arcs,
+    where an arccos of the dot product loses half the digits)."""
     u, v = _unit(u), _unit(v)
-    axis = np.cross(u, v)
-    cos = np.clip(np.sum(u * v, axis=-1), -1.0, 1.0)
-    # Antiparallel: any axis perpendicular to u will do.
+    q = np.concatenate([quat.cross(u, v), 1.0 + np.sum(u * v, axis=-1, keepdims=True)], axis=-1)
+    opposite = q[..., 3:] < 1e-12
+    if not np.any(opposite):
+        return quat.normalize(q)
+    # Antiparallel: a half turn about any axis perpendicular to u.
     other = np.where(np.abs(u[..., :1]) < 0.9, np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0]))
-    axis = np.where(np.linalg.norm(axis, axis=-1, keepdims=True) < 1e-12, np.cross(u, other), axis)
-    return _axis_angle(axis, np.arccos(cos))
+    turn = np.concatenate([_unit(quat.cross(u, other)), np.zeros(u.shape[:-1] + (1,))], axis=-1)
+    return np.where(opposite, turn, quat.normalize(np.where(opposite, 1.0, q)))
 
 
 def hinge_axis(parents, rotations, translations, leg, fallback) -> np.ndarray:
@@ -74,6 +75,42 @@ def two_bone(hip_pos, knee_pos, ankle_pos, hip_rot, knee_rot, target, hinge, max
         farther away is approached along the same line).
     Returns (hip_rot_new, knee_rot_new), world.
     """
+    hip_new, knee_new, _, _ = reach(chain(hip_pos, knee_pos, ankle_pos, hip_rot, knee_rot, hinge, max_reach),
+                                    target - hip_pos)
+    return hip_new, knee_new
+
+
+@dataclass(frozen=True)
+class Chain:
+    """What :func:`two_bone` needs of a leg's current pose and not of its target, for
+    solving one pose towards many targets (the hip may move, the leg rigidly with it).
+
+    thigh: (..., 3) world vector hip to knee; the shank (knee to ankle) as
+    ``shank_along`` the hinge plus ``shank_across`` it, and ``shank_turned`` the
+    hinge x shank (so turning the shank by d about the hinge is along + across
+    cos d + turned sin d). hip_rot, knee_rot: (..., 4) world rotations. upper,
+    lower: bone lengths; reach: the longest hip-target distance used. hinge:
+    (..., 3) the knee's unit hinge axis in the world. r, phi: the knee angle's
+    equation ``r cos(d - phi) = C``; bend_now: the knee's bend about the hinge, radians.
+    """
+
+    thigh: np.ndarray
+    shank_along: np.ndarray
+    shank_across: np.ndarray
+    shank_turned: np.ndarray
+    hip_rot: np.ndarray
+    knee_rot: np.ndarray
+    upper: np.ndarray
+    lower: np.ndarray
+    reach: np.ndarray
+    hinge: np.ndarray
+    r: np.ndarray
+    phi: np.ndarray
+    bend_now: np.ndarray
+
+
+def chain(hip_pos, knee_pos, ankle_pos, hip_rot, knee_rot, hinge, max_reach=None) -> Chain:
+    """The target-free part of :func:`two_bone` (same arguments)."""
     thigh = knee_pos - hip_pos
     shank = ankle_pos - knee_pos
     upper = np.linalg.norm(thigh, axis=-1)
@@ -81,30 +118,39 @@ def two_bone(hip_pos, knee_pos, ankle_pos, hip_rot, knee_rot, target, hinge, max
     reach = (upper + lower) * (1.0 - 1e-9)
     if max_reach is not None:
         reach = np.minimum(reach, max_reach)
-    lat = np.clip(np.linalg.norm(target - hip_pos, axis=-1), np.abs(upper - lower) + EPS, reach)
-
     # Knee: rotate the shank about the hinge n by d so that thigh . shank takes
     # the value the wanted hip-ankle distance needs: A cos d + B sin d = C.
     n = _unit(quat.rotate(hip_rot, np.broadcast_to(hinge, hip_rot.shape[:-1] + (3,))))
     u, v = _unit(thigh), _unit(shank)
     a = np.sum(u * v, axis=-1)
-    b = np.sum(u * np.cross(n, v), axis=-1)
-    c = (lat**2 - upper**2 - lower**2) / (2.0 * upper * lower)
-    r = np.maximum(np.hypot(a, b), EPS)
-    phi = np.arctan2(b, a)
-    spread = np.arccos(np.clip(c / r, -1.0, 1.0))
-    bend_now = np.arctan2(np.sum(np.cross(u, v) * n, axis=-1), a)
+    b = np.sum(u * quat.cross(n, v), axis=-1)
+    bend_now = np.arctan2(np.sum(quat.cross(u, v) * n, axis=-1), a)
+    along = n * np.sum(n * shank, axis=-1, keepdims=True)
+    return Chain(thigh, along, shank - along, quat.cross(n, shank), hip_rot, knee_rot, upper, lower, reach, n,
+                 np.maximum(np.hypot(a, b), EPS), np.arctan2(b, a), bend_now)
+
+
+def reach(leg: Chain, to_target):
+    """:func:`two_bone` for a prepared leg: ``to_target`` (..., 3) the target seen
+    from the hip. Returns (hip_rot_new, knee_rot_new, knee, ankle): the new world
+    rotations and the knee's and ankle's new positions relative to the hip."""
+    distance = np.linalg.norm(to_target, axis=-1)
+    lat = np.clip(distance, np.abs(leg.upper - leg.lower) + EPS, leg.reach)
+    c = (lat**2 - leg.upper**2 - leg.lower**2) / (2.0 * leg.upper * leg.lower)
+    spread = np.arccos(np.clip(c / leg.r, -1.0, 1.0))
     best = None
-    for d in (phi - spread, phi + spread):
+    for d in (leg.phi - spread, leg.phi + spread):
         d = (d + np.pi) % (2.0 * np.pi) - np.pi
-        natural = bend_now + d >= -1e-9  # the knee must end bent forward about n
+        natural = leg.bend_now + d >= -1e-9  # the knee must end bent forward about n
         score = np.where(natural, np.abs(d), np.abs(d) + 10.0)
         best = (d, score) if best is None else (np.where(score < best[1], d, best[0]),
                                                 np.minimum(score, best[1]))
-    r1 = _axis_angle(n, best[0])
-    knee_new = quat.mul(r1, knee_rot)
-    ankle_now = knee_pos + quat.rotate(r1, shank)
-
+    half = 0.5 * best[0][..., None]
+    sin, cos = np.sin(half), np.cos(half)
+    r1 = np.concatenate([sin * leg.hinge, cos], axis=-1)
+    ankle_now = leg.thigh + leg.shank_along + leg.shank_across * (1.0 - 2.0 * sin * sin) \
+        + leg.shank_turned * (2.0 * sin * cos)
     # Swing the whole leg about the hip so the ankle lies on the hip-target line.
-    r2 = _between(ankle_now - hip_pos, target - hip_pos)
-    return quat.mul(r2, hip_rot), quat.mul(r2, knee_new)
+    r2 = _between(ankle_now, to_target)
+    ankle = to_target * (np.linalg.norm(ankle_now, axis=-1) / np.maximum(distance, EPS))[..., None]
+    return quat.mul(r2, leg.hip_rot), quat.mul(quat.mul(r2, r1), leg.knee_rot), quat.rotate(r2, leg.thigh), ankle
