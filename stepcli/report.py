@@ -56,9 +56,23 @@ def summary(result: dict, body) -> dict:
         "max_leg_reach_error": None if solved is None else float(solved["reach_error"].max()),
         "com_clamped": plan.get("com", {}).get("clamped"),
         "solver_evaluations": None if solved is None else solved["evaluations"],
-        "solver_function_calls": None if solved is None else solved["iterations"],
+        "solver_iterations": None if solved is None else solved["iterations"],
         "com_converged": None if solved is None else solved["converged"],
+        "com_unconverged_frames": None if solved is None else list(solved["unconverged"]),
     }
+
+
+def solve_warnings(result: dict, body) -> list:
+    """A warning when the pelvis solve left a frame's COM farther off its path than its tolerance."""
+    solved = result["solve"]
+    if solved is None or solved["converged"]:
+        return []
+    frames = list(solved["unconverged"])
+    worst = float(solved["com_error"][frames].max()) * body.metres_per_unit * 1000.0
+    shown = ", ".join(str(f) for f in frames[:10]) + (f" and {len(frames) - 10} more" if len(frames) > 10 else "")
+    return [f"the COM misses its path by up to {worst:.2f} mm, beyond the solver's "
+            f"{solved['tolerance'] * body.metres_per_unit * 1000.0:.2g} mm, on frame(s) {shown}: "
+            "they keep the closest pose found"]
 
 
 LENGTH_KEYS = ("max_stepping_foot_error", "final_foot_error", "max_com_error", "support_foot_slide",
@@ -124,7 +138,7 @@ def build(result: dict, body, inputs: dict, include_timing: bool = False) -> dic
         "chosen": chosen,
         "summary": summary(result, body),
         "summary_mm": _in_mm(summary(result, body), body.metres_per_unit),
-        "warnings": result.get("warnings", []),
+        "warnings": result.get("warnings", []) + solve_warnings(result, body),
         "per_frame": per_frame,
     }
     if include_timing:

@@ -12,6 +12,7 @@ the SHA-256 of its BVH text and of its JSON report. Only the public ``api`` and 
 the script runs unchanged on both sides of a refactor.
 """
 
+import functools
 import glob
 import hashlib
 import os
@@ -43,7 +44,8 @@ def run(label, fn) -> str:
         return f"{label}: error {e}"
 
 
-def main(mocap: str) -> int:
+def cases(mocap: str):
+    """(label, function returning (Motion, report)) for every case, in order."""
     bundled = api.default_database()
     for source in sorted(glob.glob(os.path.join(mocap, "*"))):
         files = sorted(glob.glob(os.path.join(source, "*.bvh")))
@@ -58,16 +60,16 @@ def main(mocap: str) -> int:
                 i, j = step.stance_before[1] - 1, step.stance_after[0]
                 for tag, options in VARIANTS:
                     options = {**options, "db": bundled if options.get("db") else None}
-                    print(run(f"{name}@{i}-{j} {tag}", lambda: api.transition(
-                        motion, motion, from_frame=i, to_frame=j, stepping_foot=step.side, body=body,
-                        **options)), flush=True)
+                    yield f"{name}@{i}-{j} {tag}", functools.partial(
+                        api.transition, motion, motion, from_frame=i, to_frame=j, stepping_foot=step.side,
+                        body=body, **options)
         with_steps = [c for c in loaded if c[3]]
         if len(with_steps) >= 2:
             (pa, a, body, sa), (pb, b, _, sb) = with_steps[0], with_steps[1]
             if a.skeleton.names == b.skeleton.names:
                 i, j = sa[0].stance_before[1] - 1, sb[0].stance_after[0]
-                print(run(f"{os.path.relpath(pa, mocap)}@{i} -> {os.path.relpath(pb, mocap)}@{j}",
-                          lambda: api.transition(a, b, from_frame=i, to_frame=j, body=body, db=None)), flush=True)
+                yield (f"{os.path.relpath(pa, mocap)}@{i} -> {os.path.relpath(pb, mocap)}@{j}",
+                       functools.partial(api.transition, a, b, from_frame=i, to_frame=j, body=body, db=None))
         if with_steps:
             path, motion, body, found = with_steps[0]
             frame = found[0].stance_before[1] - 1
@@ -76,8 +78,14 @@ def main(mocap: str) -> int:
             left, right = (body.ground(pos[body.legs[s].ankle]) for s in ("left", "right"))
             step = 0.25 * body.leg_length
             prints = f"L:{left[0] + step:.6g},{left[1]:.6g};R:{right[0] + step:.6g},{right[1]:.6g}"
-            print(run(f"{os.path.relpath(path, mocap)}@{frame} steps {prints}",
-                      lambda: api.steps(motion, prints, from_frame=frame, body=body)[:2]), flush=True)
+            yield (f"{os.path.relpath(path, mocap)}@{frame} steps {prints}",
+                   lambda motion=motion, prints=prints, frame=frame, body=body:
+                   api.steps(motion, prints, from_frame=frame, body=body)[:2])
+
+
+def main(mocap: str) -> int:
+    for label, fn in cases(mocap):
+        print(run(label, fn), flush=True)
     return 0
 
 

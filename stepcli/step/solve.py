@@ -7,23 +7,97 @@ blended orientation), the pelvis is first lowered if either leg would exceed
 its maximum length, and the projected COM is measured. The optimiser finds
 the offset that puts the projected COM on its desired point.
 
-Frames do not depend on one another once the blend and the paths are fixed,
-so all frames are solved as one least-squares problem with a block-diagonal
-Jacobian (scipy's trust-region solver, with the 2x2 blocks declared so each
-Jacobian costs two batched evaluations): the same objective as a per-frame
-BFGS, at the cost of a handful of vectorised forward-kinematics passes. The
-start point is the blend's pelvis moved by the COM error of the blend itself
-(a Newton step with the identity Jacobian), which is close since the COM
-moves almost one-for-one with the pelvis.
+Frames do not depend on one another once the blend and the paths are fixed:
+each is two equations (the projected COM error) in two unknowns (the offset),
+and all frames are solved at once by damped Newton steps (Levenberg-Marquardt
+on each frame's 2x2 system: plain Newton while a step lowers the error,
+shorter steps towards the gradient where it does not), batched over the
+frames still iterating. The 2x2 Jacobians are forward differences, two
+batched evaluations per iteration. An evaluation recomputes only what an
+offset changes: the legs by IK and forward kinematics below the hips, while
+the rest of the body moves rigidly with the pelvis. This is the paper's
+per-frame objective (it uses BFGS per frame); a general least-squares solver
+(scipy's, before) spent more on its own bookkeeping than on these small
+evaluations, and importing it cost more than a whole transition. The start
+point is the blend's pelvis moved by the COM error of the blend itself (a
+Newton step with the identity Jacobian), which is close since the COM moves
+almost one-for-one with the pelvis.
+
+Where a leg is straight or at its length limit the error is not smooth
+(two-bone IK near full extension goes as a square root, and is only good to
+about 1e-6 file units there), so a frame also stops when its steps stall; a
+frame that ends beyond the tolerance keeps the best offset found and is
+listed in the solution (the report warns about it).
 """
 
+from dataclasses import dataclass, fields
+
 import numpy as np
-from scipy.optimize import least_squares
-from scipy.sparse import block_diag
 
 from ..body import ik, kinematics, quat
 
 MAX_LEG_FRACTION = 0.995  # longest allowed hip-ankle distance, as a fraction of thigh + shin
+# A frame is done when its next Newton step would move the pelvis less than XTOL
+# leg lengths (scipy's xtol on offsets scaled by the leg length, as the solve used
+# before); that step is taken, leaving an error of about its square.
+XTOL = 1e-8
+MAX_ITERATIONS = 50
+FD_STEP = 1e-7  # smallest forward-difference step, leg lengths (about sqrt(machine epsilon) of an offset)
+MAX_DAMPING = 1e3  # a frame whose damping passes this (six steps in a row that failed) has stalled
+STALL_FRACTION = 1e-3  # of the tolerance: a frame this close that progresses slowly stops
+
+
+@dataclass(frozen=True)
+class Pose:
+    """A pose with the pelvis offset applied and both legs re-solved (:func:`pose_with_offset`).
+
+    rotations (F, J, 4), translations (F, J, 3): local, translations in file units.
+    world_rot (F, J, 4), world_pos (F, J, 3): world, file units.
+    lowering (F,): how far the pelvis was lowered so that no leg overstretches, file units.
+    reach_error (F,): the larger of the two ankles' distances from their targets, file units.
+    """
+
+    rotations: np.ndarray
+    translations: np.ndarray
+    world_rot: np.ndarray
+    world_pos: np.ndarray
+    lowering: np.ndarray
+    reach_error: np.ndarray
+
+
+@dataclass(frozen=True)
+class Solution:
+    """The solved transition pose and what the solve did (:func:`solve`).
+
+    rotations, translations, world_rot, world_pos, lowering, reach_error: the
+    :class:`Pose` at the solution. offset (F, 2): the floor-plane pelvis offset
+    found, file units. com_error (F,): projected COM distance from its target,
+    file units. evaluations: batched pose evaluations (each over all frames
+    still iterating). iterations: Newton iterations of the frame that needed
+    most. converged: every frame's COM error is within the tolerance.
+    unconverged: the frames where it is not (each keeps the best offset found).
+    tolerance: that tolerance, file units. max_leg_length: {side: longest
+    hip-ankle distance allowed}, file units.
+    """
+
+    rotations: np.ndarray
+    translations: np.ndarray
+    world_rot: np.ndarray
+    world_pos: np.ndarray
+    offset: np.ndarray
+    lowering: np.ndarray
+    reach_error: np.ndarray
+    com_error: np.ndarray
+    evaluations: int
+    iterations: int
+    converged: bool
+    unconverged: tuple
+    tolerance: float
+    max_leg_length: dict
+
+    def as_dict(self) -> dict:
+        """The fields as a dict (what the report reads), arrays not copied."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}
 
 
 def leg_lengths(translations, leg) -> float:
@@ -31,60 +105,145 @@ def leg_lengths(translations, leg) -> float:
     return float(np.linalg.norm(translations[leg.knee]) + np.linalg.norm(translations[leg.ankle]))
 
 
-def pose_with_offset(parents, rot, trans, offset, body, mover, targets, orientations, max_len,
-                     hinges, base=None):
-    """Apply a floor-plane pelvis offset and re-solve both legs.
+@dataclass(frozen=True)
+class _Frames:
+    """A pose to be solved on every frame, with what no offset changes worked out once:
+    the blend (local ``rotations``, ``translations``; world ``base_rot``, ``base_pos``),
+    ``moved`` (J, 1) 1.0 on the mover's subtree (shifted rigidly by an offset), and the
+    legs stacked in ``body.legs`` order on axis 1: joint indices ``hips``, ``knees``,
+    ``ankles`` (2,); ``chains`` (ik.Chain, (F, 2)); ``targets`` (F, 2, 3) ankle positions
+    and ``orientations`` (F, 2, 4) ankle world rotations; ``limit`` (F, 2) longest
+    hip-ankle distance; ``below`` (K,) the joints under the ankles, ``below_leg`` (K,)
+    their leg, ``below_rel`` (F, K, 3) their offsets from their ankle and ``posed_rot``
+    (F, J, 4) the blend's world rotations with ankles and feet as posed; ``leg_joints``
+    every joint under the hips, hips included, in hierarchy order."""
 
-    rot (F, J, 4), trans (F, J, 3): the blend, local. offset: (F, 2) floor-plane
-    shift of the mover, file units. targets: {side: (F, 3)} ankle positions;
-    orientations: {side: (F, 4)} ankle world rotations; max_len: {side: float};
-    hinges: {side: (3,)} knee hinge axes in the hip frames (:func:`stepcli.body.ik.hinge_axis`).
-    base: the blend's (world_rot, world_pos), when the caller has them already.
-    Returns (rot, trans, world_rot, world_pos, lowering (F,), reach_error (F,)).
-    """
-    up = body.up_axis
-    trans = trans.copy()
-    rot = rot.copy()
-    world_rot, world_pos = kinematics.forward(parents, rot, trans) if base is None else base
-    parent = parents[mover]
-    to_local = quat.inv(world_rot[:, parent]) if parent >= 0 else None
-    shift = body.from_ground(offset, 0.0)
+    parents: np.ndarray
+    body: object
+    mover: int
+    rotations: np.ndarray
+    translations: np.ndarray
+    base_rot: np.ndarray
+    base_pos: np.ndarray
+    moved: np.ndarray
+    hips: np.ndarray
+    knees: np.ndarray
+    ankles: np.ndarray
+    chains: ik.Chain
+    targets: np.ndarray
+    orientations: np.ndarray
+    limit: np.ndarray
+    below: np.ndarray
+    below_leg: np.ndarray
+    below_rel: np.ndarray
+    posed_rot: np.ndarray
+    leg_joints: tuple
 
-    # Lower the pelvis where a leg would overstretch at this offset.
+
+def _frames(parents, rotations, translations, body, mover, targets, orientations, max_len, hinges,
+            base=None) -> _Frames:
+    """The :class:`_Frames` of a blend (arguments as :func:`pose_with_offset`)."""
+    base_rot, base_pos = kinematics.forward(parents, rotations, translations) if base is None else base
+    legs = list(body.legs.values())
+    hips, knees, ankles = (np.array([getattr(leg, part) for leg in legs]) for part in ("hip", "knee", "ankle"))
+    sides = list(body.legs)
+    targets = np.stack([targets[side] for side in sides], axis=1)
+    orientations = np.stack([orientations[side] for side in sides], axis=1)
+    max_reach = np.array([max_len[side] for side in sides])
     # The limit is also each frame's own thigh + shin: the blend interpolates
     # translations, so between A and B of different proportions (ReActIdle's
     # actors share one joint layout) a leg may be shorter than max_len.
-    lowering = np.zeros(len(offset))
-    for side, leg in body.legs.items():
-        hip = world_pos[:, leg.hip] + shift
-        reach = targets[side] - hip
-        flat = np.linalg.norm(reach[:, list(body.ground_axes)], axis=-1)
-        height = -reach[:, up]
-        limit = np.minimum(max_len[side], np.linalg.norm(trans[:, leg.knee], axis=-1)
-                           + np.linalg.norm(trans[:, leg.ankle], axis=-1))
-        allowed = np.sqrt(np.maximum(limit**2 - flat**2, 0.0))
-        lowering = np.maximum(lowering, height - allowed)
-    lowering = np.maximum(lowering, 0.0)
-    shift[:, up] -= lowering
-    trans[:, mover] += shift if to_local is None else quat.rotate(to_local, shift)
-    # Shifting the mover shifts its whole subtree rigidly: no need for another FK pass.
-    world_pos = world_pos + kinematics.subtree(parents, mover)[:, None] * shift[:, None, :]
+    limit = np.minimum(max_reach, np.linalg.norm(translations[:, knees], axis=-1)
+                       + np.linalg.norm(translations[:, ankles], axis=-1))
+    chains = ik.chain(base_pos[:, hips], base_pos[:, knees], base_pos[:, ankles], base_rot[:, hips],
+                      base_rot[:, knees], np.stack([hinges[side] for side in sides]), max_reach)
+    # Under each ankle the foot keeps its local pose, so once the ankle has its planned
+    # world rotation the foot's joints sit at fixed offsets from it.
+    below, below_leg = [], []
+    for k, leg in enumerate(legs):
+        under = np.flatnonzero(kinematics.subtree(parents, leg.ankle))
+        below += [j for j in under if j != leg.ankle]
+        below_leg += [k] * (len(under) - 1)
+    below, below_leg = np.array(below, dtype=int), np.array(below_leg, dtype=int)
+    posed = rotations.copy()
+    posed[:, ankles] = quat.inv_mul(base_rot[:, knees], orientations)
+    posed_rot, posed_pos = base_rot.copy(), base_pos.copy()
+    kinematics.forward_joints(parents, posed, translations, posed_rot, posed_pos, sorted(ankles.tolist() + below.tolist()))
+    under_hips = np.zeros(len(parents), dtype=bool)
+    for leg in legs:
+        under_hips |= kinematics.subtree(parents, leg.hip)
+    return _Frames(parents, body, mover, rotations, translations, base_rot, base_pos,
+                   kinematics.subtree(parents, mover)[:, None].astype(float), hips, knees, ankles, chains,
+                   targets, orientations, limit, below, below_leg,
+                   posed_pos[:, below] - posed_pos[:, ankles[below_leg]], posed_rot,
+                   tuple(np.flatnonzero(under_hips).tolist()))
 
-    reach_error = np.zeros(len(offset))
-    for side, leg in body.legs.items():
-        hip_new, knee_new = ik.two_bone(
-            world_pos[:, leg.hip], world_pos[:, leg.knee], world_pos[:, leg.ankle],
-            world_rot[:, leg.hip], world_rot[:, leg.knee], targets[side], hinges[side],
-            max_reach=max_len[side],
-        )
-        hip_parent = world_rot[:, parents[leg.hip]]
-        rot[:, leg.hip] = quat.inv_mul(hip_parent, hip_new)
-        rot[:, leg.knee] = quat.inv_mul(hip_new, knee_new)
-        rot[:, leg.ankle] = quat.inv_mul(knee_new, orientations[side])
-    world_rot, world_pos = kinematics.forward(parents, rot, trans)
-    for side, leg in body.legs.items():
-        reach_error = np.maximum(reach_error, np.linalg.norm(world_pos[:, leg.ankle] - targets[side], axis=-1))
-    return rot, trans, world_rot, world_pos, lowering, reach_error
+
+def _legs_at(frames: _Frames, offset):
+    """Both legs re-solved with the mover shifted by the floor ``offset`` (F, 2): (shift (F, 3),
+    the mover's shift lowering included; lowering (F,); new world rotations of hips and knees
+    (F, 2, 4); hip, knee and ankle world positions (F, 2, 3))."""
+    body, up = frames.body, frames.body.up_axis
+    shift = body.from_ground(offset, 0.0)
+    hip = frames.base_pos[:, frames.hips] + shift[:, None]
+    to_target = frames.targets - hip
+    # Lower the pelvis where a leg would overstretch at this offset.
+    flat = np.linalg.norm(to_target[..., list(body.ground_axes)], axis=-1)
+    allowed = np.sqrt(np.maximum(frames.limit**2 - flat**2, 0.0))
+    lowering = np.maximum(np.max(-to_target[..., up] - allowed, axis=1), 0.0)
+    shift[:, up] -= lowering
+    hip[..., up] -= lowering[:, None]
+    to_target[..., up] += lowering[:, None]
+    hip_new, knee_new, knee, ankle = ik.reach(frames.chains, to_target)
+    return shift, lowering, hip_new, knee_new, hip, hip + knee, hip + ankle
+
+
+def _world_at(frames: _Frames, offset):
+    """World rotations (F, J, 4) and positions (F, J, 3) at ``offset``, for the solve's
+    evaluations: the legs from IK, the feet at their offsets from the ankles, the rest
+    shifted rigidly (:func:`_pose` gives the same by forward kinematics, to rounding)."""
+    shift, _, hip_new, knee_new, _, knee, ankle = _legs_at(frames, offset)
+    world_pos = frames.base_pos + frames.moved * shift[:, None, :]
+    world_pos[:, frames.knees] = knee
+    world_pos[:, frames.ankles] = ankle
+    world_pos[:, frames.below] = ankle[:, frames.below_leg] + frames.below_rel
+    world_rot = frames.posed_rot.copy()
+    world_rot[:, frames.hips] = hip_new
+    world_rot[:, frames.knees] = knee_new
+    return world_rot, world_pos
+
+
+def _pose(frames: _Frames, offset) -> Pose:
+    """The posed blend at ``offset``: local joint transforms, and world ones by forward kinematics."""
+    shift, lowering, hip_new, knee_new, _, _, _ = _legs_at(frames, offset)
+    parents, mover = frames.parents, frames.mover
+    rot, trans = frames.rotations.copy(), frames.translations.copy()
+    parent = parents[mover]
+    trans[:, mover] += shift if parent < 0 else quat.inv_rotate(frames.base_rot[:, parent], shift)
+    rot[:, frames.hips] = quat.inv_mul(frames.base_rot[:, parents[frames.hips]], hip_new)
+    rot[:, frames.knees] = quat.inv_mul(hip_new, knee_new)
+    rot[:, frames.ankles] = quat.inv_mul(knee_new, frames.orientations)
+    world_pos = frames.base_pos + frames.moved * shift[:, None, :]
+    world_rot = frames.base_rot.copy()
+    kinematics.forward_joints(parents, rot, trans, world_rot, world_pos, frames.leg_joints)
+    reach_error = np.linalg.norm(world_pos[:, frames.ankles] - frames.targets, axis=-1).max(axis=1)
+    return Pose(rot, trans, world_rot, world_pos, lowering, reach_error)
+
+
+def pose_with_offset(*, parents, rotations, translations, offset, body, mover, targets, orientations, max_len,
+                     hinges, base=None) -> Pose:
+    """Apply a floor-plane pelvis offset and re-solve both legs.
+
+    rotations (F, J, 4), translations (F, J, 3): the blend, local. offset: (F, 2)
+    floor-plane shift of the mover, file units. targets: {side: (F, 3)} ankle
+    positions; orientations: {side: (F, 4)} ankle world rotations; max_len:
+    {side: float}; hinges: {side: (3,)} knee hinge axes in the hip frames
+    (:func:`stepcli.body.ik.hinge_axis`). base: the blend's (world_rot,
+    world_pos), when the caller has them already. The pelvis is first lowered
+    where a leg would be longer than its max_len (or the frame's own thigh + shin).
+    """
+    return _pose(_frames(parents, rotations, translations, body, mover, targets, orientations, max_len, hinges,
+                         base), offset)
 
 
 def max_leg_lengths(parents, poses, body) -> dict:
@@ -101,51 +260,128 @@ def max_leg_lengths(parents, poses, body) -> dict:
     return out
 
 
-def solve(parents, rot, trans, body, mover, targets, orientations, com_targets, com_fn,
-          hinges, tolerance: float, max_len: dict) -> dict:
+def solve(*, parents, rotations, translations, body, mover, targets, orientations, com_targets, com_fn,
+          hinges, tolerance: float, max_len: dict, max_iterations: int = MAX_ITERATIONS) -> Solution:
     """Move the pelvis on every frame so the projected COM meets ``com_targets``.
 
-    com_targets: (F, 2) floor points, file units. com_fn(world_pos, world_rot)
-    -> (F, 3) world COM. tolerance: stop when every frame's COM error is below
-    it (file units). max_len: {side: longest hip-ankle distance} (see
-    :func:`max_leg_lengths`). Returns the final local pose and diagnostics.
+    rotations (F, J, 4), translations (F, J, 3): the blend, local. targets,
+    orientations, hinges: as :func:`pose_with_offset`. com_targets: (F, 2)
+    floor points, file units. com_fn(world_pos, world_rot) -> (F, 3) world COM.
+    tolerance: the COM error (file units) every frame must end within to count
+    as converged. max_len: {side: longest hip-ankle distance} (see
+    :func:`max_leg_lengths`). Each frame iterates until its step is below
+    XTOL leg lengths, at most ``max_iterations`` times.
     """
-    frames = len(com_targets)
+    frames = _frames(parents, rotations, translations, body, mover, targets, orientations, max_len, hinges)
     evaluations = 0
 
-    base = kinematics.forward(parents, rot, trans)
-
-    def evaluate(offset):
+    def residual(offset):
+        """Projected COM error (F, 2), file units, at ``offset`` (F, 2)."""
         nonlocal evaluations
         evaluations += 1
-        out = pose_with_offset(parents, rot, trans, offset, body, mover, targets, orientations,
-                               max_len, hinges, base)
-        com = body.ground(com_fn(out[3], out[2]))
-        return out, com - com_targets
+        world_rot, world_pos = _world_at(frames, offset)
+        return body.ground(com_fn(world_pos, world_rot)) - com_targets
 
-    def residual(flat):
-        return evaluate(flat.reshape(frames, 2))[1].ravel()
-
-    _, r0 = evaluate(np.zeros((frames, 2)))
-    start = -r0
-    sparsity = block_diag([np.ones((2, 2))] * frames)
-    fit = least_squares(residual, start.ravel(), jac_sparsity=sparsity, method="trf",
-                        xtol=1e-8, ftol=1e-8, gtol=1e-8,
-                        x_scale=body.leg_length, max_nfev=50)
-    offset = fit.x.reshape(frames, 2)
-    (rot_out, trans_out, world_rot, world_pos, lowering, reach_error), res = evaluate(offset)
+    count = len(com_targets)
+    scale = body.leg_length
+    r0 = residual(np.zeros((count, 2)))
+    x = -r0
+    r = residual(x)
+    cost, cost0 = _squares(r), _squares(r0)
+    # A frame whose blend is on target already (to XTOL) keeps it where the start step made
+    # things no better (a straight leg's IK is rough at the 1e-7 level).
+    keep = (cost >= cost0) & (cost0 <= (XTOL * scale) ** 2)
+    x[keep], r[keep], cost[keep] = 0.0, r0[keep], cost0[keep]
+    jac = np.empty((count, 2, 2))
+    stale = np.ones(count, dtype=bool)  # the Jacobian is to be (re)computed at x
+    damping = np.zeros(count)
+    last = np.zeros((count, 2))  # a final step too small to be worth an evaluation of its own
+    active = np.ones(count, dtype=bool)
+    iterations = np.zeros(count, dtype=int)
+    # Every evaluation covers all frames: on arrays this small numpy's cost is per call,
+    # not per frame, so leaving the finished frames out would save nothing.
+    for _ in range(max_iterations):
+        rows = np.flatnonzero(active)
+        if rows.size == 0:
+            break
+        iterations[rows] += 1
+        fresh = rows[stale[rows]]
+        if fresh.size:
+            # Differences over about the step to come (|r|, as the COM moves about one-for-one
+            # with the pelvis), down to FD_STEP: a secant across a kink near x (a leg reaching
+            # its limit) still points at the solution, and near it the error shrinks with |r|.
+            h = np.clip(np.sqrt(cost[fresh]), FD_STEP * scale, 0.1 * scale)
+            for k in range(2):
+                probe = x.copy()
+                probe[fresh, k] += h
+                jac[fresh, :, k] = (residual(probe)[fresh] - r[fresh]) / h[:, None]
+            stale[fresh] = False
+        newton = _damped_step(jac[rows], r[rows], 0.0)
+        # Done: a Newton step below XTOL, or damping so heavy that steps no longer move (stalled).
+        small = (np.linalg.norm(newton, axis=-1) <= XTOL * scale) | (damping[rows] > MAX_DAMPING)
+        last[rows[small]] = newton[small]
+        active[rows[small]] = False
+        rows = rows[~small]
+        if rows.size == 0:
+            continue
+        trial = x.copy()
+        trial[rows] += _damped_step(jac[rows], r[rows], damping[rows])
+        r_trial = residual(trial)[rows]
+        c_trial = _squares(r_trial)
+        better = c_trial < cost[rows]
+        # A damped step (Newton's own having failed: a rough spot, a leg at its limit) that gains
+        # less than half the error on a frame already well inside the tolerance: not worth more.
+        stalled = better & (damping[rows] > 0.0) & (c_trial > 0.25 * cost[rows]) \
+            & (c_trial <= (STALL_FRACTION * tolerance) ** 2)
+        active[rows[stalled]] = False
+        won, lost = rows[better], rows[~better]
+        x[won], r[won], cost[won] = trial[won], r_trial[better], c_trial[better]
+        stale[won] = True
+        damping[won] = np.where(damping[won] > 1e-6, 0.25 * damping[won], 0.0)
+        damping[lost] = np.maximum(4.0 * damping[lost], 1.0)
+    # The last small steps are checked on the final pose: one that made a frame worse
+    # (at a kink, say) is undone.
+    final = x + last
+    pose, res = _posed(frames, final, com_fn, com_targets)
+    worse = _squares(res) > cost * (1.0 + 1e-9) + (1e-12 * scale) ** 2
+    if worse.any():
+        final[worse] = x[worse]
+        pose, res = _posed(frames, final, com_fn, com_targets)
+    evaluations += 1 + bool(worse.any())
     com_error = np.linalg.norm(res, axis=-1)
-    return {
-        "rotations": rot_out,
-        "translations": trans_out,
-        "world_rot": world_rot,
-        "world_pos": world_pos,
-        "offset": offset,
-        "lowering": lowering,
-        "reach_error": reach_error,
-        "com_error": com_error,
-        "evaluations": evaluations,
-        "iterations": int(fit.nfev),
-        "converged": bool(com_error.max() <= tolerance),
-        "max_leg_length": max_len,
-    }
+    missed = np.flatnonzero(com_error > tolerance)
+    return Solution(
+        rotations=pose.rotations, translations=pose.translations, world_rot=pose.world_rot,
+        world_pos=pose.world_pos, offset=final, lowering=pose.lowering, reach_error=pose.reach_error,
+        com_error=com_error, evaluations=evaluations, iterations=int(iterations.max(initial=0)),
+        converged=missed.size == 0, unconverged=tuple(missed.tolist()), tolerance=tolerance,
+        max_leg_length=max_len,
+    )
+
+
+def _posed(frames, offset, com_fn, com_targets):
+    """(Pose at ``offset``, its projected COM error (F, 2))."""
+    pose = _pose(frames, offset)
+    return pose, frames.body.ground(com_fn(pose.world_pos, pose.world_rot)) - com_targets
+
+
+def _squares(r):
+    """Squared norms (n,) of residuals (n, 2)."""
+    return np.einsum("fi,fi->f", r, r)
+
+
+def _damped_step(jac, r, damping):
+    """Levenberg-Marquardt steps (n, 2) for 2x2 Jacobians ``jac`` (n, 2, 2) and
+    residuals ``r`` (n, 2): ``-(J'J + mu I)^-1 J' r`` with ``mu`` the ``damping``
+    (n,) times the mean eigenvalue of J'J; with no damping, Newton's ``-J^-1 r``."""
+    j00, j01, j10, j11 = jac[:, 0, 0], jac[:, 0, 1], jac[:, 1, 0], jac[:, 1, 1]
+    a = j00 * j00 + j10 * j10
+    b = j00 * j01 + j10 * j11
+    d = j01 * j01 + j11 * j11
+    g0 = j00 * r[:, 0] + j10 * r[:, 1]
+    g1 = j01 * r[:, 0] + j11 * r[:, 1]
+    mu = damping * 0.5 * (a + d)
+    # A singular J'J (a flat spot) gets a little damping: the step then goes down the gradient.
+    mu = np.where((a + mu) * (d + mu) - b * b <= 1e-12 * (a + d) ** 2, np.maximum(mu, 1e-6 * (a + d) + 1e-300), mu)
+    det = (a + mu) * (d + mu) - b * b
+    return np.stack([-((d + mu) * g0 - b * g1) / det, -((a + mu) * g1 - b * g0) / det], axis=-1)

@@ -317,15 +317,16 @@ def transition(a: Motion, b: Motion, body, request: Request) -> tuple:
         toe_pitch = _keep_toes_up(skeleton, body, targets, orientations, a_trans,
                                   [(a_wrot, a_wpos), (b_wrot, b_wpos)])
         tolerance = COM_TOLERANCE_M / body.metres_per_unit
-        solved = solve.solve(parents, rot, trans, body, mover, targets, orientations,
-                             com_plan["position"], com_fn, hinges, tolerance, max_len)
-        miss = float(solved["reach_error"][-1]) * body.metres_per_unit
+        solved = solve.solve(parents=parents, rotations=rot, translations=trans, body=body, mover=mover,
+                             targets=targets, orientations=orientations, com_targets=com_plan["position"],
+                             com_fn=com_fn, hinges=hinges, tolerance=tolerance, max_len=max_len)
+        miss = float(solved.reach_error[-1]) * body.metres_per_unit
         if miss > REACH_MISS_M:
             raise StepcliError(
                 f"the {stepping} foot cannot reach the target from B's end pose: it lands "
                 f"{miss * 1000:.0f} mm short (is B's frame {frame_j} a standing pose? bring the target closer)")
-        rot, trans = solved["rotations"], solved["translations"]
-        wrot, wpos = solved["world_rot"], solved["world_pos"]
+        rot, trans = solved.rotations, solved.translations
+        wrot, wpos = solved.world_rot, solved.world_pos
         desired_foot, desired_com = foot_plan["position"], com_plan["position"]
         foot_plan["toe_pitch_deg"] = {side: float(np.degrees(angle)) for side, angle in toe_pitch.items()}
         plan = {"foot": foot_plan, "com": com_plan, "timings": timings}
@@ -352,7 +353,7 @@ def transition(a: Motion, b: Motion, body, request: Request) -> tuple:
         "achieved_foot": wpos[:, f_leg.ankle],
         "achieved_support": wpos[:, s_leg.ankle],
         "achieved_com": achieved_com,
-        "solve": solved,
+        "solve": None if solved is None else solved.as_dict(),
         "example": example_info,
         "timing_source": timing_source,
         "placed_b": placed,
@@ -394,12 +395,13 @@ def _adjust_end_pose(parents, rot, trans, wrot, wpos, body, mover, support, step
     s_leg, f_leg = body.legs[support], body.legs[stepping]
     shift = 0.5 * body.ground(target - wpos[f_leg.ankle])
     out = solve.pose_with_offset(
-        parents, rot[None], trans[None], shift[None], body, mover,
-        {support: wpos[s_leg.ankle][None], stepping: target[None]},
-        {support: wrot[s_leg.ankle][None], stepping: wrot[f_leg.ankle][None]},
-        max_len, hinges,
+        parents=parents, rotations=rot[None], translations=trans[None], offset=shift[None], body=body,
+        mover=mover, targets={support: wpos[s_leg.ankle][None], stepping: target[None]},
+        orientations={support: wrot[s_leg.ankle][None], stepping: wrot[f_leg.ankle][None]},
+        max_len=max_len, hinges=hinges,
     )
-    return {"rotations": out[0][0], "translations": out[1][0], "shift": shift, "lowering": float(out[4][0])}
+    return {"rotations": out.rotations[0], "translations": out.translations[0], "shift": shift,
+            "lowering": float(out.lowering[0])}
 
 
 def _plan_com(a, placed_b, frame_i, frame_j, body, com_a, com_b, support_pos, times, timings, model, cmodel):
