@@ -24,6 +24,8 @@ def _clean(value):
     if isinstance(value, (list, tuple)):
         return [_clean(v) for v in value]
     if isinstance(value, np.ndarray):
+        if value.dtype.kind == "f":  # the per-frame arrays: one loop, not a call per number
+            return _nested([round(v, 6) + 0.0 for v in value.ravel().tolist()], value.shape)
         return _clean(value.tolist())
     if isinstance(value, (bool, np.bool_)):
         return bool(value)
@@ -32,6 +34,14 @@ def _clean(value):
     if isinstance(value, (float, np.floating)):
         return round(float(value), 6) + 0.0
     return value
+
+
+def _nested(flat: list, shape: tuple):
+    """The list ``flat`` as nested lists of ``shape`` (what ``tolist`` gives)."""
+    if len(shape) <= 1:
+        return flat if shape else flat[0]
+    step = len(flat) // shape[0] if shape[0] else 0
+    return [_nested(flat[i * step:(i + 1) * step], shape[1:]) for i in range(shape[0])]
 
 
 def _max_norm(a, b):

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 
-from . import kinematics
+from . import kinematics, quat
 
 # Thresholds, as fractions of the leg length (hip-to-ankle), and times in seconds.
 HEIGHT_ON = 0.05     # a point this far above its grounded height may be in contact ...
@@ -60,22 +60,33 @@ class Step:
     distance: float
 
 
-def foot_points(motion, body) -> dict:
+def foot_points(motion, body, world=None) -> dict:
     """World positions of each foot's ankle and toe: side -> (F, 2, 3), file units.
 
     The toe is the toe joint, else the ankle's End Site, else the ankle again.
+    world: the motion's (world_rot, world_pos) of the feet at least, when the
+    caller has them (:func:`feet_forward`).
     """
-    world_rot, world_pos = kinematics.motion_forward(motion)
-    sites = kinematics.end_site_positions(motion, world_rot, world_pos)
+    world_rot, world_pos = feet_forward(motion, body) if world is None else world
     out = {}
     for side, leg in body.legs.items():
         ankle = world_pos[:, leg.ankle]
+        site = motion.skeleton.end_sites[leg.ankle]
         if leg.toe is not None:
             toe = world_pos[:, leg.toe]
+        elif site is not None:
+            toe = ankle + quat.rotate(world_rot[:, leg.ankle], np.asarray(site, float))
         else:
-            toe = sites.get(leg.ankle, ankle)
+            toe = ankle
         out[side] = np.stack([ankle, toe], axis=1)
     return out
+
+
+def feet_forward(motion, body):
+    """World rotations and positions (F, J, ...) of the feet, the pelvis and the joints
+    above them (NaN elsewhere): what contacts need, without the arms and head."""
+    feet = [body.pelvis] + [j for leg in body.legs.values() for j in (leg.ankle, leg.toe) if j is not None]
+    return kinematics.motion_forward(motion, feet)
 
 
 def floor_heights(points: dict, body) -> np.ndarray:
@@ -176,14 +187,14 @@ def double_stance(contacts: dict) -> np.ndarray:
 def find_steps(motion, body, contacts: dict | None = None) -> list:
     """The steps of a clip, in time order: gaps in one foot's contact during
     which the other foot stays down, from double stance to double stance."""
-    points = foot_points(motion, body)
+    world = feet_forward(motion, body)
+    points = foot_points(motion, body, world)
     contacts = foot_contacts(motion, body, points) if contacts is None else contacts
     both = double_stance(contacts)
     stance = runs(both)
     rest = max(1, int(round(REST_S / motion.frame_time)))
     still = _still(points, body, motion.frame_time)
-    _, world_pos = kinematics.motion_forward(motion)
-    upright = standing(world_pos, body)
+    upright = standing(world[1], body)
     steps = []
     for side in SIDES:
         other = contacts[SIDES[1 - SIDES.index(side)]]

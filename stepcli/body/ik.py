@@ -52,7 +52,7 @@ def hinge_axis(parents, rotations, translations, leg, fallback) -> np.ndarray:
     MIN_BEND, ``fallback`` (3,) world direction (e.g. the body's left, for a Y-up
     clip) in the first frame is used.
     """
-    world_rot, world_pos = kinematics.forward(parents, rotations, translations)
+    world_rot, world_pos = kinematics.forward(parents, rotations, translations, (leg.hip, leg.knee, leg.ankle))
     thigh = world_pos[:, leg.knee] - world_pos[:, leg.hip]
     shank = world_pos[:, leg.ankle] - world_pos[:, leg.knee]
     normal = np.cross(thigh, shank)

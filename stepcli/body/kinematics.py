@@ -11,15 +11,21 @@ import numpy as np
 from . import quat
 
 
-def forward(parents: np.ndarray, rotations: np.ndarray, translations: np.ndarray):
+def forward(parents: np.ndarray, rotations: np.ndarray, translations: np.ndarray, joints=None):
     """World rotations (..., J, 4) and positions (..., J, 3) of every joint.
 
     ``rotations`` (..., J, 4) and ``translations`` (..., J, 3) are local, in
-    each joint's parent frame; joints come parents first.
+    each joint's parent frame; joints come parents first. With ``joints`` (joint
+    indices), only those and their ancestors are computed; the rest are NaN.
     """
     world_rot = np.empty_like(rotations)
     world_pos = np.empty_like(translations)
-    roots, levels = _levels(tuple(np.asarray(parents).tolist()), None)
+    key = tuple(np.asarray(parents).tolist())
+    if joints is not None:
+        joints = _with_ancestors(key, tuple(sorted({int(j) for j in joints})))
+        world_rot.fill(np.nan)
+        world_pos.fill(np.nan)
+    roots, levels = _levels(key, joints)
     world_rot[..., roots, :] = rotations[..., roots, :]
     world_pos[..., roots, :] = translations[..., roots, :]
     _descend(levels, rotations, translations, world_rot, world_pos)
@@ -49,17 +55,27 @@ def _descend(levels, rotations, translations, world_rot, world_pos) -> None:
 @functools.lru_cache(maxsize=256)
 def _levels(parents: tuple, joints: tuple | None) -> tuple:
     """(roots, [(joints, their parents), ...] by increasing depth): the roots and the
-    non-root joints of the hierarchy (or only those in ``joints``), grouped by depth."""
+    non-root joints of the hierarchy (or of those in ``joints``), grouped by depth."""
     depth = []
     for p in parents:
         depth.append(0 if p < 0 else depth[p] + 1)
     wanted = range(len(parents)) if joints is None else joints
     groups = {}
     for j in wanted:
-        if depth[j] > 0:
-            groups.setdefault(depth[j], []).append(j)
-    roots = np.array([j for j, p in enumerate(parents) if p < 0], dtype=int)
+        groups.setdefault(depth[j], []).append(j)
+    roots = np.array(groups.pop(0, []), dtype=int)
     return roots, [(np.array(js), np.array([parents[j] for j in js])) for _, js in sorted(groups.items())]
+
+
+@functools.lru_cache(maxsize=256)
+def _with_ancestors(parents: tuple, joints: tuple) -> tuple:
+    """``joints`` and all their ancestors, in order."""
+    found = set()
+    for j in joints:
+        while j >= 0 and j not in found:
+            found.add(j)
+            j = parents[j]
+    return tuple(sorted(found))
 
 
 def to_local(parents: np.ndarray, world_rot: np.ndarray, world_pos: np.ndarray):
@@ -83,9 +99,10 @@ def subtree(parents: np.ndarray, joint: int) -> np.ndarray:
     return inside
 
 
-def motion_forward(motion):
-    """World rotations (F, J, 4) and positions (F, J, 3) of a Motion, file units."""
-    return forward(motion.skeleton.parents, motion.rotations, motion.translations)
+def motion_forward(motion, joints=None):
+    """World rotations (F, J, 4) and positions (F, J, 3) of a Motion, file units
+    (of ``joints`` and their ancestors only, the rest NaN, when given)."""
+    return forward(motion.skeleton.parents, motion.rotations, motion.translations, joints)
 
 
 def end_site_positions(motion, world_rot=None, world_pos=None) -> dict:
