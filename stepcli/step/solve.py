@@ -12,8 +12,10 @@ each is two equations (the projected COM error) in two unknowns (the offset),
 and all frames are solved at once by damped Newton steps (Levenberg-Marquardt
 on each frame's 2x2 system: plain Newton while a step lowers the error,
 shorter steps towards the gradient where it does not), batched over the
-frames still iterating. The 2x2 Jacobians are forward differences, two
-batched evaluations per iteration. An evaluation recomputes only what an
+frames still iterating. The 2x2 Jacobians are forward differences (two
+batched evaluations) at the start and after a failed step, and otherwise
+Broyden's update from the step just taken, so most iterations cost one
+evaluation. An evaluation recomputes only what an
 offset changes: the legs by IK and forward kinematics below the hips, while
 the rest of the body moves rigidly with the pelvis. This is the paper's
 per-frame objective (it uses BFGS per frame); a general least-squares solver
@@ -335,8 +337,13 @@ def solve(*, parents, rotations, translations, body, mover, targets, orientation
             & (c_trial <= (STALL_FRACTION * tolerance) ** 2)
         active[rows[stalled]] = False
         won, lost = rows[better], rows[~better]
+        # Broyden's update makes the Jacobian fit the step just taken (a secant), for free;
+        # after a failed step it is taken anew by differences.
+        dx, dr = trial[won] - x[won], r_trial[better] - r[won]
+        miss = dr - np.einsum("fij,fj->fi", jac[won], dx)
+        jac[won] += miss[:, :, None] * dx[:, None, :] / _squares(dx)[:, None, None]
         x[won], r[won], cost[won] = trial[won], r_trial[better], c_trial[better]
-        stale[won] = True
+        stale[lost] = True
         damping[won] = np.where(damping[won] > 1e-6, 0.25 * damping[won], 0.0)
         damping[lost] = np.maximum(4.0 * damping[lost], 1.0)
     # The last small steps are checked on the final pose: one that made a frame worse
