@@ -238,7 +238,7 @@ def transition_files(a_path, b_path, output, report_path=None, *, joint_map=None
     """
     check_writes({"A": a_path, "B": b_path, "--joint-map": joint_map}, {"-o": output, "--report": report_path})
     a = io.load(a_path)
-    b = io.load(b_path)
+    b = a if _same_file(a_path, b_path) else io.load(b_path)  # a step within one take: read it once
     body = body_of(a, joint_map, up, units)
     motion, rep = transition(a, b, body=body, inputs=recorded_inputs(a_path, b_path, options), **options)
     save_transition(motion, rep, output, report_path, body)

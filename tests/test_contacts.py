@@ -105,6 +105,14 @@ def test_running_median_is_scipys_median_filter():
             assert np.array_equal(contacts.running_median(values, width), expected)
 
 
+def test_percentile_is_numpys_to_the_bit():
+    rng = np.random.default_rng(5)
+    for n in [1, 2, 3, 7, 40, 181, 721]:
+        values = rng.normal(size=(n, 2)) * 10.0 ** rng.uniform(-3, 3)
+        for p in (0.0, 5.0, 37.3, 50.0, 99.9, 100.0):
+            assert np.array_equal(contacts.percentile(values, p), np.percentile(values, p, axis=0))
+
+
 def test_clean_fills_short_gaps_and_drops_short_contacts():
     mask = np.array([1, 1, 1, 0, 1, 1, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 1, 1, 1], dtype=bool)
     out = contacts.clean(mask, min_run=3, min_gap=3)

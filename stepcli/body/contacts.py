@@ -97,7 +97,20 @@ def floor_heights(points: dict, body) -> np.ndarray:
     of the time as long as each is down in some frames.
     """
     heights = np.concatenate([p[..., body.up_axis] for p in points.values()], axis=0)
-    return np.percentile(heights, FLOOR_PERCENTILE, axis=0)
+    return percentile(heights, FLOOR_PERCENTILE)
+
+
+def percentile(values: np.ndarray, p: float) -> np.ndarray:
+    """``np.percentile(values, p, axis=0)`` for 0 <= p <= 100 (its default linear
+    method), step for step: numpy's own imports numpy.ma on first use, which costs
+    a sixth of a one-shot transition."""
+    virtual = (len(values) - 1) * (p / 100.0)
+    below = min(int(np.floor(virtual)), len(values) - 1)
+    above = min(below + 1, len(values) - 1)
+    ordered = np.partition(values, sorted({below, above}), axis=0)
+    a, b = ordered[below], ordered[above]
+    gamma = virtual - below
+    return b - (b - a) * (1.0 - gamma) if gamma >= 0.5 else a + (b - a) * gamma
 
 
 def speeds(points: np.ndarray, frame_time: float) -> np.ndarray:
