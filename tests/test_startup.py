@@ -10,9 +10,11 @@ import pytest
 from stepcli.cli import cli, main
 from tests.conftest import SAMPLES
 
-# Imported by no plain transition (module names, or prefixes ending in ".").
-NOT_ON_THE_PATH = ("scipy.", "matplotlib.", "tqdm.", "stepcli.io.fbx", "stepcli.research.", "stepcli.diff",
-                   "stepcli.batch", "stepcli.plot", "stepcli.inspect", "stepcli.convert", "stepcli.db.listing")
+# Imported by no plain transition (module names, or prefixes ending in "."); numpy.ma is numpy's
+# own lazily imported module that np.median and np.percentile pull in (10-15 ms).
+NOT_ON_THE_PATH = ("scipy.", "matplotlib.", "tqdm.", "numpy.ma.", "stepcli.io.fbx", "stepcli.io.fbx_reader",
+                   "stepcli.research.", "stepcli.diff", "stepcli.batch", "stepcli.plot", "stepcli.inspect",
+                   "stepcli.convert", "stepcli.db.listing")
 
 RUN = """
 import json, sys

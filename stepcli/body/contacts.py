@@ -130,10 +130,11 @@ def running_median(values: np.ndarray, width: int) -> np.ndarray:
     """Median over ``width`` (odd) consecutive frames centred on each frame of
     ``values`` (F, ...), the ends repeated beyond the clip: scipy's
     ``ndimage.median_filter(values, (width, 1, ...), mode="nearest")``, exactly,
-    since a median of an odd count is one of the values."""
+    since a median of an odd count is one of the values (the middle one, which
+    a partition finds; np.median would import numpy.ma on its first call)."""
     half = width // 2
     padded = np.concatenate([np.repeat(values[:1], half, axis=0), values, np.repeat(values[-1:], half, axis=0)])
-    return np.median(sliding_window_view(padded, width, axis=0), axis=-1)
+    return np.partition(sliding_window_view(padded, width, axis=0), half, axis=-1)[..., half]
 
 
 def hysteresis(on: np.ndarray, stay: np.ndarray) -> np.ndarray:
