@@ -30,6 +30,7 @@ ZERO_BELOW = 5e-7
 # "1_0", "inf" and non-ASCII digits, which no BVH file should contain.
 NUMBER = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
 NOT_NUMBER_CHAR = re.compile(r"[^0-9eE+\-.\s]")
+PLAIN_BYTES = b"0123456789eE+-. \t"  # what plain frame lines are made of
 # The two MOTION headers; any whitespace may separate "Frame" and "Time:".
 FRAMES_HEADER = ("Frames:", re.compile(r"Frames:(.*)"))
 FRAME_TIME_HEADER = ("Frame Time:", re.compile(r"Frame\s+Time:(.*)"))
@@ -216,6 +217,33 @@ def _parse_motion(lines, i, skeleton, path) -> Motion:
             path, where,
             f"'Frames: {frames[:20]}' but the file has {len(body)} frame lines",
         )
+    values = _plain_values(body, num_channels)
+    if values is None:
+        values = _checked_values(body, num_channels, path)
+    finite = np.isfinite(values).all(axis=1)
+    if not finite.all():
+        n = int(np.argmin(finite))
+        raise BVHError(path, body[n][0], "value too large (overflows to infinity)")
+    return _motion_from_channels(skeleton, values, frame_time)
+
+
+def _plain_values(body, num_channels):
+    """The (frames, channels) values of the numbered frame lines ``body`` when they are
+    plain: ASCII digits, signs, points, exponents and spaces only, ``num_channels`` words
+    a line; else None (and :func:`_checked_values` decides). numpy's C reader takes a
+    third of the time of splitting the words in Python and checks every line's count."""
+    if not num_channels or "".join(line for _, line in body).encode().translate(None, PLAIN_BYTES):
+        return None
+    try:
+        values = np.loadtxt([line for _, line in body], dtype=float, comments=None, ndmin=2)
+    except ValueError:
+        return None
+    return values if values.shape == (len(body), num_channels) else None
+
+
+def _checked_values(body, num_channels, path):
+    """The (frames, channels) values of the numbered frame lines ``body``, or BVHError
+    naming the first line with another count of values or a word that is not a number."""
     counts = np.fromiter((len(line.split()) for _, line in body), dtype=int, count=len(body))
     bad = np.flatnonzero(counts != num_channels)
     if bad.size:
@@ -234,12 +262,7 @@ def _parse_motion(lines, i, skeleton, path) -> Motion:
     if values is None:
         n, problem = _first_bad_number(body)
         raise BVHError(path, n, problem)
-    values = values.reshape(num_frames, num_channels)
-    finite = np.isfinite(values).all(axis=1)
-    if not finite.all():
-        n = int(np.argmin(finite))
-        raise BVHError(path, body[n][0], "value too large (overflows to infinity)")
-    return _motion_from_channels(skeleton, values, frame_time)
+    return values.reshape(len(body), num_channels)
 
 
 def _first_bad_number(body) -> tuple:
