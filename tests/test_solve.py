@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from stepcli import api, io
-from stepcli.body import kinematics
+from stepcli.body import kinematics, quat
+from stepcli.body.motion import Motion, Skeleton
 from stepcli.step import solve
 from stepcli.step import transition as step_transition
 from tests.conftest import SAMPLES, mocap_file
@@ -29,15 +30,31 @@ def _recorded(monkeypatch, a, b, **options):
     return calls
 
 
+def _with_thigh_twist(motion):
+    """The motion with one more joint, turning, under the left hip (a twist helper some rigs
+    have): off the hip-knee-ankle chain, so only forward kinematics places it."""
+    sk = motion.skeleton
+    hip = sk.index("LeftHip")
+    skeleton = Skeleton(sk.names + ("LeftHipTwist",), np.append(sk.parents, hip),
+                        np.vstack([sk.offsets, [0.0, -3.0, 0.5]]),
+                        sk.channels + (("Zrotation", "Xrotation", "Yrotation"),), sk.end_sites + ((0.0, -1.0, 0.0),))
+    frames = motion.num_frames
+    turn = quat.from_euler("ZXY", np.linspace([0.0, 0.0, 0.0], [40.0, 10.0, -20.0], frames))
+    offset = np.broadcast_to(skeleton.offsets[-1], (frames, 1, 3))
+    return Motion(skeleton, np.concatenate([motion.rotations, turn[:, None]], axis=1),
+                  np.concatenate([motion.translations, offset], axis=1), motion.frame_time)
+
+
 def _cases():
     cmu = [io.load(SAMPLES / f"cmu_131_01_{end}.bvh") for end in ("start", "end")]
     yield "cmu", cmu[0], cmu[1], {"duration": 0.8}
     yield "cmu db", cmu[0], cmu[1], {"duration": 0.8, "db": api.default_database()}
+    yield "cmu twist", _with_thigh_twist(cmu[0]), _with_thigh_twist(cmu[1]), {"duration": 0.8, "db": None}
     clip = io.load(mocap_file("lafan1/pushAndFall1_subject4_stand.bvh"))
     yield "lafan1", clip, clip, {"from_frame": 120, "to_frame": 127, "stepping_foot": "left"}
 
 
-@pytest.mark.parametrize("case", ["cmu", "cmu db", "lafan1"])
+@pytest.mark.parametrize("case", ["cmu", "cmu db", "cmu twist", "lafan1"])
 def test_solution_meets_the_com_path_with_the_ankles_on_target(monkeypatch, case):
     _, a, b, options = next(c for c in _cases() if c[0] == case)
     for kw, out in _recorded(monkeypatch, a, b, **options):
@@ -69,7 +86,8 @@ def test_frames_are_solved_independently(monkeypatch):
                "translations": kw["translations"][frame:frame + 1],
                "com_targets": kw["com_targets"][frame:frame + 1],
                "targets": {side: t[frame:frame + 1] for side, t in kw["targets"].items()},
-               "orientations": {side: o[frame:frame + 1] for side, o in kw["orientations"].items()}}
+               "orientations": {side: o[frame:frame + 1] for side, o in kw["orientations"].items()},
+               "base": tuple(world[frame:frame + 1] for world in kw["base"])}
         alone = solve.solve(**one)
         assert np.abs(alone.offset[0] - out.offset[frame]).max() < 1e-9 * kw["body"].leg_length
         assert np.abs(alone.world_pos[0] - out.world_pos[frame]).max() < 1e-9 * kw["body"].leg_length
@@ -98,8 +116,9 @@ def test_an_iteration_limit_keeps_the_best_offset_found(monkeypatch):
     _, a, b, options = next(_cases())
     kw, out = _recorded(monkeypatch, a, b, **options)[0]
     short = solve.solve(**kw, max_iterations=1)
-    # One Newton step from the blend-error start: most of the way, and never worse than the start.
+    # One Newton step from the blend-error start: most of the way, and never worse than the start
+    # (but for a last step too small to check, worth at most its own size).
     assert short.iterations == 1 and short.evaluations < out.evaluations
     start = solve.solve(**kw, max_iterations=0)
-    assert np.all(short.com_error <= start.com_error + 1e-12)
+    assert np.all(short.com_error <= start.com_error + solve.XTOL * kw["body"].leg_length)
     assert np.median(short.com_error) < 1e-2 * np.median(start.com_error)

@@ -29,11 +29,10 @@ def _unit(v):
 
 
 def _between(u, v):
-    """The shortest-arc rotation taking direction ``u`` onto direction ``v``: the
-    quaternion (u x v, 1 + u . v) of unit u, v, normalised (exact for small arcs,
-    where an arccos of the dot product loses half the digits)."""
-    u, v = _unit(u), _unit(v)
-    q = np.concatenate([quat.cross(u, v), 1.0 + np.sum(u * v, axis=-1, keepdims=True)], axis=-1)
+    """The shortest-arc rotation taking unit vector ``u`` onto unit vector ``v``: the
+    quaternion (u x v, 1 + u . v), normalised (exact for small arcs, where an
+    arccos of the dot product loses half the digits)."""
+    q = np.concatenate([quat.cross(u, v), 1.0 + _dot(u, v)[..., None]], axis=-1)
     opposite = q[..., 3:] < 1e-12
     if not np.any(opposite):
         return quat.normalize(q)
@@ -85,26 +84,27 @@ class Chain:
     """What :func:`two_bone` needs of a leg's current pose and not of its target, for
     solving one pose towards many targets (the hip may move, the leg rigidly with it).
 
-    thigh: (..., 3) world vector hip to knee; the shank (knee to ankle) as
-    ``shank_along`` the hinge plus ``shank_across`` it, and ``shank_turned`` the
-    hinge x shank (so turning the shank by d about the hinge is along + across
-    cos d + turned sin d). hip_rot, knee_rot: (..., 4) world rotations. upper,
-    lower: bone lengths; reach: the longest hip-target distance used. hinge:
-    (..., 3) the knee's unit hinge axis in the world. r, phi: the knee angle's
-    equation ``r cos(d - phi) = C``; bend_now: the knee's bend about the hinge, radians.
+    All (..., 3) vectors are world. thigh: hip to knee. The shank (knee to ankle)
+    turned by d about the hinge is ``shank_along + shank_across cos d +
+    shank_turned sin d``; ``foot_base`` is thigh + shank_along, where that puts the
+    ankle's turn-free part. hip_rot, knee_rot: (..., 4) world rotations. hinge:
+    the knee's unit hinge axis. shortest, reach: the hip-target distances used
+    are clipped to these; lengths_sq and scale give the knee turn's cosine from
+    that distance; phi: the turn whose cosine law term is largest; bend_now: the
+    knee's bend about the hinge, radians.
     """
 
     thigh: np.ndarray
-    shank_along: np.ndarray
+    foot_base: np.ndarray
     shank_across: np.ndarray
     shank_turned: np.ndarray
     hip_rot: np.ndarray
     knee_rot: np.ndarray
-    upper: np.ndarray
-    lower: np.ndarray
-    reach: np.ndarray
     hinge: np.ndarray
-    r: np.ndarray
+    shortest: np.ndarray
+    reach: np.ndarray
+    lengths_sq: np.ndarray
+    scale: np.ndarray
     phi: np.ndarray
     bend_now: np.ndarray
 
@@ -119,38 +119,49 @@ def chain(hip_pos, knee_pos, ankle_pos, hip_rot, knee_rot, hinge, max_reach=None
     if max_reach is not None:
         reach = np.minimum(reach, max_reach)
     # Knee: rotate the shank about the hinge n by d so that thigh . shank takes
-    # the value the wanted hip-ankle distance needs: A cos d + B sin d = C.
+    # the value the wanted hip-ankle distance needs: A cos d + B sin d = C, that
+    # is r cos(d - phi) = C.
     n = _unit(quat.rotate(hip_rot, np.broadcast_to(hinge, hip_rot.shape[:-1] + (3,))))
     u, v = _unit(thigh), _unit(shank)
     a = np.sum(u * v, axis=-1)
     b = np.sum(u * quat.cross(n, v), axis=-1)
     bend_now = np.arctan2(np.sum(quat.cross(u, v) * n, axis=-1), a)
     along = n * np.sum(n * shank, axis=-1, keepdims=True)
-    return Chain(thigh, along, shank - along, quat.cross(n, shank), hip_rot, knee_rot, upper, lower, reach, n,
-                 np.maximum(np.hypot(a, b), EPS), np.arctan2(b, a), bend_now)
+    r = np.maximum(np.hypot(a, b), EPS)
+    return Chain(thigh, thigh + along, shank - along, quat.cross(n, shank), hip_rot, knee_rot, n,
+                 np.abs(upper - lower) + EPS, reach, upper**2 + lower**2, 1.0 / (2.0 * upper * lower * r),
+                 np.arctan2(b, a), bend_now)
 
 
-def reach(leg: Chain, to_target):
+_TURN_SIGNS = np.array([-1.0, 1.0])
+
+
+def reach(leg: Chain, to_target, rotations: bool = True):
     """:func:`two_bone` for a prepared leg: ``to_target`` (..., 3) the target seen
     from the hip. Returns (hip_rot_new, knee_rot_new, knee, ankle): the new world
-    rotations and the knee's and ankle's new positions relative to the hip."""
-    distance = np.linalg.norm(to_target, axis=-1)
-    lat = np.clip(distance, np.abs(leg.upper - leg.lower) + EPS, leg.reach)
-    c = (lat**2 - leg.upper**2 - leg.lower**2) / (2.0 * leg.upper * leg.lower)
-    spread = np.arccos(np.clip(c / leg.r, -1.0, 1.0))
-    best = None
-    for d in (leg.phi - spread, leg.phi + spread):
-        d = (d + np.pi) % (2.0 * np.pi) - np.pi
-        natural = leg.bend_now + d >= -1e-9  # the knee must end bent forward about n
-        score = np.where(natural, np.abs(d), np.abs(d) + 10.0)
-        best = (d, score) if best is None else (np.where(score < best[1], d, best[0]),
-                                                np.minimum(score, best[1]))
-    half = 0.5 * best[0][..., None]
-    sin, cos = np.sin(half), np.cos(half)
-    r1 = np.concatenate([sin * leg.hinge, cos], axis=-1)
-    ankle_now = leg.thigh + leg.shank_along + leg.shank_across * (1.0 - 2.0 * sin * sin) \
-        + leg.shank_turned * (2.0 * sin * cos)
+    rotations (None, None without ``rotations``) and the knee's and ankle's new
+    positions relative to the hip."""
+    distance = np.maximum(np.sqrt(_dot(to_target, to_target)), EPS)
+    lat = np.minimum(np.maximum(distance, leg.shortest), leg.reach)
+    spread = np.arccos(np.minimum(np.maximum((lat * lat - leg.lengths_sq) * leg.scale, -1.0), 1.0))
+    # Of the two turns phi -+ spread, the smaller one that leaves the knee bent forward
+    # about the hinge (phi - spread on a tie).
+    turns = leg.phi[..., None] + spread[..., None] * _TURN_SIGNS
+    turns = (turns + np.pi) % (2.0 * np.pi) - np.pi
+    score = np.abs(turns) + 10.0 * (leg.bend_now[..., None] + turns < -1e-9)
+    turn = np.take_along_axis(turns, np.argmin(score, axis=-1)[..., None], axis=-1)
+    sin, cos = np.sin(0.5 * turn), np.cos(0.5 * turn)
+    ankle_now = leg.foot_base + leg.shank_across * (1.0 - 2.0 * sin * sin) + leg.shank_turned * (2.0 * sin * cos)
+    length = np.sqrt(_dot(ankle_now, ankle_now))[..., None]
     # Swing the whole leg about the hip so the ankle lies on the hip-target line.
-    r2 = _between(ankle_now, to_target)
-    ankle = to_target * (np.linalg.norm(ankle_now, axis=-1) / np.maximum(distance, EPS))[..., None]
-    return quat.mul(r2, leg.hip_rot), quat.mul(quat.mul(r2, r1), leg.knee_rot), quat.rotate(r2, leg.thigh), ankle
+    toward = to_target / distance[..., None]
+    swing = _between(ankle_now / length, toward)
+    knee = quat.rotate(swing, leg.thigh)
+    if not rotations:
+        return None, None, knee, toward * length
+    bend = np.concatenate([sin * leg.hinge, cos], axis=-1)
+    return quat.mul(swing, leg.hip_rot), quat.mul(quat.mul(swing, bend), leg.knee_rot), knee, toward * length
+
+
+def _dot(a, b):
+    return np.einsum("...i,...i->...", a, b)

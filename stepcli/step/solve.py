@@ -32,7 +32,7 @@ frame that ends beyond the tolerance keeps the best offset found and is
 listed in the solution (the report warns about it).
 """
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
@@ -117,8 +117,9 @@ class _Frames:
     and ``orientations`` (F, 2, 4) ankle world rotations; ``limit`` (F, 2) longest
     hip-ankle distance; ``below`` (K,) the joints under the ankles, ``below_leg`` (K,)
     their leg, ``below_rel`` (F, K, 3) their offsets from their ankle and ``posed_rot``
-    (F, J, 4) the blend's world rotations with ankles and feet as posed; ``leg_joints``
-    every joint under the hips, hips included, in hierarchy order."""
+    (F, J, 4) the blend's world rotations with ankles and feet as posed; ``others``
+    the joints under the hips not on a hip-knee-ankle chain or under an ankle (none
+    on most skeletons), which only forward kinematics places."""
 
     parents: np.ndarray
     body: object
@@ -139,7 +140,7 @@ class _Frames:
     below_leg: np.ndarray
     below_rel: np.ndarray
     posed_rot: np.ndarray
-    leg_joints: tuple
+    others: tuple
 
 
 def _frames(parents, rotations, translations, body, mover, targets, orientations, max_len, hinges,
@@ -171,20 +172,31 @@ def _frames(parents, rotations, translations, body, mover, targets, orientations
     posed[:, ankles] = quat.inv_mul(base_rot[:, knees], orientations)
     posed_rot, posed_pos = base_rot.copy(), base_pos.copy()
     kinematics.forward_joints(parents, posed, translations, posed_rot, posed_pos, sorted(ankles.tolist() + below.tolist()))
-    under_hips = np.zeros(len(parents), dtype=bool)
+    others = np.zeros(len(parents), dtype=bool)
     for leg in legs:
-        under_hips |= kinematics.subtree(parents, leg.hip)
+        others |= kinematics.subtree(parents, leg.hip)
+    others[np.concatenate([hips, knees, ankles, below])] = False
     return _Frames(parents, body, mover, rotations, translations, base_rot, base_pos,
                    kinematics.subtree(parents, mover)[:, None].astype(float), hips, knees, ankles, chains,
                    targets, orientations, limit, below, below_leg,
                    posed_pos[:, below] - posed_pos[:, ankles[below_leg]], posed_rot,
-                   tuple(np.flatnonzero(under_hips).tolist()))
+                   tuple(np.flatnonzero(others).tolist()))
 
 
-def _legs_at(frames: _Frames, offset):
+_PER_FRAME = ("rotations", "translations", "base_rot", "base_pos", "targets", "orientations", "limit",
+              "below_rel", "posed_rot")
+
+
+def _take(frames: _Frames, rows) -> _Frames:
+    """``frames`` on the frames ``rows`` only."""
+    chains = replace(frames.chains, **{f.name: getattr(frames.chains, f.name)[rows] for f in fields(ik.Chain)})
+    return replace(frames, chains=chains, **{name: getattr(frames, name)[rows] for name in _PER_FRAME})
+
+
+def _legs_at(frames: _Frames, offset, rotations: bool = True):
     """Both legs re-solved with the mover shifted by the floor ``offset`` (F, 2): (shift (F, 3),
     the mover's shift lowering included; lowering (F,); new world rotations of hips and knees
-    (F, 2, 4); hip, knee and ankle world positions (F, 2, 3))."""
+    (F, 2, 4), or None without ``rotations``; hip, knee and ankle world positions (F, 2, 3))."""
     body, up = frames.body, frames.body.up_axis
     shift = body.from_ground(offset, 0.0)
     hip = frames.base_pos[:, frames.hips] + shift[:, None]
@@ -196,19 +208,27 @@ def _legs_at(frames: _Frames, offset):
     shift[:, up] -= lowering
     hip[..., up] -= lowering[:, None]
     to_target[..., up] += lowering[:, None]
-    hip_new, knee_new, knee, ankle = ik.reach(frames.chains, to_target)
+    hip_new, knee_new, knee, ankle = ik.reach(frames.chains, to_target, rotations)
     return shift, lowering, hip_new, knee_new, hip, hip + knee, hip + ankle
 
 
-def _world_at(frames: _Frames, offset):
-    """World rotations (F, J, 4) and positions (F, J, 3) at ``offset``, for the solve's
-    evaluations: the legs from IK, the feet at their offsets from the ankles, the rest
-    shifted rigidly (:func:`_pose` gives the same by forward kinematics, to rounding)."""
-    shift, _, hip_new, knee_new, _, knee, ankle = _legs_at(frames, offset)
+def _world_at(frames: _Frames, offset, rotations: bool = True):
+    """World rotations (F, J, 4) and positions (F, J, 3) at ``offset``: the legs from IK,
+    the feet at their offsets from the ankles, the rest shifted rigidly (what forward
+    kinematics of :func:`_pose`'s local pose gives, to rounding). Without ``rotations``
+    the hips and thighs keep the blend's world rotations (for a COM that does not read them)."""
+    return _world(frames, _legs_at(frames, offset, rotations), rotations)
+
+
+def _world(frames: _Frames, legs, rotations: bool):
+    """:func:`_world_at` from the legs :func:`_legs_at` gives."""
+    shift, _, hip_new, knee_new, _, knee, ankle = legs
     world_pos = frames.base_pos + frames.moved * shift[:, None, :]
     world_pos[:, frames.knees] = knee
     world_pos[:, frames.ankles] = ankle
     world_pos[:, frames.below] = ankle[:, frames.below_leg] + frames.below_rel
+    if not rotations:
+        return frames.posed_rot, world_pos
     world_rot = frames.posed_rot.copy()
     world_rot[:, frames.hips] = hip_new
     world_rot[:, frames.knees] = knee_new
@@ -216,8 +236,9 @@ def _world_at(frames: _Frames, offset):
 
 
 def _pose(frames: _Frames, offset) -> Pose:
-    """The posed blend at ``offset``: local joint transforms, and world ones by forward kinematics."""
-    shift, lowering, hip_new, knee_new, _, _, _ = _legs_at(frames, offset)
+    """The posed blend at ``offset``: local and world joint transforms."""
+    legs = _legs_at(frames, offset)
+    shift, lowering, hip_new, knee_new, _, _, _ = legs
     parents, mover = frames.parents, frames.mover
     rot, trans = frames.rotations.copy(), frames.translations.copy()
     parent = parents[mover]
@@ -225,9 +246,9 @@ def _pose(frames: _Frames, offset) -> Pose:
     rot[:, frames.hips] = quat.inv_mul(frames.base_rot[:, parents[frames.hips]], hip_new)
     rot[:, frames.knees] = quat.inv_mul(hip_new, knee_new)
     rot[:, frames.ankles] = quat.inv_mul(knee_new, frames.orientations)
-    world_pos = frames.base_pos + frames.moved * shift[:, None, :]
-    world_rot = frames.base_rot.copy()
-    kinematics.forward_joints(parents, rot, trans, world_rot, world_pos, frames.leg_joints)
+    world_rot, world_pos = _world(frames, legs, True)
+    if frames.others:
+        kinematics.forward_joints(parents, rot, trans, world_rot, world_pos, frames.others)
     reach_error = np.linalg.norm(world_pos[:, frames.ankles] - frames.targets, axis=-1).max(axis=1)
     return Pose(rot, trans, world_rot, world_pos, lowering, reach_error)
 
@@ -263,30 +284,49 @@ def max_leg_lengths(parents, poses, body) -> dict:
 
 
 def solve(*, parents, rotations, translations, body, mover, targets, orientations, com_targets, com_fn,
-          hinges, tolerance: float, max_len: dict, max_iterations: int = MAX_ITERATIONS) -> Solution:
+          hinges, tolerance: float, max_len: dict, com_rotations=None, base=None,
+          max_iterations: int = MAX_ITERATIONS) -> Solution:
     """Move the pelvis on every frame so the projected COM meets ``com_targets``.
 
     rotations (F, J, 4), translations (F, J, 3): the blend, local. targets,
     orientations, hinges: as :func:`pose_with_offset`. com_targets: (F, 2)
-    floor points, file units. com_fn(world_pos, world_rot) -> (F, 3) world COM.
-    tolerance: the COM error (file units) every frame must end within to count
+    floor points, file units. com_fn(world_pos, world_rot) -> (F, 3) world COM;
+    com_rotations: the joints whose world rotations com_fn reads, when known
+    (:attr:`stepcli.body.com.SegmentModel.site_joints`; None: any). base: the
+    blend's (world_rot, world_pos), when the caller has them already. tolerance: the COM error (file units) every frame must end within to count
     as converged. max_len: {side: longest hip-ankle distance} (see
     :func:`max_leg_lengths`). Each frame iterates until its step is below
     XTOL leg lengths, at most ``max_iterations`` times.
     """
-    frames = _frames(parents, rotations, translations, body, mover, targets, orientations, max_len, hinges)
-    evaluations = 0
-
-    def residual(offset):
-        """Projected COM error (F, 2), file units, at ``offset`` (F, 2)."""
-        nonlocal evaluations
-        evaluations += 1
-        world_rot, world_pos = _world_at(frames, offset)
-        return body.ground(com_fn(world_pos, world_rot)) - com_targets
-
+    frames = _frames(parents, rotations, translations, body, mover, targets, orientations, max_len, hinges, base)
+    # The evaluations skip the new hip and knee rotations when the COM does not read them.
+    turned = com_rotations is None or bool(set(np.asarray(com_rotations).tolist())
+                                           & set(frames.hips.tolist() + frames.knees.tolist()))
     count = len(com_targets)
+    evaluations, subset = 0, (None, None)
+
+    def residual(offset, rows=None):
+        """Projected COM error (n, 2), file units, at ``offset`` (n, 2) of the frames ``rows``
+        (None: all). A few frames left are evaluated alone (on arrays this small numpy's cost
+        is per call, not per frame, so for many it would save nothing)."""
+        nonlocal evaluations, subset
+        evaluations += 1
+        if rows is None:
+            world_rot, world_pos = _world_at(frames, offset, turned)
+            return body.ground(com_fn(world_pos, world_rot)) - com_targets
+        if len(rows) > count // 4:
+            whole = x.copy()
+            whole[rows] = offset
+            world_rot, world_pos = _world_at(frames, whole, turned)
+            return (body.ground(com_fn(world_pos, world_rot)) - com_targets)[rows]
+        if subset[0] is None or not np.array_equal(subset[0], rows):
+            subset = (rows, _take(frames, rows))
+        world_rot, world_pos = _world_at(subset[1], offset, turned)
+        return body.ground(com_fn(world_pos, world_rot)) - com_targets[rows]
+
     scale = body.leg_length
-    r0 = residual(np.zeros((count, 2)))
+    x = np.zeros((count, 2))
+    r0 = residual(x)
     x = -r0
     r = residual(x)
     cost, cost0 = _squares(r), _squares(r0)
@@ -300,8 +340,6 @@ def solve(*, parents, rotations, translations, body, mover, targets, orientation
     last = np.zeros((count, 2))  # a final step too small to be worth an evaluation of its own
     active = np.ones(count, dtype=bool)
     iterations = np.zeros(count, dtype=int)
-    # Every evaluation covers all frames: on arrays this small numpy's cost is per call,
-    # not per frame, so leaving the finished frames out would save nothing.
     for _ in range(max_iterations):
         rows = np.flatnonzero(active)
         if rows.size == 0:
@@ -312,45 +350,44 @@ def solve(*, parents, rotations, translations, body, mover, targets, orientation
             # Differences over about the step to come (|r|, as the COM moves about one-for-one
             # with the pelvis), down to FD_STEP: a secant across a kink near x (a leg reaching
             # its limit) still points at the solution, and near it the error shrinks with |r|.
-            h = np.clip(np.sqrt(cost[fresh]), FD_STEP * scale, 0.1 * scale)
+            h = np.minimum(np.maximum(np.sqrt(cost[fresh]), FD_STEP * scale), 0.1 * scale)
             for k in range(2):
-                probe = x.copy()
-                probe[fresh, k] += h
-                jac[fresh, :, k] = (residual(probe)[fresh] - r[fresh]) / h[:, None]
+                probe = x[fresh].copy()
+                probe[:, k] += h
+                jac[fresh, :, k] = (residual(probe, fresh) - r[fresh]) / h[:, None]
             stale[fresh] = False
-        newton = _damped_step(jac[rows], r[rows], 0.0)
+        newton, step = _steps(jac[rows], r[rows], damping[rows])
         # Done: a Newton step below XTOL, or damping so heavy that steps no longer move (stalled).
-        small = (np.linalg.norm(newton, axis=-1) <= XTOL * scale) | (damping[rows] > MAX_DAMPING)
+        small = (_squares(newton) <= (XTOL * scale) ** 2) | (damping[rows] > MAX_DAMPING)
         last[rows[small]] = newton[small]
         active[rows[small]] = False
-        rows = rows[~small]
+        rows, step = rows[~small], step[~small]
         if rows.size == 0:
             continue
-        trial = x.copy()
-        trial[rows] += _damped_step(jac[rows], r[rows], damping[rows])
-        r_trial = residual(trial)[rows]
+        damped = damping[rows] > 0.0
+        trial = x[rows] + step
+        r_trial = residual(trial, rows)
         c_trial = _squares(r_trial)
         better = c_trial < cost[rows]
         # A damped step (Newton's own having failed: a rough spot, a leg at its limit) that gains
         # less than half the error on a frame already well inside the tolerance: not worth more.
-        stalled = better & (damping[rows] > 0.0) & (c_trial > 0.25 * cost[rows]) \
-            & (c_trial <= (STALL_FRACTION * tolerance) ** 2)
+        stalled = better & damped & (c_trial > 0.25 * cost[rows]) & (c_trial <= (STALL_FRACTION * tolerance) ** 2)
         active[rows[stalled]] = False
         won, lost = rows[better], rows[~better]
         # Broyden's update makes the Jacobian fit the step just taken (a secant), for free;
         # after a failed step it is taken anew by differences.
-        dx, dr = trial[won] - x[won], r_trial[better] - r[won]
+        dx, dr = step[better], r_trial[better] - r[won]
         miss = dr - np.einsum("fij,fj->fi", jac[won], dx)
         jac[won] += miss[:, :, None] * dx[:, None, :] / _squares(dx)[:, None, None]
-        x[won], r[won], cost[won] = trial[won], r_trial[better], c_trial[better]
+        x[won], r[won], cost[won] = trial[better], r_trial[better], c_trial[better]
         stale[lost] = True
         damping[won] = np.where(damping[won] > 1e-6, 0.25 * damping[won], 0.0)
         damping[lost] = np.maximum(4.0 * damping[lost], 1.0)
     # The last small steps are checked on the final pose: one that made a frame worse
-    # (at a kink, say) is undone.
+    # by more than its own size (at a kink, say) is undone.
     final = x + last
     pose, res = _posed(frames, final, com_fn, com_targets)
-    worse = _squares(res) > cost * (1.0 + 1e-9) + (1e-12 * scale) ** 2
+    worse = np.sqrt(_squares(res)) > np.sqrt(cost) + XTOL * scale
     if worse.any():
         final[worse] = x[worse]
         pose, res = _posed(frames, final, com_fn, com_targets)
@@ -377,18 +414,32 @@ def _squares(r):
     return np.einsum("fi,fi->f", r, r)
 
 
-def _damped_step(jac, r, damping):
-    """Levenberg-Marquardt steps (n, 2) for 2x2 Jacobians ``jac`` (n, 2, 2) and
-    residuals ``r`` (n, 2): ``-(J'J + mu I)^-1 J' r`` with ``mu`` the ``damping``
-    (n,) times the mean eigenvalue of J'J; with no damping, Newton's ``-J^-1 r``."""
-    j00, j01, j10, j11 = jac[:, 0, 0], jac[:, 0, 1], jac[:, 1, 0], jac[:, 1, 1]
-    a = j00 * j00 + j10 * j10
-    b = j00 * j01 + j10 * j11
-    d = j01 * j01 + j11 * j11
-    g0 = j00 * r[:, 0] + j10 * r[:, 1]
-    g1 = j01 * r[:, 0] + j11 * r[:, 1]
-    mu = damping * 0.5 * (a + d)
-    # A singular J'J (a flat spot) gets a little damping: the step then goes down the gradient.
-    mu = np.where((a + mu) * (d + mu) - b * b <= 1e-12 * (a + d) ** 2, np.maximum(mu, 1e-6 * (a + d) + 1e-300), mu)
-    det = (a + mu) * (d + mu) - b * b
-    return np.stack([-((d + mu) * g0 - b * g1) / det, -((a + mu) * g1 - b * g0) / det], axis=-1)
+def _steps(jac, r, damping):
+    """(Newton steps ``-J^-1 r``, the steps to try) (n, 2) for 2x2 Jacobians ``jac``
+    (n, 2, 2), residuals ``r`` (n, 2) and ``damping`` (n,): where it is positive (or J is
+    singular, a flat spot) the step to try is Levenberg-Marquardt's ``-(J'J + mu I)^-1 J' r``,
+    mu the damping times the mean eigenvalue of J'J: shorter, and turned down the gradient."""
+    newton, det = _solve2(jac, -r)
+    size = np.einsum("fij,fij->f", jac, jac)
+    singular = np.abs(det) <= 1e-12 * size
+    damped = (damping > 0.0) | singular
+    if not damped.any():
+        return newton, newton
+    j, g = jac[damped], -np.einsum("fki,fk->fi", jac[damped], r[damped])
+    mu = np.maximum(damping[damped], 1e-6) * 0.5 * size[damped] + 1e-300
+    step = newton.copy()
+    step[damped] = _solve2(np.einsum("fki,fkj->fij", j, j) + mu[:, None, None] * np.eye(2), g)[0]
+    newton[singular] = step[singular]
+    return newton, step
+
+
+# The adjugate of [[a, b], [c, d]] is [[d, -b], [-c, a]].
+_ADJ_ROWS, _ADJ_COLS = np.array([[1, 0], [1, 0]]), np.array([[1, 1], [0, 0]])
+_ADJ_SIGNS = np.array([[1.0, -1.0], [-1.0, 1.0]])
+
+
+def _solve2(m, v):
+    """(m^-1 v (n, 2), det m (n,)) for 2x2 matrices ``m`` (n, 2, 2) and vectors ``v`` (n, 2)."""
+    det = m[:, 0, 0] * m[:, 1, 1] - m[:, 0, 1] * m[:, 1, 0]
+    adjugate = m[:, _ADJ_ROWS, _ADJ_COLS] * _ADJ_SIGNS
+    return np.einsum("fij,fj->fi", adjugate, v) / np.where(det == 0.0, 1e-300, det)[:, None], det

@@ -311,7 +311,8 @@ def transition(a: Motion, b: Motion, body, request: Request) -> tuple:
             foot.DETOUR_LEGS * body.leg_length)
         rot, trans = blend.rooted_blend(parents, ref_rot, ref_trans, a_rot, a_trans, b_rot, b_trans,
                                         weights, mover, s_leg.ankle, support_path)
-        blend_wrot, _ = pose_world(parents, rot, trans)
+        blend_world = pose_world(parents, rot, trans)
+        blend_wrot = blend_world[0]
         targets = {support: support_path, stepping: foot_plan["position"]}
         orientations = {support: blend_wrot[:, s_leg.ankle], stepping: blend_wrot[:, f_leg.ankle]}
         toe_pitch = _keep_toes_up(skeleton, body, targets, orientations, a_trans,
@@ -319,7 +320,8 @@ def transition(a: Motion, b: Motion, body, request: Request) -> tuple:
         tolerance = COM_TOLERANCE_M / body.metres_per_unit
         solved = solve.solve(parents=parents, rotations=rot, translations=trans, body=body, mover=mover,
                              targets=targets, orientations=orientations, com_targets=com_plan["position"],
-                             com_fn=com_fn, hinges=hinges, tolerance=tolerance, max_len=max_len)
+                             com_fn=com_fn, hinges=hinges, tolerance=tolerance, max_len=max_len,
+                             com_rotations=cmodel.site_joints, base=blend_world)
         miss = float(solved.reach_error[-1]) * body.metres_per_unit
         if miss > REACH_MISS_M:
             raise StepcliError(
