@@ -116,9 +116,9 @@ def test_an_iteration_limit_keeps_the_best_offset_found(monkeypatch):
     _, a, b, options = next(_cases())
     kw, out = _recorded(monkeypatch, a, b, **options)[0]
     short = solve.solve(**kw, max_iterations=1)
-    # One Newton step from the blend-error start: most of the way, and never worse than the start
-    # (but for a last step too small to check, worth at most its own size).
+    # One step from the blend-error start: most of the way, and never worse than the start (but
+    # for a last step too small to check, worth at most its own size).
     assert short.iterations == 1 and short.evaluations < out.evaluations
     start = solve.solve(**kw, max_iterations=0)
     assert np.all(short.com_error <= start.com_error + solve.XTOL * kw["body"].leg_length)
-    assert np.median(short.com_error) < 1e-2 * np.median(start.com_error)
+    assert np.median(short.com_error) < 0.1 * np.median(start.com_error)

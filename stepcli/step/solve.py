@@ -12,10 +12,10 @@ each is two equations (the projected COM error) in two unknowns (the offset),
 and all frames are solved at once by damped Newton steps (Levenberg-Marquardt
 on each frame's 2x2 system: plain Newton while a step lowers the error,
 shorter steps towards the gradient where it does not), batched over the
-frames still iterating. The 2x2 Jacobians are forward differences (two
-batched evaluations) at the start and after a failed step, and otherwise
-Broyden's update from the step just taken, so most iterations cost one
-evaluation. An evaluation recomputes only what an
+frames still iterating. The 2x2 Jacobians are Broyden's secant updates from
+the steps taken (from the identity, the start step's assumption), and forward
+differences (two evaluations) after a step that failed, so most iterations
+cost one evaluation. An evaluation recomputes only what an
 offset changes: the legs by IK and forward kinematics below the hips, while
 the rest of the body moves rigidly with the pelvis. This is the paper's
 per-frame objective (it uses BFGS per frame); a general least-squares solver
@@ -41,8 +41,10 @@ from ..body import ik, kinematics, quat
 MAX_LEG_FRACTION = 0.995  # longest allowed hip-ankle distance, as a fraction of thigh + shin
 # A frame is done when its next Newton step would move the pelvis less than XTOL
 # leg lengths (scipy's xtol on offsets scaled by the leg length, as the solve used
-# before); that step is taken, leaving an error of about its square.
+# before), SECANT_XTOL with a secant's Jacobian (looser than a measured one); that
+# step is taken, leaving an error of about its square (a secant's: a fraction of it).
 XTOL = 1e-8
+SECANT_XTOL = 1e-10
 MAX_ITERATIONS = 50
 FD_STEP = 1e-7  # smallest forward-difference step, leg lengths (about sqrt(machine epsilon) of an offset)
 MAX_DAMPING = 1e3  # a frame whose damping passes this (six steps in a row that failed) has stalled
@@ -292,11 +294,12 @@ def solve(*, parents, rotations, translations, body, mover, targets, orientation
     orientations, hinges: as :func:`pose_with_offset`. com_targets: (F, 2)
     floor points, file units. com_fn(world_pos, world_rot) -> (F, 3) world COM;
     com_rotations: the joints whose world rotations com_fn reads, when known
-    (:attr:`stepcli.body.com.SegmentModel.site_joints`; None: any). base: the
-    blend's (world_rot, world_pos), when the caller has them already. tolerance: the COM error (file units) every frame must end within to count
-    as converged. max_len: {side: longest hip-ankle distance} (see
-    :func:`max_leg_lengths`). Each frame iterates until its step is below
-    XTOL leg lengths, at most ``max_iterations`` times.
+    (:attr:`stepcli.body.com.SegmentModel.site_joints`; None: any). tolerance:
+    the COM error (file units) every frame must end within to count as
+    converged. max_len: {side: longest hip-ankle distance} (see
+    :func:`max_leg_lengths`). base: the blend's (world_rot, world_pos), when the
+    caller has them already. Each frame iterates until its step is below XTOL
+    leg lengths (SECANT_XTOL with a secant's Jacobian), at most ``max_iterations`` times.
     """
     frames = _frames(parents, rotations, translations, body, mover, targets, orientations, max_len, hinges, base)
     # The evaluations skip the new hip and knee rotations when the COM does not read them.
@@ -334,8 +337,13 @@ def solve(*, parents, rotations, translations, body, mover, targets, orientation
     # things no better (a straight leg's IK is rough at the 1e-7 level).
     keep = (cost >= cost0) & (cost0 <= (XTOL * scale) ** 2)
     x[keep], r[keep], cost[keep] = 0.0, r0[keep], cost0[keep]
-    jac = np.empty((count, 2, 2))
-    stale = np.ones(count, dtype=bool)  # the Jacobian is to be (re)computed at x
+    # The start step was Newton's with J = I; Broyden's update of I by that step is the first J.
+    moved = ~keep
+    jac = np.broadcast_to(np.eye(2), (count, 2, 2)).copy()
+    dx, dr = -r0[moved], r[moved] - r0[moved]
+    jac[moved] += (dr - dx)[:, :, None] * dx[:, None, :] / np.maximum(_squares(dx), 1e-300)[:, None, None]
+    stale = ~moved  # the Jacobian is to be taken by differences at x
+    measured = np.zeros(count, dtype=bool)  # it was, and no step has been taken since
     damping = np.zeros(count)
     last = np.zeros((count, 2))  # a final step too small to be worth an evaluation of its own
     active = np.ones(count, dtype=bool)
@@ -355,10 +363,12 @@ def solve(*, parents, rotations, translations, body, mover, targets, orientation
                 probe = x[fresh].copy()
                 probe[:, k] += h
                 jac[fresh, :, k] = (residual(probe, fresh) - r[fresh]) / h[:, None]
-            stale[fresh] = False
+            stale[fresh], measured[fresh] = False, True
         newton, step = _steps(jac[rows], r[rows], damping[rows])
         # Done: a Newton step below XTOL, or damping so heavy that steps no longer move (stalled).
-        small = (_squares(newton) <= (XTOL * scale) ** 2) | (damping[rows] > MAX_DAMPING)
+        # (A secant's Jacobian is looser than a measured one: its last step must be smaller.)
+        bound = np.where(measured[rows], XTOL * scale, SECANT_XTOL * scale)
+        small = (_squares(newton) <= bound**2) | (damping[rows] > MAX_DAMPING)
         last[rows[small]] = newton[small]
         active[rows[small]] = False
         rows, step = rows[~small], step[~small]
@@ -370,9 +380,11 @@ def solve(*, parents, rotations, translations, body, mover, targets, orientation
         c_trial = _squares(r_trial)
         better = c_trial < cost[rows]
         # A damped step (Newton's own having failed: a rough spot, a leg at its limit) that gains
-        # less than half the error on a frame already well inside the tolerance: not worth more.
-        stalled = better & damped & (c_trial > 0.25 * cost[rows]) & (c_trial <= (STALL_FRACTION * tolerance) ** 2)
-        active[rows[stalled]] = False
+        # less than half the error on a frame already well inside the tolerance: not worth more,
+        # once the Jacobian is a measured one (a secant's is measured anew first).
+        slow = better & damped & (c_trial > 0.25 * cost[rows]) & (c_trial <= (STALL_FRACTION * tolerance) ** 2)
+        active[rows[slow & measured[rows]]] = False
+        stale[rows[slow & ~measured[rows]]] = True
         won, lost = rows[better], rows[~better]
         # Broyden's update makes the Jacobian fit the step just taken (a secant), for free;
         # after a failed step it is taken anew by differences.
@@ -380,6 +392,7 @@ def solve(*, parents, rotations, translations, body, mover, targets, orientation
         miss = dr - np.einsum("fij,fj->fi", jac[won], dx)
         jac[won] += miss[:, :, None] * dx[:, None, :] / _squares(dx)[:, None, None]
         x[won], r[won], cost[won] = trial[better], r_trial[better], c_trial[better]
+        measured[won] = False
         stale[lost] = True
         damping[won] = np.where(damping[won] > 1e-6, 0.25 * damping[won], 0.0)
         damping[lost] = np.maximum(4.0 * damping[lost], 1.0)
