@@ -31,6 +31,7 @@ ZERO_BELOW = 5e-7
 NUMBER = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
 NOT_NUMBER_CHAR = re.compile(r"[^0-9eE+\-.\s]")
 PLAIN_BYTES = b"0123456789eE+-. \t"  # what plain frame lines are made of
+EULER_BATCH = 4096  # frames x joints converted to Euler angles together
 # The two MOTION headers; any whitespace may separate "Frame" and "Time:".
 FRAMES_HEADER = ("Frames:", re.compile(r"Frames:(.*)"))
 FRAME_TIME_HEADER = ("Frame Time:", re.compile(r"Frame\s+Time:(.*)"))
@@ -315,46 +316,62 @@ def channel_values(motion: Motion) -> np.ndarray:
     """
     skeleton = motion.skeleton
     num_frames = motion.num_frames
+    eulers = _euler_angles(motion)
     columns = []
     for j, chans in enumerate(skeleton.channels):
         order = skeleton.rotation_order(j)
-        euler = _joint_euler(motion, j, order) if order else None
         for name in chans:
             if name in POSITION_CHANNELS:
                 columns.append(motion.translations[:, j, POSITION_CHANNELS.index(name)])
             else:
-                columns.append(euler[:, order.index(name[0])])
+                columns.append(eulers[j][:, order.index(name[0])])
     if not columns:
         return np.zeros((num_frames, 0))
     return np.stack(columns, axis=1)
 
 
-def _joint_euler(motion: Motion, j: int, order: str) -> np.ndarray:
-    """Euler angles (F, 3) in degrees for joint ``j`` in ``order``."""
-    cands = quat.euler_candidates(order, motion.rotations[:, j])
-    if motion.euler_hint is not None and not np.isnan(motion.euler_hint[:, j]).any():
-        return quat.nearest_euler(cands, motion.euler_hint[:, j])
-    return continuous_euler(cands)
+def _euler_angles(motion: Motion) -> dict:
+    """{joint: Euler angles (F, 3), degrees, in its channel order} of every rotating joint.
+
+    The joints of one rotation order (with a hint, or without) are converted
+    together, up to EULER_BATCH frames x joints at a time: a short transition's
+    joints in one go (numpy's cost there is per call), a long clip's one by one
+    (its arrays are large enough already)."""
+    skeleton, hint = motion.skeleton, motion.euler_hint
+    groups = {}
+    for j in range(skeleton.num_joints):
+        order = skeleton.rotation_order(j)
+        if order:
+            hinted = hint is not None and not np.isnan(hint[:, j]).any()
+            groups.setdefault((order, hinted), []).append(j)
+    size = max(1, EULER_BATCH // max(motion.num_frames, 1))
+    out = {}
+    for (order, hinted), group in groups.items():
+        for joints in (group[i:i + size] for i in range(0, len(group), size)):
+            cands = quat.euler_candidates(order, motion.rotations[:, joints])
+            angles = quat.nearest_euler(cands, hint[:, joints]) if hinted else continuous_euler(cands)
+            out.update({j: angles[:, k] for k, j in enumerate(joints)})
+    return out
 
 
 def continuous_euler(cands: np.ndarray) -> np.ndarray:
-    """From the two Euler triples of each frame, ``cands`` (2, F, 3) degrees,
-    a continuous curve (F, 3): frame 0 takes the first triple, every later
+    """From the two Euler triples of each frame, ``cands`` (2, F, ..., 3) degrees,
+    a continuous curve (F, ..., 3): frame 0 takes the first triple, every later
     frame the triple (either one, shifted by whole turns) nearest the frame
     before, as :func:`quat.nearest_euler` frame by frame would choose.
 
     Whole-turn shifts do not change which triple is nearer, so the choice of
-    triple only depends on the previous choice: a two-state walk over small
-    integer lists, after which ``np.unwrap`` applies the shifts.
+    triple only depends on the previous choice: a two-state walk, after which
+    ``np.unwrap`` applies the shifts.
     """
     num_frames = cands.shape[1]
     step = cands[None, :, 1:] - cands[:, None, :-1]  # [i, j, f]: triple j at f+1 minus triple i at f
     dist = np.sum((step - 360.0 * np.round(step / 360.0)) ** 2, axis=-1)
-    next_triple = np.where(dist[:, 0] <= dist[:, 1], 0, 1).tolist()  # [i][f]: triple at f+1 after i at f
-    chosen = [0] * num_frames
+    after = np.where(dist[:, 0] <= dist[:, 1], 0, 1)  # [i, f]: the triple at f+1 after triple i at f
+    chosen = np.zeros(cands.shape[1:-1], dtype=int)
     for f in range(num_frames - 1):
-        chosen[f + 1] = next_triple[chosen[f]][f]
-    curve = cands[np.array(chosen), np.arange(num_frames)]
+        chosen[f + 1] = np.where(chosen[f] == 0, after[0, f], after[1, f])
+    curve = np.take_along_axis(cands, chosen[None, ..., None], axis=0)[0]
     return np.unwrap(curve, period=360.0, axis=0)
 
 
