@@ -3,7 +3,7 @@
 Each module has ``run()`` returning a list of rows, dicts with
 ``name``, ``seconds`` and optionally ``baseline``: the name of another row of
 the same module, or that baseline's seconds as a number, measured in the same
-run. A row may instead carry ``skipped`` (a reason) when its data is missing.
+run, and ``note``, a short text shown after the ratio (a throughput, say). A row may instead carry ``skipped`` (a reason) when its data is missing.
 The table shows each row's ratio to its baseline (seconds / baseline
 seconds: below 1 is faster); the rows also go to out/bench.json.
 """
@@ -72,7 +72,8 @@ def format_table(rows: list) -> str:
             continue
         base = f"{r['baseline_seconds']:9.4f}" if "baseline_seconds" in r else " " * 9
         ratio = f"{r['ratio']:7.2f}" if "ratio" in r else " " * 7
-        lines.append(f"{r['name']:{width}}  {r['seconds']:9.4f}  {base}  {ratio}")
+        note = f"  {r['note']}" if "note" in r else ""
+        lines.append(f"{r['name']:{width}}  {r['seconds']:9.4f}  {base}  {ratio}{note}")
     lines.append("ratio = seconds / baseline seconds, both measured in this run (below 1: faster).")
     return "\n".join(lines)
 

@@ -1,7 +1,9 @@
 """Synthesis time of one 0.8 s transition: the step method against the naive blend (baseline).
 
 LAFAN1 (22 joints, 30 fps) from ../shared/mocap when present, and CMU at 120 fps
-(31 joints) from the bundled sample clips. Best of 5 runs each, same process.
+(31 joints) from the bundled sample clips: ``api.transition`` on clips in memory
+(the whole synthesis and its report, no file I/O), no database. The two methods
+run in turn, best of REPEATS runs each, same process.
 """
 
 import time
@@ -12,27 +14,21 @@ from stepcli import api, io
 ROOT = Path(__file__).resolve().parent.parent
 LAFAN1 = ROOT.parent / "shared" / "mocap" / "lafan1" / "push1_subject2.bvh"
 CMU = (ROOT / "sample_bvh" / "cmu_131_01_start.bvh", ROOT / "sample_bvh" / "cmu_131_01_end.bvh")
-REPEATS = 5
+REPEATS = 15
 DURATION = 0.8
-
-
-def _best(fn) -> float:
-    times = []
-    for _ in range(REPEATS):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return min(times)
 
 
 def _case(name, a, b, **frames) -> list:
     body = api.body_of(a)
-
-    def run(method):
-        return lambda: api.transition(a, b, duration=DURATION, method=method, body=body, **frames)
-
-    blend = _best(run("blend"))
-    step = _best(run("step"))
+    times = {"blend": [], "step": []}
+    for method in times:  # warm up
+        api.transition(a, b, duration=DURATION, method=method, body=body, **frames)
+    for _ in range(REPEATS):
+        for method, spent in times.items():
+            start = time.perf_counter()
+            api.transition(a, b, duration=DURATION, method=method, body=body, **frames)
+            spent.append(time.perf_counter() - start)
+    blend, step = min(times["blend"]), min(times["step"])
     return [{"name": f"transition {name} step (fitted)", "seconds": step, "baseline": blend},
             {"name": f"transition {name} naive blend", "seconds": blend, "baseline": blend}]
 
