@@ -120,3 +120,16 @@ def test_forward_joints_recomputes_a_subtree_as_full_forward_kinematics_does():
     expected = kinematics.forward(parents, rot, trans)
     kinematics.forward_joints(parents, rot, trans, world_rot, world_pos, leg)
     assert np.array_equal(world_rot, expected[0]) and np.array_equal(world_pos, expected[1])
+
+
+def test_one_pose_equals_the_batched_forward_kinematics_to_the_bit():
+    motion = bvh.read(mocap_file(ONE_PER_SOURCE[2]))
+    parents = motion.skeleton.parents
+    batched = kinematics.forward(parents, motion.rotations[:50], motion.translations[:50])
+    for frame in (0, 17, 49):
+        one = kinematics.forward(parents, motion.rotations[frame], motion.translations[frame])
+        assert np.array_equal(one[0], batched[0][frame]) and np.array_equal(one[1], batched[1][frame])
+    ankle = motion.skeleton.index("LeftAnkle")
+    part = kinematics.forward(parents, motion.rotations[0], motion.translations[0], (ankle,))
+    assert np.array_equal(part[1][ankle], batched[1][0, ankle])
+    assert np.isnan(part[1][motion.skeleton.index("RightAnkle")]).all()

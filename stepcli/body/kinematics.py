@@ -18,11 +18,14 @@ def forward(parents: np.ndarray, rotations: np.ndarray, translations: np.ndarray
     each joint's parent frame; joints come parents first. With ``joints`` (joint
     indices), only those and their ancestors are computed; the rest are NaN.
     """
-    world_rot = np.empty_like(rotations)
-    world_pos = np.empty_like(translations)
     key = tuple(np.asarray(parents).tolist())
     if joints is not None:
         joints = _with_ancestors(key, tuple(sorted({int(j) for j in joints})))
+    if np.ndim(rotations) == 2:
+        return _forward_pose(key, rotations, translations, joints)
+    world_rot = np.empty_like(rotations)
+    world_pos = np.empty_like(translations)
+    if joints is not None:
         world_rot.fill(np.nan)
         world_pos.fill(np.nan)
     roots, levels = _levels(key, joints)
@@ -30,6 +33,30 @@ def forward(parents: np.ndarray, rotations: np.ndarray, translations: np.ndarray
     world_pos[..., roots, :] = translations[..., roots, :]
     _descend(levels, rotations, translations, world_rot, world_pos)
     return world_rot, world_pos
+
+
+def _forward_pose(parents: tuple, rotations, translations, joints):
+    """:func:`forward` of one pose, (J, 4) and (J, 3), in plain floats: for one pose
+    numpy's per-call cost is three times the arithmetic. The same formulas as
+    quat.mul and quat.rotate, term for term, so the same bits."""
+    rot, trans = np.asarray(rotations).tolist(), np.asarray(translations).tolist()
+    count = len(parents)
+    world_rot, world_pos = [[np.nan] * 4] * count, [[np.nan] * 3] * count
+    for j in range(count) if joints is None else joints:
+        p = parents[j]
+        if p < 0:
+            world_rot[j], world_pos[j] = rot[j], trans[j]
+            continue
+        ax, ay, az, aw = world_rot[p]
+        bx, by, bz, bw = rot[j]
+        world_rot[j] = [aw * bx + ax * bw + ay * bz - az * by, aw * by - ax * bz + ay * bw + az * bx,
+                        aw * bz + ax * by - ay * bx + az * bw, aw * bw - ax * bx - ay * by - az * bz]
+        vx, vy, vz = trans[j]
+        tx, ty, tz = 2.0 * (ay * vz - az * vy), 2.0 * (az * vx - ax * vz), 2.0 * (ax * vy - ay * vx)
+        px, py, pz = world_pos[p]
+        world_pos[j] = [px + (vx + aw * tx + (ay * tz - az * ty)), py + (vy + aw * ty + (az * tx - ax * tz)),
+                        pz + (vz + aw * tz + (ax * ty - ay * tx))]
+    return np.array(world_rot, dtype=float), np.array(world_pos, dtype=float)
 
 
 def forward_joints(parents, rotations, translations, world_rot, world_pos, joints) -> None:
