@@ -96,7 +96,22 @@ def trunk_fractions(t: dict) -> dict:
 
 def segment_model(skeleton, body, sex: str = "male") -> SegmentModel:
     """Build the COM weights for ``skeleton`` with its parts found in ``body``
-    (a :class:`stepcli.body.skeleton.Body`); computed once per skeleton."""
+    (a :class:`stepcli.body.skeleton.Body`); computed once per skeleton and body
+    in a process (a batch's transitions share it)."""
+    key = (skeleton.names, skeleton.parents.tobytes(), np.asarray(skeleton.offsets, float).tobytes(),
+           tuple(None if e is None else tuple(e) for e in skeleton.end_sites), body.pelvis,
+           tuple(body.legs.items()), tuple(body.arms.items()), tuple(body.spine), body.head, sex)
+    if key not in _MODELS:
+        if len(_MODELS) >= 64:
+            _MODELS.clear()
+        _MODELS[key] = _segment_model(skeleton, body, sex)
+    return _MODELS[key]
+
+
+_MODELS = {}
+
+
+def _segment_model(skeleton, body, sex):
     t = table(sex)
     J = skeleton.num_joints
     rest = _rest_points(skeleton)
