@@ -21,8 +21,15 @@ def forward(parents: np.ndarray, rotations: np.ndarray, translations: np.ndarray
     key = tuple(np.asarray(parents).tolist())
     if joints is not None:
         joints = _with_ancestors(key, tuple(sorted({int(j) for j in joints})))
-    if np.ndim(rotations) == 2:
-        return _forward_pose(key, rotations, translations, joints)
+    poses = int(np.prod(np.shape(rotations)[:-2]))
+    if poses <= FEW_POSES:  # a pose or a few: plain floats, a pose at a time
+        rot = np.reshape(rotations, (poses,) + np.shape(rotations)[-2:])
+        trans = np.reshape(translations, (poses,) + np.shape(translations)[-2:])
+        worlds = [_forward_pose(key, r, t, joints) for r, t in zip(rot, trans)]
+        shape_rot, shape_pos = np.shape(rotations), np.shape(translations)
+        if not worlds:
+            return np.empty(shape_rot), np.empty(shape_pos)
+        return (np.reshape([w[0] for w in worlds], shape_rot), np.reshape([w[1] for w in worlds], shape_pos))
     world_rot = np.empty_like(rotations)
     world_pos = np.empty_like(translations)
     if joints is not None:
@@ -35,10 +42,13 @@ def forward(parents: np.ndarray, rotations: np.ndarray, translations: np.ndarray
     return world_rot, world_pos
 
 
+FEW_POSES = 6  # up to this many poses, forward kinematics in plain floats is the faster
+
+
 def _forward_pose(parents: tuple, rotations, translations, joints):
-    """:func:`forward` of one pose, (J, 4) and (J, 3), in plain floats: for one pose
-    numpy's per-call cost is three times the arithmetic. The same formulas as
-    quat.mul and quat.rotate, term for term, so the same bits."""
+    """:func:`forward` of one pose, (J, 4) and (J, 3), in plain floats: for a pose or
+    a few numpy's per-call cost is several times the arithmetic. The same formulas
+    as quat.mul and quat.rotate, term for term, so the same bits."""
     rot, trans = np.asarray(rotations).tolist(), np.asarray(translations).tolist()
     count = len(parents)
     world_rot, world_pos = [[np.nan] * 4] * count, [[np.nan] * 3] * count
