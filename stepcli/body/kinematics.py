@@ -21,6 +21,12 @@ def forward(parents: np.ndarray, rotations: np.ndarray, translations: np.ndarray
     key = tuple(np.asarray(parents).tolist())
     if joints is not None:
         joints = _with_ancestors(key, tuple(sorted({int(j) for j in joints})))
+    rotations, translations = np.asarray(rotations), np.asarray(translations)
+    if rotations.ndim == 3 and rotations.strides[0] == 0 and translations.strides[0] == 0 and len(rotations) > 1:
+        # One pose held still (broadcast over frames): its forward kinematics, on every frame.
+        world_rot, world_pos = np.empty_like(rotations), np.empty_like(translations)
+        world_rot[...], world_pos[...] = forward(key, rotations[0], translations[0], joints)
+        return world_rot, world_pos
     poses = int(np.prod(np.shape(rotations)[:-2]))
     if poses <= FEW_POSES:  # a pose or a few: plain floats, a pose at a time
         rot = np.reshape(rotations, (poses,) + np.shape(rotations)[-2:])

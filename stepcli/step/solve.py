@@ -121,7 +121,7 @@ class _Frames:
     their leg, ``below_rel`` (F, K, 3) their offsets from their ankle and ``posed_rot``
     (F, J, 4) the blend's world rotations with ankles and feet as posed; ``others``
     the joints under the hips not on a hip-knee-ankle chain or under an ankle (none
-    on most skeletons), which only forward kinematics places."""
+    on most skeletons), which only forward kinematics places; ``ground`` the floor's axes."""
 
     parents: np.ndarray
     body: object
@@ -143,6 +143,7 @@ class _Frames:
     below_rel: np.ndarray
     posed_rot: np.ndarray
     others: tuple
+    ground: np.ndarray
 
 
 def _frames(parents, rotations, translations, body, mover, targets, orientations, max_len, hinges,
@@ -182,7 +183,7 @@ def _frames(parents, rotations, translations, body, mover, targets, orientations
                    kinematics.subtree(parents, mover)[:, None].astype(float), hips, knees, ankles, chains,
                    targets, orientations, limit, below, below_leg,
                    posed_pos[:, below] - posed_pos[:, ankles[below_leg]], posed_rot,
-                   tuple(np.flatnonzero(others).tolist()))
+                   tuple(np.flatnonzero(others).tolist()), np.array(body.ground_axes))
 
 
 _PER_FRAME = ("rotations", "translations", "base_rot", "base_pos", "targets", "orientations", "limit",
@@ -199,13 +200,14 @@ def _legs_at(frames: _Frames, offset, rotations: bool = True):
     """Both legs re-solved with the mover shifted by the floor ``offset`` (F, 2): (shift (F, 3),
     the mover's shift lowering included; lowering (F,); new world rotations of hips and knees
     (F, 2, 4), or None without ``rotations``; hip, knee and ankle world positions (F, 2, 3))."""
-    body, up = frames.body, frames.body.up_axis
-    shift = body.from_ground(offset, 0.0)
+    up, ground = frames.body.up_axis, frames.ground
+    shift = np.zeros((len(offset), 3))
+    shift[:, ground] = offset
     hip = frames.base_pos[:, frames.hips] + shift[:, None]
     to_target = frames.targets - hip
     # Lower the pelvis where a leg would overstretch at this offset.
-    flat = np.linalg.norm(to_target[..., list(body.ground_axes)], axis=-1)
-    allowed = np.sqrt(np.maximum(frames.limit**2 - flat**2, 0.0))
+    flat = to_target[..., ground]
+    allowed = np.sqrt(np.maximum(frames.limit**2 - np.einsum("fki,fki->fk", flat, flat), 0.0))
     lowering = np.maximum(np.max(-to_target[..., up] - allowed, axis=1), 0.0)
     shift[:, up] -= lowering
     hip[..., up] -= lowering[:, None]
