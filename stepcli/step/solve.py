@@ -15,9 +15,9 @@ shorter steps towards the gradient where it does not), batched over the
 frames still iterating. The 2x2 Jacobians are Broyden's secant updates from
 the steps taken (from the identity, the start step's assumption), and forward
 differences (two evaluations) after a step that failed, so most iterations
-cost one evaluation. An evaluation recomputes only what an
-offset changes: the legs by IK and forward kinematics below the hips, while
-the rest of the body moves rigidly with the pelvis. This is the paper's
+cost one evaluation. An evaluation recomputes only what an offset changes:
+the legs by IK, the feet at fixed offsets from their ankles, while the rest
+of the body moves rigidly with the pelvis. This is the paper's
 per-frame objective (it uses BFGS per frame); a general least-squares solver
 (scipy's, before) spent more on its own bookkeeping than on these small
 evaluations, and importing it cost more than a whole transition. The start
@@ -340,11 +340,11 @@ def solve(*, parents, rotations, translations, body, mover, targets, orientation
     keep = (cost >= cost0) & (cost0 <= (XTOL * scale) ** 2)
     x[keep], r[keep], cost[keep] = 0.0, r0[keep], cost0[keep]
     # The start step was Newton's with J = I; Broyden's update of I by that step is the first J.
-    moved = ~keep
+    started = ~keep
     jac = np.broadcast_to(np.eye(2), (count, 2, 2)).copy()
-    dx, dr = -r0[moved], r[moved] - r0[moved]
-    jac[moved] += (dr - dx)[:, :, None] * dx[:, None, :] / np.maximum(_squares(dx), 1e-300)[:, None, None]
-    stale = ~moved  # the Jacobian is to be taken by differences at x
+    dx, dr = -r0[started], r[started] - r0[started]
+    jac[started] += (dr - dx)[:, :, None] * dx[:, None, :] / np.maximum(_squares(dx), 1e-300)[:, None, None]
+    stale = ~started  # the Jacobian is to be taken by differences at x
     measured = np.zeros(count, dtype=bool)  # it was, and no step has been taken since
     damping = np.zeros(count)
     last = np.zeros((count, 2))  # a final step too small to be worth an evaluation of its own
