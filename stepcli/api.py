@@ -264,7 +264,7 @@ def steps_files(a_path, output, report_path, footprints: str, *, durations=None,
     except StepcliError as e:
         raise e.reworded(body.in_metres(str(e))).naming(a_path) from None
     rep["warnings"] += [label + n.text for label, n in report.labelled_notes(rep, duration_given=True)]
-    page = None if view is None else stepview.comparison_page(
+    page = None if view is None else _view().comparison_page(
         motion, rep, body, "steps" if str(output) == "-" else os.path.basename(str(output)), _naive_of(motion, rep))
     io.save(motion, output)
     if report_path is not None:
@@ -291,7 +291,7 @@ def transition_files(a_path, b_path, output, report_path=None, *, joint_map=None
     check_writes({"A": a_path, "B": b_path, "--joint-map": joint_map},
                  {"-o": output, "--report": report_path, "--view": view})
     a = io.load(a_path)
-    b = io.load(b_path)
+    b = a if _same_file(a_path, b_path) else io.load(b_path)  # a step within one take: read it once
     body = body_of(a, joint_map, up, units, source=a_path)
     try:
         motion, rep = transition(a, b, body=body, inputs=recorded_inputs(a_path, b_path, options), **options)
@@ -310,11 +310,11 @@ def transition_page(a, b, motion, rep: dict, body, output, options: dict) -> str
     """The viewer page of a transition: it, with its report, beside the naive blend between the same frames."""
     name = "transition" if str(output) == "-" else os.path.basename(str(output))
     if rep["chosen"]["method"] != "step":
-        return stepview.comparison_page(motion, rep, body, name)
+        return _view().comparison_page(motion, rep, body, name)
     if rep.get("kind") == "steps":
-        return stepview.comparison_page(motion, rep, body, name, _naive_of(motion, rep))
+        return _view().comparison_page(motion, rep, body, name, _naive_of(motion, rep))
     blend, blend_rep = transition(a, b, body=body, **{**options, "method": "blend"})
-    return stepview.comparison_page(motion, rep, body, name, blend, blend_rep)
+    return _view().comparison_page(motion, rep, body, name, blend, blend_rep)
 
 
 def view_files(clips, output, reports=(), *, joint_map=None, up=None, units=None, layout=None, title=None,
@@ -324,19 +324,28 @@ def view_files(clips, output, reports=(), *, joint_map=None, up=None, units=None
     the k-th clip (docs/viewing.md). layout: "overlay", "side" or None (by distance).
     Returns {"clips", "frames", "bytes"}."""
     _check_picture_writes(clips, reports, joint_map, output)
-    return stepview.view_files(clips, output, reports, joint_map=joint_map, up=up, units=units, layout=layout,
+    return _view().view_files(clips, output, reports, joint_map=joint_map, up=up, units=units, layout=layout,
                                title=title, autoplay=autoplay)
 
 
-def sheet_files(clips, output, reports=(), *, frames: int = sheet.DEFAULT_FRAMES, joint_map=None, up=None,
+def sheet_files(clips, output, reports=(), *, frames: int | None = None, joint_map=None, up=None,
                 units=None, title=None) -> dict:
     """`stepcli sheet`: a contact sheet (PNG) of the clip files ``clips``, side and top
     views of ``frames`` evenly spaced frames, a row pair per clip, the k-th of
     ``reports`` over the k-th clip (the plot extra; docs/viewing.md).
     Returns {"clips", "frames", "bytes"}."""
     _check_picture_writes(clips, reports, joint_map, output)
-    return sheet.sheet_files(clips, output, reports, frames=frames, joint_map=joint_map, up=up, units=units,
+    from . import sheet
+
+    return sheet.sheet_files(clips, output, reports, frames=sheet.DEFAULT_FRAMES if frames is None else frames, joint_map=joint_map, up=up, units=units,
                              title=title)
+
+
+def _view():
+    """The viewer page module, imported when a page is made (not on every transition)."""
+    from . import view
+
+    return view
 
 
 def _check_picture_writes(clips, reports, joint_map, output) -> None:

@@ -13,15 +13,14 @@ import threading
 
 import click
 import numpy as np
-from tqdm import tqdm
 
-from . import __version__, api, batch, diff, plot, report, sheet, view
-from . import inspect as inspect_mod
-from . import convert as convert_mod
-from . import io as clip_io
-from .db import listing, store
+from . import __version__, api, report
 from .errors import StepcliError
 from .step import database
+
+# Each command imports what it needs when it runs (a one-shot transition should not pay for
+# plotting, batch pools or FBX); commands whose options are read from their module (diff's
+# tolerances, the viewer's layouts, the sheet's frame counts) are built on first use by LazyGroup.
 
 
 def quiet_option(command):
@@ -41,28 +40,53 @@ FLOOR_HELP = ("the floor's two axes in A's world and units: X,Z on a Y-up clip, 
               "(stepcli inspect says which)")
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+class LazyGroup(click.Group):
+    """A click group whose commands listed in ``lazy`` ({name: function returning
+    the command}) are built on first use, for commands whose options need their
+    module: it is imported only when the command runs or is listed by ``--help``."""
+
+    def __init__(self, *args, lazy=None, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.lazy = dict(lazy or {})
+
+    def list_commands(self, ctx):
+        return sorted(set(super().list_commands(ctx)) | set(self.lazy))
+
+    def get_command(self, ctx, name):
+        if name in self.lazy and name not in self.commands:
+            self.add_command(self.lazy[name](), name)
+        return super().get_command(ctx, name)
+
+
+def _diff_command():
+    from . import diff
+
+    @click.command("diff")
+    @click.argument("a", type=CLIP)
+    @click.argument("b", type=CLIP)
+    @click.option("--tol-pos", type=click.FloatRange(min=0.0), default=diff.DEFAULT_TOL_POS, show_default=True,
+                  help="Largest allowed world joint-position difference, file units.")
+    @click.option("--tol-rot", type=click.FloatRange(min=0.0), default=diff.DEFAULT_TOL_ROT, show_default=True,
+                  help="Largest allowed local joint-rotation difference, degrees.")
+    @click.option("--json", "as_json", is_flag=True, help="Print the full result as JSON (for CI).")
+    @click.option("-q", "--quiet", is_flag=True, help="Print nothing: the exit code alone says whether the clips match.")
+    @click.pass_context
+    def diff_command(ctx, a, b, tol_pos, tol_rot, as_json, quiet):
+        """Compare clips A and B of one skeleton: exit 0 if they match within tolerance, 1 if not, 2 if unreadable."""
+        result = diff.compare_files(a, b, tol_pos, tol_rot)
+        if not quiet:
+            click.echo(diff.to_json(result) if as_json else diff.format_text(result), nl=False)
+        ctx.exit(0 if result["ok"] else 1)
+
+    return diff_command
+
+
+@click.group(cls=LazyGroup, lazy={"diff": lambda: _diff_command(), "view": lambda: _view_command(),
+                                 "sheet": lambda: _sheet_command()},
+             context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="stepcli")
 def cli():
     """Make a character step between two standing motion-capture clips."""
-
-
-@cli.command("diff")
-@click.argument("a", type=CLIP)
-@click.argument("b", type=CLIP)
-@click.option("--tol-pos", type=click.FloatRange(min=0.0), default=diff.DEFAULT_TOL_POS, show_default=True,
-              help="Largest allowed world joint-position difference, file units.")
-@click.option("--tol-rot", type=click.FloatRange(min=0.0), default=diff.DEFAULT_TOL_ROT, show_default=True,
-              help="Largest allowed local joint-rotation difference, degrees.")
-@click.option("--json", "as_json", is_flag=True, help="Print the full result as JSON (for CI).")
-@click.option("-q", "--quiet", is_flag=True, help="Print nothing: the exit code alone says whether the clips match.")
-@click.pass_context
-def diff_command(ctx, a, b, tol_pos, tol_rot, as_json, quiet):
-    """Compare clips A and B of one skeleton: exit 0 if they match within tolerance, 1 if not, 2 if unreadable."""
-    result = diff.compare_files(a, b, tol_pos, tol_rot)
-    if not quiet:
-        click.echo(diff.to_json(result) if as_json else diff.format_text(result), nl=False)
-    ctx.exit(0 if result["ok"] else 1)
 
 
 class FloorPoint(click.ParamType):
@@ -132,6 +156,8 @@ def transition_command(a, b, output, report_path, foot, step, duration, stepping
     api.check_writes({"A": a, "B": b, "--joint-map": joint_map},
                      {"-o": output, "--report": report_path, "--plot": plot_path, "--view": view_path})
     if plot_path is not None:
+        from . import plot
+
         plot.require()  # before the work, not after it
     rep = api.transition_files(
         a, b, output, report_path, joint_map=joint_map, up=up, units=units,
@@ -141,6 +167,8 @@ def transition_command(a, b, output, report_path, foot, step, duration, stepping
         db=None if no_db else (db or api.default_database()), facing=facing, max_steps=max_steps,
     )
     if plot_path is not None:
+        from . import plot
+
         plot.plot_report(rep, plot_path)
     for warning in rep["warnings"]:
         _say(quiet, f"stepcli: warning: {warning}")
@@ -163,6 +191,8 @@ def transition_command(a, b, output, report_path, foot, step, duration, stepping
 def inspect_command(clip, as_json, template, joint_map, up, units, quiet):
     """Describe CLIP, any BVH or FBX: skeleton and hierarchy, the legs, feet and arms found (or what could
     not be), where the ankles and toes are at the first and last frame, foot contacts and steps."""
+    from . import inspect as inspect_mod
+
     if template:
         click.echo(inspect_mod.joint_map_template(clip, joint_map, up=up, units=units), nl=False)
         return
@@ -179,6 +209,9 @@ def inspect_command(clip, as_json, template, joint_map, up, units, quiet):
 @quiet_option
 def convert_command(src, dst, frames, fps, rotation_order, quiet):
     """Copy clip IN to OUT, optionally cut, resampled and with new rotation orders."""
+    from . import convert as convert_mod
+    from . import io as clip_io
+
     api.check_writes({"IN": src}, {"OUT": dst})
     try:
         frame_range = None if frames is None else convert_mod.parse_frame_range(frames)
@@ -206,6 +239,8 @@ def batch_command(ctx, jobs_file, outdir, workers, quiet):
     facing, max_steps.
     Exit 0 if every job succeeded, 1 if any failed, 2 for an unusable jobs file.
     """
+    from . import batch
+
     result = batch.run(batch.read_jobs(jobs_file, outdir), workers=workers, quiet=quiet)
     _say(quiet and not result.failed, batch.format_summary(result))
     ctx.exit(1 if result.failed else 0)
@@ -218,6 +253,8 @@ def batch_command(ctx, jobs_file, outdir, workers, quiet):
 def plot_command(report_path, output, quiet):
     """Draw a transition or steps report: top view of foot and COM paths, foot speed, COM speed
     (needs the plot extra)."""
+    from . import plot
+
     api.check_writes({"REPORT.json": report_path}, {"-o": output})
     plot.plot_file(report_path, output)
     if output != "-":
@@ -243,6 +280,10 @@ def db_build_command(sources, out_dir, min_distance, mirror, joint_map, quiet):
     """Find every from-rest step in the BVH files or folders SRC and write a database.
 
     A file that cannot be read or mapped is left out with one warning line, and counted in the summary."""
+    from tqdm import tqdm
+
+    from .db import listing, store
+
     skipped = []
 
     def skip(path, message):
@@ -268,6 +309,8 @@ def db_build_command(sources, out_dir, min_distance, mirror, joint_map, quiet):
 @quiet_option
 def db_list_command(path, quiet):
     """List the examples of the database DIR [default: the bundled one]."""
+    from .db import listing
+
     click.echo(listing.format_list(_database(path)), nl=False)
 
 
@@ -286,6 +329,8 @@ def _database(path):
 @quiet_option
 def db_show_command(path, name, quiet):
     """Show one example of the database DIR in detail."""
+    from .db import listing
+
     db = api.load_database(path)
     click.echo(listing.format_example(database.find(db, name)), nl=False)
 
@@ -299,6 +344,8 @@ def db_show_command(path, name, quiet):
 def db_stats_command(path, plot_path, foot_plot, com_plot, quiet):
     """Counts per source and direction, step lengths, fitted foot-speed widths; the paper's figures
     (DIR defaults to the bundled database)."""
+    from .db import listing
+
     api.check_writes({}, {"--plot": plot_path, "--foot-plot": foot_plot, "--com-plot": com_plot})
     db = _database(path)
     click.echo(listing.format_statistics(db, listing.statistics(db)), nl=False)
@@ -365,11 +412,15 @@ def steps_command(a, footprints, durations, step_timings, from_frame, end_path, 
     api.check_writes({"A": a, "--end": end_path, "--joint-map": joint_map},
                      {"-o": output, "--report": report_path, "--plot": plot_path, "--view": view_path})
     if plot_path is not None:
+        from . import plot
+
         plot.require()  # before the work, not after it
     rep = api.steps_files(a, output, report_path, footprints, durations=durations, timings=step_timings,
                           end_path=end_path, end_frame=end_frame, from_frame=from_frame, model=model,
                           joint_map=joint_map, up=up, units=units, view=view_path)
     if plot_path is not None:
+        from . import plot
+
         plot.plot_report(rep, plot_path)
     for warning in rep["warnings"]:
         _say(quiet, f"stepcli: warning: {warning}")
@@ -399,36 +450,46 @@ def _picture_options(command):
     return command
 
 
-@cli.command("view")
-@_picture_options
-@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False), help="HTML page to write.")
-@click.option("--layout", type=click.Choice(view.LAYOUTS),
-              help="overlay: the clips in one world; side: side by side [default: overlay when they start "
-                   "within 2 m of each other].")
-@click.option("--paused", is_flag=True, help="Open at frame 0, paused, instead of playing.")
-@quiet_option
-def view_command(clips, reports, title, joint_map, up, units, output, layout, paused, quiet):
-    """Write one self-contained HTML page that plays CLIP... in 3-D on one timeline (docs/viewing.md)."""
-    result = api.view_files(clips, output, reports, joint_map=joint_map, up=up, units=units, layout=layout,
-                            title=title, autoplay=not paused)
-    if output != "-":
-        _say(quiet, f"{output}: {result['clips']} clip{'s' if result['clips'] > 1 else ''}, {result['frames']} "
-                    f"frames, {result['bytes'] / 1024:.0f} KB; open it in a web browser")
+def _view_command():
+    from . import view
+
+    @click.command("view")
+    @_picture_options
+    @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False), help="HTML page to write.")
+    @click.option("--layout", type=click.Choice(view.LAYOUTS),
+                  help="overlay: the clips in one world; side: side by side [default: overlay when they start "
+                       "within 2 m of each other].")
+    @click.option("--paused", is_flag=True, help="Open at frame 0, paused, instead of playing.")
+    @quiet_option
+    def view_command(clips, reports, title, joint_map, up, units, output, layout, paused, quiet):
+        """Write one self-contained HTML page that plays CLIP... in 3-D on one timeline (docs/viewing.md)."""
+        result = api.view_files(clips, output, reports, joint_map=joint_map, up=up, units=units, layout=layout,
+                                title=title, autoplay=not paused)
+        if output != "-":
+            _say(quiet, f"{output}: {result['clips']} clip{'s' if result['clips'] > 1 else ''}, {result['frames']} "
+                        f"frames, {result['bytes'] / 1024:.0f} KB; open it in a web browser")
+
+    return view_command
 
 
-@cli.command("sheet")
-@_picture_options
-@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False), help="PNG to write (- for stdout).")
-@click.option("--frames", type=click.IntRange(1, sheet.MAX_FRAMES), default=sheet.DEFAULT_FRAMES, show_default=True,
-              help="Evenly spaced frames per clip.")
-@quiet_option
-def sheet_command(clips, reports, title, joint_map, up, units, output, frames, quiet):
-    """Draw a contact sheet of CLIP...: side and top views of evenly spaced frames, a row per clip (plot extra)."""
-    result = api.sheet_files(clips, output, reports, frames=frames, joint_map=joint_map, up=up, units=units,
-                             title=title)
-    if output != "-":
-        _say(quiet, f"{output}: {result['clips']} clip{'s' if result['clips'] > 1 else ''} x {result['frames']} "
-                    "frames")
+def _sheet_command():
+    from . import sheet
+
+    @click.command("sheet")
+    @_picture_options
+    @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False), help="PNG to write (- for stdout).")
+    @click.option("--frames", type=click.IntRange(1, sheet.MAX_FRAMES), default=sheet.DEFAULT_FRAMES, show_default=True,
+                  help="Evenly spaced frames per clip.")
+    @quiet_option
+    def sheet_command(clips, reports, title, joint_map, up, units, output, frames, quiet):
+        """Draw a contact sheet of CLIP...: side and top views of evenly spaced frames, a row per clip (plot extra)."""
+        result = api.sheet_files(clips, output, reports, frames=frames, joint_map=joint_map, up=up, units=units,
+                                 title=title)
+        if output != "-":
+            _say(quiet, f"{output}: {result['clips']} clip{'s' if result['clips'] > 1 else ''} x {result['frames']} "
+                        "frames")
+
+    return sheet_command
 
 
 def main(argv=None) -> int:

@@ -26,6 +26,8 @@ def _clean(value):
     if isinstance(value, (list, tuple)):
         return [_clean(v) for v in value]
     if isinstance(value, np.ndarray):
+        if value.dtype.kind == "f":  # the per-frame arrays: one loop, not a call per number
+            return _nested([round(v, 6) + 0.0 for v in value.ravel().tolist()], value.shape)
         return _clean(value.tolist())
     if isinstance(value, (bool, np.bool_)):
         return bool(value)
@@ -34,6 +36,14 @@ def _clean(value):
     if isinstance(value, (float, np.floating)):
         return round(float(value), 6) + 0.0
     return value
+
+
+def _nested(flat: list, shape: tuple):
+    """The list ``flat`` as nested lists of ``shape`` (what ``tolist`` gives)."""
+    if len(shape) <= 1:
+        return flat if shape else flat[0]
+    step = len(flat) // shape[0] if shape[0] else 0
+    return [_nested(flat[i * step:(i + 1) * step], shape[1:]) for i in range(shape[0])]
 
 
 def _max_norm(a, b):
@@ -62,9 +72,23 @@ def summary(result, body) -> dict:
         "max_leg_reach_error": None if solved is None else float(solved["reach_error"].max()),
         "com_clamped": getattr(com, "clamped", None),
         "solver_evaluations": None if solved is None else solved["evaluations"],
-        "solver_function_calls": None if solved is None else solved["iterations"],
+        "solver_iterations": None if solved is None else solved["iterations"],
         "com_converged": None if solved is None else solved["converged"],
+        "com_unconverged_frames": None if solved is None else list(solved["unconverged"]),
     }
+
+
+def solve_warnings(result, body) -> list:
+    """A warning when the pelvis solve left a frame's COM farther off its path than its tolerance."""
+    solved = result.synthesis.solved
+    if solved is None or solved["converged"]:
+        return []
+    frames = list(solved["unconverged"])
+    worst = float(solved["com_error"][frames].max()) * body.metres_per_unit * 1000.0
+    shown = ", ".join(str(f) for f in frames[:10]) + (f" and {len(frames) - 10} more" if len(frames) > 10 else "")
+    return [f"the COM misses its path by up to {worst:.2f} mm, beyond the solver's "
+            f"{solved['tolerance'] * body.metres_per_unit * 1000.0:.2g} mm, on frame(s) {shown}: "
+            "they keep the closest pose found"]
 
 
 LENGTH_KEYS = ("max_stepping_foot_error", "final_foot_error", "max_com_error", "support_foot_slide",
@@ -157,7 +181,7 @@ def build(result, body, inputs: dict, *, warnings=(), model_parameters=None, tim
         "chosen": chosen,
         "summary": numbers,
         "summary_mm": _in_mm(numbers, body.metres_per_unit),
-        "warnings": list(warnings),
+        "warnings": list(warnings) + solve_warnings(result, body),
         "per_frame": per_frame,
     }
     if include_timing:

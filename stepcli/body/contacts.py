@@ -14,9 +14,9 @@ units; frame indices count from 0.
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import ndimage
+from numpy.lib.stride_tricks import sliding_window_view
 
-from . import kinematics
+from . import kinematics, quat
 
 # Thresholds, as fractions of the leg length (hip-to-ankle), and times in seconds.
 HEIGHT_ON = 0.05     # a point this far above its grounded height may be in contact ...
@@ -60,22 +60,33 @@ class Step:
     distance: float
 
 
-def foot_points(motion, body) -> dict:
+def foot_points(motion, body, world=None) -> dict:
     """World positions of each foot's ankle and toe: side -> (F, 2, 3), file units.
 
     The toe is the toe joint, else the ankle's End Site, else the ankle again.
+    world: the motion's (world_rot, world_pos) of the feet at least, when the
+    caller has them (:func:`feet_forward`).
     """
-    world_rot, world_pos = kinematics.motion_forward(motion)
-    sites = kinematics.end_site_positions(motion, world_rot, world_pos)
+    world_rot, world_pos = feet_forward(motion, body) if world is None else world
     out = {}
     for side, leg in body.legs.items():
         ankle = world_pos[:, leg.ankle]
+        site = motion.skeleton.end_sites[leg.ankle]
         if leg.toe is not None:
             toe = world_pos[:, leg.toe]
+        elif site is not None:
+            toe = ankle + quat.rotate(world_rot[:, leg.ankle], np.asarray(site, float))
         else:
-            toe = sites.get(leg.ankle, ankle)
+            toe = ankle
         out[side] = np.stack([ankle, toe], axis=1)
     return out
+
+
+def feet_forward(motion, body):
+    """World rotations and positions (F, J, ...) of the feet, the pelvis and the joints
+    above them (NaN elsewhere): what contacts need, without the arms and head."""
+    feet = [body.pelvis] + [j for leg in body.legs.values() for j in (leg.ankle, leg.toe) if j is not None]
+    return kinematics.motion_forward(motion, feet)
 
 
 def floor_heights(points: dict, body) -> np.ndarray:
@@ -86,7 +97,20 @@ def floor_heights(points: dict, body) -> np.ndarray:
     of the time as long as each is down in some frames.
     """
     heights = np.concatenate([p[..., body.up_axis] for p in points.values()], axis=0)
-    return np.percentile(heights, FLOOR_PERCENTILE, axis=0)
+    return percentile(heights, FLOOR_PERCENTILE)
+
+
+def percentile(values: np.ndarray, p: float) -> np.ndarray:
+    """``np.percentile(values, p, axis=0)`` for 0 <= p <= 100 (its default linear
+    method), step for step: numpy's own imports numpy.ma on first use, which costs
+    a sixth of a one-shot transition."""
+    virtual = (len(values) - 1) * (p / 100.0)
+    below = min(int(np.floor(virtual)), len(values) - 1)
+    above = min(below + 1, len(values) - 1)
+    ordered = np.partition(values, sorted({below, above}), axis=0)
+    a, b = ordered[below], ordered[above]
+    gamma = virtual - below
+    return b - (b - a) * (1.0 - gamma) if gamma >= 0.5 else a + (b - a) * gamma
 
 
 def speeds(points: np.ndarray, frame_time: float) -> np.ndarray:
@@ -99,7 +123,18 @@ def speeds(points: np.ndarray, frame_time: float) -> np.ndarray:
     velocity = np.gradient(points, frame_time, axis=0) if len(points) > 1 else np.zeros_like(points)
     speed = np.linalg.norm(velocity, axis=-1)
     width = max(3, int(round(SMOOTH_S / frame_time)) | 1)
-    return ndimage.median_filter(speed, size=(width,) + (1,) * (speed.ndim - 1), mode="nearest")
+    return running_median(speed, width)
+
+
+def running_median(values: np.ndarray, width: int) -> np.ndarray:
+    """Median over ``width`` (odd) consecutive frames centred on each frame of
+    ``values`` (F, ...), the ends repeated beyond the clip: scipy's
+    ``ndimage.median_filter(values, (width, 1, ...), mode="nearest")``, exactly,
+    since a median of an odd count is one of the values (the middle one, which
+    a partition finds; np.median would import numpy.ma on its first call)."""
+    half = width // 2
+    padded = np.concatenate([np.repeat(values[:1], half, axis=0), values, np.repeat(values[-1:], half, axis=0)])
+    return np.partition(sliding_window_view(padded, width, axis=0), half, axis=-1)[..., half]
 
 
 def hysteresis(on: np.ndarray, stay: np.ndarray) -> np.ndarray:
@@ -166,14 +201,14 @@ def double_stance(contacts: dict) -> np.ndarray:
 def find_steps(motion, body, contacts: dict | None = None) -> list:
     """The steps of a clip, in time order: gaps in one foot's contact during
     which the other foot stays down, from double stance to double stance."""
-    points = foot_points(motion, body)
+    world = feet_forward(motion, body)
+    points = foot_points(motion, body, world)
     contacts = foot_contacts(motion, body, points) if contacts is None else contacts
     both = double_stance(contacts)
     stance = runs(both)
     rest = max(1, int(round(REST_S / motion.frame_time)))
     still = _still(points, body, motion.frame_time)
-    _, world_pos = kinematics.motion_forward(motion)
-    upright = standing(world_pos, body)
+    upright = standing(world[1], body)
     steps = []
     for side in SIDES:
         other = contacts[SIDES[1 - SIDES.index(side)]]

@@ -13,6 +13,8 @@ exactly for rotation about that axis, then the whole leg swings about the hip
 onto the target.
 """
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from . import kinematics, quat
@@ -26,20 +28,18 @@ def _unit(v):
     return v / np.maximum(n, EPS)
 
 
-def _axis_angle(axis, angle):
-    half = 0.5 * np.asarray(angle)[..., None]
-    return np.concatenate([np.sin(half) * _unit(axis), np.cos(half)], axis=-1)
-
-
 def _between(u, v):
-    """The shortest-arc rotation taking direction ``u`` onto direction ``v``."""
-    u, v = _unit(u), _unit(v)
-    axis = np.cross(u, v)
-    cos = np.clip(np.sum(u * v, axis=-1), -1.0, 1.0)
-    # Antiparallel: any axis perpendicular to u will do.
+    """The shortest-arc rotation taking unit vector ``u`` onto unit vector ``v``: the
+    quaternion (u x v, 1 + u . v), normalised (exact for small arcs, where an
+    arccos of the dot product loses half the digits)."""
+    q = np.concatenate([quat.cross(u, v), 1.0 + _dot(u, v)[..., None]], axis=-1)
+    opposite = q[..., 3:] < 1e-12
+    if not np.any(opposite):
+        return quat.normalize(q)
+    # Antiparallel: a half turn about any axis perpendicular to u.
     other = np.where(np.abs(u[..., :1]) < 0.9, np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0]))
-    axis = np.where(np.linalg.norm(axis, axis=-1, keepdims=True) < 1e-12, np.cross(u, other), axis)
-    return _axis_angle(axis, np.arccos(cos))
+    turn = np.concatenate([_unit(quat.cross(u, other)), np.zeros(u.shape[:-1] + (1,))], axis=-1)
+    return np.where(opposite, turn, quat.normalize(np.where(opposite, 1.0, q)))
 
 
 def hinge_axis(parents, rotations, translations, leg, fallback) -> np.ndarray:
@@ -51,7 +51,7 @@ def hinge_axis(parents, rotations, translations, leg, fallback) -> np.ndarray:
     MIN_BEND, ``fallback`` (3,) world direction (e.g. the body's left, for a Y-up
     clip) in the first frame is used.
     """
-    world_rot, world_pos = kinematics.forward(parents, rotations, translations)
+    world_rot, world_pos = kinematics.forward(parents, rotations, translations, (leg.hip, leg.knee, leg.ankle))
     thigh = world_pos[:, leg.knee] - world_pos[:, leg.hip]
     shank = world_pos[:, leg.ankle] - world_pos[:, leg.knee]
     normal = np.cross(thigh, shank)
@@ -93,6 +93,43 @@ def two_bone(hip_pos, knee_pos, ankle_pos, hip_rot, knee_rot, target, hinge, max
         farther away is approached along the same line).
     Returns (hip_rot_new, knee_rot_new), world.
     """
+    hip_new, knee_new, _, _ = reach(chain(hip_pos, knee_pos, ankle_pos, hip_rot, knee_rot, hinge, max_reach),
+                                    target - hip_pos)
+    return hip_new, knee_new
+
+
+@dataclass(frozen=True)
+class Chain:
+    """What :func:`two_bone` needs of a leg's current pose and not of its target, for
+    solving one pose towards many targets (the hip may move, the leg rigidly with it).
+
+    All (..., 3) vectors are world. thigh: hip to knee. The shank (knee to ankle)
+    turned by d about the hinge is ``shank_along + shank_across cos d +
+    shank_turned sin d``; ``foot_base`` is thigh + shank_along, where that puts the
+    ankle's turn-free part. hip_rot, knee_rot: (..., 4) world rotations. hinge:
+    the knee's unit hinge axis. shortest, reach: the hip-target distances used
+    are clipped to these; lengths_sq and scale give the knee turn's cosine from
+    that distance; phi: the turn whose cosine law term is largest; bend_now: the
+    knee's bend about the hinge, radians.
+    """
+
+    thigh: np.ndarray
+    foot_base: np.ndarray
+    shank_across: np.ndarray
+    shank_turned: np.ndarray
+    hip_rot: np.ndarray
+    knee_rot: np.ndarray
+    hinge: np.ndarray
+    shortest: np.ndarray
+    reach: np.ndarray
+    lengths_sq: np.ndarray
+    scale: np.ndarray
+    phi: np.ndarray
+    bend_now: np.ndarray
+
+
+def chain(hip_pos, knee_pos, ankle_pos, hip_rot, knee_rot, hinge, max_reach=None) -> Chain:
+    """The target-free part of :func:`two_bone` (same arguments)."""
     thigh = knee_pos - hip_pos
     shank = ankle_pos - knee_pos
     upper = np.linalg.norm(thigh, axis=-1)
@@ -100,32 +137,52 @@ def two_bone(hip_pos, knee_pos, ankle_pos, hip_rot, knee_rot, target, hinge, max
     reach = (upper + lower) * (1.0 - 1e-9)
     if max_reach is not None:
         reach = np.minimum(reach, max_reach)
-    lat = np.clip(np.linalg.norm(target - hip_pos, axis=-1), np.abs(upper - lower) + EPS, reach)
-
     # Knee: rotate the shank about the hinge n by d so that thigh . shank takes
-    # the value the wanted hip-ankle distance needs: A cos d + B sin d = C.
+    # the value the wanted hip-ankle distance needs: A cos d + B sin d = C, that
+    # is r cos(d - phi) = C.
     n = _unit(quat.rotate(hip_rot, np.broadcast_to(hinge, hip_rot.shape[:-1] + (3,))))
     u, v = _unit(thigh), _unit(shank)
     a = np.sum(u * v, axis=-1)
-    b = np.sum(u * np.cross(n, v), axis=-1)
-    c = (lat**2 - upper**2 - lower**2) / (2.0 * upper * lower)
+    b = np.sum(u * quat.cross(n, v), axis=-1)
+    bend_now = np.arctan2(np.sum(quat.cross(u, v) * n, axis=-1), a)
+    along = n * np.sum(n * shank, axis=-1, keepdims=True)
     r = np.maximum(np.hypot(a, b), EPS)
-    phi = np.arctan2(b, a)
-    spread = np.arccos(np.clip(c / r, -1.0, 1.0))
-    bend_now = np.arctan2(np.sum(np.cross(u, v) * n, axis=-1), a)
-    best = None
-    for d in (phi - spread, phi + spread):
-        d = (d + np.pi) % (2.0 * np.pi) - np.pi
-        # The knee must not bend further backwards than the input already is: forward
-        # about n, or as hyperextended as it came (capture often has a few degrees).
-        natural = bend_now + d >= np.minimum(bend_now, 0.0) - 1e-9
-        score = np.where(natural, np.abs(d), np.abs(d) + 10.0)
-        best = (d, score) if best is None else (np.where(score < best[1], d, best[0]),
-                                                np.minimum(score, best[1]))
-    r1 = _axis_angle(n, best[0])
-    knee_new = quat.mul(r1, knee_rot)
-    ankle_now = knee_pos + quat.rotate(r1, shank)
+    return Chain(thigh, thigh + along, shank - along, quat.cross(n, shank), hip_rot, knee_rot, n,
+                 np.abs(upper - lower) + EPS, reach, upper**2 + lower**2, 1.0 / (2.0 * upper * lower * r),
+                 np.arctan2(b, a), bend_now)
 
+
+_TURN_SIGNS = np.array([-1.0, 1.0])
+
+
+def reach(leg: Chain, to_target, rotations: bool = True):
+    """:func:`two_bone` for a prepared leg: ``to_target`` (..., 3) the target seen
+    from the hip. Returns (hip_rot_new, knee_rot_new, knee, ankle): the new world
+    rotations (None, None without ``rotations``) and the knee's and ankle's new
+    positions relative to the hip."""
+    distance = np.maximum(np.sqrt(_dot(to_target, to_target)), EPS)
+    lat = np.minimum(np.maximum(distance, leg.shortest), leg.reach)
+    spread = np.arccos(np.minimum(np.maximum((lat * lat - leg.lengths_sq) * leg.scale, -1.0), 1.0))
+    # Of the two turns phi -+ spread, the smaller one that does not bend the knee further
+    # backwards than it came: forward about the hinge, or as hyperextended as the input
+    # (capture often has a few degrees); phi - spread on a tie.
+    turns = leg.phi[..., None] + spread[..., None] * _TURN_SIGNS
+    turns = (turns + np.pi) % (2.0 * np.pi) - np.pi
+    backwards = leg.bend_now[..., None] + turns < np.minimum(leg.bend_now, 0.0)[..., None] - 1e-9
+    score = np.abs(turns) + 10.0 * backwards
+    turn = np.take_along_axis(turns, np.argmin(score, axis=-1)[..., None], axis=-1)
+    sin, cos = np.sin(0.5 * turn), np.cos(0.5 * turn)
+    ankle_now = leg.foot_base + leg.shank_across * (1.0 - 2.0 * sin * sin) + leg.shank_turned * (2.0 * sin * cos)
+    length = np.sqrt(_dot(ankle_now, ankle_now))[..., None]
     # Swing the whole leg about the hip so the ankle lies on the hip-target line.
-    r2 = _between(ankle_now - hip_pos, target - hip_pos)
-    return quat.mul(r2, hip_rot), quat.mul(r2, knee_new)
+    toward = to_target / distance[..., None]
+    swing = _between(ankle_now / length, toward)
+    knee = quat.rotate(swing, leg.thigh)
+    if not rotations:
+        return None, None, knee, toward * length
+    bend = np.concatenate([sin * leg.hinge, cos], axis=-1)
+    return quat.mul(swing, leg.hip_rot), quat.mul(quat.mul(swing, bend), leg.knee_rot), knee, toward * length
+
+
+def _dot(a, b):
+    return np.einsum("...i,...i->...", a, b)

@@ -82,9 +82,10 @@ def industry(a, b, body, *, stepping: str, target, duration: float) -> tuple:
     w = blend.ease(times / span)
     locked = start.world_pos[s_leg.ankle] + w[:, None] * (end.world_pos[s_leg.ankle] - start.world_pos[s_leg.ankle])
     out = solve.pose_with_offset(
-        parents, rot, trans, np.zeros((frames, 2)), body, step.mover_of(a.skeleton, body),
-        {placement.support: locked, placement.stepping: world_pos[:, f_leg.ankle]},
-        {placement.support: world_rot[:, s_leg.ankle], placement.stepping: world_rot[:, f_leg.ankle]},
-        goal.max_len, goal.hinges)
-    motion = Motion(a.skeleton, quat.normalize(out[0]), out[1], a.frame_time)
+        parents=parents, rotations=rot, translations=trans, offset=np.zeros((frames, 2)), body=body,
+        mover=step.mover_of(a.skeleton, body),
+        targets={placement.support: locked, placement.stepping: world_pos[:, f_leg.ankle]},
+        orientations={placement.support: world_rot[:, s_leg.ankle], placement.stepping: world_rot[:, f_leg.ankle]},
+        max_len=goal.max_len, hinges=goal.hinges)
+    motion = Motion(a.skeleton, quat.normalize(out.rotations), out.translations, a.frame_time)
     return _clip(a, motion, placement.b)

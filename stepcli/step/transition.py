@@ -418,16 +418,17 @@ def plan_goal(a, b, body, request, frame_i, frame_j, start: Pose, placement: Pla
     # the feet), then both legs are re-solved by IK and the pelvis lowered if a leg overstretches.
     shift = 0.5 * body.ground(target - b_pose.world_pos[f_leg.ankle])
     out = solve.pose_with_offset(
-        parents, b_pose.rot[None], b_pose.trans[None], shift[None], body, mover,
-        {placement.support: b_pose.world_pos[s_leg.ankle][None], placement.stepping: target[None]},
-        {placement.support: b_pose.world_rot[s_leg.ankle][None],
-         placement.stepping: b_pose.world_rot[f_leg.ankle][None]},
-        max_len, hinges,
+        parents=parents, rotations=b_pose.rot[None], translations=b_pose.trans[None], offset=shift[None],
+        body=body, mover=mover,
+        targets={placement.support: b_pose.world_pos[s_leg.ankle][None], placement.stepping: target[None]},
+        orientations={placement.support: b_pose.world_rot[s_leg.ankle][None],
+                      placement.stepping: b_pose.world_rot[f_leg.ankle][None]},
+        max_len=max_len, hinges=hinges,
     )
-    end = pose_of(parents, out[0][0], out[1][0])
+    end = pose_of(parents, out.rotations[0], out.translations[0])
     start_foot = start.world_pos[f_leg.ankle]
     return Goal(target, start_foot, float(np.linalg.norm(body.ground(target - start_foot))), example, end,
-                shift, float(out[4][0]), hinges, max_len)
+                shift, float(out.lowering[0]), hinges, max_len)
 
 
 # ---- stage 3: timing --------------------------------------------------------------------
@@ -698,21 +699,24 @@ def synthesise(a, body, model, frame_i, frame_j, start: Pose, placement: Placeme
     mover = mover_of(skeleton, body)
     f_leg = body.legs[placement.stepping]
     rot, trans = paths.rotations, paths.translations
-    blend_wrot, _ = kinematics.forward(parents, rot, trans)
+    base = kinematics.forward(parents, rot, trans)
+    blend_wrot = base[0]
     targets = {placement.support: paths.support.position, placement.stepping: paths.foot.position}
     orientations = {placement.support: paths.support.orientation, placement.stepping: blend_wrot[:, f_leg.ankle]}
     toe_pitch = keep_toes_up(skeleton, body, targets, orientations, start.trans, [start, end])
     cmodel = com_model.segment_model(skeleton, body)
-    solved = solve.solve(parents, rot, trans, body, mover, targets, orientations, paths.com.position,
-                         lambda wp, wr: com_model.from_world(cmodel, wp, wr), goal.hinges,
-                         COM_TOLERANCE_M / body.metres_per_unit, goal.max_len)
-    miss = float(solved["reach_error"][-1]) * body.metres_per_unit
+    solved = solve.solve(parents=parents, rotations=rot, translations=trans, body=body, mover=mover,
+                         targets=targets, orientations=orientations, com_targets=paths.com.position,
+                         com_fn=lambda wp, wr: com_model.from_world(cmodel, wp, wr),
+                         com_rotations=cmodel.site_joints, hinges=goal.hinges, base=base,
+                         tolerance=COM_TOLERANCE_M / body.metres_per_unit, max_len=goal.max_len)
+    miss = float(solved.reach_error[-1]) * body.metres_per_unit
     if miss > REACH_MISS_M:
         raise StepcliError(
             f"the {placement.stepping} foot cannot reach the target from B's end pose: it lands "
             f"{miss * 1000:.0f} mm short (is B's frame {frame_j} a standing pose? bring the target closer)")
-    return Synthesis(solved["rotations"], solved["translations"], solved["world_rot"], solved["world_pos"],
-                     solved, toe_pitch)
+    return Synthesis(solved.rotations, solved.translations, solved.world_rot, solved.world_pos, solved.as_dict(),
+                     toe_pitch)
 
 
 def naive(a, body, start: Pose, goal: Goal, timing: Timing) -> Synthesis:
