@@ -7,8 +7,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from . import io, report, sheet
-from . import view as stepview
+from . import io, report
 from .body import contacts, kinematics
 from .body.skeleton import find_body, load_joint_map
 from .concat import concatenate
