@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
 OUT := out
 
-.PHONY: demo test bench fuzz fit db clean results browser viewer-lib
+.PHONY: demo test bench fuzz fit db db-local clean results browser viewer-lib
 
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -63,15 +63,22 @@ $(BLENDER_STAMP):
 
 blender: $(BLENDER_STAMP)
 
+# The shipped parameters: fitted on the captures whose licences allow it (CMU, ReActIdle) only.
 fit: $(STAMP)
-	$(BIN)/stepcli fit ../shared/mocap/*/*.bvh -o stepcli/data/fitted_params.json
+	$(BIN)/stepcli fit $${STEPCLI_MOCAP:-../shared/mocap}/cmu/*.bvh $${STEPCLI_MOCAP:-../shared/mocap}/reactidle/*.bvh -o stepcli/data/fitted_params.json
 
 results: $(STAMP)
 	$(BIN)/stepcli evaluate ../shared/mocap/lafan1/*.bvh ../shared/mocap/bandai/*.bvh ../shared/mocap/cmu/*.bvh -o docs/results.md
 	$(BIN)/python -m stepcli.research.evaluate --loso ../shared/mocap/*/*.bvh --work $(OUT)/loso -o docs/results.md
 
+# The bundled step database: only captures whose licences allow shipping (CMU, ReActIdle).
 db: $(STAMP)
-	$(BIN)/stepcli db build $${STEPCLI_MOCAP:-../shared/mocap}/cmu $${STEPCLI_MOCAP:-../shared/mocap}/reactidle $${STEPCLI_MOCAP:-../shared/mocap}/bandai -o stepcli/data/steps --mirror
+	$(BIN)/stepcli db build $${STEPCLI_MOCAP:-../shared/mocap}/cmu $${STEPCLI_MOCAP:-../shared/mocap}/reactidle -o stepcli/data/steps --mirror
+
+# A database of every capture you have (Bandai's CC BY-NC ones included) for your own use,
+# in out/ and never in the package: stepcli transition ... --db out/steps-local
+db-local: $(STAMP)
+	$(BIN)/stepcli db build $${STEPCLI_MOCAP:-../shared/mocap}/cmu $${STEPCLI_MOCAP:-../shared/mocap}/reactidle $${STEPCLI_MOCAP:-../shared/mocap}/bandai -o $(OUT)/steps-local --mirror
 
 fuzz: $(STAMP)
 	STEPCLI_FUZZ_EXAMPLES=$${STEPCLI_FUZZ_EXAMPLES:-20000} $(BIN)/python -m pytest -q -s tests/test_fuzz_bvh.py

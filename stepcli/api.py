@@ -113,7 +113,7 @@ def fit(sources) -> dict:
     """The model's parameters fitted to the from-rest steps in the clips ``sources`` (docs/results.md)."""
     from .research import fit as fitting
 
-    return fitting.fit(sources)
+    return fitting.fit_files(sources)
 
 
 def evaluate(sources) -> dict:

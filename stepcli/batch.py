@@ -222,8 +222,10 @@ def _job(number, label, row, base, outdir) -> Job:
     inside = lambda folder, name: None if values.get(name) is None else os.path.join(folder, values[name])
     options = dict(OPTION_DEFAULTS)
     options.update({FIELDS[k][1]: v for k, v in values.items() if FIELDS[k][1] is not None})
-    # As `stepcli transition`: --db DIR, else the bundled database unless --no-db.
-    options["db"] = None if values.get("no_db") else (inside(base, "db") or api.default_database())
+    # As `stepcli transition`: no database unless --db DIR (or "bundled").
+    db = values.get("db")
+    options["db"] = None if values.get("no_db") or db is None else (
+        api.default_database() if db == api.BUNDLED else inside(base, "db"))
     return Job(number, label, inside(base, "a"), inside(base, "b"), inside(outdir, "output"),
                inside(outdir, "report"), inside(base, "joint_map"), values.get("up"), values.get("units"),
                tuple(options.items()))

@@ -89,6 +89,21 @@ def cli():
     """Make a character step between two standing motion-capture clips."""
 
 
+class DatabasePath(click.Path):
+    """A step database folder, or ``bundled`` for the package's own."""
+
+    def __init__(self):
+        super().__init__(file_okay=False, exists=True)
+
+    def convert(self, value, param, ctx):
+        if value == api.BUNDLED:
+            path = api.default_database()
+            if path is None:
+                self.fail("this stepcli has no bundled step database", param, ctx)
+            return path
+        return super().convert(value, param, ctx)
+
+
 class FloorPoint(click.ParamType):
     """Two numbers ``A,B``: a floor point or a step (negative values work:
     ``--foot=-28.7,33`` or ``--foot -28.7,33``)."""
@@ -120,10 +135,10 @@ class FloorPoint(click.ParamType):
                    "(FORWARD heel to toe, LEFT to its left): 0.3,-0.2 puts the right foot 30 cm ahead of the "
                    "left and 20 cm to its right. With --stepping-foot auto the sign of LEFT picks the foot.")
 @click.option("--duration", type=float,
-              help="Transition length in seconds [default: the chosen step example's; 0.8 without one, "
-                   "as with --no-db].")
+              help="Transition length in seconds [default: 0.8; with --db, the chosen step example's].")
 @click.option("--stepping-foot", type=click.Choice(["auto", "left", "right"]), default="auto", show_default=True,
-              help="The foot that steps; auto: the one that has to move most (with --step, the sign of LEFT).")
+              help="The foot that steps; auto: the one whose placement of B lands nearest the target (else the "
+                   "one A's weight is leaving; with --step, the sign of LEFT), explained in the report.")
 @click.option("--from-frame", type=int, help="A's frame I where the transition starts [default: last].")
 @click.option("--to-frame", type=int, help="B's frame J where it ends [default: first].")
 @click.option("--method", type=click.Choice(["step", "blend"]), default="step", show_default=True,
@@ -141,9 +156,11 @@ class FloorPoint(click.ParamType):
               help="Also draw the report as a PNG here (as stepcli plot; needs the plot extra).")
 @click.option("--view", "view_path", type=click.Path(dir_okay=False),
               help="Also write a viewer page (HTML) here: the transition beside the naive blend.")
-@click.option("--db", "db", type=click.Path(file_okay=False, exists=True),
-              help="Step database folder [default: the bundled one].")
-@click.option("--no-db", is_flag=True, help="Work from the two clips alone (the paper's second mode).")
+@click.option("--db", "db", type=DatabasePath(),
+              help="Take the nearest example from this step database folder ('bundled': the one in the package). "
+                   "[default: none: measured on held-out captures, examples made every measure worse "
+                   "(docs/results.md)]")
+@click.option("--no-db", is_flag=True, help="Work from the two clips alone (the default; the paper's second mode).")
 @click.option("--facing", type=float, help="Final body facing, degrees in A's world (0 = +X, 90 = +Z for Y-up); "
               "turns beyond one step become several steps.")
 @click.option("--max-steps", type=click.IntRange(min=1), default=8, show_default=True,
@@ -164,7 +181,7 @@ def transition_command(a, b, output, report_path, foot, step, duration, stepping
         from_frame=from_frame, to_frame=to_frame, target=foot, step=step, duration=duration,
         stepping_foot=stepping_foot, method=method, model=model, foot_width=foot_width,
         include_timing=include_timing, concat=concat, view=view_path,
-        db=None if no_db else (db or api.default_database()), facing=facing, max_steps=max_steps,
+        db=None if no_db else db, facing=facing, max_steps=max_steps,
     )
     if plot_path is not None:
         from . import plot

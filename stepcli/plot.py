@@ -145,12 +145,15 @@ def _top_view(ax, rep, data) -> None:
         ax.add_patch(Circle(centre, FOOTPRINT_RADIUS_M, facecolor=colour, alpha=0.18, edgecolor=colour))
         ax.annotate(label, centre, xytext=(0, 9), textcoords="offset points",
                     ha="center", fontsize=8, color=colour)
-    com_model = chosen.get("com_model")
-    if com_model is not None and data["desired_com"] is not None:
+    com_model = chosen.get("com_model") or {}
+    if com_model.get("model") == "bezier" and data["desired_com"] is not None:
         control = np.asarray(com_model["control_point"], float) * scale
         polygon = np.array([data["desired_com"][0], control, data["desired_com"][-1]])
         ax.plot(*polygon.T, color=COM_COLOUR, linestyle=":", linewidth=0.8, marker="x", markersize=4,
                 label="COM Bezier control polygon")
+    elif com_model.get("model") == "pendulum":
+        cop = np.asarray(com_model["cop"], float) * scale
+        ax.plot(*cop.T, color=COM_COLOUR, linestyle=":", linewidth=0.8, label="centre of pressure (pendulum)")
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel(f"{data['ground_axes'][0]} (m)")
     ax.set_ylabel(f"{data['ground_axes'][1]} (m)")
@@ -183,11 +186,13 @@ def _foot_speed(ax, rep, data) -> None:
 
 
 def _com_speed(ax, rep, data) -> None:
-    """Figure 2: the COM's speed and its three-phase profile (or the example's), t0..t3 marked."""
+    """Figure 2: the COM's desired speed (three phases, the pendulum's, or the example's) and the
+    achieved one, t0..t3 marked."""
     t = data["time"]
     if data["com_speed"] is not None:
-        ax.plot(t, data["com_speed"], color=COM_COLOUR, **DESIRED,
-                label="desired (example's profile)" if _from_example(rep) else "desired (three phases)")
+        model = (rep["chosen"].get("com_model") or {}).get("model")
+        source = "example's profile" if _from_example(rep) else "pendulum" if model == "pendulum" else "three phases"
+        ax.plot(t, data["com_speed"], color=COM_COLOUR, **DESIRED, label=f"desired ({source})")
     ax.plot(t, data["achieved_com_speed"], color=COM_COLOUR, label="achieved", **ACHIEVED)
     timings = rep["chosen"]["timings"]
     names = ("t0", "t1", "t2", "t3")

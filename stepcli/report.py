@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .body import quat
 from .io.atomic import atomic_write_text
 from .step import com_path, sequence
 
@@ -58,8 +59,12 @@ def summary(result, body) -> dict:
     solved = syn.solved
     support = body.legs[result.placement.support]
     stepping = body.legs[result.placement.stepping]
-    slide = np.linalg.norm(body.ground(syn.world_pos[:, support.ankle] - result.start.world_pos[support.ankle]),
-                           axis=-1)
+    # The support foot's slide is that of the point it pivots on (the ankle, or the ball
+    # of the foot): the other points lift or turn about it.
+    offset = np.zeros(3) if paths is None else paths.support.offset
+    pivot = syn.world_pos[:, support.ankle] + quat.rotate(syn.world_rot[:, support.ankle],
+                                                          np.broadcast_to(offset, (len(syn.world_pos), 3)))
+    slide = np.linalg.norm(body.ground(pivot - pivot[0]), axis=-1)
     final = np.linalg.norm(body.ground(syn.world_pos[-1, stepping.ankle] - result.goal.target))
     com = None if paths is None else paths.com
     return {
@@ -148,7 +153,9 @@ def build(result, body, inputs: dict, *, warnings=(), model_parameters=None, tim
                     "source": timing.source if timing_source is None else timing_source},
         "placement": _placement(result, body),
         "end_pose_adjustment": {"pelvis_shift": goal.shift, "lowering": goal.lowering},
-        "example": example if example is not None else (None if goal.example is None else goal.example.info),
+        "example": example if example is not None else (None if goal.example is None else {
+            **goal.example.info, "joints_from_example": 0 if paths is None else paths.joints_from_example,
+            "profiles_from_example": result.model.name != "paper"}),
     }
     if paths is not None:
         f = paths.foot

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tests.conftest import NO_LEGS_BVH, mocap_file
+from tests.conftest import NO_LEGS_BVH, SAMPLES, mocap_file
 from stepcli import api, io
 from stepcli.db import listing, store
 from stepcli.body import contacts, kinematics
@@ -18,7 +18,9 @@ from stepcli.body.mirror import mirror
 from stepcli.body.skeleton import find_body
 from stepcli.cli import main
 from stepcli.errors import StepcliError
-from stepcli.step import database, foot
+from stepcli.step import database, foot, params
+from stepcli.step import example as example_step
+from stepcli.step import transition as step_transition
 
 SHIPPABLE = {"cmu", "reactidle", "bandai"}
 
@@ -121,21 +123,39 @@ def test_build_is_byte_identical_and_exclude_works(built, tmp_path):
     assert none.examples == ()
 
 
-def test_select_nearest_same_foot_prefers_signature(built):
+def _score(e, target, start=None, duration=None):
+    out = float(np.linalg.norm(np.subtract(e.relative_target, target))) + database.ACTIVITY_WEIGHT * e.activity
+    if start is not None:
+        out += float(np.linalg.norm(np.subtract(e.relative_start, start)))
+    if duration is not None:
+        out += database.DURATION_WEIGHT * abs(np.log(e.duration / duration))
+    return out
+
+
+def test_select_best_score_same_foot_prefers_signature(built):
     _, db = built
+    assert all(e.activity > 0.0 for e in db.examples)
     for e in db.examples[:6]:
-        chosen, distance = database.select(db, e.side, np.array(e.relative_target), e.signature)
-        assert chosen.side == e.side and distance == pytest.approx(0.0, abs=1e-12)
+        chosen, distance, score = database.select(db, e.side, np.array(e.relative_target), signature=e.signature)
+        assert chosen.side == e.side and score <= _score(e, e.relative_target) + 1e-12
     target = np.array(db.examples[0].relative_target) + [0.05, 0.0]
-    chosen, distance = database.select(db, "left", target, None)
-    brute = min(float(np.linalg.norm(np.subtract(x.relative_target, target))) for x in db.examples if x.side == "left")
-    assert chosen.side == "left" and distance == pytest.approx(brute)
+    start = np.array(db.examples[0].relative_start)
+    for options in ({}, {"relative_start": start}, {"relative_start": start, "duration": 0.7}):
+        chosen, distance, score = database.select(db, "left", target, **options)
+        brute = min(_score(x, target, options.get("relative_start"), options.get("duration"))
+                    for x in db.examples if x.side == "left")
+        assert chosen.side == "left" and score == pytest.approx(brute)
+        assert distance == pytest.approx(float(np.linalg.norm(np.subtract(chosen.relative_target, target))))
+    # Of two examples at the same target, the calmer one (less motion beyond stepping) wins.
+    calm = replace(db.examples[0], name="calm", relative_target=tuple(target), activity=0.0)
+    busy = replace(db.examples[0], name="busy", relative_target=tuple(target), activity=0.5)
+    assert database.select(replace(db, examples=(busy, calm)), calm.side, target)[0].name == "calm"
     # An example of another skeleton, nearer, loses to one of the query's skeleton.
-    near = replace(db.examples[0], name="other", signature="elsewhere", relative_target=tuple(target))
+    near = replace(db.examples[0], name="other", signature="elsewhere", relative_target=tuple(target), activity=0.0)
     mixed = replace(db, examples=db.examples + (near,))
-    picked, _ = database.select(mixed, near.side, target, db.examples[0].signature)
+    picked = database.select(mixed, near.side, target, signature=db.examples[0].signature)[0]
     assert picked.signature == db.examples[0].signature
-    assert database.select(mixed, near.side, target, "elsewhere")[0].name == "other"
+    assert database.select(mixed, near.side, target, signature="elsewhere")[0].name == "other"
     with pytest.raises(StepcliError, match="no left-foot"):
         database.select(replace(db, examples=tuple(x for x in db.examples if x.side == "right")), "left", target)
 
@@ -212,7 +232,8 @@ def test_bundled_examples_select_and_load(bundled):
         got = database.relative_target(body, world_rot[i], world_pos[i], e.support,
                                        world_pos[-1, body.legs[e.side].ankle], motion.skeleton)
         assert np.allclose(got, e.relative_target, atol=1e-4), e.name
-        assert database.select(bundled, e.side, got, e.signature)[0].relative_target == e.relative_target
+        chosen, distance, score = database.select(bundled, e.side, got, signature=e.signature)
+        assert score <= _score(e, got) + 1e-9
 
 
 def test_db_commands(built, tmp_path, capsys):
@@ -283,3 +304,39 @@ def test_build_with_a_joint_map_keeps_it_for_the_examples(tmp_path, capsys):
     wrong.write_text(json.dumps({"left_ankle": "LeftFoot"}))
     assert main(["db", "build", str(src), "-o", str(tmp_path / "db3"), "--joint-map", str(wrong)]) == 1
     assert "'LeftFoot'" in capsys.readouterr().err
+
+
+def _turned(example, degrees):
+    """The same example with its whole clip turned about the up axis through its
+    root's first position, and moved 0.3 m along the floor."""
+    m, body = example.motion, example.body
+    root = m.translations[0, 0]
+    shift = body.from_ground(np.array([0.3, -0.2]) / body.metres_per_unit, 0.0)
+    moved = step_transition.place(m, body, np.radians(degrees), root, root + shift)
+    return example_step.ExampleUse(moved, body, example.timings, example.side, example.info)
+
+
+def test_an_examples_heading_does_not_change_the_transition():
+    """Where the example was captured facing is not part of it: turning its clip
+    90 degrees about the up axis must give the same transition (to 1 mm)."""
+    path = api.default_database()
+    if path is None:
+        pytest.skip("no bundled step database")
+    a = api.io.load(SAMPLES / "reactidle_000_a.bvh")
+    b = api.io.load(SAMPLES / "reactidle_000_b.bvh")
+    body = find_body(a)
+    db = api.load_database(path)
+    same = [e for e in db.examples if e.signature == a.skeleton.signature() and not e.mirrored]
+    assert same, "the bundled database has ReActIdle examples"
+    chosen = same[0]
+    motion = db.read(chosen)
+    ex = example_step.ExampleUse(motion, find_body(motion, units=chosen.metres_per_unit), tuple(chosen.timings),
+                                 chosen.side, {"name": chosen.name})
+    out = []
+    for e in (ex, _turned(ex, 90.0), _turned(ex, -150.0)):
+        request = step_transition.Request(stepping_foot=chosen.side, model=params.model("fitted"), example=e)
+        motion_out, _ = step_transition.transition(a, b, body, request)
+        out.append(kinematics.motion_forward(motion_out)[1])
+    mm = body.metres_per_unit * 1000.0
+    for other in out[1:]:
+        assert np.abs(other - out[0]).max() * mm < 1.0

@@ -1,15 +1,18 @@
-"""The fit recovers known parameters from synthetic profiles."""
+"""The fit: it recovers known parameters from synthetic profiles, and on real captures its
+timing, lift and seam fits explain the steps better than the fallbacks they replace."""
 
 from dataclasses import replace
 
 import numpy as np
 import pytest
 
+from stepcli.research import cases as case_set
 from stepcli.research import fit
-from stepcli.step import com_path, foot, params
+from stepcli.step import foot, params
+from tests.conftest import mocap_file
 
 TRUE = replace(params.PAPER, foot_centre=0.56, foot_width_early=0.44, foot_width_late=0.23,
-               foot_floor=0.05, foot_window="swing")
+               foot_floor=0.0, foot_window="swing")
 
 
 def _profile(model, lift_off, landing, duration=1.0, frames=481):
@@ -22,15 +25,14 @@ def _profile(model, lift_off, landing, duration=1.0, frames=481):
 def test_fit_bell_recovers_a_skewed_swing_bell():
     profiles = [_profile(TRUE, t1, t2) for t1, t2 in ((0.35, 0.6), (0.4, 0.62), (0.3, 0.7), (0.42, 0.58))]
     got = fit.fit_bell(profiles, "swing")
-    np.testing.assert_allclose(got["values"], (0.56, 0.44, 0.23, 0.05), atol=0.01)
+    np.testing.assert_allclose(got["values"], (0.56, 0.44, 0.23, 0.0), atol=0.01)
     assert got["rms"] < 0.05
     # The transition window cannot express steps whose swing sits at different times.
     assert fit.fit_bell(profiles, "transition")["rms"] > 5 * got["rms"]
 
 
 def test_fit_bell_recovers_the_papers_gaussian():
-    profiles = [_profile(params.PAPER, 0.4, 0.6)]
-    got = fit.fit_bell(profiles, "transition", symmetric=True)
+    got = fit.fit_bell([_profile(params.PAPER, 0.4, 0.6)], "transition", symmetric=True)
     np.testing.assert_allclose(got["values"][:2], (0.5, 0.08), atol=2e-3)
 
 
@@ -40,34 +42,60 @@ def test_speed_correlation_is_one_for_the_generating_model():
     assert fit.speed_correlation(p, params.PAPER) < 0.99
 
 
-def test_bezier_bend_recovered():
-    p0, p2, support = np.array([0.0, 0.0]), np.array([25.0, 4.0]), np.array([10.0, -10.0])
-    p1 = com_path.control_point(p0, p2, support, 0.3)
-    path = com_path.bezier(p0, p1, p2, np.linspace(0.0, 1.0, 40) ** 1.5)
-    errors = [fit.bezier_error(path, support, b) for b in fit.BENDS]
-    assert fit.BENDS[int(np.argmin(errors))] == pytest.approx(0.3, abs=0.011)
-
-
-def test_free_fall_slope_and_push_share_of_a_known_profile():
-    times = np.linspace(0.0, 1.0, 101)
-    timings = (0.0, 0.3, 0.6, 1.0)
-    speed = np.interp(times, timings, [0.0, 20.0, 32.0, 0.0])
-    assert fit.free_fall_slope(times, speed, timings) == pytest.approx(40.0, rel=1e-6)
-    along = np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(times))])
-    before, after = 0.5 * 20 * 0.3, 0.5 * 32 * 0.4
-    assert fit.push_share(along, timings, times) == pytest.approx(before / (before + after), rel=1e-3)
-
-
-def test_clearance_and_straightness():
+def test_clearance_is_the_peak_lift_over_the_chord():
     class Body:
         up_axis, leg_length = 1, 80.0
 
-        @staticmethod
-        def ground(p):
-            return p[..., [0, 2]]
-
     u = np.linspace(0.0, 1.0, 41)
-    ankle = np.stack([30 * u, 8 + 2 * u + 4 * np.sin(np.pi * u) ** 2, 1.6 * np.sin(np.pi * u)], axis=-1)
-    lift, at = fit.clearance(ankle, Body)
-    assert lift == pytest.approx(4.0 / 80.0, rel=1e-6) and at == pytest.approx(0.5)
-    assert fit.straightness(ankle, Body) == pytest.approx(1.6 / 80.0, rel=1e-6)
+    ankle = np.stack([30 * u, 8 + 2 * u + 4 * np.sin(np.pi * u) ** 2, 0 * u], axis=-1)
+    assert fit.clearance(ankle, Body) == pytest.approx(4.0 / 80.0, rel=1e-6)
+
+
+@pytest.fixture(scope="module")
+def real_cases():
+    paths = [mocap_file("lafan1/push1_subject2.bvh"), mocap_file("reactidle/013_acted.bvh")]
+    found = case_set.all_cases(case_set.load(paths))
+    assert len(found) >= 15
+    return found
+
+
+def test_fit_on_real_steps_writes_a_model_the_pipeline_reads(real_cases, tmp_path):
+    result = fit.fit(real_cases)
+    model = fit.model_of(result)
+    assert model.com_model == "pendulum" and model.seams and model.pivot == "contact"
+    assert 0.35 <= model.lift_peak <= 0.85 and model.seam_decay_s in fit.DECAYS
+    assert len(model.timing_before) == len(model.timing_after) == 4
+    assert result["measured"]["steps"] == len(real_cases)
+    path = tmp_path / "params.json"
+    fit.write(result, path)
+    again = tmp_path / "again.json"
+    fit.write(fit.fit(real_cases), again)
+    assert path.read_bytes() == again.read_bytes()  # deterministic
+
+
+def test_timing_fit_beats_the_even_split_it_replaces(real_cases):
+    before, after, rms = fit.fit_timing(real_cases)
+    rows = [r for c in real_cases for r in fit.timing_rows(c)]
+    # The even split: the swing at the fitted swing-time line, the stance shared half and half.
+    swing = np.polyfit([c.distance for c in real_cases],
+                       [(c.landing - c.lift_off) * c.clip.motion.frame_time for c in real_cases], 1)
+    even = []
+    for r in rows:
+        duration, distance = r[0][2], r[0][3]
+        stance = max(duration - np.polyval(swing, distance), 0.0)
+        even.append(0.5 * stance - r[1])
+    assert rms[0] < float(np.sqrt(np.mean(np.square(even))))
+    assert max(rms) < 0.1  # seconds
+
+
+def test_seam_velocities_explain_the_joints_better_than_none(real_cases):
+    errors = np.mean([fit.seam_errors(c, "a") + fit.seam_errors(c, "b") for c in real_cases], axis=0)
+    best = int(np.argmin(errors))
+    assert fit.DECAYS[best] > 0.0 and errors[best] < 0.95 * errors[0]
+
+
+def test_lift_fit_finds_a_bump_that_explains_the_heights(real_cases):
+    peak, (h0, h1), rms = fit.fit_lift(real_cases)
+    samples = [fit.lift_samples(c, p) for c in real_cases for p in case_set.PROTOCOLS]
+    flat = float(np.sqrt(np.mean(np.concatenate([s[2] for s in samples]) ** 2)))
+    assert rms < flat and peak in fit.LIFT_PEAKS

@@ -41,7 +41,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from stepcli import api, report
-from stepcli.body import contacts, kinematics
+from stepcli.body import contacts, kinematics, quat
 from stepcli.cli import main
 from stepcli.errors import StepcliError
 from stepcli.io import bvh
@@ -231,18 +231,26 @@ def check_success(motion, rep, a, b, body, options):
         # section per step and the seam frames between them.
         if rep.get("kind") == "steps":
             seams = rep["plan"]["seam_frames"]
-            spans = [(first + lo, first + hi + 1, s["chosen"]["support_foot"])
+            spans = [(first + lo, first + hi + 1, s["chosen"]["support_foot"], _pivot_offset(s))
                      for lo, hi, s in zip(seams[:-1], seams[1:], rep["steps"])]
             COUNTS["multistep_ok"] += 1
         else:
-            spans = [(first, first + count, rep["chosen"]["support_foot"])]
-        _, wpos = kinematics.motion_forward(written)
-        for lo, hi, side in spans:
-            slide_mm, height_mm = support_drift_mm(wpos[lo:hi, body.legs[side].ankle], body)
-            assert slide_mm < SUPPORT_MM, f"{side} (support) ankle slides {slide_mm:.3f} mm in frames {lo}-{hi - 1}"
-            assert height_mm < SUPPORT_MM, (f"{side} (support) ankle leaves the heights of its ends by "
+            spans = [(first, first + count, rep["chosen"]["support_foot"], _pivot_offset(rep))]
+        wrot, wpos = kinematics.motion_forward(written)
+        for lo, hi, side, offset in spans:
+            ankle = body.legs[side].ankle
+            # The point the support foot pivots on (its ankle, or the ball of the foot).
+            pivot = wpos[lo:hi, ankle] + quat.rotate(wrot[lo:hi, ankle], np.broadcast_to(offset, (hi - lo, 3)))
+            slide_mm, height_mm = support_drift_mm(pivot, body)
+            assert slide_mm < SUPPORT_MM, f"{side} (support) foot's pivot slides {slide_mm:.3f} mm in frames {lo}-{hi - 1}"
+            assert height_mm < SUPPORT_MM, (f"{side} (support) foot's pivot leaves the heights of its ends by "
                                             f"{height_mm:.3f} mm in frames {lo}-{hi - 1}")
             COUNTS["max_support_um"] = max(COUNTS["max_support_um"], int(1000 * max(slide_mm, height_mm)))
+
+
+def _pivot_offset(rep) -> np.ndarray:
+    """The support foot's pivot in its ankle's frame (file units) a transition report gives."""
+    return np.asarray(rep["chosen"].get("support_model", {}).get("pivot_offset", np.zeros(3)), float)
 
 
 def support_drift_mm(ankle, body):

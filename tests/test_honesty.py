@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from tests.conftest import SAMPLES
+from tests.conftest import SAMPLES, mocap_file
 from stepcli import api, io, report
 from stepcli.cli import cli, main
 
@@ -15,40 +15,61 @@ CMU_A, CMU_B = SAMPLES / "cmu_131_01_start.bvh", SAMPLES / "cmu_131_01_end.bvh"
 
 @pytest.fixture(scope="module")
 def cmu(tmp_path_factory):
-    """The bundled demo: CMU 131 into itself with the bundled database (a Bandai example is chosen)."""
+    """The CMU demo with the bundled database asked for: a ReActIdle example (another skeleton) is chosen."""
     folder = tmp_path_factory.mktemp("cmu")
     out, rep = folder / "t.bvh", folder / "t.json"
-    assert main(["transition", str(CMU_A), str(CMU_B), "-o", str(out), "--report", str(rep)]) == 0
+    assert main(["transition", str(CMU_A), str(CMU_B), "-o", str(out), "--report", str(rep), "--db", "bundled"]) == 0
     return json.loads(rep.read_text()), rep.read_text()
 
 
-def test_a_lowered_pelvis_and_a_borrowed_example_are_said(cmu, capsys):
+def test_a_borrowed_example_and_an_inferred_unit_are_said(cmu):
     rep, _ = cmu
     warnings = rep["warnings"]
-    lowered = rep["summary_mm"]["max_pelvis_lowering"]
-    assert lowered > 100  # this demo really lowers the pelvis: 118 mm
-    assert any(w.startswith(f"the pelvis was lowered by up to {lowered:.0f} mm") for w in warnings)
     example = rep["chosen"]["example"]
     assert example["same_skeleton"] is False and not example.get("joints_from_example")
     assert any("is from another skeleton" in w and "none of its joint angles" in w for w in warnings)
-    assert example["licence"] == {"name": "CC BY-NC 4.0", "restricted": True, "file": "BANDAI_SOURCE_AND_LICENSE.txt"}
-    assert any("under CC BY-NC 4.0" in w and "--no-db" in w for w in warnings)
+    assert example["licence"]["restricted"] is False  # the bundled database is ReActIdle's, MIT
+    assert not any("under " in w and "--no-db" in w for w in warnings)
     assert rep["inputs"]["duration"] is None
     assert any(w.startswith(f"the duration ({rep['chosen']['duration']:.3g} s)") and "--duration" in w
                for w in warnings)
     assert any("unit is none of m, dm, cm, mm or in" in w and "--units" in w for w in warnings)
     line = api.one_line_summary(rep)
-    for short in (f"pelvis lowered {lowered:.0f} mm", "example from another skeleton", "example under CC BY-NC 4.0",
-                  f"duration {rep['chosen']['duration']:.2f} s from the example", "unit inferred"):
+    for short in ("example from another skeleton", f"duration {rep['chosen']['duration']:.2f} s from the example",
+                  "unit inferred"):
         assert short in line, line
+
+
+def test_a_lowered_pelvis_is_said(tmp_path):
+    out, rep_path = tmp_path / "low.bvh", tmp_path / "low.json"
+    assert main(["transition", str(SAMPLES / "reactidle_000_a.bvh"), str(SAMPLES / "reactidle_000_b.bvh"),
+                 "--foot", "0.1,0.45", "-o", str(out), "--report", str(rep_path)]) == 0
+    rep = json.loads(rep_path.read_text())
+    lowered = max(rep["summary_mm"]["max_pelvis_lowering"], rep["chosen"]["end_pose_adjustment"]["lowering"] * 1000)
+    assert lowered > 10  # a far foot: the pelvis comes down for the leg to reach it
+    assert any(w.startswith("the pelvis was lowered by up to") for w in rep["warnings"])
+    assert "pelvis lowered" in api.one_line_summary(rep)
+
+
+def test_an_example_under_a_restricted_licence_is_said(tmp_path):
+    source = tmp_path / "bandai"
+    source.mkdir()
+    for name in ("dataset-1_guide_giant_001.bvh", "SOURCE_AND_LICENSE.txt"):
+        (source / name).write_bytes(mocap_file(f"bandai/{name}").read_bytes())
+    db = api.build_database([source], tmp_path / "db", mirror=True, progress=False)
+    clip = io.load(source / "dataset-1_guide_giant_001.bvh")
+    _, rep = api.transition(clip.frames(slice(0, 60)), clip.frames(slice(60, None)), db=db.path, inputs={})
+    example = rep["chosen"]["example"]
+    assert example["licence"]["restricted"] is True and example["licence"]["name"] == "CC BY-NC 4.0"
+    assert any("under CC BY-NC 4.0" in w and "--no-db" in w for w in rep["warnings"])
 
 
 def test_report_paths_are_the_users_or_the_databases(cmu):
     rep, text = cmu
     example = rep["chosen"]["example"]
     assert example["database"] == "bundled" and rep["inputs"]["db"] == "bundled"
-    assert example["source"] == "bandai/dataset-1_guide_giant_001.bvh"
-    assert example["clip"] == example["name"] + ".bvh"
+    assert example["source"].startswith("reactidle/")
+    assert example["clip"] == example["name"].removesuffix("-mirrored") + ".bvh"
     assert rep["inputs"]["a"] == str(CMU_A)
     assert "../" not in text and "shared/mocap" not in text and api.default_database() not in text
 
@@ -90,7 +111,7 @@ def test_note_thresholds():
 
 def test_duration_help_says_where_the_default_comes_from():
     help_text = next(p.help for p in cli.commands["transition"].params if p.name == "duration")
-    assert "example" in help_text and "0.8" in help_text
+    assert "example" in help_text and "0.8" in help_text and "--db" in help_text
 
 
 def test_steps_reports_say_it_per_step(tmp_path, capsys):

@@ -20,6 +20,14 @@ def _world(motion):
     return kinematics.motion_forward(motion)
 
 
+def _support_slide(rep, body, wrot, wpos) -> float:
+    """Largest floor slide (file units) of the point the support foot pivots on (its ankle or ball)."""
+    ankle = body.legs[rep["chosen"]["support_foot"]].ankle
+    offset = np.asarray(rep["chosen"].get("support_model", {}).get("pivot_offset", np.zeros(3)), float)
+    pivot = wpos[:, ankle] + quat.rotate(wrot[:, ankle], np.broadcast_to(offset, (len(wpos), 3)))
+    return float(np.linalg.norm(body.ground(pivot - pivot[0]), axis=-1).max())
+
+
 def _same_take(path, step_index=0):
     """A = the clip up to a from-rest step's stance, B = the clip from the stance after."""
     clip = bvh.read(path)
@@ -57,9 +65,7 @@ def test_same_take_step_keeps_its_promises(relative, index, model):
     _, a_pos = kinematics.forward(clip.skeleton.parents, clip.rotations[frame_i], clip.translations[frame_i])
     # Frame 0 is A's frame I.
     assert np.abs(wpos[0] - a_pos).max() < 1e-6 * body.leg_length
-    support = body.legs[rep["chosen"]["support_foot"]].ankle
-    slide = np.linalg.norm(body.ground(wpos[:, support] - wpos[0, support]), axis=-1).max()
-    assert slide < mm
+    assert _support_slide(rep, body, wrot, wpos) < mm
     assert np.linalg.norm(wpos[-1, stepping] - np.asarray(rep["chosen"]["target"])) < mm
     achieved = np.asarray(rep["per_frame"]["achieved_com"])
     desired = np.asarray(rep["per_frame"]["desired_com"])
@@ -77,10 +83,8 @@ def test_across_takes_on_shipped_samples(pair):
     body = api.body_of(a)
     motion, rep = api.transition(a, b, body=body)
     mm = MM / body.metres_per_unit
-    _, wpos = _world(motion)
-    support = body.legs[rep["chosen"]["support_foot"]].ankle
-    slide = np.linalg.norm(body.ground(wpos[:, support] - wpos[0, support]), axis=-1).max()
-    assert slide < mm
+    wrot, wpos = _world(motion)
+    assert _support_slide(rep, body, wrot, wpos) < mm
     assert rep["summary"]["final_foot_error"] < mm
     assert rep["summary"]["max_com_error"] < 5 * mm
     # No leg is stretched beyond its bones.

@@ -59,7 +59,8 @@ def test_transition_view_shows_the_step_beside_the_naive_blend(transition_page):
     target = frame.point(rep["chosen"]["target"])
     assert np.allclose(part["target"][0::2], target[0::2], atol=1e-6)
     assert blend["report"][0]["desiredCom"] is None  # the naive blend plans no COM path
-    assert len(step["footprints"]) >= 3 and unpack(step["com"]).shape == (97, 3)
+    # The support foot's print at least (a long step's stepping foot may be moving at both ends).
+    assert len(step["footprints"]) >= 1 and unpack(step["com"]).shape == (97, 3)
     assert len(text.encode()) < 2 * MB
 
 

@@ -231,7 +231,7 @@ def test_transition_page_plays_steps_and_shows_the_report(browser, pages):
     page.click("show-report")
     page.with_skeletons(True)
     assert target["visible"] and np.abs(patch(shown, target, 6) - patch(hidden, target, 6)).mean() > 10
-    assert page.js("return window.stepcliViewer.footprints();")[0] >= 3
+    assert page.js("return window.stepcliViewer.footprints();")[0] >= 1  # the support foot's, at least
     # Play, then pause: the counter reads the frame the timeline stopped on.
     page.click("play")
     page.until("window.stepcliViewer.frame() !== 59")

@@ -46,8 +46,10 @@ MARK_END = "<!-- results:end -->"
 @dataclass(frozen=True)
 class Method:
     """One way of making the transition: ``label``, ``kind`` ("naive", "industry" or
-    "stepcli"), and for stepcli the ``model`` ("paper", "fold": fitted without the
-    case's group, or "all": fitted on every group) and ``database`` (None, "shippable":
+    "stepcli"), and for stepcli the ``model`` ("paper"; "fold": fitted without the
+    case's group; "all": fitted on every group; "shipped": fitted on the shippable
+    sources only, as the package's parameters are, scored on the other groups only)
+    and ``database`` (None, "shippable":
     the sources the package may ship, "all": every source; both without the case's group)."""
 
     label: str
@@ -64,6 +66,7 @@ METHODS = (
     Method("stepcli, shippable db", "stepcli", "fold", "shippable"),
     Method("stepcli, db of all sources", "stepcli", "fold", "all"),
     Method("stepcli, training set", "stepcli", "all", None),
+    Method("stepcli, as shipped", "stepcli", "shipped", None),
 )
 DEFAULT = "stepcli"  # the label of what a user gets with no options
 
@@ -76,6 +79,7 @@ class Fold:
     group: str
     model: object
     model_all: object
+    model_shipped: object
     databases: dict
 
 
@@ -83,7 +87,7 @@ def _subset(db, keep):
     return replace(db, examples=tuple(e for e in db.examples if keep(e)))
 
 
-def folds(all_cases, full_db, model_all) -> list:
+def folds(all_cases, full_db, model_all, model_shipped) -> list:
     """One :class:`Fold` per group with cases."""
     out = []
     for group in case_set.groups(all_cases):
@@ -92,12 +96,12 @@ def folds(all_cases, full_db, model_all) -> list:
         outside = lambda e, g=group: case_set.group_of(e.source) != g  # noqa: E731
         dbs = {"all": _subset(full_db, outside),
                "shippable": _subset(full_db, lambda e, o=outside: o(e) and e.source.split("/")[-2] in SHIPPABLE)}
-        out.append(Fold(group, model, model_all, dbs))
+        out.append(Fold(group, model, model_all, model_shipped, dbs))
     return out
 
 
 def _stepcli(method, fold, a, b, body, *, target, duration):
-    model = {"paper": "paper", "fold": fold.model, "all": fold.model_all}[method.model]
+    model = {"paper": "paper", "fold": fold.model, "all": fold.model_all, "shipped": fold.model_shipped}[method.model]
     db = None if method.database is None else fold.databases[method.database]
     if db is not None and not db.examples:
         db = None
@@ -262,8 +266,10 @@ def run(paths, work_dir, methods=METHODS, protocols=case_set.PROTOCOLS, say=None
     full_db = api.build_database(sorted(str(p) for p in paths), os.path.join(work_dir, "all"), mirror=True,
                                  progress=False)
     model_all = replace(fit.model_of(fit.fit(all_cases)), name="fitted")
+    shippable = [c for c in all_cases if c.clip.source.split("/")[0] in SHIPPABLE]
+    model_shipped = replace(fit.model_of(fit.fit(shippable)), name="fitted")
     same, across, fold_info = [], [], []
-    for fold in folds(all_cases, full_db, model_all):
+    for fold in folds(all_cases, full_db, model_all, model_shipped):
         held = [c for c in all_cases if c.clip.group == fold.group]
         pairs = [p for p in case_set.across_pairs(all_cases) if p.a.clip.group == fold.group]
         say(f"{fold.group}: {len(held)} steps, {len(pairs)} pairs")
@@ -272,6 +278,8 @@ def run(paths, work_dir, methods=METHODS, protocols=case_set.PROTOCOLS, say=None
                           "model": {k: v for k, v in fold.model.as_dict().items() if k != "provenance"}})
         for protocol in protocols:
             for method in methods:
+                if method.model == "shipped" and fold.group.split("/")[0] in SHIPPABLE:
+                    continue  # its training set
                 same += [same_take_row(c, protocol, method, fold) for c in held]
                 across += [across_row(p, protocol, method, fold) for p in pairs]
     return {"cases": {g: sum(c.clip.group == g for c in all_cases) for g in case_set.groups(all_cases)},

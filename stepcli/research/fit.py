@@ -287,6 +287,7 @@ def fit(cases) -> dict:
         swing_time=(round(float(s0), 4), round(float(s1), 4)),
         push_share=round(float(np.median([r["push_share"] for r in recs])), 4), seam_decay_s=decay,
         timing_before=before, timing_after=after,
+        fitted_lengths=(round(float(dist.min()), 4), round(float(dist.max()), 4)),
         foot_centre=round(bell["values"][0], 4), foot_width_early=round(bell["values"][1], 4),
         foot_width_late=round(bell["values"][2], 4), foot_floor=0.0,
     )

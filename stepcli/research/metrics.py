@@ -13,7 +13,8 @@ import numpy as np
 
 from ..body import com as com_model
 from ..body import kinematics, quat
-from ..step import seam
+
+ACCELERATION_SPAN_S = 1.0 / 30.0  # accelerations are second differences over this long
 
 
 @dataclass(frozen=True)
@@ -68,8 +69,8 @@ def correlation(a, b) -> float:
 def peak_acceleration(points, window, frame_time: float) -> float:
     """Largest second difference (units/s^2) of points (F, D) on the frames of
     ``window`` (first, last), each using its neighbours (seams included), over
-    the span :func:`stepcli.step.seam.span_frames` gives (capture noise)."""
-    k = seam.span_frames(frame_time)
+    ACCELERATION_SPAN_S (at least one frame: capture noise at high frame rates)."""
+    k = max(1, int(round(ACCELERATION_SPAN_S / frame_time)))
     first, last = window
     lo, hi = max(first, k), min(last, len(points) - 1 - k)
     if hi < lo:

@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..body import com as com_model
-from ..body import contacts, kinematics
+from ..body import contacts, kinematics, quat
 from ..body.skeleton import foot_heading, joint_map_of
 from ..errors import StepcliError
 from . import com_path, foot
@@ -30,6 +30,8 @@ from . import com_path, foot
 MARGIN_S = 0.5  # seconds of double stance kept before lift-off and after landing
 DEFAULT_MIN_DISTANCE = 0.1  # leg lengths
 PAPER_FOOT_WIDTH = 0.08
+ACTIVITY_WEIGHT = 1.0   # selection: leg lengths of score per leg length of an example's extra motion
+DURATION_WEIGHT = 0.25  # selection: leg lengths of score per unit of |log(example duration / wanted)|
 
 
 @dataclass(frozen=True)
@@ -54,6 +56,9 @@ class Example:
     leg_length (file units), metres_per_unit, frame_time (seconds), mirrored.
     parts: ((part, joint name or None), ...): the joint map of the skeleton's parts as
         found on the whole source capture (a short cut may hide them from the search).
+    activity: how far the example's joints move away from the naive blend of its own
+        first and last frames, mean distance in leg lengths: what it would add to a
+        transition beyond stepping (an arm swing, a push), which selection avoids.
     """
 
     name: str
@@ -78,6 +83,7 @@ class Example:
     frame_time: float
     mirrored: bool
     parts: tuple = ()
+    activity: float = 0.0
 
     @property
     def support(self) -> str:
@@ -214,7 +220,19 @@ def describe(motion, body, side: str, lift: int, landing: int) -> dict:
         "metres_per_unit": body.metres_per_unit,
         "frame_time": dt,
         "parts": tuple(joint_map_of(motion.skeleton, body).items()),
+        "activity": activity(motion, world_pos) / L,
     }
+
+
+def activity(motion, world_pos) -> float:
+    """Mean distance (file units) of a clip's joints (world ``world_pos`` (F, J, 3)) from the
+    naive blend of its first and last frames: its motion beyond going from one to the other."""
+    w = np.linspace(0.0, 1.0, motion.num_frames)
+    w = w * w * (3.0 - 2.0 * w)
+    rot = quat.slerp(motion.rotations[:1], motion.rotations[-1:], w[:, None])
+    trans = motion.translations[0] + w[:, None, None] * (motion.translations[-1] - motion.translations[0])
+    _, blended = kinematics.forward(motion.skeleton.parents, rot, trans)
+    return float(np.mean(np.linalg.norm(blended - world_pos, axis=-1)))
 
 
 def cut_window(step, num_frames: int, frame_time: float) -> tuple:
@@ -232,13 +250,18 @@ def upright(motion, body) -> bool:
     return bool(np.all(contacts.standing(pos, body)))
 
 
-def select(db: Database, side: str, relative_target: np.ndarray, signature: str | None = None) -> tuple:
-    """(Example, distance in leg lengths): the example nearest ``relative_target``.
+def select(db: Database, side: str, relative_target: np.ndarray, *, relative_start=None, duration=None,
+           signature: str | None = None) -> tuple:
+    """(Example, distance of its target, score): the example that best fits the step.
 
+    The paper selects by the relative target alone; here the score adds how far the
+    stepping foot's start is from the query's (the stance A is in), the example's
+    activity (ACTIVITY_WEIGHT per leg length of motion beyond stepping), and, with a
+    ``duration`` (seconds), DURATION_WEIGHT per unit of log duration ratio.
     side: the stepping foot wanted; only examples stepping with it count
-    (mirrored ones included). relative_target: (2,) (forward, left) leg lengths
-    in the support foot's facing frame (:func:`relative_target`). signature:
-    when some candidates have this skeleton signature, only those are
+    (mirrored ones included). relative_target / relative_start: (2,) (forward,
+    left) leg lengths in the support foot's facing frame (:func:`relative_target`).
+    signature: when some candidates have this skeleton signature, only those are
     considered. Ties go to the first by name.
     """
     if side not in ("left", "right"):
@@ -251,8 +274,16 @@ def select(db: Database, side: str, relative_target: np.ndarray, signature: str 
     same = [e for e in candidates if signature is not None and e.signature == signature]
     pool = same or candidates
     dist = [float(np.linalg.norm(np.subtract(e.relative_target, query))) for e in pool]
-    best = min(range(len(pool)), key=lambda k: (dist[k], pool[k].name))
-    return pool[best], dist[best]
+    score = []
+    for e, d in zip(pool, dist):
+        total = d + ACTIVITY_WEIGHT * e.activity
+        if relative_start is not None:
+            total += float(np.linalg.norm(np.subtract(e.relative_start, relative_start)))
+        if duration is not None and duration > 0 and e.duration > 0:
+            total += DURATION_WEIGHT * abs(float(np.log(e.duration / duration)))
+        score.append(total)
+    best = min(range(len(pool)), key=lambda k: (score[k], pool[k].name))
+    return pool[best], dist[best], score[best]
 
 
 def example_motion(db: Database, example: Example):

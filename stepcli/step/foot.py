@@ -80,10 +80,11 @@ def normalise(times, model, duration: float, timings) -> tuple:
 
 
 def lift_height(distance: float, model, leg_length: float) -> float:
-    """Peak ankle lift (file units) for a step of ground ``distance`` (file units)."""
+    """Peak ankle lift (file units) for a step of ground ``distance`` (file units): never
+    negative (a fitted line may fall below zero beyond the steps it was fitted on)."""
     if distance <= 1e-3 * leg_length:
         return 0.0
-    return (model.clearance[0] + model.clearance[1] * distance / leg_length) * leg_length
+    return max(model.clearance[0] + model.clearance[1] * model.within_fit(distance / leg_length), 0.0) * leg_length
 
 
 def _fade(t, span: float) -> np.ndarray:

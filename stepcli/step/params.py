@@ -11,6 +11,8 @@ import json
 from dataclasses import asdict, dataclass, replace
 from importlib import resources
 
+import numpy as np
+
 from ..errors import UsageError
 
 GRAVITY_M_S2 = 9.81
@@ -48,6 +50,8 @@ class Model:
                   fraction of the swing: the fitted model's lift over the swing in
                   time, peaking there, on a height that leaves A's ankle and reaches
                   B's with their own vertical speeds (foot.plan).
+    fitted_lengths: (shortest, longest) step, leg lengths, the fitted lines (clearance,
+                  timing) saw; longer or shorter steps are read as these (no extrapolation).
     timing_before / timing_after: coefficients on (1, ln(v + TIMING_SPEED_FLOOR),
                   duration s, step length): the stance before lift-off from the
                   stepping foot's speed v (leg lengths/s) at A's last frame, and the
@@ -76,6 +80,7 @@ class Model:
     timing_before: tuple = ()
     timing_after: tuple = ()
     lift_peak: float | None = None
+    fitted_lengths: tuple = ()
 
     def with_foot_width(self, width: float | None) -> "Model":
         """The same model with both bell widths set to ``width`` (``--foot-width``)."""
@@ -87,6 +92,10 @@ class Model:
 
     def as_dict(self) -> dict:
         return asdict(self)
+
+    def within_fit(self, length: float) -> float:
+        """A step length (leg lengths) brought into the range the fitted lines saw."""
+        return float(np.clip(length, *self.fitted_lengths)) if self.fitted_lengths else float(length)
 
 
 PAPER = Model(
@@ -113,7 +122,7 @@ FITTED_FILE = "fitted_params.json"
 def from_dict(data: dict) -> Model:
     """A Model from its fields (as :meth:`Model.as_dict` or ``stepcli fit`` write them; other keys ignored)."""
     fields = {k: data[k] for k in Model.__dataclass_fields__ if k in data}
-    for name in ("clearance", "swing_time", "timing_before", "timing_after"):
+    for name in ("clearance", "swing_time", "timing_before", "timing_after", "fitted_lengths"):
         if name in fields:
             fields[name] = tuple(fields[name])
     return Model(**fields)

@@ -25,7 +25,6 @@ import numpy as np
 
 from ..body import kinematics, quat
 
-VELOCITY_SPAN_S = 1.0 / 30.0  # velocities are differences over this long (at least one frame): capture noise
 
 
 @dataclass(frozen=True)
@@ -57,20 +56,15 @@ class Velocity:
         return (point_fn(self.world_rot[1], self.world_pos[1]) - point_fn(self.world_rot[0], self.world_pos[0])) / self.dt
 
 
-def span_frames(frame_time: float) -> int:
-    """Frames a seam velocity is measured over."""
-    return max(1, int(round(VELOCITY_SPAN_S / frame_time)))
-
-
 def velocity(motion, frame: int, side: str) -> Velocity:
-    """The local velocities of ``motion`` at ``frame``, measured on one side of it only:
-    ``side`` "before" uses frames up to ``frame`` (A's end), "after" frames from it (B's start).
-    Zero where the clip has no frame on that side."""
-    k = span_frames(motion.frame_time)
+    """The local velocities of ``motion`` at ``frame``, from it and its neighbour on one side
+    only: ``side`` "before" the frame before (A's end), "after" the frame after (B's start),
+    so the transition's first and last steps continue the clip's own exactly. Zero where the
+    clip has no frame on that side."""
     if side == "before":
-        lo, hi = max(frame - k, 0), frame
+        lo, hi = max(frame - 1, 0), frame
     elif side == "after":
-        lo, hi = frame, min(frame + k, motion.num_frames - 1)
+        lo, hi = frame, min(frame + 1, motion.num_frames - 1)
     else:
         raise ValueError(f"side must be 'before' or 'after', not {side!r}")
     world_rot, world_pos = kinematics.forward(motion.skeleton.parents, motion.rotations[[lo, hi]],

@@ -320,7 +320,8 @@ def place_b(a, b, body, request, frame_i, frame_j, start: Pose, model) -> Placem
                          place(b, body, yaw, pivot, dest))
     if request.method != "step":
         raise UsageError(f"--method must be 'step' or 'blend', not '{request.method}'")
-    contact = support_contact(a, frame_i, b, frame_j, body, support, model)
+    # A B already turned about the support ankle (a planned sequence's) turns about it here too.
+    contact = "ankle" if request.pivot else support_contact(a, frame_i, b, frame_j, body, support, model)
     yaw, pivot, dest = chosen.yaw, chosen.pivot, chosen.destination
     if model.pivot == "contact":
         # The same turn, then the floor-plane translation that puts B's pivot point on A's,
@@ -372,15 +373,19 @@ class Goal:
     max_len: dict
 
 
-def select_example(db, body, skeleton, start: Pose, support, stepping, target):
-    """The database example nearest the requested step, ready for the pipeline
-    (section 7: nearest by the target relative to the support foot, in leg lengths)."""
+def select_example(db, body, skeleton, start: Pose, support, stepping, target, duration=None):
+    """The database example that best fits the requested step, ready for the pipeline
+    (section 7: by the target relative to the support foot, in leg lengths, and here also
+    by the stance A is in, the example's own extra motion and the duration asked for)."""
     query = database.relative_target(body, start.world_rot, start.world_pos, support, target, skeleton)
-    chosen, distance = database.select(db, stepping, query, skeleton.signature())
+    begin = database.relative_target(body, start.world_rot, start.world_pos, support,
+                                     start.world_pos[body.legs[stepping].ankle], skeleton)
+    chosen, distance, score = database.select(db, stepping, query, relative_start=begin, duration=duration,
+                                              signature=skeleton.signature())
     motion = database.example_motion(db, chosen)
     info = {"name": chosen.name, "source": chosen.source, "source_frames": chosen.source_frames,
             "mirrored": chosen.mirrored, "relative_target": chosen.relative_target,
-            "query": query, "distance_leg_lengths": distance,
+            "query": query, "distance_leg_lengths": distance, "score": score, "activity_leg_lengths": chosen.activity,
             "same_skeleton": chosen.signature == skeleton.signature()}
     # An example of A's own skeleton has A's parts (a short cut, a foot high in the air,
     # may hide them from the search); another skeleton's are found with the database's map.
@@ -409,7 +414,7 @@ def plan_goal(a, b, body, request, frame_i, frame_j, start: Pose, placement: Pla
     example = request.example if request.method == "step" else None
     if example is None and request.database is not None and request.method == "step":
         example = select_example(request.database, body, a.skeleton, start, placement.support,
-                                 placement.stepping, target)
+                                 placement.stepping, target, request.duration)
     mover = mover_of(a.skeleton, body)
     forward = body.from_ground(root_heading(body, a.skeleton, start.world_rot, start.world_pos), 0.0)
     hinges = knee_hinges(a, b, frame_i, frame_j, body, forward)
@@ -466,7 +471,8 @@ def estimate_timings(model, duration: float, distance: float, leg_length: float,
     if model.timing_before and model.timing_after:
         stance = []
         for coef, speed in zip((model.timing_before, model.timing_after), foot_speeds):
-            x = np.array([1.0, np.log(max(speed, 0.0) + params.TIMING_SPEED_FLOOR), duration, distance / leg_length])
+            x = np.array([1.0, np.log(max(speed, 0.0) + params.TIMING_SPEED_FLOOR), duration,
+                          model.within_fit(distance / leg_length)])
             stance.append(max(float(np.dot(coef, x)), 0.0))
         most = 0.8 * duration
         if sum(stance) > most:
@@ -612,8 +618,14 @@ def hand_over(skeleton, body, placement, rot, trans, foot_plan, com_plan, times,
     # The blend's foot may pass below the floor (it is a blend): no lower than both ends.
     up = body.up_axis
     position[:, up] = np.maximum(position[:, up], min(position[0, up], position[-1, up]))
-    return (replace(foot_plan, position=position),
-            replace(com_plan, position=blend_com + h[:, None] * (com_plan.position - blend_com)))
+    com = blend_com + h[:, None] * (com_plan.position - blend_com)
+
+    velocity = (lambda p: np.gradient(p, times, axis=0)) if len(times) > 1 else np.zeros_like
+    chord = position[-1] - position[0]
+    along = chord / max(float(np.linalg.norm(chord)), 1e-12)
+    # The foot's speed is its rate along the start -> target chord (the lift rides on it).
+    return (replace(foot_plan, position=position, speed=velocity(position) @ along),
+            replace(com_plan, position=com, speed=np.linalg.norm(velocity(com), axis=-1)))
 
 
 def plan_com(a, placement, body, model, start: Pose, goal: Goal, timing: Timing, vel_a, vel_b, blended):
