@@ -61,15 +61,19 @@ def test_solution_meets_the_com_path_with_the_ankles_on_target(monkeypatch, case
         leg = kw["body"].leg_length
         assert out.converged and out.unconverged == ()
         # Where the ankles reach their targets the COM is on its path to rounding (a straight
-        # leg's IK is rough at about 1e-6 file units, and the last frame may be a shallow minimum).
+        # leg's IK is rough at about 1e-6 file units, and the last frame may be a shallow minimum);
+        # they reach them but while a hyperextended knee unlocks (ik.reach), within a millimetre.
         reached = out.reach_error < 1e-9 * leg
-        assert reached.mean() > 0.8
+        assert reached[0] and out.reach_error.max() < 1e-3 * leg
         assert out.com_error[reached].max() < 1e-9 * leg
         assert out.com_error.max() < 1e-3 * out.tolerance
         ground = kw["body"].ground(kw["com_fn"](out.world_pos, out.world_rot))
         assert np.allclose(np.linalg.norm(ground - kw["com_targets"], axis=-1), out.com_error, atol=1e-12 * leg)
+        # The ankles are on target but where a hyperextended knee unlocks through straight
+        # (ik.reach), which leaves the leg a fraction of a millimetre long for a few frames.
         for side, target in kw["targets"].items():
-            assert np.abs(out.world_pos[:, kw["body"].legs[side].ankle] - target).max() < 1e-5 * leg
+            miss = np.linalg.norm(out.world_pos[:, kw["body"].legs[side].ankle] - target, axis=-1)
+            assert miss[[0, -1]].max() < 1e-5 * leg and miss.max() < 1e-3 * leg
         # Only the legs are posed by forward kinematics, the rest shifted rigidly: exactly what
         # full forward kinematics of the local pose gives.
         world_rot, world_pos = kinematics.forward(kw["parents"], out.rotations, out.translations)

@@ -130,6 +130,35 @@ def test_two_bone_ik_reaches_bends_forward_and_keeps_bone_lengths(hyperextended)
     assert bend.min() >= -1e-9  # never bent backwards, whatever the input knee did
 
 
+def test_a_hyperextended_knee_unlocks_through_straight_without_a_jump():
+    # A knee standing 6 degrees hyperextended whose hip comes steadily closer to the ankle:
+    # it bends further back first (as far as it came), then passes straight to the forward
+    # bend, never turning more in a step than the wanted distance changes it.
+    n = 4000
+    hyper = np.radians(6.0)
+    knee = np.tile([0.0, -1.0, 0.0], (n, 1))
+    ankle = knee + np.array([0.0, -np.cos(hyper), np.sin(hyper)])  # hinge +x bends the shank back (-z)
+    reach_now = float(np.linalg.norm(ankle[0]))
+    distance = np.linspace(reach_now, 1.9, n)  # down to about 36 degrees of bend
+    target = distance[:, None] * (ankle / reach_now)
+    ident = np.tile(quat.IDENTITY, (n, 1))
+    hinge = np.array([1.0, 0.0, 0.0])
+    hip_rot, knee_rot = ik.two_bone(np.zeros((n, 3)), knee, ankle, ident, ident, target, hinge)
+    new_knee = quat.rotate(hip_rot, knee)
+    new_ankle = new_knee + quat.rotate(knee_rot, ankle - knee)
+    thigh, shank = new_knee, new_ankle - new_knee
+    bend = np.arctan2(np.sum(np.cross(thigh, shank) * quat.rotate(hip_rot, hinge), axis=-1),
+                      np.sum(thigh * shank, axis=-1))
+    exact = np.degrees(2.0 * np.arccos(np.minimum(distance / 2.0, 1.0)))  # the bend the distance needs
+    assert bend.min() >= -hyper - 1e-9  # never further back than it came
+    assert np.degrees(bend[-1]) == pytest.approx(exact[-1], abs=1e-6)  # forward at the end
+    assert np.degrees(np.abs(np.diff(bend))).max() < 4.0 * np.abs(np.diff(exact)).max()  # no flip
+    miss = np.linalg.norm(new_ankle - target, axis=-1)
+    unlocking = (exact > np.degrees(hyper) + 1e-6) & (exact < np.degrees(hyper + ik.UNLOCK) - 1e-6)
+    assert miss[~unlocking].max() < 1e-9  # exact but while it unlocks
+    assert miss.max() < 0.01  # and then within a hundredth of a thigh
+
+
 def test_two_bone_ik_is_exact_for_the_smallest_swings():
     # Targets a hair from the current ankle, as on a transition's first and last frames: the
     # swing's rotation must not lose digits (an arccos of a dot product near 1 misses by ~1e-8 legs).

@@ -5,12 +5,12 @@ unit quaternions as named; every function broadcasts over leading axes.
 
 The knee bends about its hinge axis, fixed in the thigh's frame and taken
 once from a pose where the knee is clearly bent (:func:`hinge_axis`), so a
-nearly straight or slightly hyperextended knee in the input can never make
-the solve bend it further backwards (the usual law-of-cosines solve takes the bend
+nearly straight or slightly hyperextended knee in the input is never bent
+further backwards than it came (the usual law-of-cosines solve takes the bend
 plane from the current knee, whose normal flips sign as the knee passes
 straight). The knee angle that gives the wanted hip-ankle distance is solved
-exactly for rotation about that axis, then the whole leg swings about the hip
-onto the target.
+for rotation about that axis (exactly, but while a hyperextended knee unlocks:
+see :func:`reach`), then the whole leg swings about the hip onto the target.
 """
 
 from dataclasses import dataclass
@@ -21,6 +21,9 @@ from . import kinematics, quat
 
 EPS = 1e-9
 MIN_BEND = np.radians(10.0)  # knees bent at least this much define the hinge
+# Over how many degrees of bend a hyperextended knee unlocks through straight (see reach):
+# a standing knee's usual hyperextension, not fitted.
+UNLOCK = np.radians(5.0)
 
 
 def _unit(v):
@@ -152,9 +155,6 @@ def chain(hip_pos, knee_pos, ankle_pos, hip_rot, knee_rot, hinge, max_reach=None
                  np.arctan2(b, a), bend_now)
 
 
-_TURN_SIGNS = np.array([-1.0, 1.0])
-
-
 def reach(leg: Chain, to_target, rotations: bool = True):
     """:func:`two_bone` for a prepared leg: ``to_target`` (..., 3) the target seen
     from the hip. Returns (hip_rot_new, knee_rot_new, knee, ankle): the new world
@@ -163,14 +163,17 @@ def reach(leg: Chain, to_target, rotations: bool = True):
     distance = np.maximum(np.sqrt(_dot(to_target, to_target)), EPS)
     lat = np.minimum(np.maximum(distance, leg.shortest), leg.reach)
     spread = np.arccos(np.minimum(np.maximum((lat * lat - leg.lengths_sq) * leg.scale, -1.0), 1.0))
-    # Of the two turns phi -+ spread, the smaller one that does not bend the knee further
-    # backwards than it came: forward about the hinge, or as hyperextended as the input
-    # (capture often has a few degrees); phi - spread on a tie.
-    turns = leg.phi[..., None] + spread[..., None] * _TURN_SIGNS
-    turns = (turns + np.pi) % (2.0 * np.pi) - np.pi
-    backwards = leg.bend_now[..., None] + turns < np.minimum(leg.bend_now, 0.0)[..., None] - 1e-9
-    score = np.abs(turns) + 10.0 * backwards
-    turn = np.take_along_axis(turns, np.argmin(score, axis=-1)[..., None], axis=-1)
+    # The knee's bend measured from its straightest (the turn phi) is -+ spread. Forward of
+    # straight, or hyperextended no further than it came (capture often has a few degrees),
+    # the turn is exact; a hyperextended knee that must bend further unlocks instead: over
+    # UNLOCK more degrees it is carried through straight to the forward solution (the leg a
+    # few millimetres longer than asked in between), so it never jumps from one side of
+    # straight to the other in a frame, as a near-straight leg would for a millimetre.
+    behind = leg.phi  # how far the knee came behind its straightest, radians (< 0: forward)
+    u = np.clip((spread - behind) / UNLOCK, 0.0, 1.0)
+    u = u * u * (3.0 - 2.0 * u)
+    turn = leg.phi + u * spread - (1.0 - u) * np.minimum(spread, np.maximum(behind, 0.0))
+    turn = ((turn + np.pi) % (2.0 * np.pi) - np.pi)[..., None]
     sin, cos = np.sin(0.5 * turn), np.cos(0.5 * turn)
     ankle_now = leg.foot_base + leg.shank_across * (1.0 - 2.0 * sin * sin) + leg.shank_turned * (2.0 * sin * cos)
     length = np.sqrt(_dot(ankle_now, ankle_now))[..., None]

@@ -160,6 +160,22 @@ def root_at_support(parents, rot, trans, mover: int, support_ankle: int, ankle_r
     return quat.normalize(rot), trans
 
 
+def stand_on_support(parents, rot, trans, mover: int, support_ankle: int, ankle_pos, up: int) -> np.ndarray:
+    """Local translations (F, J, 3) of the pose (``rot``, ``trans``) with the mover joint
+    raised or lowered so the support ankle is at the height of ``ankle_pos`` (F, 3, world;
+    ``up`` the up axis): the support leg keeps its own bend, the floor-plane position is
+    left to the solve."""
+    world_rot, world_pos = kinematics.forward(parents, rot, trans, (support_ankle,))
+    lift = np.zeros(trans.shape[:1] + (3,))
+    lift[:, up] = ankle_pos[:, up] - world_pos[:, support_ankle, up]
+    parent = parents[mover]
+    if parent >= 0:
+        lift = quat.inv_rotate(world_rot[:, parent], lift)
+    trans = trans.copy()
+    trans[:, mover] += lift
+    return trans
+
+
 def naive_blend(start_rot, start_trans, end_rot, end_trans, w) -> tuple:
     """The transition the paper argues against: every local rotation slerped and
     every local translation (root position included) interpolated, with ease weights."""

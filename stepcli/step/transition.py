@@ -574,6 +574,8 @@ def plan_paths(a, body, model, frame_i, frame_j, start: Pose, placement: Placeme
     ref_world_rot, _ = kinematics.forward(parents, ref_rot, ref_trans)
     w = blend.ease(times / duration)
     ankle = s_leg.ankle
+    # Held still at the seams (an eased blend): continuing A's and B's own turning or rising
+    # of this foot into the transition, measured, made its other end slide and sink.
     orientation = blend.error_rotations(ref_world_rot[:, ankle], start.world_rot[ankle], end.world_rot[ankle], w)
     offset = np.zeros(3) if placement.contact == "ankle" else toe_point(skeleton, s_leg, start.trans)
     support = blend.support_path(start.world_rot[ankle], start.world_pos[ankle], end.world_rot[ankle],
@@ -586,6 +588,11 @@ def plan_paths(a, body, model, frame_i, frame_j, start: Pose, placement: Placeme
         rot, trans = blend.seam_blend(ref_rot, ref_trans, start.rot, start.trans, end.rot, end.trans,
                                       (vel_a.angular, vel_a.linear), (vel_b.angular, vel_b.linear), times,
                                       duration, model.seam_decay_s)
+        # Its height, though, from the support leg: pinned at a height the blend's own ankle
+        # does not keep, a near-straight leg would need a few degrees more bend, and when it
+        # came hyperextended the only nearby solutions flip its knee.
+        trans = blend.stand_on_support(parents, rot, trans, mover_of(skeleton, body), ankle, support.position,
+                                       body.up_axis)
     else:
         rot, trans = blend.error_blend(ref_rot, ref_trans, start.rot, start.trans, end.rot, end.trans, w)
         rot, trans = blend.root_at_support(parents, rot, trans, mover_of(skeleton, body), ankle,
