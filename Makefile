@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
 OUT := out
 
-.PHONY: demo test bench fuzz fit db db-local clean results browser viewer-lib
+.PHONY: demo test bench fuzz fit db db-local clean results check-results browser viewer-lib
 
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -67,9 +67,14 @@ blender: $(BLENDER_STAMP)
 fit: $(STAMP)
 	$(BIN)/stepcli fit $${STEPCLI_MOCAP:-../shared/mocap}/cmu/*.bvh $${STEPCLI_MOCAP:-../shared/mocap}/reactidle/*.bvh -o stepcli/data/fitted_params.json
 
+# docs/results.md: every subject or source held out in turn (a minute or two on 2 cores).
+RESULTS_SOURCES = $${STEPCLI_MOCAP:-../shared/mocap}/*/*.bvh
 results: $(STAMP)
-	$(BIN)/stepcli evaluate ../shared/mocap/lafan1/*.bvh ../shared/mocap/bandai/*.bvh ../shared/mocap/cmu/*.bvh -o docs/results.md
-	$(BIN)/python -m stepcli.research.evaluate --loso ../shared/mocap/*/*.bvh --work $(OUT)/loso -o docs/results.md
+	$(BIN)/stepcli evaluate $(RESULTS_SOURCES) -o docs/results.md --work $(OUT)/evaluate
+
+# CI: docs/results.md must be what make results prints now.
+check-results: $(STAMP)
+	$(BIN)/stepcli evaluate $(RESULTS_SOURCES) -o docs/results.md --work $(OUT)/evaluate --check
 
 # The bundled step database: only captures whose licences allow shipping (CMU, ReActIdle).
 db: $(STAMP)

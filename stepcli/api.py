@@ -116,11 +116,12 @@ def fit(sources) -> dict:
     return fitting.fit_files(sources)
 
 
-def evaluate(sources) -> dict:
-    """The same-take and across-takes evaluations on the clips ``sources`` (docs/results.md)."""
+def evaluate(sources, work_dir, say=None) -> dict:
+    """The leave-one-group-out evaluation on the clips ``sources`` (docs/results.md); the step
+    database built from them goes to ``work_dir`` (LAFAN1-derived: keep it out of the package)."""
     from .research import evaluate as evaluation
 
-    return evaluation.run(sources)
+    return evaluation.run(sources, work_dir, say=say)
 
 
 STANCE_WINDOW_S = 3.0  # seconds either side of a frame looked at to judge its stance

@@ -390,15 +390,32 @@ def fit_command(sources, output, quiet):
 @cli.command("evaluate")
 @click.argument("sources", metavar="SRC...", nargs=-1, required=True, type=click.Path(dir_okay=False, exists=True))
 @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
-              help="Markdown file whose generated tables (between the results markers) are replaced.")
+              help="Markdown file whose generated region (between the results markers) is replaced.")
+@click.option("--work", default=os.path.join("out", "evaluate"), show_default=True, type=click.Path(file_okay=False),
+              help="Folder for the step database built from SRC (derived from them: keep it out of the package).")
+@click.option("--check", is_flag=True,
+              help="Write nothing: exit 1, listing the lines that differ, if OUTPUT's generated region is not what "
+                   "this evaluation gives (for CI).")
 @quiet_option
-def evaluate_command(sources, output, quiet):
-    """Evaluate the transition on the captured steps in SRC... (same take and across takes) and write the tables."""
+def evaluate_command(sources, output, work, check, quiet):
+    """Score the transition on the captured steps in SRC..., each subject or source held out in turn
+    (docs/results.md), against the naive blend and the industry method; write or check the tables."""
     from .research import evaluate
 
-    api.check_writes({}, {"-o": output})
-    evaluate.write(api.evaluate(sources), output)
-    _say(quiet, f"{output}: tables written")
+    if not check:
+        api.check_writes({}, {"-o": output})
+    result = api.evaluate(sources, work, say=None if quiet else lambda text: click.echo(text, err=True))
+    if not check:
+        evaluate.write(result, output)
+        _say(quiet, f"{output}: tables written")
+        return
+    with open(output, encoding="utf-8") as f:
+        stale = evaluate.stale_lines(f.read(), result)
+    if stale:
+        click.echo("\n".join(stale), err=True)
+        raise StepcliError(f"{output}: its generated tables are not what this evaluation gives "
+                           f"({len(stale)} lines differ): run make results")
+    _say(quiet, f"{output}: up to date")
 
 
 @cli.command("steps")

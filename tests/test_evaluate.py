@@ -98,3 +98,15 @@ def test_contact_slide_counts_points_on_the_floor_only():
     assert metrics.contact_slide(tr, (0, frames - 1), Body, "left") == pytest.approx(0.0)
     ankle[:, 1] = 0.0                              # a heel turning on the floor slides
     assert metrics.contact_slide(tr, (0, frames - 1), Body, "left") == pytest.approx(2.0)
+
+
+def test_the_results_check_catches_a_number_edited_by_hand(result, tmp_path):
+    doc = tmp_path / "results.md"
+    evaluate.write(result, doc)
+    text = doc.read_text()
+    assert evaluate.stale_lines(text, result) == []
+    row = next(line for line in text.splitlines() if line.startswith("| stepping-foot path RMSE, cm |"))
+    edited = row.replace(row.split("|")[2], " 0.123 (0.456) ", 1)
+    stale = evaluate.stale_lines(text.replace(row, edited, 1), result)
+    assert stale == ["-" + edited, "+" + row]
+    assert evaluate.stale_lines(text.replace(evaluate.MARK_END, ""), result)  # no region at all

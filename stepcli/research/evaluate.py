@@ -23,9 +23,7 @@ stepcli as a user gets it (default options) and in its other database modes.
 Lengths in cm (slides and errors in mm), speeds in m/s, ratios plain.
 """
 
-import argparse
 import os
-import sys
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -265,7 +263,8 @@ def run(paths, work_dir, methods=METHODS, protocols=case_set.PROTOCOLS, say=None
         raise StepcliError(f"no usable captured steps in {len(clips)} clip(s): nothing to evaluate")
     full_db = api.build_database(sorted(str(p) for p in paths), os.path.join(work_dir, "all"), mirror=True,
                                  progress=False)
-    model_all = replace(fit.model_of(fit.fit(all_cases)), name="fitted")
+    fit_all = fit.fit(all_cases)
+    model_all = replace(fit.model_of(fit_all), name="fitted")
     shippable = [c for c in all_cases if c.clip.source.split("/")[0] in SHIPPABLE]
     model_shipped = replace(fit.model_of(fit.fit(shippable)), name="fitted")
     same, across, fold_info = [], [], []
@@ -284,6 +283,7 @@ def run(paths, work_dir, methods=METHODS, protocols=case_set.PROTOCOLS, say=None
                 across += [across_row(p, protocol, method, fold) for p in pairs]
     return {"cases": {g: sum(c.clip.group == g for c in all_cases) for g in case_set.groups(all_cases)},
             "clips": len(clips), "same_take": same, "across": across, "folds": fold_info,
+            "measured": fit_all["measured"],
             "methods": [m.label for m in methods], "protocols": list(protocols)}
 
 
@@ -349,64 +349,113 @@ def table(rows, measures, methods, protocol) -> list:
     return lines
 
 
+@dataclass(frozen=True)
+class Floor:
+    """One floor of issue 11: its ``name``, the ``figure`` measured, whether it is ``met``,
+    and where it comes from (``table`` "same_take" or "across", ``protocol``, the row ``key``,
+    and whether its figure is the ``worst`` case's rather than a mean)."""
+
+    name: str
+    figure: float
+    met: bool
+    table: str
+    protocol: str
+    key: str
+    worst: bool = False
+
+
 def floors(result: dict, label: str = DEFAULT) -> list:
-    """(floor, figure, met) for ``label`` against the issue's floors, pooled held-out."""
+    """The :class:`Floor` s for ``label``, pooled held-out, each protocol."""
     same, across = result["same_take"], result["across"]
     out = []
     for protocol in result["protocols"]:
-        ours, naive = select(same, method=label, protocol=protocol), select(same, method="naive blend",
-                                                                            protocol=protocol)
+        ours = select(same, method=label, protocol=protocol)
+        naive = select(same, method="naive blend", protocol=protocol)
 
         def ratio(key):
             return mean(ours, key) / max(mean(naive, key), 1e-12)
 
         p = f"same take ({protocol})"
-        out += [
-            (f"{p}: stepping-foot path RMSE <= 0.85 x naive", ratio("foot_path_cm"), ratio("foot_path_cm") <= 0.85),
-            (f"{p}: COM ground-path RMSE <= 0.8 x naive", ratio("com_path_cm"), ratio("com_path_cm") <= 0.8),
-            (f"{p}: joint position error <= 1.0 x naive", ratio("joint_cm"), ratio("joint_cm") <= 1.0),
-            (f"{p}: foot-speed correlation >= 0.75", mean(ours, "foot_speed_corr"),
-             mean(ours, "foot_speed_corr") >= 0.75),
-            (f"{p}: peak COM acceleration <= 2 x the capture's", mean(ours, "com_accel_ratio"),
-             mean(ours, "com_accel_ratio") <= 2.0),
-        ]
-        for seam_name in ("start", "end"):
+        add = lambda name, figure, met, key, worst=False: out.append(  # noqa: E731
+            Floor(name, figure, met, "same_take", protocol, key, worst))
+        add(f"{p}: stepping-foot path RMSE <= 0.85 x naive", ratio("foot_path_cm"), ratio("foot_path_cm") <= 0.85,
+            "foot_path_cm")
+        add(f"{p}: COM ground-path RMSE <= 0.8 x naive", ratio("com_path_cm"), ratio("com_path_cm") <= 0.8,
+            "com_path_cm")
+        add(f"{p}: joint position error <= 1.0 x naive", ratio("joint_cm"), ratio("joint_cm") <= 1.0, "joint_cm")
+        add(f"{p}: foot-speed correlation >= 0.75", mean(ours, "foot_speed_corr"),
+            mean(ours, "foot_speed_corr") >= 0.75, "foot_speed_corr")
+        add(f"{p}: peak COM acceleration <= 2 x the capture's", mean(ours, "com_accel_ratio"),
+            mean(ours, "com_accel_ratio") <= 2.0, "com_accel_ratio")
+        for seam_name, end in (("start", "A"), ("end", "B")):
             for key in ("com", "joint"):
                 k = f"jump_{seam_name}_{key}"
-                out.append((f"{p}: seam {key} velocity jump at {'A' if seam_name == 'start' else 'B'} "
-                            f"<= naive's", ratio(k), mean(ours, k) <= mean(naive, k)))
-        out.append((f"{p}: support contact slide <= 1 mm (max)", worst(ours, "support_slide_mm"),
-                    worst(ours, "support_slide_mm") <= 1.0))
+                add(f"{p}: seam {key} velocity jump at {end} <= naive's (ratio of means)", ratio(k),
+                    mean(ours, k) <= mean(naive, k), k)
+        add(f"{p}: support contact slide <= 1 mm (max)", worst(ours, "support_slide_mm"),
+            worst(ours, "support_slide_mm") <= 1.0, "support_slide_mm", True)
         pairs = select(across, method=label, protocol=protocol)
+        if not pairs:
+            continue
         q = f"across ({protocol})"
-        if pairs:
-            share = mean(pairs, "side_ok")
-            out += [
-                (f"{q}: stepping foot right in every pair (share)", share, share == 1.0),
-                (f"{q}: final foot error < 1 mm (max)", worst(pairs, "final_foot_mm"), worst(pairs, "final_foot_mm") < 1.0),
-                (f"{q}: support contact slide < 1 mm (max)", worst(pairs, "support_slide_mm"),
-                 worst(pairs, "support_slide_mm") < 1.0),
-                (f"{q}: peak COM acceleration <= 2 x the captured steps' (mean)", mean(pairs, "com_accel_ratio"),
-                 mean(pairs, "com_accel_ratio") <= 2.0),
-                (f"{q}: peak joint angular speed <= 1.3 x A, B and the captured steps (max)",
-                 worst(pairs, "angular_ratio"), worst(pairs, "angular_ratio") <= 1.3),
-                (f"{q}: penetration <= 5 mm (max)", worst(pairs, "penetration_mm"), worst(pairs, "penetration_mm") <= 5.0),
-                (f"{q}: overstretch <= 5 mm (max)", worst(pairs, "overstretch_mm"), worst(pairs, "overstretch_mm") <= 5.0),
-            ]
+        add = lambda name, figure, met, key, worst=False: out.append(  # noqa: E731
+            Floor(name, figure, met, "across", protocol, key, worst))
+        add(f"{q}: stepping foot right in every pair (share)", mean(pairs, "side_ok"), mean(pairs, "side_ok") == 1.0,
+            "side_ok")
+        for key, name, bound in (("final_foot_mm", "final foot error < 1 mm", 1.0),
+                                 ("support_slide_mm", "support contact slide < 1 mm", 1.0),
+                                 ("angular_ratio", "peak joint angular speed <= 1.3 x A, B and the captured steps",
+                                  1.3),
+                                 ("penetration_mm", "penetration <= 5 mm", 5.0),
+                                 ("overstretch_mm", "overstretch <= 5 mm", 5.0)):
+            add(f"{q}: {name} (max)", worst(pairs, key), worst(pairs, key) <= bound, key, True)
+        add(f"{q}: peak COM acceleration <= 2 x the captured steps' (mean)", mean(pairs, "com_accel_ratio"),
+            mean(pairs, "com_accel_ratio") <= 2.0, "com_accel_ratio")
     return out
+
+
+def _worst_cases(result, floor: Floor, label: str, count: int = 3) -> str:
+    """The cases behind a floor's figure, largest first: "case (value), ..."."""
+    rows = select(result[floor.table], method=label, protocol=floor.protocol)
+    rows = [r for r in rows if r.get(floor.key) is not None]
+    low = floor.key in ("foot_speed_corr", "side_ok")
+    rows = sorted(rows, key=lambda r: float(r[floor.key]), reverse=not low)[:count]
+    return ", ".join(f"{r['case']} ({float(r[floor.key]):.3g})" for r in rows)
+
+
+def _captures(measured: dict) -> list:
+    """What the captures say (the fit on every group: training-set statistics)."""
+    q = lambda key: " / ".join(f"{v:.3g}" for v in measured[key])  # noqa: E731
+    decay = measured["seam_decay_errors_deg"]
+    best = min(decay, key=decay.get)
+    return [
+        "| quartiles (25 / 50 / 75 %) over the captured steps | |", "|---|---|",
+        f"| step length, m | {q('step_length_m_quartiles')} |",
+        f"| swing, lift-off to landing, s | {q('swing_s_quartiles')} |",
+        f"| projected COM: path length / chord | {q('com_path_length_over_chord_quartiles')} |",
+        f"| projected COM: chord, leg lengths | {q('com_chord_legs_quartiles')} |",
+        f"| projected COM: closest approach to the support ankle, leg lengths | "
+        f"{q('com_closest_to_support_legs_quartiles')} |",
+        f"| stepping ankle's peak lift above its chord, leg lengths | {q('lift_legs_quartiles')} |",
+        "", f"Joints between the seams, mean error of their interpolation: {decay['0']:.3g} deg with the clips' "
+        f"velocities ignored, {decay[best]:.3g} deg with them dying away over {best} s (the fitted seam decay). "
+        f"Timing regression residual (RMS): stance before lift-off {measured['timing_rms_s']['before']:.3g} s, "
+        f"after landing {measured['timing_rms_s']['after']:.3g} s.",
+    ]
 
 
 def markdown(result: dict) -> str:
     """The generated part of docs/results.md."""
-    methods = result["methods"]
+    methods = [m for m in result["methods"] if m != "stepcli, as shipped"]
     lines = [MARK_BEGIN, "", f"Captured steps per group ({result['clips']} clips; each group held out in turn):", "",
-             "| group | steps | across-takes pairs | database examples without it: shippable / all | fitted without it: swing s0 + s1 x length, push share, seam decay |",
-             "|---|---|---|---|---|"]
+             "| group | steps | across-takes pairs | database examples without it: shippable / all | "
+             "fitted without it: swing s0 + s1 x length, seam decay |", "|---|---|---|---|---|"]
     for f in result["folds"]:
         m = f["model"]
         lines.append(f"| {f['group']} | {f['steps']} | {f['pairs']} | {f['examples']['shippable']} / "
                      f"{f['examples']['all']} | {m['swing_time'][0]:.3g} + {m['swing_time'][1]:.3g}, "
-                     f"{m['push_share']:.3g}, {m['seam_decay_s']:.3g} s |")
+                     f"{m['seam_decay_s']:.3g} s |")
+    lines += ["", "### What the captures say", ""] + _captures(result["measured"])
     for protocol in result["protocols"]:
         n = len(select(result["same_take"], method=methods[0], protocol=protocol))
         lines += ["", f"### Same take, protocol ({protocol}), {n} steps, held out", ""]
@@ -415,13 +464,40 @@ def markdown(result: dict) -> str:
         n = len(select(result["across"], method=methods[0], protocol=protocol))
         lines += ["", f"### Across takes, protocol ({protocol}), {n} pairs, held out", ""]
         lines += table(result["across"], ACROSS_MEASURES, methods, protocol)
-    for label in (DEFAULT,):
-        lines += ["", f"### Floors for `{label}` (what a user gets with no options), pooled held-out", "",
-                  "| floor | figure | met |", "|---|---|---|"]
-        for name, value, met in floors(result, label):
-            lines.append(f"| {name} | {value:.3g} | {'yes' if met else 'no'} |")
+    if "stepcli, as shipped" in result["methods"]:
+        shipped = [r for r in result["same_take"] if r["group"].split("/")[0] not in SHIPPABLE]
+        lines += ["", "### The shipped parameters (fitted on CMU and ReActIdle only), on the other groups", ""]
+        for protocol in result["protocols"]:
+            lines += [f"Protocol ({protocol}):", ""]
+            lines += table(shipped, SAME_MEASURES[:5], ["naive blend", "stepcli", "stepcli, as shipped"], protocol)
+            lines.append("")
+    lines += ["", f"### Floors for `{DEFAULT}` (what a user gets with no options), pooled held-out", "",
+              "| floor | figure | met | largest cases (value) where not met |", "|---|---|---|---|"]
+    for floor in floors(result, DEFAULT):
+        cases = "" if floor.met else _worst_cases(result, floor, DEFAULT)
+        lines.append(f"| {floor.name} | {floor.figure:.3g} | {'yes' if floor.met else 'no'} | {cases} |")
     lines += ["", MARK_END]
     return "\n".join(lines) + "\n"
+
+
+def region(text: str) -> str | None:
+    """The generated region of a document's text (markers included), or None."""
+    if MARK_BEGIN not in text or MARK_END not in text:
+        return None
+    return MARK_BEGIN + text.split(MARK_BEGIN, 1)[1].split(MARK_END, 1)[0] + MARK_END
+
+
+def stale_lines(text: str, result: dict) -> list:
+    """The lines of a document's generated region that a fresh evaluation ``result`` does not
+    give (or that it lacks), as "- old" / "+ new" lines: empty when the document is current."""
+    import difflib
+
+    current = region(text)
+    fresh = markdown(result).rstrip("\n")
+    if current == fresh:
+        return []
+    return [line for line in difflib.unified_diff((current or "").splitlines(), fresh.splitlines(), lineterm="",
+                                                  n=0) if line[:1] in "+-" and line[:3] not in ("---", "+++")]
 
 
 def write(result: dict, path) -> None:
@@ -432,21 +508,3 @@ def write(result: dict, path) -> None:
     head, rest = text.split(MARK_BEGIN, 1)
     tail = rest.split(MARK_END, 1)[1]
     atomic_write_text(path, head + markdown(result).rstrip("\n") + tail)
-
-
-def main(argv=None) -> int:
-    """``python -m stepcli.research.evaluate SRC... -o FILE [--work DIR]``."""
-    parser = argparse.ArgumentParser(prog="python -m stepcli.research.evaluate", description=main.__doc__)
-    parser.add_argument("sources", nargs="+", help="every capture (BVH files)")
-    parser.add_argument("-o", "--output", required=True, help="Markdown file whose generated region is replaced")
-    parser.add_argument("--work", default=os.path.join("out", "evaluate"),
-                        help="folder for the step database built from the sources (LAFAN1-derived: keep it out "
-                        "of the package) [default: out/evaluate]")
-    args = parser.parse_args(argv)
-    write(run(args.sources, args.work, say=lambda text: print(text, file=sys.stderr, flush=True)), args.output)
-    print(f"{args.output}: results written", file=sys.stderr)
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())
