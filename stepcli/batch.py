@@ -159,9 +159,11 @@ def read_jobs(path, outdir) -> list:
     rows = _json_rows(path, text) if is_json else _csv_rows(path, text)
     if not rows:
         raise UsageError(f"{path}: no jobs")
+    if os.path.exists(outdir) and not os.path.isdir(outdir):
+        raise UsageError(f"{outdir}: not a folder (the batch's output folder, -o)")
     base = os.path.dirname(str(path))
     jobs = [_job(number, label, row, base, str(outdir)) for number, (label, row) in enumerate(rows, 1)]
-    _check_outputs(jobs, path)
+    _check_outputs(jobs, path, outdir)
     return jobs
 
 
@@ -228,28 +230,64 @@ def _job(number, label, row, base, outdir) -> Job:
                tuple(options.items()))
 
 
-def _check_outputs(jobs, jobs_file) -> None:
-    """Refuse two files written to one path, or a job writing over an input
-    (its clips, joint map, or the jobs file itself)."""
-    writers = {}
+def _check_outputs(jobs, jobs_file, outdir) -> None:
+    """Refuse, before any work and naming the row, a file written outside
+    ``outdir`` (after resolving ``..``, absolute paths and symlinks), two
+    files written to one path or to a folder of another, and a write over
+    anything any job reads: its clips and joint map, a file inside its step
+    database, or the jobs file (also through a symlink or a hard link)."""
+    root = os.path.realpath(outdir)
+    written = {}  # real path -> (job label, path as given)
     for job in jobs:
-        for path in filter(None, (job.output, job.report)):
-            key = os.path.abspath(path)
-            if key in writers:
-                raise UsageError(f"{job.label}: {path} is also written by {writers[key]}")
-            writers[key] = job.label
+        for field, path in (("output", job.output), ("report", job.report)):
+            if path is None:
+                continue
+            real = os.path.realpath(path)
+            if real == root or os.path.commonpath([root, real]) != root:
+                raise UsageError(f"{job.label}: {field} {path} is outside the output folder {outdir}")
+            if os.path.isdir(real):
+                raise UsageError(f"{job.label}: {field} {path} is a folder")
+            if real in written:
+                raise UsageError(f"{job.label}: {path} is also written by {written[real][0]}")
+            written[real] = (job.label, path)
+    # What is read: real path (and inode, for hard links) -> (reader, path as given).
+    sources, inodes, databases = {}, {}, {}
+    readers = [(job.label, p) for job in jobs for p in (job.a, job.b, job.joint_map) if p is not None]
+    for label, source in [("the jobs file", str(jobs_file))] + readers:
+        real = os.path.realpath(source)
+        sources.setdefault(real, (label, source))
+        if (inode := _inode(real)) is not None:
+            inodes.setdefault(inode, (label, source))
     for job in jobs:
-        for written in filter(None, (job.output, job.report)):
-            for source in filter(None, (job.a, job.b, job.joint_map, str(jobs_file))):
-                if os.path.abspath(written) == os.path.abspath(source) or _same_file(written, source):
-                    raise UsageError(f"{job.label}: {written} would overwrite the input {source}")
+        db = dict(job.options).get("db")
+        if isinstance(db, str):
+            databases.setdefault(os.path.realpath(db), (job.label, db))
+    for real, (label, path) in written.items():
+        read = sources.get(real) or inodes.get(_inode(real))
+        if read is not None:
+            reader, source = read
+            whose = "" if reader == label else f", read by {reader}"
+            what = "the jobs file" if reader == "the jobs file" else "the input"
+            raise UsageError(f"{label}: {path} would overwrite {what} {source}{whose}")
+        folder = os.path.dirname(real)
+        while True:
+            if folder in written:
+                raise UsageError(f"{label}: {path} is inside {written[folder][1]}, the file {written[folder][0]} writes")
+            if folder in databases:
+                reader, db = databases[folder]
+                raise UsageError(f"{label}: {path} is inside the step database {db} read by {reader}")
+            if folder == os.path.dirname(folder):
+                break
+            folder = os.path.dirname(folder)
 
 
-def _same_file(a, b) -> bool:
+def _inode(path):
+    """(device, inode) of an existing file, or None."""
     try:
-        return os.path.samefile(a, b)
-    except OSError:
-        return False
+        st = os.stat(path)
+    except (OSError, ValueError):
+        return None
+    return st.st_dev, st.st_ino
 
 
 # ---------------------------------------------------------------- workers

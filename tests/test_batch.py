@@ -102,9 +102,9 @@ def test_unusable_jobs_files_are_usage_errors_naming_the_row(tmp_path, text, mes
 
 
 def test_a_job_may_not_overwrite_its_input(tmp_path):
-    jobs_file = write_csv(tmp_path / "jobs.csv", [{"a": "in.bvh", "b": "y.bvh", "output": "../in.bvh"}])
+    jobs_file = write_csv(tmp_path / "jobs.csv", [{"a": "in.bvh", "b": "y.bvh", "output": "in.bvh"}])
     with pytest.raises(UsageError, match=r"line 2: .*would overwrite the input"):
-        batch.read_jobs(jobs_file, tmp_path / "out")
+        batch.read_jobs(jobs_file, tmp_path)
 
 
 def test_unusable_jobs_file_exits_2_and_writes_nothing(tmp_path, capsys):
