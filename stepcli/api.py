@@ -1,24 +1,49 @@
 """The library face of stepcli: what the command line calls, and what users and
 tests can call directly on in-memory Motions or on files."""
 
+import math
 import os
 
 import numpy as np
 
-from . import io, multistep, report
+from . import io, limits, multistep, plot, report
 from .body import contacts, kinematics
 from .concat import concatenate
-from .body.skeleton import find_body, load_joint_map
-from .errors import UsageError
+from .body.skeleton import UNITS, find_body, load_joint_map
+from .errors import UsageError, quoted
+from .io import atomic, inputs
 from .step import database, params
 from .step import transition as step_transition
 
 
+UNIT_NAMES = tuple(UNITS)
+
+
 def body_of(motion, joint_map=None, up=None, units=None):
     """The :class:`~stepcli.body.skeleton.Body` of a motion (``joint_map`` a dict or a JSON path)."""
+    check_units(units)
     if isinstance(joint_map, str):
-        joint_map = load_joint_map(joint_map)
+        joint_map = read_joint_map(joint_map)
     return find_body(motion, joint_map=joint_map, up=up, units=units)
+
+
+def read_joint_map(path) -> dict:
+    """A joint-map file (a regular file within the size limit) as a dict."""
+    inputs.check_file(path, "joint map")
+    return load_joint_map(path)
+
+
+def check_units(units) -> None:
+    """UsageError unless ``units`` (``--units``) is None, a unit name or a positive finite number."""
+    if units is None or units in UNITS:
+        return
+    try:
+        scale = float(units)
+    except (TypeError, ValueError):
+        scale = math.nan
+    if not (math.isfinite(scale) and scale > 0):
+        raise UsageError(f"--units must be one of {', '.join(UNITS)} or metres per unit (a positive number), "
+                         f"not {quoted(units)}")
 
 
 def load_database(db):
@@ -76,6 +101,7 @@ def transition(a, b, *, from_frame=None, to_frame=None, target=None, duration=No
     if stepping_foot not in ("auto", "left", "right"):
         raise UsageError(f"--stepping-foot must be left, right or auto, not '{stepping_foot}'")
     body = body_of(a) if body is None else body
+    check_request(a, body, target=target, duration=duration, max_steps=max_steps)
     chosen_model = params.model(model).with_foot_width(foot_width)
     request = step_transition.Request(
         from_frame=from_frame, to_frame=to_frame,
@@ -107,20 +133,47 @@ def transition(a, b, *, from_frame=None, to_frame=None, target=None, duration=No
     return motion, rep
 
 
-def transition_files(a_path, b_path, output, report_path=None, *, joint_map=None, up=None,
-                     units=None, **options) -> dict:
-    """Read A and B, synthesise, write the clip (and the report); returns the report.
+def check_request(a, body, *, target=None, duration=None, max_steps=None) -> None:
+    """UsageError, before any work, for a request beyond :mod:`stepcli.limits`: more
+    steps, a longer duration or more frames than allowed, a target no floor holds."""
+    if max_steps is not None:
+        limits.check_steps(max_steps, f"--max-steps {max_steps}")
+    if duration is not None:
+        limits.check_duration(duration, a.frame_time)
+    if target is not None:
+        metres = max(abs(float(v)) for v in target) * body.metres_per_unit
+        if not metres <= limits.MAX_TARGET_M:
+            raise UsageError(f"--foot {','.join(f'{float(v):g}' for v in target)} is {metres:.3g} m from the "
+                             f"origin, beyond {limits.MAX_TARGET_M:g} m (no floor is that large)")
 
-    Nothing is written unless the whole transition succeeds; each file is
-    written atomically. ``options`` are those of :func:`transition`.
+
+def transition_files(a_path, b_path, output, report_path=None, *, plot_path=None, joint_map=None, up=None,
+                     units=None, **options) -> dict:
+    """Read A and B, synthesise, write the clip (and the report, and the plot); returns the report.
+
+    The outputs are checked (formats, folders writable, none an input)
+    before any work and written together (:func:`save_transition`): nothing
+    is written unless every one of them is. ``options`` are those of
+    :func:`transition`.
     """
-    check_writes({"A": a_path, "B": b_path, "--joint-map": joint_map}, {"-o": output, "--report": report_path})
+    check_writes({"A": a_path, "B": b_path, "--joint-map": joint_map},
+                 {"-o": output, "--report": report_path, "--plot": plot_path})
+    check_outputs(output, report_path, plot_path)
     a = io.load(a_path)
     b = io.load(b_path)
     body = body_of(a, joint_map, up, units)
     motion, rep = transition(a, b, body=body, inputs=recorded_inputs(a_path, b_path, options), **options)
-    save_transition(motion, rep, output, report_path, body)
+    save_transition(motion, rep, output, report_path, body, plot_path=plot_path)
     return rep
+
+
+def check_outputs(output, report_path=None, plot_path=None) -> None:
+    """Before any work: the clip's format is known, a plot is a PNG and can be
+    drawn, and every output's folder exists and is writable."""
+    io.check_format(output)
+    if plot_path is not None:
+        plot.check_output(plot_path)
+    atomic.check_writable([output, report_path, plot_path])
 
 
 def recorded_inputs(a_path, b_path, options: dict) -> dict:
@@ -129,11 +182,16 @@ def recorded_inputs(a_path, b_path, options: dict) -> dict:
             **{k: _jsonable(v) for k, v in options.items() if k != "include_timing"}}
 
 
-def save_transition(motion, rep: dict, output, report_path, body) -> None:
-    """Write a transition's clip (labelled with the body's unit) and, if asked, its report; atomically."""
-    io.save(motion, output, metres_per_unit=body.metres_per_unit)
-    if report_path is not None:
-        report.write(rep, report_path)
+def save_transition(motion, rep: dict, output, report_path, body, plot_path=None) -> None:
+    """Write a transition's clip (labelled with the body's unit) and, if asked,
+    its report and plot, together: all renamed into place once all are
+    written, none left behind on failure (:class:`stepcli.io.atomic.Transaction`)."""
+    with atomic.Transaction() as t:
+        t.write_bytes(output, io.encode(motion, output, metres_per_unit=body.metres_per_unit))
+        if report_path is not None:
+            t.write_text(report_path, report.dumps(rep))
+        if plot_path is not None:
+            t.write_bytes(plot_path, plot.png_bytes(rep))
 
 
 def check_writes(inputs: dict, outputs: dict) -> None:

@@ -17,6 +17,7 @@ only complete outputs remain.
 """
 
 import csv
+import ctypes
 import glob
 import inspect
 import io as text_io
@@ -26,6 +27,7 @@ import multiprocessing
 import os
 import signal
 import sys
+import threading
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
@@ -33,24 +35,32 @@ from dataclasses import dataclass
 from tqdm import tqdm
 
 from . import api, io
-from .errors import StepcliError, UsageError
+from .errors import QUOTE_LIMIT, StepcliError, UsageError, quoted, shorten
+from .io import inputs
 
 REQUIRED = ("a", "b", "output")
 
 
+def _shown(value) -> str:
+    """A jobs-file value for a message: text quoted (escaped, capped), anything else as JSON (capped)."""
+    return quoted(value) if isinstance(value, str) else shorten(json.dumps(value), QUOTE_LIMIT)
+
+
 def _text(value, name):
     if not isinstance(value, str):
-        raise ValueError(f"{name} must be text, not {json.dumps(value)}")
+        raise ValueError(f"{name} must be text, not {_shown(value)}")
+    if "\0" in value:
+        raise ValueError(f"{name} contains a NUL byte: {_shown(value)}")
     return value
 
 
 def _integer(value, name):
     if isinstance(value, bool) or not isinstance(value, (int, str)):
-        raise ValueError(f"{name} must be a whole number, not {json.dumps(value)}")
+        raise ValueError(f"{name} must be a whole number, not {_shown(value)}")
     try:
         return int(value)
     except ValueError:
-        raise ValueError(f"{name} must be a whole number, not '{value}'") from None
+        raise ValueError(f"{name} must be a whole number, not {_shown(value)}") from None
 
 
 def _count(value, name):
@@ -62,21 +72,30 @@ def _count(value, name):
 
 def _number(value, name):
     if isinstance(value, bool) or not isinstance(value, (int, float, str)):
-        raise ValueError(f"{name} must be a number, not {json.dumps(value)}")
+        raise ValueError(f"{name} must be a number, not {_shown(value)}")
     try:
         number = float(value)
-    except ValueError:
-        raise ValueError(f"{name} must be a number, not '{value}'") from None
+    except (ValueError, OverflowError):  # OverflowError: a JSON integer of hundreds of digits
+        raise ValueError(f"{name} must be a number, not {_shown(value)}") from None
     if not math.isfinite(number):
-        raise ValueError(f"{name} must be finite, not '{value}'")
+        raise ValueError(f"{name} must be finite, not {_shown(value)}")
     return number
+
+
+def _units(value, name):
+    try:
+        api.check_units(_text(value, name))
+    except UsageError:
+        raise ValueError(f"{name} must be one of {', '.join(api.UNIT_NAMES)} or metres per unit "
+                         f"(a positive number), not {_shown(value)}") from None
+    return value
 
 
 def _floor_point(value, name):
     """``"x,z"`` (as ``--foot``) or a JSON pair [x, z]."""
     parts = value.split(",") if isinstance(value, str) else value
     if not isinstance(parts, list | tuple) or len(parts) != 2:
-        raise ValueError(f"{name} must be two numbers 'X,Z', not {json.dumps(value)}")
+        raise ValueError(f"{name} must be two numbers 'X,Z', not {_shown(value)}")
     return tuple(_number(p, name) for p in parts)
 
 
@@ -86,13 +105,13 @@ def _flag(value, name):
         return value
     if isinstance(value, str) and value.lower() in words:
         return words[value.lower()]
-    raise ValueError(f"{name} must be true or false, not {json.dumps(value)}")
+    raise ValueError(f"{name} must be true or false, not {_shown(value)}")
 
 
 def _choice(*allowed):
     def parse(value, name):
         if value not in allowed:
-            raise ValueError(f"{name} must be one of {', '.join(allowed)}, not {json.dumps(value)}")
+            raise ValueError(f"{name} must be one of {', '.join(allowed)}, not {_shown(value)}")
         return value
     return parse
 
@@ -102,7 +121,7 @@ def _choice(*allowed):
 # "inputs" keeps, so batch reports match one-by-one reports byte for byte.
 FIELDS = {
     "a": (_text, None), "b": (_text, None), "output": (_text, None), "report": (_text, None),
-    "joint_map": (_text, None), "up": (_choice("x", "y", "z"), None), "units": (_text, None),
+    "joint_map": (_text, None), "up": (_choice("x", "y", "z"), None), "units": (_units, None),
     "from_frame": (_integer, "from_frame"), "to_frame": (_integer, "to_frame"),
     "foot": (_floor_point, "target"), "duration": (_number, "duration"),
     "stepping_foot": (_choice("auto", "left", "right"), "stepping_foot"),
@@ -150,11 +169,10 @@ class Outcome:
 
 def read_jobs(path, outdir) -> list:
     """The jobs of a CSV or JSON jobs file; UsageError (exit 2) naming the row on any problem."""
-    try:
-        with open(path, encoding="utf-8") as f:
-            text = f.read()
-    except OSError as e:
-        raise UsageError(f"{path}: cannot read jobs file: {e.strerror}") from None
+    text = inputs.read_text(path, "jobs file", exit_code=2)
+    if "\0" in text:
+        raise UsageError(f"{path} line {text[:text.index(chr(0))].count(chr(10)) + 1}: a NUL byte "
+                         "(a jobs file is CSV or JSON text)")
     is_json = text.lstrip().startswith(("[", "{"))
     rows = _json_rows(path, text) if is_json else _csv_rows(path, text)
     if not rows:
@@ -172,42 +190,51 @@ def _json_rows(path, text) -> list:
         data = json.loads(text)
     except ValueError as e:
         raise UsageError(f"{path}: not valid JSON: {e}") from None
+    except RecursionError:
+        raise UsageError(f"{path}: not a jobs file: JSON nested too deeply") from None
     if not isinstance(data, list):
         raise UsageError(f"{path}: a JSON jobs file is a list of objects")
     rows = []
     for i, row in enumerate(data, 1):
         label = f"{path} job {i}"
         if not isinstance(row, dict):
-            raise UsageError(f"{label}: a job is an object with fields a, b, output, not {json.dumps(row)}")
+            raise UsageError(f"{label}: a job is an object with fields a, b, output, not {_shown(row)}")
         rows.append((label, {k: v for k, v in row.items() if v is not None}))
     return rows
 
 
 def _csv_rows(path, text) -> list:
     reader = csv.reader(text_io.StringIO(text))
-    header = [h.strip() for h in next(reader, [])]
-    unknown = [h for h in header if h not in FIELDS]
-    if unknown:
-        raise UsageError(f"{path} line 1: unknown column(s) {', '.join(unknown)} "
-                         f"(columns: {', '.join(FIELDS)})")
-    missing = [h for h in REQUIRED if h not in header]
-    if missing:
-        raise UsageError(f"{path} line 1: missing column(s) {', '.join(missing)}")
-    rows = []
-    for cells in reader:
-        label = f"{path} line {reader.line_num}"
-        if not any(c.strip() for c in cells):
-            continue
-        if len(cells) > len(header):
-            raise UsageError(f"{label}: {len(cells)} cells but {len(header)} columns")
-        rows.append((label, {h: c.strip() for h, c in zip(header, cells) if c.strip()}))
+    try:
+        header = [h.strip() for h in next(reader, [])]
+        unknown = [h for h in header if h not in FIELDS]
+        if unknown:
+            raise UsageError(f"{path} line 1: unknown column(s) {', '.join(map(quoted, unknown))} "
+                             f"(columns: {', '.join(FIELDS)})")
+        twice = sorted({h for h in header if header.count(h) > 1})
+        if twice:
+            raise UsageError(f"{path} line 1: duplicate column(s) {', '.join(twice)}")
+        missing = [h for h in REQUIRED if h not in header]
+        if missing:
+            raise UsageError(f"{path} line 1: missing column(s) {', '.join(missing)}")
+        rows = []
+        for cells in reader:
+            label = f"{path} line {reader.line_num}"
+            if not any(c.strip() for c in cells):
+                continue
+            if len(cells) > len(header):
+                raise UsageError(f"{label}: {len(cells)} cells but {len(header)} columns")
+            rows.append((label, {h: c.strip() for h, c in zip(header, cells) if c.strip()}))
+    except csv.Error as e:
+        raise UsageError(f"{path} line {reader.line_num}: not readable CSV: {e}") from None
     return rows
 
 
 def _job(number, label, row, base, outdir) -> Job:
     unknown = sorted(set(row) - set(FIELDS))
     if unknown:
-        raise UsageError(f"{label}: unknown field(s) {', '.join(unknown)} (fields: {', '.join(FIELDS)})")
+        raise UsageError(f"{label}: unknown field(s) {', '.join(map(quoted, unknown))} "
+                         f"(fields: {', '.join(FIELDS)})")
     missing = [k for k in REQUIRED if k not in row]
     if missing:
         raise UsageError(f"{label}: missing {', '.join(missing)}")
@@ -272,7 +299,8 @@ def _check_outputs(jobs, jobs_file, outdir) -> None:
         folder = os.path.dirname(real)
         while True:
             if folder in written:
-                raise UsageError(f"{label}: {path} is inside {written[folder][1]}, the file {written[folder][0]} writes")
+                other_label, other = written[folder]
+                raise UsageError(f"{label}: {path} is inside {other}, the file {other_label} writes")
             if folder in databases:
                 reader, db = databases[folder]
                 raise UsageError(f"{label}: {path} is inside the step database {db} read by {reader}")
@@ -305,11 +333,44 @@ _bodies = {}     # (real path, joint map, up, units) -> Body
 _state = {"in_job": False}
 
 
-def _init_worker() -> None:
-    """Worker set-up: Ctrl-C goes to the parent, which stops the workers with SIGTERM."""
+def _init_worker(parent: int) -> None:
+    """Worker set-up: Ctrl-C goes to the parent, which stops the workers with
+    SIGTERM; the worker also stops (SIGTERM) when the parent ``parent`` dies.
+
+    Workers are forked with SIGINT and SIGTERM blocked (:func:`run`), so a
+    Ctrl-C while they start is ignored rather than a traceback of theirs, and
+    a SIGTERM waits for its handler; both are unblocked here once set.
+    """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, _on_sigterm)
+    _stop_with_parent(parent)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT, signal.SIGTERM})
     clear_cache()
+
+
+PR_SET_PDEATHSIG = 1  # linux/prctl.h
+PARENT_POLL_S = 1.0  # how often a worker without prctl looks for its parent
+
+
+def _stop_with_parent(parent: int) -> None:
+    """Have this process get SIGTERM when ``parent`` dies (killed with -9, say), so
+    orphaned workers stop instead of running on: the kernel's parent-death
+    signal on Linux, else a thread watching the parent process id."""
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        armed = libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0) == 0
+    except (OSError, AttributeError):  # not Linux
+        armed = False
+    if os.getppid() != parent:  # the parent died before the signal was armed
+        os.kill(os.getpid(), signal.SIGTERM)
+    if not armed:
+        threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
+
+
+def _watch_parent(parent: int) -> None:
+    while os.getppid() == parent:
+        time.sleep(PARENT_POLL_S)
+    os.kill(os.getpid(), signal.SIGTERM)
 
 
 def clear_cache() -> None:
@@ -392,19 +453,18 @@ def run(jobs: list, workers: int | None = None, quiet: bool = False, say=None) -
     say = say or (lambda line: tqdm.write(line, file=sys.stderr))
     workers = max(1, min(workers or os.cpu_count() or 1, len(jobs)))
     by_number = {job.number: job for job in jobs}
-    for job in jobs:
-        for path in filter(None, (job.output, job.report)):
-            os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    _make_folders(jobs)
     start = time.perf_counter()
     outcomes = {}
     previous_int = signal.getsignal(signal.SIGINT)
     previous_term = signal.signal(signal.SIGTERM, _raise_interrupt)
     others = set(multiprocessing.active_children())  # the caller's children, not ours to stop
-    pool = ProcessPoolExecutor(max_workers=workers, initializer=_init_worker,
+    pool = ProcessPoolExecutor(max_workers=workers, initializer=_init_worker, initargs=(os.getpid(),),
                                mp_context=multiprocessing.get_context("fork"))
     bar = tqdm(total=len(jobs), unit="job", file=sys.stderr, disable=quiet or not sys.stderr.isatty())
     try:
-        futures = [pool.submit(run_job, job) for job in jobs]
+        with _blocked_for_children():  # the first submit forks the workers
+            futures = [pool.submit(run_job, job) for job in jobs]
         for future in as_completed(futures):
             outcome = future.result()
             outcomes[outcome.number] = outcome
@@ -427,6 +487,33 @@ def run(jobs: list, workers: int | None = None, quiet: bool = False, say=None) -
 
 def _raise_interrupt(signum, frame):
     raise KeyboardInterrupt()
+
+
+class _blocked_for_children:
+    """Block SIGINT and SIGTERM in this thread meanwhile, so processes it forks
+    start with both blocked (a forked child has only the forking thread, and
+    its mask); :func:`_init_worker` unblocks them once its handlers are set.
+    A signal for this process still reaches it through its other threads."""
+
+    SIGNALS = {signal.SIGINT, signal.SIGTERM}
+
+    def __enter__(self):
+        self.old = signal.pthread_sigmask(signal.SIG_BLOCK, self.SIGNALS)
+
+    def __exit__(self, *exc):
+        signal.pthread_sigmask(signal.SIG_SETMASK, self.old)
+        return False
+
+
+def _make_folders(jobs) -> None:
+    """Create the jobs' output folders; UsageError if one cannot be made or written, before any work."""
+    for folder in sorted({os.path.dirname(os.path.abspath(p)) for job in jobs for p in (job.output, job.report) if p}):
+        try:
+            os.makedirs(folder, exist_ok=True)
+        except OSError as e:
+            raise UsageError(f"{folder}: cannot make the output folder: {e.strerror}") from None
+        if not os.access(folder, os.W_OK | os.X_OK):
+            raise UsageError(f"{folder}: the output folder is not writable")
 
 
 def _stop(pool, workers, jobs) -> None:

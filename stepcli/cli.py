@@ -6,8 +6,10 @@ an impossible request on these clips, a diff over tolerance), 2 bad usage,
 ``STEPCLI_DEBUG=1`` to see one for an internal error).
 """
 
+import math
 import os
 import signal
+import sys
 import threading
 
 import click
@@ -18,8 +20,20 @@ from . import __version__, api, batch, dbstats, diff, plot
 from . import inspect as inspect_mod
 from . import convert as convert_mod
 from . import io as clip_io
-from .errors import StepcliError
+from .errors import StepcliError, one_line
 from .step import database
+
+
+class Finite(click.FloatRange):
+    """A finite number, optionally bounded: nan and inf are bad usage (exit 2)."""
+
+    name = "float"
+
+    def convert(self, value, param, ctx):
+        number = super().convert(value, param, ctx)
+        if not math.isfinite(number):
+            self.fail(f"{value!r} is not a finite number", param, ctx)
+        return number
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
@@ -31,9 +45,9 @@ def cli():
 @cli.command("diff")
 @click.argument("a", type=click.Path(dir_okay=False))
 @click.argument("b", type=click.Path(dir_okay=False))
-@click.option("--tol-pos", type=click.FloatRange(min=0.0), default=diff.DEFAULT_TOL_POS, show_default=True,
+@click.option("--tol-pos", type=Finite(min=0.0), default=diff.DEFAULT_TOL_POS, show_default=True,
               help="Largest allowed world joint-position difference, file units.")
-@click.option("--tol-rot", type=click.FloatRange(min=0.0), default=diff.DEFAULT_TOL_ROT, show_default=True,
+@click.option("--tol-rot", type=Finite(min=0.0), default=diff.DEFAULT_TOL_ROT, show_default=True,
               help="Largest allowed local joint-rotation difference, degrees.")
 @click.option("--json", "as_json", is_flag=True, help="Print the full result as JSON (for CI).")
 @click.pass_context
@@ -68,7 +82,7 @@ class FloorPoint(click.ParamType):
               help="Output clip (.bvh, .fbx, or - for BVH on stdout).")
 @click.option("--report", "report_path", type=click.Path(dir_okay=False), help="Write the JSON report here.")
 @click.option("--foot", type=FloorPoint(), help="Stepping ankle target X,Z on the floor, A's world and units.")
-@click.option("--duration", type=float, help="Transition length in seconds [default: 0.8].")
+@click.option("--duration", type=Finite(), help="Transition length in seconds [default: 0.8].")
 @click.option("--stepping-foot", type=click.Choice(["auto", "left", "right"]), default="auto", show_default=True)
 @click.option("--from-frame", type=int, help="A's frame I where the transition starts [default: last].")
 @click.option("--to-frame", type=int, help="B's frame J where it ends [default: first].")
@@ -76,7 +90,7 @@ class FloorPoint(click.ParamType):
               help="step: the paper's algorithm; blend: the naive global blend, for comparison.")
 @click.option("--model", type=click.Choice(["fitted", "paper"]), default="fitted", show_default=True,
               help="Calibration: the paper's constants or ones fitted to captures.")
-@click.option("--foot-width", type=float, help="Override the foot-speed bell width w.")
+@click.option("--foot-width", type=Finite(), help="Override the foot-speed bell width w.")
 @click.option("--joint-map", type=click.Path(dir_okay=False, exists=True), help="JSON part -> joint name map.")
 @click.option("--up", type=click.Choice(["x", "y", "z"]), help="Up axis [default: detected].")
 @click.option("--units", help="File unit: m, cm, mm, in or metres per unit [default: from leg length].")
@@ -87,7 +101,7 @@ class FloorPoint(click.ParamType):
 @click.option("--db", "db", type=click.Path(file_okay=False, exists=True),
               help="Step database folder [default: the bundled one].")
 @click.option("--no-db", is_flag=True, help="Work from the two clips alone (the paper's second mode).")
-@click.option("--facing", type=float, help="Final body facing, degrees in A's world (0 = +X, 90 = +Z for Y-up); "
+@click.option("--facing", type=Finite(), help="Final body facing, degrees in A's world (0 = +X, 90 = +Z for Y-up); "
               "turns beyond one step become several steps.")
 @click.option("--max-steps", type=click.IntRange(min=1), default=8, show_default=True,
               help="Most steps to plan for a target beyond one step's reach, or a --facing turn.")
@@ -95,21 +109,15 @@ def transition_command(a, b, output, report_path, foot, duration, stepping_foot,
                        method, model, foot_width, joint_map, up, units, include_timing, concat, plot_path,
                        db, no_db, facing, max_steps):
     """Step from clip A (at --from-frame) into clip B (at --to-frame) and write the transition."""
-    api.check_writes({"A": a, "B": b, "--joint-map": joint_map},
-                     {"-o": output, "--report": report_path, "--plot": plot_path})
-    if plot_path is not None:
-        plot.require()  # before the work, not after it
     rep = api.transition_files(
-        a, b, output, report_path, joint_map=joint_map, up=up, units=units,
+        a, b, output, report_path, plot_path=plot_path, joint_map=joint_map, up=up, units=units,
         from_frame=from_frame, to_frame=to_frame, target=foot, duration=duration,
         stepping_foot=stepping_foot, method=method, model=model, foot_width=foot_width,
         include_timing=include_timing, concat=concat,
         db=None if no_db else (db or api.default_database()), facing=facing, max_steps=max_steps,
     )
-    if plot_path is not None:
-        plot.plot_report(rep, plot_path)
     for warning in rep["warnings"]:
-        click.echo(f"stepcli: warning: {warning}", err=True)
+        click.echo(f"stepcli: warning: {one_line(warning)}", err=True)
     if output != "-":
         click.echo(f"{output}: {api.one_line_summary(rep)}" + (f"; report {report_path}" if report_path else ""),
                    err=True)
@@ -131,12 +139,13 @@ def inspect_command(clip, as_json, joint_map, up, units):
 @click.argument("src", metavar="IN", type=click.Path(dir_okay=False))
 @click.argument("dst", metavar="OUT", type=click.Path(dir_okay=False))
 @click.option("--frames", help="Keep frames I:J (Python slice; negative counts from the end).")
-@click.option("--fps", type=float, help="Resample to this many frames per second.")
+@click.option("--fps", type=Finite(), help="Resample to this many frames per second.")
 @click.option("--rotation-order", help="Rewrite every rotating joint's channels in this order, e.g. ZXY.")
 def convert_command(src, dst, frames, fps, rotation_order):
     """Copy clip IN to OUT, optionally cut, resampled and with new rotation orders."""
     api.check_writes({"IN": src}, {"OUT": dst})
     frame_range = None if frames is None else convert_mod.parse_frame_range(frames)
+    api.check_outputs(dst)
     motion = clip_io.load(src)
     result = convert_mod.convert(motion, frames=frame_range, fps=fps, rotation_order=rotation_order)
     clip_io.save(result, dst)
@@ -182,7 +191,7 @@ def db_group():
 @click.argument("sources", metavar="SRC...", nargs=-1, required=True, type=click.Path())
 @click.option("-o", "--output", "out_dir", required=True, type=click.Path(file_okay=False),
               help="Database folder to write (replaced whole if it is one already).")
-@click.option("--min-distance", type=click.FloatRange(min=0.0), default=database.DEFAULT_MIN_DISTANCE,
+@click.option("--min-distance", type=Finite(min=0.0), default=database.DEFAULT_MIN_DISTANCE,
               show_default=True, help="Shortest step kept, leg lengths.")
 @click.option("--mirror", is_flag=True, help="Add a left/right mirrored copy of every example.")
 def db_build_command(sources, out_dir, min_distance, mirror):
@@ -308,7 +317,7 @@ def _run(argv) -> int:
     except click.exceptions.Exit as e:
         return e.exit_code
     except click.ClickException as e:
-        click.echo(f"stepcli: error: {e.format_message()}", err=True)
+        click.echo(f"stepcli: error: {one_line(e.format_message())}", err=True)
         return e.exit_code
     except StepcliError as e:
         click.echo(f"stepcli: error: {e}", err=True)
@@ -317,9 +326,26 @@ def _run(argv) -> int:
         click.echo("stepcli: interrupted", err=True)
         return 130
     except BrokenPipeError:
+        # The reader went away (`stepcli ... -o - | head`): exit quietly, non-zero, and
+        # point stdout at /dev/null so Python's final flush does not complain either.
+        _discard_stdout()
+        return 1
+    except OSError as e:  # I/O the commands do not name themselves (a folder vanished, a device failed)
+        where = f"{e.filename}: " if e.filename else ""
+        click.echo(f"stepcli: error: {one_line(where)}{e.strerror or e}", err=True)
         return 1
     except Exception as e:  # an internal bug: say so in one line, keep the traceback opt-in
         if os.environ.get("STEPCLI_DEBUG"):
             raise
-        click.echo(f"stepcli: internal error: {type(e).__name__}: {e} (STEPCLI_DEBUG=1 shows the traceback)", err=True)
+        click.echo(f"stepcli: internal error: {one_line(f'{type(e).__name__}: {e}')} "
+                   "(STEPCLI_DEBUG=1 shows the traceback)", err=True)
         return 1
+
+
+def _discard_stdout() -> None:
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError, AttributeError):  # no real stdout (a test's capture): nothing to flush
+        pass

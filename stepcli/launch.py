@@ -5,14 +5,28 @@ package are still being imported (the first half second) ends with the same
 one line and exit status 130 as an interrupt later on, not a traceback.
 """
 
+import signal
 import sys
 
 
 def entry():
-    """Import the command line, run it, exit with its status."""
+    """Import the command line, run it, exit with its status.
+
+    Once the command has returned its outputs are complete (or gone) and its
+    status is known, so Ctrl-C and SIGTERM are ignored from then on: one
+    arriving while Python shuts down (its exit handlers take a moment) would
+    otherwise print a traceback or turn a finished run into a killed one.
+    """
     try:
         from .cli import main
     except KeyboardInterrupt:
         sys.stderr.write("stepcli: interrupted\n")
         sys.exit(130)
-    sys.exit(main())
+    try:
+        code = main()
+    except KeyboardInterrupt:  # in the instant between main's own handling and the lines below
+        sys.stderr.write("stepcli: interrupted\n")
+        code = 130
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    sys.exit(code)

@@ -20,12 +20,13 @@ Positions are A's world frame and file units; facings radians as in
 
 import numpy as np
 
-from . import io, report
+from . import io, limits, report
 from .body import com as com_model
 from .body import kinematics, quat
-from .body.skeleton import find_body, load_joint_map
+from .body.skeleton import find_body
 from .concat import concatenate
 from .errors import StepcliError, UsageError
+from .io import atomic
 from .step import blend, params, plan
 from .step import transition as step_transition
 
@@ -194,6 +195,10 @@ def steps(a, prints: list, *, durations=None, timings=None, from_frame=None, end
     durations = [step_transition.DEFAULT_DURATION] * len(prints) if durations is None else list(durations)
     if len(durations) != len(prints) or (timings is not None and len(timings) != len(prints)):
         raise UsageError(f"give one duration (and timing) per footprint ({len(prints)})")
+    limits.check_steps(len(prints), f"--footprints ({len(prints)} footprints)")
+    for d in durations:
+        limits.check_duration(d, a.frame_time, "--durations")
+    limits.check_frames(sum(durations) / a.frame_time + 1, "the steps together", a.frame_time)
     motion, results, seams = chain(a, body, prints, durations, timings, from_frame=from_frame, end=end,
                                    end_frame=end_frame, model=_model(model), database=database)
     rep = build_report(a, motion, body, prints, durations, results, seams, inputs or {}, source, include_timing)
@@ -258,9 +263,14 @@ def steps_files(a_path, output, report_path, footprints: str, *, durations=None,
                 end_path=None, end_frame=None, joint_map=None, up=None, units=None, **options) -> dict:
     """Read A (and B), run :func:`steps`, write the clip and report; returns the report.
     Nothing is written unless every step succeeds."""
+    from .api import body_of, check_outputs, check_writes  # api imports this module
+
     prints = plan.parse_footprints(footprints)
+    check_writes({"A": a_path, "--end": end_path, "--joint-map": joint_map},
+                 {"-o": output, "--report": report_path})
+    check_outputs(output, report_path)
     a = io.load(a_path)
-    body = find_body(a, joint_map=None if joint_map is None else load_joint_map(joint_map), up=up, units=units)
+    body = body_of(a, joint_map, up, units)
     end = None if end_path is None else io.load(end_path)
     inputs = {"a": str(a_path), "end": None if end_path is None else str(end_path), "footprints": footprints,
               "durations": durations, "timings": timings, **options}
@@ -269,9 +279,10 @@ def steps_files(a_path, output, report_path, footprints: str, *, durations=None,
                                                 step_transition.DEFAULT_DURATION),
         timings=plan.parse_timings(timings, len(prints)), end=end, end_frame=end_frame, body=body,
         inputs=inputs, **options)
-    io.save(motion, output)
-    if report_path is not None:
-        report.write(rep, report_path)
+    with atomic.Transaction() as t:  # both written, or neither
+        t.write_bytes(output, io.encode(motion, output))
+        if report_path is not None:
+            t.write_text(report_path, report.dumps(rep))
     return rep
 
 

@@ -3,7 +3,10 @@
 One figure, three panels, as in the paper: a top view of the stepping foot's
 and the COM's paths, desired and achieved, with the footprints (Figure 5);
 the stepping foot's speed against its bell (Figure 1); the COM's speed
-against its three-phase profile with t0..t3 marked (Figure 2).
+against its three-phase profile with t0..t3 marked (Figure 2). A multi-step
+report (``stepcli steps``, or a transition planned as several steps) draws
+every step: each step's paths and footprints in the top view, and the speeds
+one after the other over the whole sequence, each step's start marked.
 
 Everything is drawn in metres and seconds (file units times the report's
 ``metres_per_unit``), so clips from different sources compare. Desired speeds
@@ -13,12 +16,13 @@ same report gives the same bytes on one matplotlib version.
 """
 
 import io as bytes_io
+import json
 import os
 
 import numpy as np
 
-from . import report
 from .errors import StepcliError
+from .io import inputs
 from .io.atomic import atomic_write_bytes
 
 INSTALL_HINT = "plotting needs matplotlib: pip install 'stepcli[plot]'"
@@ -30,16 +34,27 @@ FOOT_COLOUR, COM_COLOUR, SUPPORT_COLOUR = "tab:red", "tab:blue", "tab:green"
 
 
 def load(path) -> dict:
-    """A report written by ``stepcli transition --report``; StepcliError naming the file otherwise."""
+    """A report written by ``stepcli transition --report`` or ``stepcli steps --report``;
+    StepcliError naming the file otherwise."""
+    text = inputs.read_text(path, "report")
     try:
-        rep = report.read(path)
-    except OSError as e:
-        raise StepcliError(f"{path}: cannot read report: {e.strerror}") from None
+        rep = json.loads(text)
     except ValueError as e:
         raise StepcliError(f"{path}: not a JSON report: {e}") from None
-    if not isinstance(rep, dict) or rep.get("tool") != "stepcli" or "per_frame" not in rep:
+    except RecursionError:
+        raise StepcliError(f"{path}: not a JSON report: nested too deeply") from None
+    if not isinstance(rep, dict) or rep.get("tool") != "stepcli" or not all(
+            isinstance(s, dict) and "per_frame" in s for s in steps_of(rep)):
         raise StepcliError(f"{path}: not a stepcli transition report")
     return rep
+
+
+def steps_of(rep: dict) -> list:
+    """The one-step reports a report is made of: a multi-step report's steps, or the report itself."""
+    if rep.get("kind") == "steps":
+        steps = rep.get("steps")
+        return steps if isinstance(steps, list) and steps else [{}]
+    return [rep]
 
 
 def require() -> None:
@@ -97,17 +112,24 @@ def _derivative(points: np.ndarray, time: np.ndarray) -> np.ndarray:
 
 
 def figure(rep: dict):
-    """The three-panel matplotlib Figure of a report (no pyplot, no window)."""
+    """The three-panel matplotlib Figure of a report, one step or several (no pyplot, no window)."""
     Figure, FigureCanvasAgg = _figure_class()
-    data = series(rep)
+    steps = steps_of(rep)
+    starts = np.concatenate([[0.0], np.cumsum([s["chosen"]["duration"] for s in steps])[:-1]])
+    drawn = [(step, _shifted(series(step), start)) for step, start in zip(steps, starts)]
     fig = Figure(figsize=(12, 5.6), dpi=100, layout="constrained")
     FigureCanvasAgg(fig)
     grid = fig.add_gridspec(2, 2, width_ratios=(1.05, 1))
-    _top_view(fig.add_subplot(grid[:, 0]), rep, data)
-    _foot_speed(fig.add_subplot(grid[0, 1]), rep, data)
-    _com_speed(fig.add_subplot(grid[1, 1]), rep, data)
-    fig.suptitle(_title(rep), fontsize=11)
+    _top_view(fig.add_subplot(grid[:, 0]), drawn)
+    _foot_speed(fig.add_subplot(grid[0, 1]), drawn)
+    _com_speed(fig.add_subplot(grid[1, 1]), drawn)
+    fig.suptitle(_title(rep) if len(steps) == 1 else _steps_title(rep, steps), fontsize=11)
     return fig
+
+
+def _shifted(data: dict, start: float) -> dict:
+    """``data`` with its times starting at ``start`` seconds (a later step of a sequence)."""
+    return dict(data, time=data["time"] + start, start=start)
 
 
 def _title(rep: dict) -> str:
@@ -121,36 +143,49 @@ def _title(rep: dict) -> str:
             + (f")\nfoot and COM profiles from the step example {example}" if example else ")"))
 
 
-def _top_view(ax, rep, data) -> None:
-    """Figure 5: paths on the floor and the footprints, seen from above."""
+def _steps_title(rep: dict, steps: list) -> str:
+    inputs, chosen = rep.get("inputs", {}), rep["chosen"]
+    end = inputs.get("end")
+    names = os.path.basename(str(inputs.get("a", "?"))) + (f" -> {os.path.basename(str(end))}" if end else "")
+    sides = "".join(s["chosen"]["stepping_foot"][0].upper() for s in steps)
+    return (f"{names}: {len(steps)} steps ({sides}) in {chosen['duration']:.2f} s "
+            f"({chosen['method']}, {chosen['model']} model)")
+
+
+def _top_view(ax, drawn) -> None:
+    """Figure 5: paths on the floor and the footprints, seen from above (every step of a sequence)."""
     from matplotlib.patches import Circle
 
-    chosen, scale = rep["chosen"], rep["units"]["metres_per_unit"]
-    ground = [("xyz").index(a) for a in data["ground_axes"]]
-    point = lambda key: np.asarray(chosen[key], float)[ground] * scale
-    for key, colour, label in (("foot", FOOT_COLOUR, "stepping foot"), ("com", COM_COLOUR, "COM")):
-        desired, achieved = data[f"desired_{key}"], data[f"achieved_{key}"]
-        if desired is not None:
-            ax.plot(*desired.T, color=colour, label=f"{label} desired", **DESIRED)
-        ax.plot(*achieved.T, color=colour, label=f"{label} achieved", **ACHIEVED)
-    ax.plot(*data["support"].T, color=SUPPORT_COLOUR, marker=".", markersize=2, linestyle="none",
-            label="support foot achieved")
-    prints = (("start_foot", FOOT_COLOUR, "start"), ("target", FOOT_COLOUR, "target"),
-              ("support_position", SUPPORT_COLOUR, "support"))
-    for key, colour, label in prints:
-        centre = point(key)
-        ax.add_patch(Circle(centre, FOOTPRINT_RADIUS_M, facecolor=colour, alpha=0.18, edgecolor=colour))
-        ax.annotate(label, centre, xytext=(0, 9), textcoords="offset points",
-                    ha="center", fontsize=8, color=colour)
-    com_model = chosen.get("com_model")
-    if com_model is not None and data["desired_com"] is not None:
-        control = np.asarray(com_model["control_point"], float) * scale
-        polygon = np.array([data["desired_com"][0], control, data["desired_com"][-1]])
-        ax.plot(*polygon.T, color=COM_COLOUR, linestyle=":", linewidth=0.8, marker="x", markersize=4,
-                label="COM Bezier control polygon")
+    several = len(drawn) > 1
+    for k, (rep, data) in enumerate(drawn):
+        chosen, scale = rep["chosen"], rep["units"]["metres_per_unit"]
+        ground = [("xyz").index(a) for a in data["ground_axes"]]
+        point = lambda key: np.asarray(chosen[key], float)[ground] * scale  # noqa: E731
+        named = lambda label: label if k == 0 else None  # noqa: E731 -- one legend entry per kind
+        for key, colour, label in (("foot", FOOT_COLOUR, "stepping foot"), ("com", COM_COLOUR, "COM")):
+            desired, achieved = data[f"desired_{key}"], data[f"achieved_{key}"]
+            if desired is not None:
+                ax.plot(*desired.T, color=colour, label=named(f"{label} desired"), **DESIRED)
+            ax.plot(*achieved.T, color=colour, label=named(f"{label} achieved"), **ACHIEVED)
+        ax.plot(*data["support"].T, color=SUPPORT_COLOUR, marker=".", markersize=2, linestyle="none",
+                label=named("support foot achieved"))
+        prints = (("start_foot", FOOT_COLOUR, "start"), ("target", FOOT_COLOUR, f"{k + 1}" if several else "target"),
+                  ("support_position", SUPPORT_COLOUR, "support"))
+        for key, colour, label in prints[1:2] if several and k > 0 else prints:
+            centre = point(key)
+            ax.add_patch(Circle(centre, FOOTPRINT_RADIUS_M, facecolor=colour, alpha=0.18, edgecolor=colour))
+            ax.annotate(label, centre, xytext=(0, 9), textcoords="offset points",
+                        ha="center", fontsize=8, color=colour)
+        com_model = chosen.get("com_model")
+        if com_model is not None and data["desired_com"] is not None:
+            control = np.asarray(com_model["control_point"], float) * scale
+            polygon = np.array([data["desired_com"][0], control, data["desired_com"][-1]])
+            ax.plot(*polygon.T, color=COM_COLOUR, linestyle=":", linewidth=0.8, marker="x", markersize=4,
+                    label=named("COM Bezier control polygon"))
+    axes = drawn[0][1]["ground_axes"]
     ax.set_aspect("equal", adjustable="datalim")
-    ax.set_xlabel(f"{data['ground_axes'][0]} (m)")
-    ax.set_ylabel(f"{data['ground_axes'][1]} (m)")
+    ax.set_xlabel(f"{axes[0]} (m)")
+    ax.set_ylabel(f"{axes[1]} (m)")
     ax.set_title("top view", fontsize=10)
     ax.legend(fontsize=7, loc="best")
     ax.grid(True, linewidth=0.3)
@@ -162,36 +197,46 @@ def _from_example(rep) -> str | None:
     return example.get("name") if example.get("profiles_from_example") else None
 
 
-def _foot_speed(ax, rep, data) -> None:
-    """Figure 1: the stepping foot's speed and its bell (or the example's profile it follows)."""
-    t = data["time"]
-    example = _from_example(rep)
-    if data["foot_speed"] is not None:
-        ax.plot(t, data["foot_speed"], color=FOOT_COLOUR, **DESIRED,
-                label="desired (example's profile)" if example else "desired (bell)")
-    ax.plot(t, data["achieved_foot_speed"], color=FOOT_COLOUR, label="achieved, along the step", **ACHIEVED)
-    window = rep["chosen"].get("foot_model", {}).get("window")
-    if window is not None and not example:
-        ax.axvspan(*window, color=FOOT_COLOUR, alpha=0.06, label="bell window")
+def _foot_speed(ax, drawn) -> None:
+    """Figure 1: the stepping foot's speed and its bell (or the example's profile it follows), step by step."""
+    for k, (rep, data) in enumerate(drawn):
+        t = data["time"]
+        example = _from_example(rep)
+        named = lambda label: label if k == 0 else None  # noqa: E731
+        if data["foot_speed"] is not None:
+            ax.plot(t, data["foot_speed"], color=FOOT_COLOUR, **DESIRED,
+                    label=named("desired (example's profile)" if example else "desired (bell)"))
+        ax.plot(t, data["achieved_foot_speed"], color=FOOT_COLOUR, label=named("achieved, along the step"),
+                **ACHIEVED)
+        window = rep["chosen"].get("foot_model", {}).get("window")
+        if window is not None and not example:
+            ax.axvspan(*(data["start"] + np.asarray(window, float)), color=FOOT_COLOUR, alpha=0.06,
+                       label=named("bell window"))
     ax.set_ylabel("foot speed (m/s)")
     ax.set_title("stepping foot speed", fontsize=10)
     ax.legend(fontsize=7, loc="upper right")
     ax.grid(True, linewidth=0.3)
 
 
-def _com_speed(ax, rep, data) -> None:
-    """Figure 2: the COM's speed and its three-phase profile (or the example's), t0..t3 marked."""
-    t = data["time"]
-    if data["com_speed"] is not None:
-        ax.plot(t, data["com_speed"], color=COM_COLOUR, **DESIRED,
-                label="desired (example's profile)" if _from_example(rep) else "desired (three phases)")
-    ax.plot(t, data["achieved_com_speed"], color=COM_COLOUR, label="achieved", **ACHIEVED)
-    timings = rep["chosen"]["timings"]
+def _com_speed(ax, drawn) -> None:
+    """Figure 2: the COM's speed and its three-phase profile (or the example's), t0..t3 marked;
+    for several steps, each step's t0..t3 and its number at its start."""
     names = ("t0", "t1", "t2", "t3")
-    for name in names:
-        ax.axvline(timings[name], color="0.4", linewidth=0.7, linestyle=":")
+    ticks, labels = [], []
+    for k, (rep, data) in enumerate(drawn):
+        t = data["time"]
+        named = lambda label: label if k == 0 else None  # noqa: E731
+        if data["com_speed"] is not None:
+            ax.plot(t, data["com_speed"], color=COM_COLOUR, **DESIRED,
+                    label=named("desired (example's profile)" if _from_example(rep) else "desired (three phases)"))
+        ax.plot(t, data["achieved_com_speed"], color=COM_COLOUR, label=named("achieved"), **ACHIEVED)
+        timings = rep["chosen"]["timings"]
+        for name in names:
+            ax.axvline(data["start"] + timings[name], color="0.4", linewidth=0.7, linestyle=":")
+        ticks += [data["start"] + timings[n] for n in names]
+        labels += list(names) if len(drawn) == 1 else [f"{k + 1}", "", "", ""]
     marks = ax.secondary_xaxis("top")
-    marks.set_xticks([timings[n] for n in names], labels=names, fontsize=8)
+    marks.set_xticks(ticks, labels=labels, fontsize=8)
     ax.set_xlabel("time (s)")
     ax.set_ylabel("COM speed (m/s)")
     ax.set_title("centre of mass speed (floor plane)", fontsize=10, pad=14)
@@ -206,13 +251,26 @@ def png_bytes(rep: dict) -> bytes:
     return buffer.getvalue()
 
 
-def plot_report(rep: dict, output) -> None:
-    """Write the figure of a report to ``output`` (PNG, atomically; ``-`` is stdout)."""
+def check_output(output) -> None:
+    """Before any work: a plot is a ``.png`` (or ``-``) and matplotlib is installed."""
     if not str(output).lower().endswith(".png") and str(output) != "-":
         raise StepcliError(f"{output}: plots are written as .png", 2)
+    require()
+
+
+def plot_report(rep: dict, output) -> None:
+    """Write the figure of a report to ``output`` (PNG, atomically; ``-`` is stdout)."""
+    check_output(output)
     atomic_write_bytes(output, png_bytes(rep))
 
 
 def plot_file(report_path, output) -> None:
     """Read a report file and write its figure."""
-    plot_report(load(report_path), output)
+    rep = load(report_path)
+    check_output(output)
+    try:
+        data = png_bytes(rep)
+    except (KeyError, TypeError, ValueError, IndexError, AttributeError) as e:  # a report edited or made by hand
+        raise StepcliError(f"{report_path}: not a stepcli transition report "
+                           f"({type(e).__name__}: {str(e)[:80]})") from None
+    atomic_write_bytes(output, data)

@@ -79,7 +79,7 @@ def test_json_and_csv_jobs_files_give_the_same_jobs(tmp_path):
 
 @pytest.mark.parametrize("text, message", [
     ("a,b\nx.bvh,y.bvh\n", r"line 1: missing column\(s\) output"),
-    ("a,b,output,speed\nx.bvh,y.bvh,o.bvh,3\n", r"line 1: unknown column\(s\) speed"),
+    ("a,b,output,speed\nx.bvh,y.bvh,o.bvh,3\n", r"line 1: unknown column\(s\) 'speed'"),
     ("a,b,output,duration\nx.bvh,y.bvh,o.bvh,0.8\nx.bvh,y.bvh,p.bvh,fast\n", r"line 3: duration must be a number"),
     ("a,b,output,foot\nx.bvh,y.bvh,o.bvh,1;2\n", r"line 2: foot must be two numbers"),
     ("a,b,output,stepping_foot\nx.bvh,y.bvh,o.bvh,middle\n", r"line 2: stepping_foot must be one of"),

@@ -12,6 +12,7 @@ as named regression tests.
 """
 
 import collections
+import dataclasses
 import os
 import signal
 
@@ -21,7 +22,8 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from stepcli.body import kinematics, quat
-from stepcli.errors import BVHError
+from stepcli.body.motion import Motion
+from stepcli.errors import BVHError, StepcliError
 from stepcli.io import bvh
 
 LONG_RUN = "STEPCLI_FUZZ_EXAMPLES" in os.environ
@@ -300,13 +302,19 @@ def test_regression_channel_count_crashes(count):
 @pytest.mark.parametrize("value", ["-1e308", "1.7976931348623157e308", "1e303"])
 def test_regression_huge_values_write_back(value):
     """The writer rounded with np.round(v, 6), which scales by 1e6 first: finite
-    values above 1.8e302 were written as 'inf' and could not be read back."""
-    for text in (FOUR_JOINTS.replace("OFFSET 0 0 0", f"OFFSET {value} 0 0", 1),
-                 FOUR_JOINTS.replace("\n1 2 3", f"\n{value} 2 3")):
-        motion = bvh.parse(text)
-        again = bvh.parse(bvh.format_bvh(motion))
-        assert np.array_equal(again.translations[:, 0], motion.translations[:, 0])
-        assert again.skeleton.offsets[0, 0] == motion.skeleton.offsets[0, 0]
+    values above 1.8e302 were written as 'inf' and could not be read back. The
+    reader now refuses values beyond 1e9 (stepcli.limits.MAX_VALUE), so such a
+    motion can only come from memory, and the writer refuses it the same way
+    (one line) instead of writing a file stepcli cannot read."""
+    motion = bvh.parse(FOUR_JOINTS)
+    translations = motion.translations.copy()
+    translations[:, 0, 0] = float(value)
+    with pytest.raises(StepcliError, match="beyond"):
+        bvh.format_bvh(Motion(motion.skeleton, motion.rotations, translations, motion.frame_time))
+    offsets = np.vstack([[float(value), 0, 0], motion.skeleton.offsets[1:]])
+    skeleton = dataclasses.replace(motion.skeleton, offsets=offsets)
+    with pytest.raises(StepcliError, match="OFFSET"):
+        bvh.format_bvh(Motion(skeleton, motion.rotations, motion.translations, motion.frame_time))
 
 
 FOUR_JOINTS = """HIERARCHY

@@ -166,14 +166,18 @@ def test_batch_killed_at_random_moments_leaves_only_complete_files(tmp_path, ref
                    reference["batch_seconds"], reference["batch"], how)
 
 
-# A stepcli whose renames take 3 s, so the signal surely lands while a temporary file exists.
-SLOW_RENAME = """
+# A stepcli that, once it has written its first temporary file (the clip's), tells the test
+# and waits 3 s: the signal surely lands while a temporary file exists and nothing is renamed.
+SLOW_WRITE = """
 import os, sys, time
-real = os.replace
-def slow(src, dst):
-    time.sleep(3)
-    real(src, dst)
-os.replace = slow
+from stepcli.io import atomic
+real, marker = atomic.Transaction.write_bytes, sys.argv.pop(1)
+def slow(self, path, data):
+    real(self, path, data)
+    if not os.path.exists(marker):
+        open(marker, "w").close()
+        time.sleep(3)
+atomic.Transaction.write_bytes = slow
 from stepcli.cli import main
 sys.exit(main(sys.argv[1:]))
 """
@@ -181,16 +185,21 @@ sys.exit(main(sys.argv[1:]))
 
 @pytest.mark.parametrize("how", SIGNALS)
 def test_signal_while_a_file_is_being_written_removes_the_temporary_file(tmp_path, how):
-    out = tmp_path / "out"
+    out, marker = tmp_path / "out", tmp_path / "written"
     out.mkdir()
-    proc = subprocess.Popen([sys.executable, "-c", SLOW_RENAME, *transition_argv(out)],
+    proc = subprocess.Popen([sys.executable, "-c", SLOW_WRITE, str(marker), *transition_argv(out)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
-    deadline = time.monotonic() + 120
-    while not any(p.name.endswith(".tmp") for p in out.iterdir()):
-        assert proc.poll() is None and time.monotonic() < deadline, proc.stderr.read().decode()
-        time.sleep(0.01)
-    os.killpg(proc.pid, how) if how == signal.SIGINT else proc.send_signal(how)
-    _, err = proc.communicate(timeout=60)
+    try:
+        deadline = time.monotonic() + 300  # only a hang guard: the wait is for the marker file
+        while not marker.exists():
+            assert proc.poll() is None and time.monotonic() < deadline, proc.stderr.read().decode()
+            time.sleep(0.01)
+        assert [p.name.endswith(".tmp") for p in out.iterdir()] == [True]
+        os.killpg(proc.pid, how) if how == signal.SIGINT else proc.send_signal(how)
+        _, err = proc.communicate(timeout=300)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
     assert proc.returncode == 130, err.decode()
     assert err.decode().strip().splitlines()[-1] == "stepcli: interrupted"
     assert list(out.iterdir()) == []

@@ -1,14 +1,105 @@
-"""Writing files so that no reader ever sees half of one.
+"""Writing files so that no reader ever sees half of one, and a command's outputs appear together.
 
-Every file stepcli writes goes to a temporary file in the destination folder
-and is renamed over the destination only once complete, so an interrupted
-run (Ctrl-C, a killed make job) leaves either the old file or the new one.
-``-`` as a path means standard output.
+A :class:`Transaction` holds the outputs of one command (a clip, its report,
+its plot): each is written to a temporary file ``.NAME.RANDOM.tmp`` in its
+destination folder as soon as it is ready, and only once every one has been
+written are they all renamed into place, with SIGINT and SIGTERM held back
+for those few renames (:class:`signals_held`), so an interruption or an error (a full disk, a
+missing folder, a plot that cannot be drawn) leaves all of the old files or
+all of the new ones, never a clip without its report. On failure the
+temporary files are removed.
+
+New files get the mode the umask gives (0666 minus the umask, as any program
+creating a file); a replaced file keeps its mode. ``-`` as a path means
+standard output, written at commit, before the renames; a short write there
+is an error and a closed pipe is :class:`BrokenPipeError`.
 """
 
+import errno
 import os
+import secrets
+import signal
+import stat
 import sys
-import tempfile
+import threading
+
+from ..errors import StepcliError
+
+TEMP_SUFFIX = ".tmp"
+
+
+class Transaction:
+    """Files written together: ``with Transaction() as t: t.write_bytes(path, data) ...``.
+
+    Leaving the block normally commits (renames every file into place);
+    leaving it by an exception aborts (removes the temporary files) and
+    re-raises. Write errors are StepcliError (exit 1) naming the file.
+    """
+
+    def __init__(self):
+        self._files = []  # (temporary path, destination path)
+        self._stdout = []  # bytes for standard output, written at commit
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, kind, value, traceback):
+        if kind is None:
+            self.commit()
+        else:
+            self.abort()
+        return False
+
+    def write_text(self, path, text: str) -> None:
+        """Write ``text`` as UTF-8 (LF line ends as given) to ``path`` at commit."""
+        self.write_bytes(path, text.encode("utf-8"))
+
+    def write_bytes(self, path, data: bytes) -> None:
+        """Write ``data`` to a temporary file beside ``path`` now; rename it at commit."""
+        if str(path) == "-":
+            self._stdout.append(data)
+            return
+        path = os.fspath(path)
+        folder, name = os.path.split(os.path.abspath(path))
+        tmp = os.path.join(folder, f".{name}.{secrets.token_hex(4)}{TEMP_SUFFIX}")
+        try:
+            # 0o666: the umask decides a new file's mode, as for any program creating one.
+            fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_CLOEXEC", 0), 0o666)
+        except OSError as e:
+            raise _write_error(path, e) from None
+        self._files.append((tmp, path))
+        try:
+            _write_all(fd, data)
+            _keep_mode(fd, path)
+        except OSError as e:
+            raise _write_error(path, e) from None
+        finally:
+            os.close(fd)
+
+    def commit(self) -> None:
+        """Standard output first, then every file renamed into place (signals held back meanwhile)."""
+        try:
+            for data in self._stdout:
+                write_stdout(data)
+            with signals_held():
+                for tmp, path in self._files:
+                    try:
+                        os.replace(tmp, path)
+                    except OSError as e:
+                        raise _write_error(path, e) from None
+        except BaseException:
+            self.abort()
+            raise
+        self._files, self._stdout = [], []
+
+    def abort(self) -> None:
+        """Remove the temporary files not yet renamed into place."""
+        for tmp, _ in self._files:
+            try:
+                os.unlink(tmp)
+            except FileNotFoundError:
+                pass
+        self._files, self._stdout = [], []
 
 
 def atomic_write_text(path, text: str) -> None:
@@ -17,20 +108,98 @@ def atomic_write_text(path, text: str) -> None:
 
 
 def atomic_write_bytes(path, data: bytes) -> None:
-    """Write ``data`` to ``path`` atomically; ``-`` writes to standard output."""
-    if str(path) == "-":
-        sys.stdout.buffer.write(data)
-        sys.stdout.buffer.flush()
-        return
-    path = os.fspath(path)
-    folder = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(dir=folder, prefix="." + os.path.basename(path) + ".", suffix=".tmp")
+    """Write ``data`` to ``path`` atomically (a one-file :class:`Transaction`); ``-`` writes to standard output."""
+    with Transaction() as t:
+        t.write_bytes(path, data)
+
+
+def check_writable(paths) -> None:
+    """StepcliError (exit 1) naming the first of ``paths`` whose folder is
+    missing or not writable, or which is a folder: checked before any work.
+    None and ``-`` are skipped."""
+    for path in paths:
+        if path is None or str(path) == "-":
+            continue
+        folder = os.path.dirname(os.path.abspath(os.fspath(path)))
+        if os.path.isdir(path):
+            raise StepcliError(f"{path}: cannot write: it is a folder")
+        if not os.path.isdir(folder):
+            raise StepcliError(f"{path}: cannot write: the folder {folder} does not exist")
+        if not os.access(folder, os.W_OK | os.X_OK):
+            raise StepcliError(f"{path}: cannot write: the folder {folder} is not writable")
+
+
+def write_stdout(data: bytes) -> None:
+    """Write ``data`` to standard output, all of it: a short write is StepcliError
+    (exit 1, e.g. a full disk), a closed pipe BrokenPipeError."""
+    out = sys.stdout.buffer
+    sys.stdout.flush()
+    view = memoryview(data)
     try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+        while view:
+            # BufferedWriter.write can return less than it was given when the
+            # pipe or disk fails part way; writing the rest then raises the error.
+            written = out.write(view)
+            if not written:
+                raise OSError(errno.EIO, "short write")
+            view = view[written:]
+        out.flush()
+    except BrokenPipeError:
         raise
+    except OSError as e:
+        raise StepcliError(f"standard output: cannot write: {e.strerror or e}") from None
+
+
+def _write_all(fd, data: bytes) -> None:
+    view = memoryview(data)
+    while view:
+        view = view[os.write(fd, view):]
+
+
+def _keep_mode(fd, path) -> None:
+    """Give the temporary file the mode of the file it replaces, if any."""
+    try:
+        old = os.stat(path)
+    except OSError:
+        return
+    if stat.S_ISREG(old.st_mode):
+        os.fchmod(fd, stat.S_IMODE(old.st_mode))
+
+
+def _write_error(path, e: OSError) -> StepcliError:
+    return StepcliError(f"{path}: cannot write: {e.strerror or e}")
+
+
+class signals_held:
+    """Hold SIGINT and SIGTERM back while the block runs, then act on the first
+    that came as its handler would have: a run of renames is not cut in two.
+
+    The Python handlers are swapped for a recorder (blocking the signals with
+    pthread_sigmask would not do: the kernel hands a process's signal to any
+    thread not blocking it, numpy's among them, and Python then runs the
+    handler in the main thread anyway). Only the main thread can set
+    handlers; elsewhere this does nothing.
+    """
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __enter__(self):
+        self.caught, self.old = [], {}
+        if threading.current_thread() is threading.main_thread():
+            self.old = {s: signal.signal(s, self._record) for s in self.SIGNALS}
+        return self
+
+    def _record(self, signum, frame):
+        self.caught.append(signum)
+
+    def __exit__(self, *exc):
+        for signum, handler in self.old.items():
+            signal.signal(signum, handler)
+        if self.caught:
+            signum = self.caught[0]
+            handler = self.old[signum]
+            if callable(handler):
+                handler(signum, None)
+            elif handler == signal.SIG_DFL:
+                signal.raise_signal(signum)
+        return False

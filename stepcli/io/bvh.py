@@ -16,10 +16,12 @@ import re
 
 import numpy as np
 
+from .. import limits
 from ..body import quat
 from ..body.motion import POSITION_CHANNELS, ROTATION_CHANNELS, Motion, Skeleton
-from ..errors import BVHError
-from .atomic import atomic_write_text
+from ..errors import BVHError, StepcliError, quoted
+from . import inputs
+from .atomic import atomic_write_bytes
 
 KNOWN_CHANNELS = POSITION_CHANNELS + ROTATION_CHANNELS
 VALUE_FORMAT = "%.6f"
@@ -36,19 +38,19 @@ FRAME_TIME_HEADER = ("Frame Time:", re.compile(r"Frame\s+Time:(.*)"))
 # Longer counts than this are refused before int() (which has its own digit
 # limit) and exceed any line count a file could have.
 MAX_COUNT_DIGITS = 15
+# Tabs of indentation at most: deeper joints are written at this depth (the
+# reader ignores indentation), so a 5000-deep chain does not write 5000 tabs
+# per line (63 MB for a 469 KB file).
+MAX_INDENT = 32
 
 
 def read(path) -> Motion:
     """Read a BVH file into a Motion (file units, seconds, local quaternions).
 
-    Raises BVHError naming the file and line for anything malformed.
+    Raises BVHError naming the file and line for anything malformed, and
+    InputError for what is not a regular file or is over the size limit.
     """
-    try:
-        with open(path, "rb") as f:
-            data = f.read()
-    except OSError as e:
-        raise BVHError(path, None, f"cannot read file: {e.strerror}") from None
-    return parse_bytes(data, path)
+    return parse_bytes(inputs.read_bytes(path), path)
 
 
 def parse_bytes(data: bytes, path="<bytes>") -> Motion:
@@ -85,6 +87,7 @@ def _parse_hierarchy(lines, path):
     seen = set()  # joint names so far (a list lookup would make this quadratic)
     stack = []  # open blocks: joint index, or "end" for an End Site
     pending = None  # joint (or "end") declared, waiting for its "{"
+    max_joints = limits.JOINTS.value()
     i = _next_content(lines, 0)
     if i is None or lines[i].strip() != "HIERARCHY":
         raise BVHError(path, None if i is None else i + 1, "missing HIERARCHY")
@@ -107,7 +110,9 @@ def _parse_hierarchy(lines, path):
             if not name:
                 raise BVHError(path, lineno, f"{key} without a name")
             if name in seen:
-                raise BVHError(path, lineno, f"duplicate joint name '{name}'")
+                raise BVHError(path, lineno, f"duplicate joint name {quoted(name)}")
+            if len(names) >= max_joints:
+                raise BVHError(path, lineno, limits.JOINTS.exceeded(f"this is joint {len(names) + 1:,}"))
             seen.add(name)
             names.append(name)
             parents.append(stack[-1] if stack else -1)
@@ -120,7 +125,7 @@ def _parse_hierarchy(lines, path):
             if not stack or stack[-1] == "end":
                 raise BVHError(path, lineno, "End Site outside a joint block")
             if end_sites[stack[-1]] is not None:
-                raise BVHError(path, lineno, f"joint '{names[stack[-1]]}' has a second End Site")
+                raise BVHError(path, lineno, f"joint {quoted(names[stack[-1]])} has a second End Site")
             pending = "end"
             words = words[2:]
         elif key == "{":
@@ -138,7 +143,7 @@ def _parse_hierarchy(lines, path):
                     raise BVHError(path, lineno, "End Site has no OFFSET")
             else:
                 if offsets[top] is None:
-                    raise BVHError(path, lineno, f"joint '{names[top]}' has no OFFSET")
+                    raise BVHError(path, lineno, f"joint {quoted(names[top])} has no OFFSET")
                 if channels[top] is None:
                     channels[top] = ()
             words = words[1:]
@@ -154,7 +159,7 @@ def _parse_hierarchy(lines, path):
             if not stack or stack[-1] == "end":
                 raise BVHError(path, lineno, "CHANNELS outside a joint block")
             if channels[stack[-1]] is not None:
-                raise BVHError(path, lineno, f"joint '{names[stack[-1]]}' has a second CHANNELS line")
+                raise BVHError(path, lineno, f"joint {quoted(names[stack[-1]])} has a second CHANNELS line")
             channels[stack[-1]] = _channels(words[1:], path, lineno)
             words = []
         elif key == "MOTION":
@@ -167,9 +172,9 @@ def _parse_hierarchy(lines, path):
                 raise BVHError(path, lineno, "HIERARCHY has no channels: nothing to animate")
             break
         else:
-            raise BVHError(path, lineno, f"unexpected '{key}' in HIERARCHY")
+            raise BVHError(path, lineno, f"unexpected {quoted(key, 40)} in HIERARCHY")
         if words:
-            raise BVHError(path, lineno, f"unexpected '{words[0]}'")
+            raise BVHError(path, lineno, f"unexpected {quoted(words[0], 40)}")
         i += 1
     skeleton = Skeleton(
         names=tuple(names),
@@ -182,7 +187,7 @@ def _parse_hierarchy(lines, path):
 
 
 def _block_name(block, names) -> str:
-    return "an End Site" if block == "end" else f"joint '{names[block]}'"
+    return "an End Site" if block == "end" else f"joint {quoted(names[block])}"
 
 
 def _parse_motion(lines, i, skeleton, path) -> Motion:
@@ -196,17 +201,19 @@ def _parse_motion(lines, i, skeleton, path) -> Motion:
     i = _next_content(lines, i + 1)
     frames = _header_value(lines, i, FRAMES_HEADER, path)
     if not (frames.isascii() and frames.isdigit()):
-        raise BVHError(path, i + 1, f"'Frames:' must be a whole number, not '{frames[:20]}'")
+        raise BVHError(path, i + 1, f"'Frames:' must be a whole number, not {quoted(frames, 20)}")
     num_frames = int(frames) if len(frames) <= MAX_COUNT_DIGITS else math.inf
     if num_frames < 1:
         raise BVHError(path, i + 1, "'Frames:' must be at least 1")
+    frames_line = i + 1
     i = _next_content(lines, i + 1)
     frame_time = _header_value(lines, i, FRAME_TIME_HEADER, path)
     if not NUMBER.fullmatch(frame_time):
-        raise BVHError(path, i + 1, f"'Frame Time:' is not a number: '{frame_time[:20]}'")
+        raise BVHError(path, i + 1, f"'Frame Time:' is not a number: {quoted(frame_time, 20)}")
     frame_time = float(frame_time)
-    if not math.isfinite(frame_time) or frame_time <= 0.0:
-        raise BVHError(path, i + 1, f"'Frame Time:' must be positive, not {frame_time}")
+    problem = limits.check_frame_time(frame_time)
+    if problem:
+        raise BVHError(path, i + 1, f"'Frame Time:' {problem}")
     first = i + 1
     body = [(n, line) for n, line in enumerate(lines[first:], start=first + 1) if line.strip()]
     num_channels = sum(len(c) for c in skeleton.channels)
@@ -216,6 +223,8 @@ def _parse_motion(lines, i, skeleton, path) -> Motion:
             path, where,
             f"'Frames: {frames[:20]}' but the file has {len(body)} frame lines",
         )
+    if num_frames > limits.FRAMES.value():
+        raise BVHError(path, frames_line, limits.FRAMES.exceeded(f"'Frames: {frames}'"))
     counts = np.fromiter((len(line.split()) for _, line in body), dtype=int, count=len(body))
     bad = np.flatnonzero(counts != num_channels)
     if bad.size:
@@ -239,7 +248,17 @@ def _parse_motion(lines, i, skeleton, path) -> Motion:
     if not finite.all():
         n = int(np.argmin(finite))
         raise BVHError(path, body[n][0], "value too large (overflows to infinity)")
+    sensible = (np.abs(values) <= limits.MAX_VALUE).all(axis=1)
+    if not sensible.all():
+        n = int(np.argmin(sensible))
+        raise BVHError(path, body[n][0], _beyond_sense(values[n]))
     return _motion_from_channels(skeleton, values, frame_time)
+
+
+def _beyond_sense(values) -> str:
+    """The problem with a row of values one of which is beyond :data:`limits.MAX_VALUE`."""
+    worst = float(values[np.argmax(np.abs(values))])
+    return f"value {worst:g} is beyond +-1e9 (no capture has positions or angles that large: 1e9 mm is 1e6 m)"
 
 
 def _first_bad_number(body) -> tuple:
@@ -256,10 +275,10 @@ def _number_problem(word: str) -> str:
     try:
         value = float(word)
     except ValueError:
-        return f"not a number: '{word[:20]}'"
+        return f"not a number: {quoted(word, 20)}"
     if not math.isfinite(value):
-        return f"NaN or infinite value '{word[:20]}'"
-    return f"not a plain decimal number: '{word[:20]}'"
+        return f"NaN or infinite value {quoted(word, 20)}"
+    return f"not a plain decimal number: {quoted(word, 20)}"
 
 
 def _motion_from_channels(skeleton: Skeleton, values: np.ndarray, frame_time: float) -> Motion:
@@ -336,16 +355,45 @@ def continuous_euler(cands: np.ndarray) -> np.ndarray:
 
 
 def format_bvh(motion: Motion) -> str:
-    """The BVH text of a motion (tab-indented, ``%.6f`` values, LF line ends)."""
+    """The BVH text of a motion (tab-indented to depth :data:`MAX_INDENT`, ``%.6f`` values, LF line ends).
+
+    Raises StepcliError for joint names a reader would not get back (empty,
+    with a line break, or with spaces at either end).
+    """
+    for name in motion.skeleton.names:
+        if not name or name != name.strip() or "\n" in name or "\r" in name:
+            raise StepcliError(f"cannot write BVH: the joint name {quoted(name)} would not read back "
+                               "(empty, a line break, or spaces at either end)")
+    values = channel_values(motion)
+    check_writable(motion, values, "BVH")
     out = ["HIERARCHY"]
     _write_hierarchy(motion.skeleton, out)
-    values = _zero_tiny(channel_values(motion))
+    values = _zero_tiny(values)
     out.append("MOTION")
     out.append(f"Frames: {motion.num_frames}")
     out.append(f"Frame Time: {np.format_float_positional(motion.frame_time, trim='-')}")
     row = " ".join([VALUE_FORMAT] * values.shape[1])
     out.extend(row % tuple(v) for v in values.tolist())
     return "\n".join(out) + "\n"
+
+
+def check_writable(motion: Motion, values: np.ndarray, kind: str) -> None:
+    """StepcliError unless stepcli's readers would read back what a writer of
+    ``kind`` makes of ``motion`` (``values``: its :func:`channel_values`): every
+    channel value, offset and End Site finite and within +-1e9
+    (:data:`stepcli.limits.MAX_VALUE`), and a frame time the readers accept."""
+    problem = limits.check_frame_time(motion.frame_time)
+    if problem:
+        raise StepcliError(f"cannot write {kind}: the frame time {problem}")
+    sk = motion.skeleton
+    ends = np.array([e for e in sk.end_sites if e is not None]).reshape(-1, 3)
+    for what, array in (("channel value", values), ("OFFSET", sk.offsets), ("End Site OFFSET", ends)):
+        bad = np.argwhere(~(np.abs(array) <= limits.MAX_VALUE))
+        if bad.size:
+            value = float(array[tuple(bad[0])])
+            where = f" on frame {bad[0][0]}" if what == "channel value" else ""
+            raise StepcliError(f"cannot write {kind}: a {what} of {value:g}{where} is beyond +-1e9, which "
+                               "stepcli's readers refuse (no capture has positions or angles that large)")
 
 
 def _write_hierarchy(skeleton: Skeleton, out: list):
@@ -361,7 +409,7 @@ def _write_hierarchy(skeleton: Skeleton, out: list):
     todo = [("open", j, 0) for j in reversed(roots)]
     while todo:
         what, j, depth = todo.pop()
-        tab = "\t" * depth
+        tab = "\t" * min(depth, MAX_INDENT)
         if what == "open":
             out.append(f"{tab}{'ROOT' if skeleton.parents[j] < 0 else 'JOINT'} {skeleton.names[j]}")
             out.append(f"{tab}{{")
@@ -393,9 +441,14 @@ def _vec(v) -> str:
     return " ".join(VALUE_FORMAT % x for x in _zero_tiny(v).tolist())
 
 
+def encode(motion: Motion) -> bytes:
+    """The BVH file of a motion, as UTF-8 bytes."""
+    return format_bvh(motion).encode("utf-8")
+
+
 def write(motion: Motion, path) -> None:
     """Write a motion as BVH to ``path`` (atomically: temp file, then rename)."""
-    atomic_write_text(path, format_bvh(motion))
+    atomic_write_bytes(path, encode(motion))
 
 
 def _next_content(lines, i):
@@ -433,6 +486,8 @@ def _floats(words, count, path, lineno, what):
     vals = np.array([float(w) for w in words])
     if not np.isfinite(vals).all():
         raise BVHError(path, lineno, f"{what}: value too large (overflows to infinity)")
+    if (np.abs(vals) > limits.MAX_VALUE).any():
+        raise BVHError(path, lineno, f"{what}: {_beyond_sense(vals)}")
     return vals
 
 
@@ -444,7 +499,7 @@ def _channels(words, path, lineno) -> tuple:
         raise BVHError(path, lineno, f"CHANNELS {words[0][:20]} lists {len(names)} channels")
     for name in names:
         if name not in KNOWN_CHANNELS:
-            raise BVHError(path, lineno, f"unknown channel '{name}'")
+            raise BVHError(path, lineno, f"unknown channel {quoted(name, 40)}")
     if len(set(names)) != len(names):
         raise BVHError(path, lineno, "a channel is listed twice")
     npos = sum(n in POSITION_CHANNELS for n in names)
@@ -454,4 +509,5 @@ def _channels(words, path, lineno) -> tuple:
     return names
 
 
-__all__ = ["read", "parse", "parse_bytes", "write", "format_bvh", "channel_values", "split_lines", "continuous_euler"]
+__all__ = ["read", "parse", "parse_bytes", "write", "encode", "format_bvh", "channel_values", "split_lines",
+           "continuous_euler", "check_writable"]

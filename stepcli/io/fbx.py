@@ -16,16 +16,21 @@ from .fbx_tree import encode
 from .fbx_writer import build
 
 
-def write(motion: Motion, path, unit_scale: float = 1.0) -> None:
-    """Write ``motion`` as binary FBX to ``path`` (atomically).
+def encode_motion(motion: Motion, path, unit_scale: float = 1.0) -> bytes:
+    """The binary FBX file of ``motion`` to be written as ``path`` (the take is named after the file).
 
     ``unit_scale`` is how many centimetres one of the motion's file units is
     (1.0 for LAFAN1 and Bandai, 100.0 for metre files, 5.644 for CMU); it
     only fills GlobalSettings' UnitScaleFactor, the numbers are written as
-    they are. The take is named after the file.
+    they are.
     """
     take = os.path.splitext(os.path.basename(os.fspath(path)))[0] or "Take 001"
-    atomic_write_bytes(path, encode(build(motion, unit_scale=unit_scale, take=take)))
+    return encode(build(motion, unit_scale=unit_scale, take=take))
 
 
-__all__ = ["read", "write", "EXTRA_HINT"]
+def write(motion: Motion, path, unit_scale: float = 1.0) -> None:
+    """Write ``motion`` as binary FBX to ``path`` (atomically)."""
+    atomic_write_bytes(path, encode_motion(motion, path, unit_scale))
+
+
+__all__ = ["read", "write", "encode_motion", "EXTRA_HINT"]

@@ -20,15 +20,17 @@ pufbx does not expose GlobalSettings, so frame rate, unit and axes come from
 ``BVHChannels`` property that stepcli's writer leaves on each model.
 """
 
+import math
 import warnings
 
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from .. import limits
 from ..body import quat
 from ..body.motion import POSITION_CHANNELS, ROTATION_CHANNELS, Motion, Skeleton
-from ..errors import StepcliError
-from . import fbx_tree
+from ..errors import StepcliError, quoted
+from . import fbx_tree, inputs
 from .fbx_writer import END_SUFFIX, TIME_MODES
 
 EXTRA_HINT = "reading FBX needs the fbx extra: pip install 'stepcli[fbx]'"
@@ -50,11 +52,24 @@ def settings(tree: fbx_tree.Node) -> dict:
 
     def value(name, default):
         v = p.get(name)
-        return v[0] if v else default
+        v = v[0] if v else default
+        try:
+            finite = not isinstance(v, bool) and isinstance(v, (int, float)) and math.isfinite(v)
+        except OverflowError:  # an integer of hundreds of digits
+            finite = False
+        if not finite:
+            raise ValueError(f"GlobalSettings {name} is not a finite number but {_kind(v)}")
+        return v
 
     mode = int(value("TimeMode", 0))
     custom = float(value("CustomFrameRate", -1.0))
     fps = _RATES.get(mode) or (custom if custom > 0 else DEFAULT_FPS)  # custom mode (14) is not in _RATES
+    problem = limits.check_frame_time(1.0 / fps)
+    if problem:
+        raise ValueError(f"GlobalSettings frame rate {fps:g} per second (a frame time of {problem})")
+    unit_scale = float(value("UnitScaleFactor", 1.0))
+    if not unit_scale > 0:
+        raise ValueError(f"GlobalSettings UnitScaleFactor is {unit_scale:g}, not positive")
     axes = np.zeros((3, 3))
     for row, (axis, sign, default) in enumerate((("CoordAxis", "CoordAxisSign", 0),
                                                  ("UpAxis", "UpAxisSign", 1),
@@ -63,16 +78,21 @@ def settings(tree: fbx_tree.Node) -> dict:
         if k not in (0, 1, 2):
             raise ValueError(f"GlobalSettings {axis} is {k}, not 0, 1 or 2")
         axes[row, k] = 1.0 if float(value(sign, 1)) >= 0 else -1.0
-    return {"fps": float(fps), "unit_scale": float(value("UnitScaleFactor", 1.0)), "axes": axes}
+    return {"fps": float(fps), "unit_scale": unit_scale, "axes": axes}
+
+
+def _kind(v) -> str:
+    """What a property value is, for a message."""
+    if isinstance(v, np.ndarray):
+        return f"an array of {v.size}"
+    if isinstance(v, (str, bytes)):
+        return f"the text {quoted(v, 40)}"
+    return quoted(repr(v), 40)
 
 
 def read(path) -> Motion:
     """Read an FBX file's skeleton and first animation into a Motion (see the module docstring)."""
-    try:
-        with open(path, "rb") as f:
-            data = f.read()
-    except OSError as e:
-        raise StepcliError(f"{path}: cannot read file: {e.strerror}") from None
+    data = inputs.read_bytes(path)
     try:
         tree = fbx_tree.parse(data)
         info = settings(tree)
@@ -87,10 +107,12 @@ def read(path) -> Motion:
     joints = [i for i, n in enumerate(nodes) if str(n.attrib_type).endswith("BONE")]
     if not joints:
         raise StepcliError(f"{path}: no skeleton (no LimbNode, Limb or Root nodes)")
+    if len(joints) > limits.JOINTS.value():
+        raise StepcliError(f"{path}: " + limits.JOINTS.exceeded(f"the skeleton has {len(joints):,} joints"))
     names = [nodes[i].name for i in joints]
     if len(set(names)) != len(names):
         dup = next(n for n in names if names.count(n) > 1)
-        raise StepcliError(f"{path}: two skeleton nodes are both called '{dup}'")
+        raise StepcliError(f"{path}: two skeleton nodes are both called {quoted(dup)}")
     joint_parents = _joint_parents(joints, parents)
     _, rest_t = _joint_locals(path, names, joints, joint_parents, parents, local_static, info["axes"])
     rot, trans = _joint_locals(path, names, joints, joint_parents, parents, local_anim, info["axes"])
@@ -99,7 +121,18 @@ def read(path) -> Motion:
                      1.0 / info["fps"])
     if all(n in channels for n in motion.skeleton.names):
         motion.euler_hint = _euler_hint(tree, motion)
+    _check_values(path, motion)
     return motion
+
+
+def _check_values(path, motion) -> None:
+    """StepcliError for positions beyond physical sense (as the BVH reader's, on file units)."""
+    for name, values in (("offset", motion.skeleton.offsets), ("position", motion.translations)):
+        bad = ~(np.abs(values) <= limits.MAX_VALUE)
+        if bad.any():
+            joint = motion.skeleton.names[np.argwhere(bad)[0][-2]]
+            raise StepcliError(f"{path}: joint {quoted(joint)} has a {name} beyond +-1e9 "
+                               "(no capture has positions that large: 1e9 mm is 1e6 m)")
 
 
 def _load(path):
@@ -155,7 +188,12 @@ def _baked_trs(scene, nodes, static, fps, path) -> tuple:
         return static
     start = min(t[0] for t in times)
     stop = max(t[-1] for t in times)
-    num_frames = int(round((stop - start) * fps)) + 1
+    if not np.isfinite([start, stop]).all():
+        raise StepcliError(f"{path}: animation keys at non-finite times")
+    num_frames = round((stop - start) * fps) + 1
+    if num_frames > limits.FRAMES.value():
+        raise StepcliError(f"{path}: " + limits.FRAMES.exceeded(
+            f"the animation is {limits.number(num_frames)} frames at {fps:g} per second"))
     grid = start + np.arange(num_frames) / fps
     t, q, s = (np.repeat(a, num_frames, axis=0) for a in static)
     for i, b in tracks:
@@ -207,7 +245,7 @@ def _joint_locals(path, names, joints, joint_parents, parents, local, axes):
     spread = (norms.max(axis=-1) - norms.min(axis=-1)) / norms.max(axis=-1)
     bad = np.argwhere(spread > SCALE_TOLERANCE)
     if bad.size:
-        raise StepcliError(f"{path}: joint '{names[bad[0][1]]}' is scaled unevenly (frame {bad[0][0]}), "
+        raise StepcliError(f"{path}: joint {quoted(names[bad[0][1]])} is scaled unevenly (frame {bad[0][0]}), "
                            "which a BVH-style skeleton cannot hold")
     rot = Rotation.from_matrix((basis / norms[..., None, :]).reshape(-1, 3, 3)).as_quat()
     rot = rot.reshape(basis.shape[:2] + (4,))

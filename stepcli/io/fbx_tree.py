@@ -19,6 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .. import limits
+
 BINARY_MAGIC = b"Kaydara FBX Binary  \x00\x1a\x00"
 VERSION = 7400
 # The FBX SDK checks the file id against the creation time; this pair, with the
@@ -125,7 +127,13 @@ def _encode_value(v) -> bytes:
 
 
 def parse(data: bytes) -> Node:
-    """The tree of an FBX file (binary or ASCII) under a nameless root node."""
+    """The tree of an FBX file (binary or ASCII) under a nameless root node.
+
+    Untrusted files are bounded: node blocks nest at most
+    :data:`stepcli.limits.FBX_NESTING` deep, and the arrays of a binary file
+    may decode to at most :data:`stepcli.limits.FBX_INFLATE` times the file's
+    size (checked on each array's declared length, before inflating it).
+    """
     if data.startswith(BINARY_MAGIC[:18]):
         return Node("", [], _parse_binary(data))
     try:
@@ -142,15 +150,30 @@ def _parse_binary(data: bytes) -> list:
     wide = version >= 7500  # FBX 2016 widened the record header to 64-bit offsets
     head = struct.Struct("<QQQ" if wide else "<III")
     null = head.size + 1
+    budget = _Budget(int(limits.FBX_INFLATE.value() * len(data)), len(data))
     nodes, pos = [], 27
     while True:
-        node, pos = _parse_binary_node(data, pos, head, null)
+        node, pos = _parse_binary_node(data, pos, head, null, budget, 1)
         if node is None:
             return nodes
         nodes.append(node)
 
 
-def _parse_binary_node(data, pos, head, null):
+class _Budget:
+    """Bytes the arrays of one file may still decode to."""
+
+    def __init__(self, left: int, file_size: int):
+        self.left, self.file_size = left, file_size
+
+    def take(self, amount: int, pos: int) -> None:
+        if amount > self.left:
+            raise FBXFormatError(limits.FBX_INFLATE.exceeded(
+                f"the array at byte {pos} would make the arrays decode to more than "
+                f"{limits.number(limits.FBX_INFLATE.value())} times the file's {limits.number(self.file_size)} bytes"))
+        self.left -= amount
+
+
+def _parse_binary_node(data, pos, head, null, budget, depth):
     if pos + null > len(data):
         raise FBXFormatError(f"truncated node record at byte {pos}")
     end, count, plen = head.unpack_from(data, pos)
@@ -158,6 +181,8 @@ def _parse_binary_node(data, pos, head, null):
         return None, pos + null
     if end > len(data) or end <= pos:
         raise FBXFormatError(f"node at byte {pos} ends outside the file")
+    if depth > limits.FBX_NESTING:
+        raise FBXFormatError(f"nodes nested more than {limits.FBX_NESTING} deep at byte {pos}")
     pos += head.size
     name_len = data[pos]
     name = data[pos + 1: pos + 1 + name_len].decode("utf-8", "surrogateescape")
@@ -165,7 +190,7 @@ def _parse_binary_node(data, pos, head, null):
     props_end = pos + plen
     props = []
     for _ in range(count):
-        value, pos = _parse_binary_value(data, pos)
+        value, pos = _parse_binary_value(data, pos, budget)
         props.append(value)
     if pos != props_end:
         raise FBXFormatError(f"node '{name}' property list length mismatch")
@@ -173,7 +198,7 @@ def _parse_binary_node(data, pos, head, null):
     if pos < end:
         children = []
         while True:
-            child, pos = _parse_binary_node(data, pos, head, null)
+            child, pos = _parse_binary_node(data, pos, head, null, budget, depth + 1)
             if child is None:
                 break
             children.append(child)
@@ -182,7 +207,7 @@ def _parse_binary_node(data, pos, head, null):
     return Node(name, props, children), end
 
 
-def _parse_binary_value(data, pos):
+def _parse_binary_value(data, pos, budget):
     code = data[pos:pos + 1]
     pos += 1
     if code in _SCALARS:
@@ -196,11 +221,18 @@ def _parse_binary_value(data, pos):
     if code in _ARRAY_DTYPES:
         length, encoding, size = struct.unpack_from("<III", data, pos)
         raw = data[pos + 12: pos + 12 + size]
+        declared = length * np.dtype(_ARRAY_DTYPES[code]).itemsize
+        budget.take(declared, pos)
         if encoding == 1:
             try:
-                raw = zlib.decompress(raw)
+                inflater = zlib.decompressobj()
+                raw = inflater.decompress(raw, declared)  # never more than declared
             except zlib.error:
                 raise FBXFormatError(f"corrupt compressed array at byte {pos}") from None
+        elif encoding != 0:
+            raise FBXFormatError(f"unknown array encoding {encoding} at byte {pos}")
+        if len(raw) != declared:
+            raise FBXFormatError(f"array at byte {pos} holds {len(raw)} bytes, not the {declared} declared")
         array = np.frombuffer(raw, dtype=_ARRAY_DTYPES[code], count=length)
         return (array.astype(bool) if code == b"b" else array.copy()), pos + 12 + size
     raise FBXFormatError(f"unknown property type {code!r} at byte {pos - 1}")
@@ -243,6 +275,9 @@ def _parse_ascii(text: str) -> list:
         elif open_:
             if current is None:
                 raise FBXFormatError(f"'{{' without a node on line {text.count(chr(10), 0, pos) + 1}")
+            if len(stack) > limits.FBX_NESTING:
+                raise FBXFormatError(f"nodes nested more than {limits.FBX_NESTING} deep on line "
+                                     f"{text.count(chr(10), 0, pos) + 1}")
             current.children = []
             stack.append(current)
             current = None

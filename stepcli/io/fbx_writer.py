@@ -25,6 +25,7 @@ Scene layout (what :mod:`stepcli.io.fbx_reader` and other FBX readers see):
 import numpy as np
 
 from ..body.motion import POSITION_CHANNELS, Motion
+from ..errors import StepcliError, quoted
 from . import bvh
 from .fbx_tree import CREATION_TIME, FILE_ID, I32, VERSION, Node
 
@@ -83,10 +84,14 @@ def _props(*entries) -> Node:
 def build(motion: Motion, unit_scale: float = 1.0, take: str = "Take 001") -> list:
     """The top-level FBX nodes of a motion; ``unit_scale`` is centimetres per file unit."""
     sk = motion.skeleton
+    values = bvh.channel_values(motion)
+    bvh.check_writable(motion, values, "FBX")  # values the reader (and float32 keys) would not give back
+    for name in sk.names:
+        if "\x00" in name:  # FBX separates a name from its class with NUL, SOH
+            raise StepcliError(f"cannot write FBX: the joint name {quoted(name)} holds a NUL character")
     fps, mode = frame_rate(motion.frame_time)
     times = key_times(motion.num_frames, fps)
     stop = int(times[-1])
-    values = bvh.channel_values(motion)
     column = np.cumsum([0] + [len(c) for c in sk.channels])
     ids = _Ids()
     objects, connections = [], []

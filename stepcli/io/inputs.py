@@ -1,0 +1,73 @@
+"""Reading input files from others: regular files only, bounded in size.
+
+A path may name anything: a symlink to ``/dev/zero`` (endless), a FIFO (a
+plain ``open`` waits for a writer forever), a folder, a file of gigabytes.
+:func:`read_bytes` opens without blocking, refuses what is not a regular
+file and what is larger than :data:`stepcli.limits.FILE_MB`, and only then
+reads; every reader of clips, jobs files, joint maps and reports goes
+through it.
+"""
+
+import os
+import stat
+
+from .. import limits
+from ..errors import StepcliError
+
+
+class InputError(StepcliError):
+    """A file that cannot be read; ``problem`` without the path, for callers that name the file their way."""
+
+    def __init__(self, path, problem: str, exit_code: int = 1):
+        super().__init__(f"{path}: {problem}", exit_code)
+        self.path, self.problem = path, problem
+
+
+def read_bytes(path, what: str = "file", exit_code: int = 1) -> bytes:
+    """The bytes of the regular file ``path``; InputError (``exit_code``) naming
+    the file otherwise. ``what`` names the file in "cannot read <what>" messages."""
+    try:
+        fd = os.open(os.fspath(path), os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
+    except (OSError, ValueError) as e:  # ValueError: a path with a NUL byte
+        raise InputError(path, f"cannot read {what}: {getattr(e, 'strerror', None) or e}", exit_code) from None
+    with os.fdopen(fd, "rb") as f:
+        _check_kind(path, os.fstat(fd), what, exit_code)
+        limit = int(limits.FILE_MB.value() * 2**20)
+        try:
+            data = f.read(limit + 1)  # +1: a file that grew past the limit since fstat
+        except OSError as e:
+            raise InputError(path, f"cannot read {what}: {e.strerror}", exit_code) from None
+        if len(data) > limit:
+            raise InputError(path, limits.FILE_MB.exceeded("the file grew while it was read"), exit_code)
+    return data
+
+
+def read_text(path, what: str = "file", exit_code: int = 1) -> str:
+    """A regular file's text (UTF-8, an optional BOM dropped); InputError naming the line of an invalid byte."""
+    data = read_bytes(path, what, exit_code)
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as e:
+        line = data[: e.start].count(b"\n") + 1
+        raise InputError(path, f"line {line}: not UTF-8 text", exit_code) from None
+
+
+def check_file(path, what: str = "file", exit_code: int = 1) -> None:
+    """InputError unless ``path`` is a regular file within the size limit (for
+    readers that take a path, such as ufbx and the joint-map reader)."""
+    try:
+        st = os.stat(os.fspath(path))
+    except (OSError, ValueError) as e:
+        raise InputError(path, f"cannot read {what}: {getattr(e, 'strerror', None) or e}", exit_code) from None
+    _check_kind(path, st, what, exit_code)
+
+
+def _check_kind(path, st, what, exit_code) -> None:
+    """InputError unless the stat result ``st`` is a regular file within the size limit."""
+    if stat.S_ISDIR(st.st_mode):
+        raise InputError(path, f"cannot read {what}: it is a folder", exit_code)
+    if not stat.S_ISREG(st.st_mode):
+        raise InputError(path, "not a regular file (a device, FIFO or socket is never read)", exit_code)
+    if st.st_size > limits.FILE_MB.value() * 2**20:
+        size = limits.number(st.st_size / 2**20)
+        raise InputError(path, limits.FILE_MB.exceeded(f"the file is {size} MB"), exit_code)

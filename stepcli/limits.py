@@ -1,0 +1,106 @@
+"""What an input may make stepcli do: the documented bounds on files and work.
+
+Files from others are untrusted, so everything that sizes memory or time is
+bounded: file size, frames, joints, the bytes an FBX file's compressed arrays
+may decode to, a transition's duration and frames, the steps of a plan. A
+request beyond a bound is refused up front with one line naming the bound and,
+where a real user might need more, the environment variable that raises it
+(docs/reliability.md, "Limits"). Values no capture has (positions or angles
+beyond 1e9, frame rates above 10 kHz) are refused outright.
+"""
+
+import math
+import os
+from dataclasses import dataclass
+
+from .errors import UsageError
+
+
+@dataclass(frozen=True)
+class Limit:
+    """A bound with a default that the environment variable ``env`` may change."""
+
+    env: str
+    default: float
+    unit: str  # as printed after the number: "MB", "frames", " s" ...
+
+    def value(self) -> float:
+        """The bound in force: ``$env`` if set (a positive number), else the default."""
+        text = os.environ.get(self.env)
+        if text is None or not text.strip():
+            return self.default
+        try:
+            value = float(text)
+        except ValueError:
+            value = math.nan
+        if not (math.isfinite(value) and value > 0):
+            raise UsageError(f"{self.env} must be a positive number, not '{text[:40]}'")
+        return value
+
+    def exceeded(self, what: str) -> str:
+        """The end of a message saying ``what`` (e.g. "the file is 2,100 MB") is over the bound."""
+        return f"{what}, above the limit of {number(self.value())}{self.unit} (set {self.env} to allow more)"
+
+
+def number(x) -> str:
+    """``x`` for a message: whole numbers with thousands separators, others to 4 significant digits."""
+    x = float(x)
+    return f"{x:,.0f}" if x.is_integer() and abs(x) < 1e15 else f"{x:.4g}"
+
+
+# Reading (stepcli/io): any file read; a BVH or FBX clip's frames and joints;
+# the bytes an FBX file's arrays may decode to, as a multiple of the file's size
+# (zlib can inflate 1000-fold: a 2 MB file declaring a 2 GB array).
+FILE_MB = Limit("STEPCLI_MAX_FILE_MB", 1024.0, " MB")
+FRAMES = Limit("STEPCLI_MAX_FRAMES", 1_000_000, " frames")
+JOINTS = Limit("STEPCLI_MAX_JOINTS", 10_000, " joints")
+FBX_INFLATE = Limit("STEPCLI_MAX_FBX_INFLATE", 64.0, " times the file's size")
+FBX_NESTING = 64  # FBX node blocks inside each other (files have at most 5 or 6)
+
+# Values no capture has: positions (file units: 1e9 mm is 1e6 m) and angles
+# (degrees), and frame times (seconds).
+MAX_VALUE = 1e9
+MAX_FRAME_RATE_HZ = 10_000.0
+MIN_FRAME_TIME_S = 1.0 / MAX_FRAME_RATE_HZ
+MAX_FRAME_TIME_S = 60.0
+MAX_TARGET_M = 1e6  # a --foot target further than this from the origin
+
+# Work (stepcli/api.py, stepcli/multistep.py): steps planned or given, one
+# step's duration, frames synthesised by one command.
+STEPS = Limit("STEPCLI_MAX_STEPS", 100, " steps")
+DURATION_S = Limit("STEPCLI_MAX_DURATION_S", 60.0, " s")
+SYNTH_FRAMES = Limit("STEPCLI_MAX_SYNTH_FRAMES", 100_000, " frames")
+
+
+def check_frame_time(frame_time: float) -> str | None:
+    """None if ``frame_time`` (seconds) is a frame time a capture can have, else the problem."""
+    if not (math.isfinite(frame_time) and frame_time > 0.0):
+        return f"must be positive, not {frame_time}"
+    if frame_time < MIN_FRAME_TIME_S:
+        return f"{frame_time:g} s is a frame rate above {MAX_FRAME_RATE_HZ / 1000:g} kHz"
+    if frame_time > MAX_FRAME_TIME_S:
+        return f"{frame_time:g} s is longer than {MAX_FRAME_TIME_S:g} s per frame"
+    return None
+
+
+def check_steps(count: int, what: str) -> None:
+    """UsageError when ``count`` steps (``what``: "--max-steps 9", "--footprints") are more than :data:`STEPS`."""
+    if count > STEPS.value():
+        raise UsageError(STEPS.exceeded(f"{what} is {number(count)} steps"))
+
+
+def check_duration(duration: float, frame_time: float, what: str = "--duration") -> None:
+    """UsageError when a transition of ``duration`` seconds is longer than
+    :data:`DURATION_S` or would synthesise more than :data:`SYNTH_FRAMES`
+    frames of ``frame_time`` seconds."""
+    if not math.isfinite(duration):
+        raise UsageError(f"{what} must be a finite number of seconds, not {duration}")
+    if duration > DURATION_S.value():
+        raise UsageError(DURATION_S.exceeded(f"{what} {duration:g} s"))
+    check_frames(duration / frame_time + 1, f"{what} {duration:g} s", frame_time)
+
+
+def check_frames(frames: float, what: str, frame_time: float) -> None:
+    """UsageError when ``what`` would synthesise more than :data:`SYNTH_FRAMES` frames of ``frame_time`` seconds."""
+    if frames > SYNTH_FRAMES.value():
+        raise UsageError(SYNTH_FRAMES.exceeded(f"{what} is {number(round(frames))} frames of {frame_time:g} s"))
