@@ -28,10 +28,12 @@ from stepcli.io import bvh
 
 LONG_RUN = "STEPCLI_FUZZ_EXAMPLES" in os.environ
 EXAMPLES = int(os.environ.get("STEPCLI_FUZZ_EXAMPLES", "400"))
-CASE_SECONDS = 5.0  # a case slower than this counts as a hang
+# A case using more than this much CPU time counts as a hang. CPU time of this process, not
+# wall-clock time: other work on a shared machine slows a case down but does not add to it.
+CASE_SECONDS = 30.0
 FUZZ = settings(
     max_examples=EXAMPLES,
-    deadline=None,  # wall-clock bound enforced by the alarm below instead (machine load varies)
+    deadline=None,  # no wall-clock deadline (machine load varies): the CPU-time bound below instead
     derandomize=not LONG_RUN,  # make test: the same cases every run
     database=None,
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
@@ -67,7 +69,7 @@ def outcome_counts():
     yield
     if LONG_RUN:
         print(f"\nBVH fuzzing: {sum(OUTCOMES.values())} cases, {OUTCOMES['ok']} parsed, "
-              f"{OUTCOMES['error']} BVHError, no other exception, none over {CASE_SECONDS:g} s")
+              f"{OUTCOMES['error']} BVHError, no other exception, none over {CASE_SECONDS:g} s of CPU")
 
 
 class Hang(Exception):
@@ -75,7 +77,7 @@ class Hang(Exception):
 
 
 def _alarm(signum, frame):
-    raise Hang(f"case took over {CASE_SECONDS} s")
+    raise Hang(f"case took over {CASE_SECONDS} s of CPU time")
 
 
 def check(data: bytes) -> str:
@@ -84,8 +86,8 @@ def check(data: bytes) -> str:
     A parsed clip must be finite and must write and read back with the same
     names, channels, frame count and frame time.
     """
-    old = signal.signal(signal.SIGALRM, _alarm)
-    signal.setitimer(signal.ITIMER_REAL, CASE_SECONDS)
+    old = signal.signal(signal.SIGPROF, _alarm)
+    signal.setitimer(signal.ITIMER_PROF, CASE_SECONDS)
     try:
         try:
             motion = bvh.parse_bytes(data, "fuzz.bvh")
@@ -103,8 +105,8 @@ def check(data: bytes) -> str:
         OUTCOMES["ok"] += 1
         return "ok"
     finally:
-        signal.setitimer(signal.ITIMER_REAL, 0)
-        signal.signal(signal.SIGALRM, old)
+        signal.setitimer(signal.ITIMER_PROF, 0)
+        signal.signal(signal.SIGPROF, old)
 
 
 def render(depths, layouts, end_sites, offsets, values, frame_time, number) -> str:

@@ -51,12 +51,14 @@ from tests.conftest import MOCAP
 LONG_RUN = "STEPCLI_FUZZ_TRANSITIONS" in os.environ
 EXAMPLES = int(os.environ.get("STEPCLI_FUZZ_TRANSITIONS", "24"))
 CLI_EXAMPLES = max(4, EXAMPLES // 4)
-CASE_SECONDS = 120.0  # a case slower than this counts as a hang (a 10 s CMU step takes about 1.5 s)
+# A case using more CPU time than this counts as a hang (a 10 s CMU step takes about 1.5 s). CPU time
+# of this process, not wall-clock time: other work on a shared machine does not add to it.
+CASE_SECONDS = 120.0
 MAX_TURN_DEG = 90.0
 SUPPORT_MM = 1.0
 FUZZ = settings(
     max_examples=EXAMPLES,
-    deadline=None,  # wall-clock bound enforced by the alarm below instead (machine load varies)
+    deadline=None,  # no wall-clock deadline (machine load varies): the CPU-time bound below instead
     derandomize=not LONG_RUN,
     database=None,
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
@@ -83,18 +85,18 @@ class Hang(Exception):
 
 
 def _alarm(signum, frame):
-    raise Hang(f"case took over {CASE_SECONDS} s")
+    raise Hang(f"case took over {CASE_SECONDS} s of CPU time")
 
 
 @contextlib.contextmanager
 def bounded():
-    old = signal.signal(signal.SIGALRM, _alarm)
-    signal.setitimer(signal.ITIMER_REAL, CASE_SECONDS)
+    old = signal.signal(signal.SIGPROF, _alarm)
+    signal.setitimer(signal.ITIMER_PROF, CASE_SECONDS)
     try:
         yield
     finally:
-        signal.setitimer(signal.ITIMER_REAL, 0)
-        signal.signal(signal.SIGALRM, old)
+        signal.setitimer(signal.ITIMER_PROF, 0)
+        signal.signal(signal.SIGPROF, old)
 
 
 _loaded = {}
