@@ -73,3 +73,4 @@ db: $(STAMP)
 fuzz: $(STAMP)
 	STEPCLI_FUZZ_EXAMPLES=$${STEPCLI_FUZZ_EXAMPLES:-20000} $(BIN)/python -m pytest -q -s tests/test_fuzz_bvh.py
 	STEPCLI_FUZZ_TRANSITIONS=$${STEPCLI_FUZZ_TRANSITIONS:-300} STEPCLI_FUZZ_KILLS=$${STEPCLI_FUZZ_KILLS:-10} $(BIN)/python -m pytest -q -s tests/test_fuzz_transition.py tests/test_output_safety.py
+	STEPCLI_FUZZ_JOBS=$${STEPCLI_FUZZ_JOBS:-3000} $(BIN)/python -m pytest -q -s tests/test_fuzz_jobs.py

@@ -137,7 +137,7 @@ def check_request(a, body, *, target=None, duration=None, max_steps=None) -> Non
     """UsageError, before any work, for a request beyond :mod:`stepcli.limits`: more
     steps, a longer duration or more frames than allowed, a target no floor holds."""
     if max_steps is not None:
-        limits.check_steps(max_steps, f"--max-steps {max_steps}")
+        limits.check_steps(max_steps, "--max-steps")
     if duration is not None:
         limits.check_duration(duration, a.frame_time)
     if target is not None:

@@ -169,7 +169,10 @@ class Outcome:
 
 def read_jobs(path, outdir) -> list:
     """The jobs of a CSV or JSON jobs file; UsageError (exit 2) naming the row on any problem."""
-    text = inputs.read_text(path, "jobs file", exit_code=2)
+    try:
+        text = inputs.read_text(path, "jobs file")
+    except inputs.InputError as e:
+        raise UsageError(str(e)) from None
     if "\0" in text:
         raise UsageError(f"{path} line {text[:text.index(chr(0))].count(chr(10)) + 1}: a NUL byte "
                          "(a jobs file is CSV or JSON text)")

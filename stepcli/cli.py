@@ -331,7 +331,7 @@ def _run(argv) -> int:
         _discard_stdout()
         return 1
     except OSError as e:  # I/O the commands do not name themselves (a folder vanished, a device failed)
-        where = f"{e.filename}: " if e.filename else ""
+        where = f"{e.filename}: " if e.filename else "I/O error: "  # none: most likely standard output
         click.echo(f"stepcli: error: {one_line(where)}{e.strerror or e}", err=True)
         return 1
     except Exception as e:  # an internal bug: say so in one line, keep the traceback opt-in

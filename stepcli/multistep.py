@@ -195,7 +195,7 @@ def steps(a, prints: list, *, durations=None, timings=None, from_frame=None, end
     durations = [step_transition.DEFAULT_DURATION] * len(prints) if durations is None else list(durations)
     if len(durations) != len(prints) or (timings is not None and len(timings) != len(prints)):
         raise UsageError(f"give one duration (and timing) per footprint ({len(prints)})")
-    limits.check_steps(len(prints), f"--footprints ({len(prints)} footprints)")
+    limits.check_steps(len(prints), "--footprints")
     for d in durations:
         limits.check_duration(d, a.frame_time, "--durations")
     limits.check_frames(sum(durations) / a.frame_time + 1, "the steps together", a.frame_time)

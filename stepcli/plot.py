@@ -267,10 +267,8 @@ def plot_report(rep: dict, output) -> None:
 def plot_file(report_path, output) -> None:
     """Read a report file and write its figure."""
     rep = load(report_path)
-    check_output(output)
     try:
-        data = png_bytes(rep)
+        plot_report(rep, output)
     except (KeyError, TypeError, ValueError, IndexError, AttributeError) as e:  # a report edited or made by hand
         raise StepcliError(f"{report_path}: not a stepcli transition report "
                            f"({type(e).__name__}: {str(e)[:80]})") from None
-    atomic_write_bytes(output, data)

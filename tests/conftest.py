@@ -4,7 +4,10 @@ Real-data tests read ``../shared/mocap`` (beside the project folder) or
 ``$STEPCLI_MOCAP``; in a user's clone without it they skip, saying so.
 """
 
+import contextlib
+import json
 import os
+import signal
 from pathlib import Path
 
 import pytest
@@ -33,3 +36,38 @@ def mocap_params(pattern: str = "*/*.bvh") -> list:
     if files:
         return [pytest.param(f, id=f"{f.parent.name}/{f.name}") for f in files]
     return [pytest.param(None, marks=pytest.mark.skip(reason=f"shared captures not found at {MOCAP}"))]
+
+
+def report_fuzz_counts(module: str, examples: int, counts) -> None:
+    """Print a fuzzer's outcome counts as one JSON line, and append it to the file
+    ``$STEPCLI_FUZZ_STATS`` names (the long runs' counts in docs/reliability.md)."""
+    if not counts:
+        return
+    line = json.dumps({"module": module, "examples_setting": examples, **dict(sorted(counts.items()))})
+    print("\n" + line)
+    if os.environ.get("STEPCLI_FUZZ_STATS"):
+        with open(os.environ["STEPCLI_FUZZ_STATS"], "a") as f:
+            f.write(line + "\n")
+
+
+class Hang(Exception):
+    """A fuzz case used more CPU time than its bound."""
+
+
+@contextlib.contextmanager
+def cpu_time_bound(seconds: float):
+    """Raise Hang in the block once this process has used ``seconds`` of CPU time.
+
+    CPU time, not wall-clock time (ITIMER_PROF): other work on a shared
+    machine slows a case down but does not add to it, so the bound only
+    catches a real hang and never a busy machine.
+    """
+    def hang(signum, frame):
+        raise Hang(f"case took over {seconds:g} s of CPU time")
+    old = signal.signal(signal.SIGPROF, hang)
+    signal.setitimer(signal.ITIMER_PROF, seconds)
+    try:
+        yield
+    finally:
+        signal.setitimer(signal.ITIMER_PROF, 0)
+        signal.signal(signal.SIGPROF, old)

@@ -14,7 +14,6 @@ as named regression tests.
 import collections
 import dataclasses
 import os
-import signal
 
 import numpy as np
 import pytest
@@ -25,6 +24,7 @@ from stepcli.body import kinematics, quat
 from stepcli.body.motion import Motion
 from stepcli.errors import BVHError, StepcliError
 from stepcli.io import bvh
+from tests.conftest import cpu_time_bound
 
 LONG_RUN = "STEPCLI_FUZZ_EXAMPLES" in os.environ
 EXAMPLES = int(os.environ.get("STEPCLI_FUZZ_EXAMPLES", "400"))
@@ -72,23 +72,13 @@ def outcome_counts():
               f"{OUTCOMES['error']} BVHError, no other exception, none over {CASE_SECONDS:g} s of CPU")
 
 
-class Hang(Exception):
-    pass
-
-
-def _alarm(signum, frame):
-    raise Hang(f"case took over {CASE_SECONDS} s of CPU time")
-
-
 def check(data: bytes) -> str:
     """Parse ``data``; 'ok' or 'error', or fail the test on anything else.
 
     A parsed clip must be finite and must write and read back with the same
     names, channels, frame count and frame time.
     """
-    old = signal.signal(signal.SIGPROF, _alarm)
-    signal.setitimer(signal.ITIMER_PROF, CASE_SECONDS)
-    try:
+    with cpu_time_bound(CASE_SECONDS):
         try:
             motion = bvh.parse_bytes(data, "fuzz.bvh")
         except BVHError as e:
@@ -104,9 +94,6 @@ def check(data: bytes) -> str:
         assert again.frame_time == motion.frame_time
         OUTCOMES["ok"] += 1
         return "ok"
-    finally:
-        signal.setitimer(signal.ITIMER_PROF, 0)
-        signal.signal(signal.SIGPROF, old)
 
 
 def render(depths, layouts, end_sites, offsets, values, frame_time, number) -> str:

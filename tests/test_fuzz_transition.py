@@ -32,7 +32,6 @@ import io as text_io
 import json
 import math
 import os
-import signal
 from collections import Counter
 
 import numpy as np
@@ -46,7 +45,7 @@ from stepcli.cli import main
 from stepcli.errors import StepcliError
 from stepcli.io import bvh
 from stepcli.step import database
-from tests.conftest import MOCAP
+from tests.conftest import MOCAP, cpu_time_bound, report_fuzz_counts
 
 LONG_RUN = "STEPCLI_FUZZ_TRANSITIONS" in os.environ
 EXAMPLES = int(os.environ.get("STEPCLI_FUZZ_TRANSITIONS", "24"))
@@ -80,24 +79,6 @@ needs_mocap = pytest.mark.skipif(not HAVE_MOCAP, reason=f"shared captures not fo
 COUNTS = Counter()
 
 
-class Hang(Exception):
-    pass
-
-
-def _alarm(signum, frame):
-    raise Hang(f"case took over {CASE_SECONDS} s of CPU time")
-
-
-@contextlib.contextmanager
-def bounded():
-    old = signal.signal(signal.SIGPROF, _alarm)
-    signal.setitimer(signal.ITIMER_PROF, CASE_SECONDS)
-    try:
-        yield
-    finally:
-        signal.setitimer(signal.ITIMER_PROF, 0)
-        signal.signal(signal.SIGPROF, old)
-
 
 _loaded = {}
 
@@ -126,12 +107,7 @@ def small_db(tmp_path_factory):
 @pytest.fixture(scope="module", autouse=True)
 def counts():
     yield COUNTS
-    if COUNTS:
-        line = json.dumps({"module": "test_fuzz_transition", "examples_setting": EXAMPLES, **dict(sorted(COUNTS.items()))})
-        print("\n" + line)
-        if os.environ.get("STEPCLI_FUZZ_STATS"):
-            with open(os.environ["STEPCLI_FUZZ_STATS"], "a") as f:
-                f.write(line + "\n")
+    report_fuzz_counts("test_fuzz_transition", EXAMPLES, COUNTS)
 
 
 @st.composite
@@ -265,7 +241,7 @@ def support_drift_mm(ankle, body):
 @given(case=requests())
 def test_transition_succeeds_soundly_or_fails_cleanly(case, small_db):
     a, b, body, options = resolve(case)
-    with bounded():
+    with cpu_time_bound(CASE_SECONDS):
         try:
             motion, rep = api.transition(a, b, body=body, db=small_db if case["db"] else None, **options)
         except StepcliError as e:
@@ -305,7 +281,7 @@ def test_cli_transition_succeeds_soundly_or_fails_in_one_line(case, small_db, tm
     if options["concat"]:
         argv.append("--concat")
     err = text_io.StringIO()
-    with bounded(), contextlib.redirect_stderr(err):
+    with cpu_time_bound(CASE_SECONDS), contextlib.redirect_stderr(err):
         code = main(argv)
     lines = err.getvalue().splitlines()
     assert not any("internal error" in line or "Traceback" in line for line in lines), err.getvalue()

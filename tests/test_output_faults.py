@@ -65,6 +65,21 @@ def wait_for(condition, what: str, proc=None):
         time.sleep(0.02)
 
 
+def signal_when(argv, ready, how, group=False) -> tuple:
+    """Run ``argv``, send ``how`` once ``ready()`` (files the process writes exist)
+    to it or, with ``group``, to its process group as Ctrl-C does; wait for the
+    end. (exit code, stderr text)."""
+    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+    try:
+        wait_for(ready, "the moment to signal", proc)
+        os.killpg(proc.pid, how) if group else proc.send_signal(how)
+        _, err = proc.communicate(timeout=HANG_GUARD_S)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    return proc.returncode, err.decode()
+
+
 # ---------------------------------------------------------------- defect 3: indentation
 
 def test_bvh_output_grows_linearly_with_hierarchy_depth_and_round_trips():
@@ -155,16 +170,9 @@ sys.exit(main(sys.argv[1:]))
 def test_a_signal_right_after_the_clip_is_renamed_leaves_all_outputs_or_none(tmp_path, how):
     out, marker = tmp_path / "out", tmp_path / "renamed"
     out.mkdir()
-    proc = subprocess.Popen([sys.executable, "-c", AFTER_FIRST_RENAME, str(marker), *transition(out)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
-    try:
-        wait_for(marker.exists, "rename", proc)
-        os.killpg(proc.pid, how) if how == signal.SIGINT else proc.send_signal(how)
-        _, err = proc.communicate(timeout=HANG_GUARD_S)
-    finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGKILL)
-    assert proc.returncode == 130, err.decode()
+    code, err = signal_when([sys.executable, "-c", AFTER_FIRST_RENAME, str(marker), *transition(out)],
+                            marker.exists, how, group=how == signal.SIGINT)
+    assert code == 130, err
     assert files(out) in ([], ["t.bvh", "t.json"]), files(out)
     if files(out):
         assert report.read(out / "t.json")["tool"] == "stepcli" and bvh.read(out / "t.bvh").num_frames > 0
@@ -187,6 +195,18 @@ def test_stdout_on_a_full_device_is_an_error(tmp_path):
     assert done.returncode == 1, done.stderr
     assert done.stderr.count("\n") == 1 and "standard output: cannot write: No space left" in done.stderr
     assert files(tmp_path) == []  # the report is not kept without its clip
+
+
+@needs_script
+@pytest.mark.parametrize("argv", [["inspect", A], ["inspect", A, "--json"], ["diff", A, A, "--json"]],
+                         ids=["inspect", "inspect --json", "diff --json"])
+def test_any_command_writing_to_a_full_device_gives_one_line(argv):
+    with open("/dev/full", "wb") as full:
+        done = subprocess.run([str(STEPCLI), *argv], stdout=full, stderr=subprocess.PIPE, text=True,
+                              timeout=HANG_GUARD_S)
+    assert done.returncode == 1, done.stderr
+    assert done.stderr.count("\n") == 1 and "No space left" in done.stderr, done.stderr
+    assert "internal error" not in done.stderr
 
 
 @needs_script
@@ -414,18 +434,11 @@ sys.exit(main(sys.argv[1:]))
 
 def test_ctrl_c_while_batch_workers_start_prints_no_traceback(tmp_path):
     marker = tmp_path / "started-"
-    proc = subprocess.Popen([sys.executable, "-c", SLOW_WORKER_START, str(marker), "batch",
-                             str(batch_jobs(tmp_path, 6)), "-o", str(tmp_path / "out"), "-j", "2", "--quiet"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
-    try:
-        wait_for(lambda: len(list(tmp_path.glob("started-*"))) == 2, "worker start", proc)
-        os.killpg(proc.pid, signal.SIGINT)  # as Ctrl-C: the parent and its workers
-        _, err = proc.communicate(timeout=HANG_GUARD_S)
-    finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGKILL)
-    assert proc.returncode == 130, err.decode()
-    assert err.decode().strip().splitlines() == ["stepcli: interrupted"], err.decode()
+    argv = [sys.executable, "-c", SLOW_WORKER_START, str(marker), "batch", str(batch_jobs(tmp_path, 6)),
+            "-o", str(tmp_path / "out"), "-j", "2", "--quiet"]
+    code, err = signal_when(argv, lambda: len(list(tmp_path.glob("started-*"))) == 2, signal.SIGINT, group=True)
+    assert code == 130, err
+    assert err.strip().splitlines() == ["stepcli: interrupted"], err
 
 
 # An exit handler that signals the test and sleeps: a signal arriving once the command is done.
@@ -443,15 +456,8 @@ entry()
 def test_a_signal_after_the_command_has_finished_changes_nothing(tmp_path, how):
     marker, out = tmp_path / "exiting", tmp_path / "out"
     out.mkdir()
-    proc = subprocess.Popen([sys.executable, "-c", SLOW_EXIT, str(marker), *transition(out)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
-    try:
-        wait_for(marker.exists, "exit", proc)
-        os.killpg(proc.pid, how)
-        _, err = proc.communicate(timeout=HANG_GUARD_S)
-    finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGKILL)
-    assert proc.returncode == 0, err.decode()
-    assert "Traceback" not in err.decode() and "interrupted" not in err.decode(), err.decode()
+    code, err = signal_when([sys.executable, "-c", SLOW_EXIT, str(marker), *transition(out)], marker.exists, how,
+                            group=True)
+    assert code == 0, err
+    assert "Traceback" not in err and "interrupted" not in err, err
     assert files(out) == ["t.bvh", "t.json"]

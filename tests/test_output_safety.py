@@ -31,6 +31,7 @@ import pytest
 from stepcli.cli import main
 
 from .conftest import ROOT
+from .test_output_faults import signal_when
 
 CLIPS = ROOT / "examples" / "clips"
 STEPCLI = Path(sys.executable).with_name("stepcli")
@@ -187,21 +188,13 @@ sys.exit(main(sys.argv[1:]))
 def test_signal_while_a_file_is_being_written_removes_the_temporary_file(tmp_path, how):
     out, marker = tmp_path / "out", tmp_path / "written"
     out.mkdir()
-    proc = subprocess.Popen([sys.executable, "-c", SLOW_WRITE, str(marker), *transition_argv(out)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
-    try:
-        deadline = time.monotonic() + 300  # only a hang guard: the wait is for the marker file
-        while not marker.exists():
-            assert proc.poll() is None and time.monotonic() < deadline, proc.stderr.read().decode()
-            time.sleep(0.01)
-        assert [p.name.endswith(".tmp") for p in out.iterdir()] == [True]
-        os.killpg(proc.pid, how) if how == signal.SIGINT else proc.send_signal(how)
-        _, err = proc.communicate(timeout=300)
-    finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGKILL)
-    assert proc.returncode == 130, err.decode()
-    assert err.decode().strip().splitlines()[-1] == "stepcli: interrupted"
+
+    def ready():  # the clip's temporary file written, nothing renamed
+        return marker.exists() and [p.name.endswith(".tmp") for p in out.iterdir()] == [True]
+    code, err = signal_when([sys.executable, "-c", SLOW_WRITE, str(marker), *transition_argv(out)], ready, how,
+                            group=how == signal.SIGINT)
+    assert code == 130, err
+    assert err.strip().splitlines()[-1] == "stepcli: interrupted"
     assert list(out.iterdir()) == []
 
 
