@@ -36,7 +36,7 @@ from tqdm import tqdm
 
 from . import api, io
 from .errors import QUOTE_LIMIT, StepcliError, UsageError, quoted, shorten
-from .io import inputs
+from .io import atomic, inputs
 
 REQUIRED = ("a", "b", "output")
 
@@ -532,9 +532,7 @@ def _stop(pool, workers, jobs) -> None:
     pool.shutdown(wait=True)
     for job in jobs:
         for path in filter(None, (job.output, job.report)):
-            # io.atomic's temporary name: ".<name>.<random>.tmp" beside the file.
-            folder, name = os.path.split(os.path.abspath(path))
-            for tmp in glob.glob(os.path.join(glob.escape(folder), glob.escape("." + name) + ".*.tmp")):
+            for tmp in glob.glob(atomic.temp_path(path)):
                 os.unlink(tmp)
 
 

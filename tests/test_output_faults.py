@@ -150,6 +150,13 @@ def test_a_full_disk_on_the_report_leaves_no_clip(tmp_path, capsys, monkeypatch)
     assert files(tmp_path) == []
 
 
+def test_an_output_with_a_name_near_the_length_limit_is_written(tmp_path, capsys):
+    # 250 bytes is a valid name; its temporary file's name must still fit in 255.
+    name = "n" * 246 + ".bvh"
+    assert main(["transition", A, B, "--no-db", "-o", str(tmp_path / name)]) == 0, capsys.readouterr().err
+    assert files(tmp_path) == [name]
+
+
 # The first os.replace (the clip's) signals the test, then sleeps: a SIGTERM lands right after
 # the clip is in place. Outputs must then be all there or none, never the clip alone.
 AFTER_FIRST_RENAME = """

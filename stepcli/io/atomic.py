@@ -16,6 +16,7 @@ is an error and a closed pipe is :class:`BrokenPipeError`.
 """
 
 import errno
+import glob
 import os
 import secrets
 import signal
@@ -26,6 +27,7 @@ import threading
 from ..errors import StepcliError
 
 TEMP_SUFFIX = ".tmp"
+TEMP_NAME_CHARS = 200  # of the destination's name kept in a temporary file's (a name has at most 255 bytes)
 
 
 class Transaction:
@@ -60,8 +62,7 @@ class Transaction:
             self._stdout.append(data)
             return
         path = os.fspath(path)
-        folder, name = os.path.split(os.path.abspath(path))
-        tmp = os.path.join(folder, f".{name}.{secrets.token_hex(4)}{TEMP_SUFFIX}")
+        tmp = temp_path(path, secrets.token_hex(4))
         try:
             # 0o666: the umask decides a new file's mode, as for any program creating one.
             fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_CLOEXEC", 0), 0o666)
@@ -100,6 +101,16 @@ class Transaction:
             except FileNotFoundError:
                 pass
         self._files, self._stdout = [], []
+
+
+def temp_path(path, token: str = "*") -> str:
+    """The temporary file beside ``path`` for the random ``token``; with ``*``, a glob
+    pattern matching every such file (what a stopped batch sweeps)."""
+    folder, name = os.path.split(os.path.abspath(os.fspath(path)))
+    start = "." + name[:TEMP_NAME_CHARS] + "."
+    if token == "*":
+        return os.path.join(glob.escape(folder), glob.escape(start) + "*" + TEMP_SUFFIX)
+    return os.path.join(folder, start + token + TEMP_SUFFIX)
 
 
 def atomic_write_text(path, text: str) -> None:
