@@ -12,6 +12,13 @@ from pathlib import Path
 
 import pytest
 
+# Tests send Ctrl-C (SIGINT) to stepcli processes they start. A shell that starts the tests in
+# the background (`make test &`, nohup, a CI runner) leaves SIGINT ignored, and an ignored
+# signal stays ignored across exec, so those processes would never see it. Handled here (as
+# an interactive run has it), it is back to the default in every process the tests start.
+if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+
 ROOT = Path(__file__).resolve().parent.parent
 MOCAP = Path(os.environ.get("STEPCLI_MOCAP", ROOT.parent / "shared" / "mocap"))
 SAMPLES = ROOT / "sample_bvh"
