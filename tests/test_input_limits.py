@@ -387,3 +387,16 @@ def test_the_limits_table_in_the_docs_is_current():
     text = (ROOT / "docs" / "reliability.md").read_text()
     block = text.split(limits.MARKERS[0])[1].split(limits.MARKERS[1])[0]
     assert block == "\n" + limits.markdown(), "run: python -m stepcli.limits docs/reliability.md"
+
+
+@pytest.mark.parametrize("command", ["inspect", "transition"])
+@pytest.mark.parametrize("kind", ["100,000-deep JSON", "FIFO"])
+def test_a_hostile_joint_map_is_a_one_line_error(tmp_path, capsys, command, kind):
+    joint_map = tmp_path / "map.json"
+    if kind == "FIFO":
+        os.mkfifo(joint_map)  # a reader that opened it would wait for a writer forever
+    else:
+        joint_map.write_text("[" * 100_000 + "]" * 100_000)
+    argv = [command, A] + ([B, "--no-db", "-o", str(tmp_path / "o.bvh")] if command == "transition" else [])
+    line = one_error_line(capsys, argv + ["--joint-map", str(joint_map)], 1)
+    assert "map.json" in line and ("joint map" in line or "regular file" in line)

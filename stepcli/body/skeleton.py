@@ -10,6 +10,7 @@ inferred from the pose and the leg length, and may be overridden too.
 """
 
 import json
+import os
 import re
 from dataclasses import dataclass, field
 
@@ -163,11 +164,15 @@ def find_body(motion, joint_map: dict | None = None, up: str | None = None, unit
 
 def load_joint_map(path) -> dict:
     """Read a joint-map JSON file: an object of part name to joint name."""
+    if os.path.exists(path) and not os.path.isfile(path):  # a FIFO would block, /dev/zero never end
+        raise StepcliError(f"{path}: cannot read joint map: not a regular file")
     try:
         with open(path) as f:
             data = json.load(f)
     except (OSError, ValueError) as e:
         raise StepcliError(f"{path}: cannot read joint map: {e}") from None
+    except RecursionError:
+        raise StepcliError(f"{path}: cannot read joint map: JSON nested too deeply") from None
     if not isinstance(data, dict) or not all(isinstance(v, str) for v in data.values()):
         raise StepcliError(f"{path}: a joint map is a JSON object of part -> joint name")
     return data
