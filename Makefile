@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
 OUT := out
 
-.PHONY: demo test bench fuzz fit db clean results
+.PHONY: demo test bench fuzz fit db db-local clean results browser viewer-lib
 
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -18,7 +18,8 @@ DEMO_B := sample_bvh/cmu_131_01_end.bvh
 demo: $(STAMP)
 	@mkdir -p $(OUT)
 	$(BIN)/stepcli inspect $(DEMO_A)
-	$(BIN)/stepcli transition $(DEMO_A) $(DEMO_B) -o $(OUT)/demo_step.bvh --report $(OUT)/demo_step.json --plot $(OUT)/demo_step.png
+	$(BIN)/stepcli transition $(DEMO_A) $(DEMO_B) -o $(OUT)/demo_step.bvh --report $(OUT)/demo_step.json --plot $(OUT)/demo_step.png --view $(OUT)/demo_step.html
+	$(BIN)/stepcli sheet $(OUT)/demo_step.bvh --report $(OUT)/demo_step.json -o $(OUT)/demo_step_sheet.png
 	$(BIN)/stepcli transition $(DEMO_A) $(DEMO_B) --concat -o $(OUT)/demo_step_concat.bvh
 	$(BIN)/stepcli transition $(DEMO_A) $(DEMO_B) --method blend -o $(OUT)/demo_blend.bvh --report $(OUT)/demo_blend.json
 	$(BIN)/stepcli transition sample_bvh/reactidle_000_a.bvh sample_bvh/reactidle_000_b.bvh -o $(OUT)/demo_reactidle.bvh --report $(OUT)/demo_reactidle.json --plot $(OUT)/demo_reactidle.png
@@ -28,6 +29,8 @@ demo: $(STAMP)
 	@echo "      $(OUT)/demo_step_concat.bvh (A, the step, then B as one clip),"
 	@echo "      $(OUT)/demo_blend.bvh (the naive blend, for comparison: watch its support foot slide),"
 	@echo "      $(OUT)/demo_reactidle.bvh/.json/.png (a second skeleton: metres, no toes)."
+	@echo "      $(OUT)/demo_step_sheet.png (contact sheet: side and top views of 8 frames)."
+	@echo "viewer page (open it in a web browser): $(abspath $(OUT)/demo_step.html)"
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
@@ -60,17 +63,37 @@ $(BLENDER_STAMP):
 
 blender: $(BLENDER_STAMP)
 
+# The shipped parameters: fitted on the captures whose licences allow it (CMU, ReActIdle) only.
 fit: $(STAMP)
-	$(BIN)/stepcli fit ../shared/mocap/*/*.bvh -o stepcli/data/fitted_params.json
+	$(BIN)/stepcli fit $${STEPCLI_MOCAP:-../shared/mocap}/cmu/*.bvh $${STEPCLI_MOCAP:-../shared/mocap}/reactidle/*.bvh -o stepcli/data/fitted_params.json
 
 results: $(STAMP)
 	$(BIN)/stepcli evaluate ../shared/mocap/lafan1/*.bvh ../shared/mocap/bandai/*.bvh ../shared/mocap/cmu/*.bvh -o docs/results.md
-	$(BIN)/python -m stepcli.evaluate --loso ../shared/mocap/*/*.bvh --work $(OUT)/loso -o docs/results.md
+	$(BIN)/python -m stepcli.research.evaluate --loso ../shared/mocap/*/*.bvh --work $(OUT)/loso -o docs/results.md
 
+# The bundled step database: only captures whose licences allow shipping (CMU, ReActIdle).
 db: $(STAMP)
-	$(BIN)/stepcli db build $${STEPCLI_MOCAP:-../shared/mocap}/cmu $${STEPCLI_MOCAP:-../shared/mocap}/reactidle $${STEPCLI_MOCAP:-../shared/mocap}/bandai -o stepcli/data/steps --mirror
+	$(BIN)/stepcli db build $${STEPCLI_MOCAP:-../shared/mocap}/cmu $${STEPCLI_MOCAP:-../shared/mocap}/reactidle -o stepcli/data/steps --mirror
+
+# A database of every capture you have (Bandai's CC BY-NC ones included) for your own use,
+# in out/ and never in the package: stepcli transition ... --db out/steps-local
+db-local: $(STAMP)
+	$(BIN)/stepcli db build $${STEPCLI_MOCAP:-../shared/mocap}/cmu $${STEPCLI_MOCAP:-../shared/mocap}/reactidle $${STEPCLI_MOCAP:-../shared/mocap}/bandai -o $(OUT)/steps-local --mirror
 
 fuzz: $(STAMP)
 	STEPCLI_FUZZ_EXAMPLES=$${STEPCLI_FUZZ_EXAMPLES:-20000} $(BIN)/python -m pytest -q -s tests/test_fuzz_bvh.py
 	STEPCLI_FUZZ_TRANSITIONS=$${STEPCLI_FUZZ_TRANSITIONS:-300} STEPCLI_FUZZ_KILLS=$${STEPCLI_FUZZ_KILLS:-10} $(BIN)/python -m pytest -q -s tests/test_fuzz_transition.py tests/test_output_safety.py
 	STEPCLI_FUZZ_JOBS=$${STEPCLI_FUZZ_JOBS:-3000} $(BIN)/python -m pytest -q -s tests/test_fuzz_jobs.py
+
+# Headless Chromium and its driver for the viewer's browser tests (tests/test_view_browser.py),
+# from Debian's packages; needs root (CI runs as root; developers: sudo make browser).
+browser:
+	@if command -v chromium >/dev/null && command -v chromedriver >/dev/null; then \
+		chromium --version; \
+	else \
+		apt-get update -q && DEBIAN_FRONTEND=noninteractive apt-get install -y -q chromium chromium-driver; \
+	fi
+
+# Refresh the three.js bundled in stepcli/viewer/three/ from the version pinned in tools/viewer/.
+viewer-lib:
+	tools/viewer/refresh.sh

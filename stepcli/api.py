@@ -1,49 +1,81 @@
 """The library face of stepcli: what the command line calls, and what users and
-tests can call directly on in-memory Motions or on files."""
+tests can call directly on in-memory Motions or on files (docs/api.md)."""
 
-import math
 import os
+import re
+from dataclasses import dataclass, replace
 
 import numpy as np
 
-from . import io, limits, multistep, plot, report
+from . import io, limits, report
 from .body import contacts, kinematics
+from .body.skeleton import find_body, load_joint_map
 from .concat import concatenate
-from .body.skeleton import UNITS, find_body, load_joint_map
-from .errors import UsageError, quoted
-from .io import atomic, inputs
-from .step import database, params
+from .db import store
+from .errors import StepcliError, UsageError
+from .io import atomic
+from .step import database, params, plan, sequence
 from .step import transition as step_transition
 
+__all__ = [
+    "TransitionOptions", "transition", "transition_files", "steps", "steps_files", "view_files", "sheet_files",
+    "body_of", "load_database", "default_database", "build_database", "fit", "evaluate", "stance_warnings",
+    "one_line_summary", "check_writes", "check_outputs", "save_outputs", "target_of_step",
+]
 
-UNIT_NAMES = tuple(UNITS)
-
-
-def body_of(motion, joint_map=None, up=None, units=None):
-    """The :class:`~stepcli.body.skeleton.Body` of a motion (``joint_map`` a dict or a JSON path)."""
-    check_units(units)
-    if isinstance(joint_map, str):
-        joint_map = read_joint_map(joint_map)
-    return find_body(motion, joint_map=joint_map, up=up, units=units)
+BUNDLED = "bundled"  # how reports name the bundled step database
 
 
-def read_joint_map(path) -> dict:
-    """A joint-map file (a regular file within the size limit) as a dict."""
-    inputs.check_file(path, "joint map")
-    return load_joint_map(path)
+@dataclass(frozen=True)
+class TransitionOptions:
+    """What a transition takes besides the two clips (``stepcli transition --help``).
+
+    from_frame / to_frame: A's frame I and B's frame J (None: A's last, B's
+    first; negative counts from the end). target: (x, z) floor point for the
+    stepping ankle in A's world and file units (the floor's two axes for other
+    up axes), or None for where B puts it. step: instead of ``target``,
+    (forward, left) metres: where the stepping ankle lands in the support
+    foot's frame at A's frame I (:func:`target_of_step`). duration: seconds, or None (the
+    example's, else 0.8 s). stepping_foot: "auto", "left" or "right".
+    method: "step" (the paper's) or "blend" (the naive blend, for comparison).
+    model: "fitted", "paper" or a params.Model; foot_width overrides its bell width w.
+    timings: (t1, t2) lift-off and landing seconds from the first frame, or
+    None (the example's, else estimated). db: a step database (a folder path
+    or a loaded Database) to take the nearest example from, None for the
+    example-free mode. facing: the body's final facing, degrees in A's world;
+    with it, or with a target beyond one step's reach, several steps (at most
+    ``max_steps``) are planned (docs/multistep.md). concat: return A's frames
+    before I, the transition and B's frames after J as one clip.
+    include_timing: add wall-clock times to the report (not deterministic).
+    """
+
+    from_frame: int | None = None
+    to_frame: int | None = None
+    target: tuple | None = None
+    step: tuple | None = None
+    duration: float | None = None
+    stepping_foot: str = "auto"
+    method: str = "step"
+    model: object = "fitted"
+    foot_width: float | None = None
+    timings: tuple | None = None
+    db: object = None
+    facing: float | None = None
+    max_steps: int = plan.MAX_STEPS
+    concat: bool = False
+    include_timing: bool = False
 
 
-def check_units(units) -> None:
-    """UsageError unless ``units`` (``--units``) is None, a unit name or a positive finite number."""
-    if units is None or units in UNITS:
-        return
+def body_of(motion, joint_map=None, up=None, units=None, source=None):
+    """The :class:`~stepcli.body.skeleton.Body` of a motion (``joint_map`` a dict or a JSON path);
+    errors name ``source`` (the clip's path) when given."""
+    map_path = joint_map if isinstance(joint_map, (str, os.PathLike)) else None
+    if map_path is not None:
+        joint_map = load_joint_map(map_path)
     try:
-        scale = float(units)
-    except (TypeError, ValueError):
-        scale = math.nan
-    if not (math.isfinite(scale) and scale > 0):
-        raise UsageError(f"--units must be one of {', '.join(UNITS)} or metres per unit (a positive number), "
-                         f"not {quoted(units)}")
+        return find_body(motion, joint_map=joint_map, up=up, units=units)
+    except StepcliError as e:
+        raise e.naming(map_path if "joint map" in str(e) else None).naming(source) from None
 
 
 def load_database(db):
@@ -52,7 +84,7 @@ def load_database(db):
         return db
     key = os.path.abspath(str(db))
     if key not in _DATABASES:
-        _DATABASES[key] = database.load(db)
+        _DATABASES[key] = store.load(db)
     return _DATABASES[key]
 
 
@@ -61,7 +93,34 @@ _DATABASES = {}
 
 def default_database():
     """The bundled step database's folder, or None when the package has none."""
-    return database.default_path()
+    return store.default_path()
+
+
+def build_database(sources, out_dir, *, min_distance: float = database.DEFAULT_MIN_DISTANCE,
+                   mirror: bool = False, exclude=None, progress: bool | None = None, joint_map=None, skip=None):
+    """Build a step database from the BVH files or folders ``sources`` into the
+    folder ``out_dir`` (replaced whole); returns it loaded (docs/database.md).
+    joint_map: a dict or a JSON path, for every source (kept in the database);
+    skip: callable(path, message) that is told of each source left out because
+    it cannot be read or mapped (without it such a source stops the build)."""
+    if isinstance(joint_map, (str, os.PathLike)):
+        joint_map = load_joint_map(joint_map)
+    return store.build(sources, out_dir, min_distance=min_distance, mirror=mirror, exclude=exclude,
+                       progress=progress, joint_map=joint_map, skip=skip)
+
+
+def fit(sources) -> dict:
+    """The model's parameters fitted to the from-rest steps in the clips ``sources`` (docs/results.md)."""
+    from .research import fit as fitting
+
+    return fitting.fit_files(sources)
+
+
+def evaluate(sources) -> dict:
+    """The same-take and across-takes evaluations on the clips ``sources`` (docs/results.md)."""
+    from .research import evaluate as evaluation
+
+    return evaluation.run(sources)
 
 
 STANCE_WINDOW_S = 3.0  # seconds either side of a frame looked at to judge its stance
@@ -81,127 +140,385 @@ def stance_warnings(motion, body, frame: int, label: str) -> list:
     return out
 
 
-def transition(a, b, *, from_frame=None, to_frame=None, target=None, duration=None,
-               stepping_foot="auto", method="step", model="fitted", foot_width=None,
-               timings=None, body=None, include_timing=False, inputs=None, concat=False, db=None,
-               facing=None, max_steps=multistep.plan.MAX_STEPS) -> tuple:
+def transition(a, b, options: TransitionOptions = TransitionOptions(), *, body=None, inputs=None,
+               **changes) -> tuple:
     """Synthesise a stepping transition from Motion ``a`` (at ``from_frame``) to Motion ``b`` (at ``to_frame``).
 
-    target: (x, z) floor point for the stepping ankle in A's world and units (the
-    floor's two axes for other up axes), or None for where B puts it.
-    db: a step database (a folder path or a loaded Database) to take the
-    nearest example from; None for the example-free mode.
-    concat: return A's frames before I, the transition and B's frames after J
-    as one clip instead of the transition alone.
-    facing: the body's final facing, degrees in A's world; with it, or with a
-    target beyond one step's reach, several steps (at most ``max_steps``) are
-    planned (docs/multistep.md).
+    options: a :class:`TransitionOptions`; keyword arguments replace its
+    fields (``transition(a, b, duration=0.6)``). body: A's Body (found when
+    None). inputs: what the report records as its inputs.
     Returns (Motion, report dict); see docs/report.md for the report.
     """
-    if stepping_foot not in ("auto", "left", "right"):
-        raise UsageError(f"--stepping-foot must be left, right or auto, not '{stepping_foot}'")
+    options = replace(options, **changes)
+    if options.stepping_foot not in ("auto", "left", "right"):
+        raise UsageError(f"--stepping-foot must be left, right or auto, not '{options.stepping_foot}'")
     body = body_of(a) if body is None else body
-    check_request(a, body, target=target, duration=duration, max_steps=max_steps)
-    chosen_model = params.model(model).with_foot_width(foot_width)
+    if options.step is not None and options.target is not None:
+        raise UsageError("give the stepping foot's target as --foot or as --step, not both")
+    check_request(a, body, options)
+    if options.step is not None:
+        target, foot = target_of_step(a, body, options.step, options.stepping_foot, options.from_frame)
+        options = replace(options, target=target, stepping_foot=foot)
+    db = load_database(options.db)
+    chosen_model = (options.model if isinstance(options.model, params.Model)
+                    else params.model(options.model)).with_foot_width(options.foot_width)
     request = step_transition.Request(
-        from_frame=from_frame, to_frame=to_frame,
-        target=None if target is None else tuple(float(v) for v in target),
-        duration=duration, stepping_foot=stepping_foot, method=method, model=chosen_model,
-        timings=None if timings is None else tuple(timings),
-        database=load_database(db),
+        from_frame=options.from_frame, to_frame=options.to_frame,
+        target=None if options.target is None else tuple(float(v) for v in options.target),
+        duration=options.duration, stepping_foot=options.stepping_foot, method=options.method,
+        model=chosen_model, timings=None if options.timings is None else tuple(options.timings),
+        database=db,
     )
-    # Beyond one step (stepcli/multistep.py): a far target or a facing plans a footprint sequence.
-    if multistep.needs_plan(a, body, request, facing):
-        return multistep.transition_far(a, b, body, request, facing=facing, max_steps=max_steps,
-                                        inputs=inputs, include_timing=include_timing, concat=concat)
-    motion, result = step_transition.transition(a, b, body, request)
-    warnings = stance_warnings(a, body, result["frames"]["a"], "A") + \
-        stance_warnings(b, body, result["frames"]["b"], "B")
-    result["warnings"] = warnings
-    if result["timing_source"] == "estimated":
-        result["timing_source"] = (
+    targeted = request.target is not None
+    # Beyond one step (step/sequence.py): a far target or a facing plans a footprint sequence.
+    if sequence.needs_plan(a, body, request, options.facing):
+        motion, rep = _in_metres(body, targeted, lambda: _transition_far(a, b, body, request, options, inputs))
+        for section in rep["steps"]:
+            describe_example(section["chosen"], db)
+        rep["warnings"] += [label + n.text for label, n in report.labelled_notes(rep, options.duration is not None)]
+        return motion, rep
+    motion, result = _in_metres(body, targeted, lambda: step_transition.transition(a, b, body, request))
+    warnings = stance_warnings(a, body, result.frame_i, "A") + stance_warnings(b, body, result.frame_j, "B")
+    if result.placement.ambiguous:
+        warnings.append(f"the stepping foot is a guess: {result.placement.choice} (give --stepping-foot)")
+    timing_source = result.timing.source
+    if timing_source == "estimated":
+        timing_source = (
             f"estimated from step length and duration: swing = {chosen_model.swing_time[0]} s + "
             f"{chosen_model.swing_time[1]} s per leg length of step, push-off share {chosen_model.push_share}"
+            + (", shortened where the stepping foot already moves at a seam" if chosen_model.seams else "")
         )
-    result["model_parameters"] = chosen_model.as_dict() if method == "step" else None
-    rep = report.build(result, body, inputs or {}, include_timing=include_timing)
-    if concat:
-        frame_i, frame_j = result["frames"]["a"], result["frames"]["b"]
-        motion = concatenate(a, frame_i, motion, result["placed_b"], frame_j)
-        rep["concat"] = {"transition_first_frame": frame_i, "transition_frames": result["frames"]["count"],
+    rep = report.build(result, body, inputs or {}, warnings=warnings, timing_source=timing_source,
+                       model_parameters=chosen_model.as_dict() if options.method == "step" else None,
+                       include_timing=options.include_timing)
+    describe_example(rep["chosen"], db)
+    rep["warnings"] += [label + n.text for label, n in report.labelled_notes(rep, options.duration is not None)]
+    if options.concat:
+        motion = concatenate(a, result.frame_i, motion, result.placement.b, result.frame_j)
+        rep["concat"] = {"transition_first_frame": result.frame_i, "transition_frames": result.frames,
                          "total_frames": motion.num_frames}
     return motion, rep
 
 
-def check_request(a, body, *, target=None, duration=None, max_steps=None) -> None:
+def check_request(a, body, options: TransitionOptions) -> None:
     """UsageError, before any work, for a request beyond :mod:`stepcli.limits`: more
-    steps, a longer duration or more frames than allowed, a target no floor holds."""
-    if max_steps is not None:
-        limits.check_steps(max_steps, "--max-steps")
-    if duration is not None:
-        limits.check_duration(duration, a.frame_time)
-    if target is not None:
-        metres = max(abs(float(v)) for v in target) * body.metres_per_unit
+    steps, a longer duration or more frames than allowed, a target (or a step) no floor holds."""
+    limits.check_steps(options.max_steps, "--max-steps")
+    if options.duration is not None:
+        limits.check_duration(options.duration, a.frame_time)
+    for option, point, scale, origin in (("--foot", options.target, body.metres_per_unit, "the origin"),
+                                         ("--step", options.step, 1.0, "the support foot")):
+        if point is None:
+            continue
+        metres = max(abs(float(v)) for v in point) * scale
         if not metres <= limits.MAX_TARGET_M:
-            raise UsageError(f"--foot {','.join(f'{float(v):g}' for v in target)} is {metres:.3g} m from the "
-                             f"origin, beyond {limits.MAX_TARGET_M:g} m (no floor is that large)")
+            raise UsageError(f"{option} {','.join(f'{float(v):g}' for v in point)} is {metres:.3g} m from "
+                             f"{origin}, beyond {limits.MAX_TARGET_M:g} m (no floor is that large)")
 
 
-def transition_files(a_path, b_path, output, report_path=None, *, plot_path=None, joint_map=None, up=None,
-                     units=None, **options) -> dict:
-    """Read A and B, synthesise, write the clip (and the report, and the plot); returns the report.
+def _transition_far(a, b, body, request, options, inputs) -> tuple:
+    """A transition beyond one step or with a turn: planned footprints, each step
+    ``request.duration`` (default 0.8 s), the last into B's stance."""
+    prints, source = sequence.plan_far(a, body, request, facing=options.facing, max_steps=options.max_steps)
+    duration = step_transition.DEFAULT_DURATION if request.duration is None else request.duration
+    motion, rep, results = steps(
+        a, prints, durations=[duration] * len(prints), from_frame=request.from_frame, end=b,
+        end_frame=request.to_frame, model=request.model, body=body, inputs=inputs,
+        include_timing=options.include_timing, database=request.database, source=source)
+    if options.concat:
+        frame_i = results[0].frame_i
+        motion = concatenate(a, frame_i, motion, results[-1].placement.b, results[-1].frame_j)
+        rep["concat"] = {"transition_first_frame": frame_i, "total_frames": motion.num_frames}
+    return motion, rep
 
-    The outputs are checked (formats, folders writable, none an input)
-    before any work and written together (:func:`save_transition`): nothing
-    is written unless every one of them is. ``options`` are those of
-    :func:`transition`.
+
+def steps(a, prints, *, durations=None, timings=None, from_frame=None, end=None, end_frame=None,
+          model="fitted", body=None, inputs=None, include_timing=False, source="given", database=None) -> tuple:
+    """A series of steps from Motion ``a`` onto footprints (``stepcli steps``, docs/multistep.md).
+
+    prints: [:class:`stepcli.step.plan.Footprint`] or the ``--footprints`` text
+    ("L:X,Z;R:X,Z@DEG;..."). durations: seconds per step (default 0.8 each);
+    timings: optional [(t1, t2)] per step. end: a Motion whose frame
+    ``end_frame`` the last step goes into. model: "fitted", "paper" or a
+    params.Model. database: a step database (path or Database) or None.
+    Returns (Motion, report, [transition result per step]).
     """
-    check_writes({"A": a_path, "B": b_path, "--joint-map": joint_map},
-                 {"-o": output, "--report": report_path, "--plot": plot_path})
-    check_outputs(output, report_path, plot_path)
+    if isinstance(prints, str):
+        prints = plan.parse_footprints(prints)
+    body = find_body(a) if body is None else body
+    durations = [step_transition.DEFAULT_DURATION] * len(prints) if durations is None else list(durations)
+    if len(durations) != len(prints) or (timings is not None and len(timings) != len(prints)):
+        raise UsageError(f"give one duration (and timing) per footprint ({len(prints)})")
+    limits.check_steps(len(prints), "--footprints")
+    for d in durations:
+        limits.check_duration(d, a.frame_time, "--durations")
+    limits.check_frames(sum(durations) / a.frame_time + 1, "the steps together", a.frame_time)
+    chosen_model = model if isinstance(model, params.Model) else params.model(model)
+    motion, results, seams = sequence.chain(a, body, prints, durations, timings, from_frame=from_frame, end=end,
+                                            end_frame=end_frame, model=chosen_model,
+                                            database=load_database(database))
+    rep = report.build_steps(a, motion, body, prints, durations, results, seams, inputs or {}, source,
+                             include_timing)
+    return motion, rep, results
+
+
+def steps_files(a_path, output, report_path, footprints: str, *, durations=None, timings=None,
+                end_path=None, end_frame=None, joint_map=None, up=None, units=None, plot_path=None, view=None,
+                **options) -> dict:
+    """Read A (and the --end clip), run :func:`steps`, write the clip and report (and,
+    with ``plot_path``, its figure; with ``view``, the viewer page: the steps beside
+    the naive blend); returns the report. The outputs are checked before any work
+    and written together (:func:`save_outputs`): nothing is written unless every
+    step succeeds and every output is written."""
+    prints = plan.parse_footprints(footprints)
+    check_writes({"A": a_path, "--end": end_path, "--joint-map": joint_map},
+                 {"-o": output, "--report": report_path, "--plot": plot_path, "--view": view})
+    check_outputs(output, plot_path)
     a = io.load(a_path)
-    b = io.load(b_path)
-    body = body_of(a, joint_map, up, units)
-    motion, rep = transition(a, b, body=body, inputs=recorded_inputs(a_path, b_path, options), **options)
-    save_transition(motion, rep, output, report_path, body, plot_path=plot_path)
+    body = body_of(a, joint_map, up, units, source=a_path)
+    end = None if end_path is None else io.load(end_path)
+    inputs = {"a": str(a_path), "end": None if end_path is None else str(end_path), "footprints": footprints,
+              "durations": durations, "timings": timings, **options}
+    try:
+        motion, rep, _ = steps(
+            a, prints, durations=plan.parse_numbers(durations, len(prints), "--durations",
+                                                    step_transition.DEFAULT_DURATION),
+            timings=plan.parse_timings(timings, len(prints)), end=end, end_frame=end_frame, body=body,
+            inputs=inputs, **options)
+    except StepcliError as e:
+        raise e.reworded(body.in_metres(str(e))).naming(a_path) from None
+    rep["warnings"] += [label + n.text for label, n in report.labelled_notes(rep, duration_given=True)]
+    page = None if view is None else _view().comparison_page(
+        motion, rep, body, "steps" if str(output) == "-" else os.path.basename(str(output)), _naive_of(motion, rep))
+    save_outputs(motion, rep, body, output, report_path, plot_path=plot_path, view=view, page=page)
     return rep
 
 
-def check_outputs(output, report_path=None, plot_path=None) -> None:
-    """Before any work: the clip's format is known, a plot is a PNG and can be
-    drawn, and every output's folder exists and is writable."""
+def _naive_of(motion, rep: dict):
+    """The naive blend between the seam frames of a steps report's clip (``--concat`` included)."""
+    first = rep.get("concat", {}).get("transition_first_frame", 0)
+    return sequence.naive_between(motion, np.asarray(rep["plan"]["seam_frames"]) + first)
+
+
+def transition_files(a_path, b_path, output, report_path=None, *, plot_path=None, joint_map=None, up=None,
+                     units=None, view=None, **options) -> dict:
+    """Read A and B, synthesise, write the clip (and the report, the plot and the viewer page);
+    returns the report.
+
+    The outputs are checked (formats, folders writable, none an input)
+    before any work and written together (:func:`save_outputs`): nothing
+    is written unless the whole transition succeeds and every output is
+    written. ``plot_path``: a PNG of the report (the plot extra); ``view``: a
+    path for the viewer page (the transition beside the naive blend).
+    ``options`` are those of :func:`transition`.
+    """
+    check_writes({"A": a_path, "B": b_path, "--joint-map": joint_map},
+                 {"-o": output, "--report": report_path, "--plot": plot_path, "--view": view})
+    check_outputs(output, plot_path)
+    a = io.load(a_path)
+    b = a if _same_file(a_path, b_path) else io.load(b_path)  # a step within one take: read it once
+    body = body_of(a, joint_map, up, units, source=a_path)
+    try:
+        motion, rep = transition(a, b, body=body, inputs=recorded_inputs(a_path, b_path, options), **options)
+    except StepcliError as e:
+        named = str(a_path) in str(e) or str(b_path) in str(e)
+        raise e.naming(None if named else f"{a_path} -> {b_path}") from None
+    page = None if view is None else transition_page(a, b, motion, rep, body, output, options)
+    save_outputs(motion, rep, body, output, report_path, plot_path=plot_path, view=view, page=page)
+    return rep
+
+
+def check_outputs(output, plot_path=None) -> None:
+    """Before any work: the clip's format is known, and a plot is a PNG that can be drawn
+    (the folders are :func:`check_writes`'s)."""
     io.check_format(output)
     if plot_path is not None:
-        plot.check_output(plot_path)
-    atomic.check_writable([output, report_path, plot_path])
+        _plot().check_output(plot_path)
+
+
+def transition_page(a, b, motion, rep: dict, body, output, options: dict) -> str:
+    """The viewer page of a transition: it, with its report, beside the naive blend between the same frames."""
+    name = "transition" if str(output) == "-" else os.path.basename(str(output))
+    if rep["chosen"]["method"] != "step":
+        return _view().comparison_page(motion, rep, body, name)
+    if rep.get("kind") == "steps":
+        return _view().comparison_page(motion, rep, body, name, _naive_of(motion, rep))
+    blend, blend_rep = transition(a, b, body=body, **{**options, "method": "blend"})
+    return _view().comparison_page(motion, rep, body, name, blend, blend_rep)
+
+
+def view_files(clips, output, reports=(), *, joint_map=None, up=None, units=None, layout=None, title=None,
+               autoplay: bool = True) -> dict:
+    """`stepcli view`: one self-contained HTML page that plays the clip files ``clips``
+    on one timeline, the k-th of ``reports`` (transition or steps reports) drawn over
+    the k-th clip (docs/viewing.md). layout: "overlay", "side" or None (by distance).
+    Returns {"clips", "frames", "bytes"}."""
+    _check_picture_writes(clips, reports, joint_map, output)
+    return _view().view_files(clips, output, reports, joint_map=joint_map, up=up, units=units, layout=layout,
+                               title=title, autoplay=autoplay)
+
+
+def sheet_files(clips, output, reports=(), *, frames: int | None = None, joint_map=None, up=None,
+                units=None, title=None) -> dict:
+    """`stepcli sheet`: a contact sheet (PNG) of the clip files ``clips``, side and top
+    views of ``frames`` evenly spaced frames, a row pair per clip, the k-th of
+    ``reports`` over the k-th clip (the plot extra; docs/viewing.md).
+    Returns {"clips", "frames", "bytes"}."""
+    _check_picture_writes(clips, reports, joint_map, output)
+    from . import sheet
+
+    return sheet.sheet_files(clips, output, reports, frames=sheet.DEFAULT_FRAMES if frames is None else frames, joint_map=joint_map, up=up, units=units,
+                             title=title)
+
+
+def _view():
+    """The viewer page module, imported when a page is made (not on every transition)."""
+    from . import view
+
+    return view
+
+
+def _plot():
+    """The plot module, imported when a figure is drawn (matplotlib is an extra)."""
+    from . import plot
+
+    return plot
+
+
+def _check_picture_writes(clips, reports, joint_map, output) -> None:
+    inputs = ({f"CLIP {k + 1}": c for k, c in enumerate(clips)}
+              | {f"--report {k + 1}": r for k, r in enumerate(reports or ())}
+              | {"--joint-map": joint_map})
+    check_writes(inputs, {"-o": output})
 
 
 def recorded_inputs(a_path, b_path, options: dict) -> dict:
-    """The report's ``inputs``: the clips' paths as given and the options (not --timings)."""
-    return {"a": str(a_path), "b": str(b_path),
-            **{k: _jsonable(v) for k, v in options.items() if k != "include_timing"}}
+    """The report's ``inputs``: the clips' paths as given and the options (not --timings);
+    the bundled step database is named ``"bundled"``, not by where the package lies."""
+    out = {"a": str(a_path), "b": str(b_path),
+           **{k: _jsonable(v) for k, v in options.items() if k != "include_timing"}}
+    if out.get("db") is not None and default_database() is not None and _same_file(out["db"], default_database()):
+        out["db"] = BUNDLED
+    return out
 
 
-def save_transition(motion, rep: dict, output, report_path, body, plot_path=None) -> None:
-    """Write a transition's clip (labelled with the body's unit) and, if asked,
-    its report and plot, together: all renamed into place once all are
-    written, none left behind on failure (:class:`stepcli.io.atomic.Transaction`)."""
+def target_of_step(a, body, step, stepping_foot: str, from_frame=None) -> tuple:
+    """(floor target (2,) in A's world and units, stepping foot) of ``--step FORWARD,LEFT``.
+
+    step: (forward, left) metres, where the stepping ankle lands relative to the
+    support ankle at A's frame I, along the support foot's facing frame
+    (:func:`stepcli.step.database.support_frame`: forward = ankle to toe on the
+    floor, left = up x forward). With ``stepping_foot`` "auto" the sign of
+    ``left`` picks the foot: a target to the left of the support foot is the left foot's.
+    """
+    forward_m, left_m = (float(v) for v in step)
+    if stepping_foot == "auto":
+        if left_m == 0.0:
+            raise UsageError(f"--step {forward_m:g},0 lands straight ahead of the support foot, so either foot "
+                             f"could take it: give --stepping-foot left or right")
+        stepping_foot = "left" if left_m > 0 else "right"
+    support = "right" if stepping_foot == "left" else "left"
+    frame = step_transition.check_frame(a, from_frame, a.num_frames - 1, "--from-frame", "A")
+    wrot, wpos = kinematics.forward(a.skeleton.parents, a.rotations[frame], a.translations[frame])
+    origin, forward, left = database.support_frame(body, wrot, wpos, support, a.skeleton)
+    point = origin + (forward_m * forward + left_m * left) / body.metres_per_unit
+    return tuple(float(v) for v in body.ground(point)), stepping_foot
+
+
+def _in_metres(body, targeted: bool, work):
+    """Run ``work()``; a pipeline error giving lengths in file units gets them in metres too
+    (the pipeline measures in file units), and, for a ``targeted`` request on a
+    non-Y-up clip, names its floor axes."""
+    try:
+        return work()
+    except StepcliError as e:
+        text = body.in_metres(str(e))
+        if body.up_axis != 1 and targeted:
+            axes = body.floor_names
+            text += f" (the floor axes of this {'XYZ'[body.up_axis]}-up clip are {axes}: --foot {axes})"
+        if text == str(e):
+            raise
+        raise e.reworded(text) from None
+
+
+def describe_example(chosen: dict, db) -> None:
+    """Make a report's ``chosen.example`` say where the example is and under which
+    licence, in paths a user can use: ``clip`` inside the ``database`` (as the
+    user named it, or "bundled"), ``source`` the capture's folder and file name
+    (not the path the database was built from), ``licence`` {name, restricted}."""
+    info = chosen.get("example")
+    if not info or db is None:
+        return
+    try:
+        example = database.find(db, info["name"])
+    except StepcliError:
+        return
+    bundled = default_database() is not None and _same_file(db.path, default_database())
+    info["database"] = BUNDLED if bundled else db.path
+    info["clip"] = example.file
+    info["source"] = "/".join(example.source.replace("\\", "/").split("/")[-2:])
+    info["licence"] = licence_of(db, example)
+
+
+# "LICENSE: CC BY-NC 4.0 for both datasets (per README)." -> "CC BY-NC 4.0"
+LICENCE_LINE = re.compile(r"LICEN[CS]E:\s*(.*?)\s*(?:\(|\. |\.$|,|;| for |$)", re.MULTILINE)
+RESTRICTED = re.compile(r"\bNC\b|\bND\b|non-?commercial|no ?derivatives", re.IGNORECASE)
+
+
+def licence_of(db, example) -> dict | None:
+    """{"name", "restricted", "file"} of the licence file the database keeps for the
+    example's source folder (``<FOLDER>_*LICENSE*``, see docs/database.md), or None.
+    ``restricted``: non-commercial or no-derivatives terms (CC BY-NC, ND)."""
+    folder = os.path.basename(os.path.dirname(example.source.replace("\\", "/"))).upper()
+    for name in db.licences:
+        if not name.startswith(folder + "_"):
+            continue
+        key = (os.path.abspath(db.path), name)
+        if key not in _LICENCES:
+            try:
+                with open(os.path.join(db.path, name), encoding="utf-8", errors="replace") as f:
+                    text = f.read(20_000)
+            except OSError:
+                continue
+            match = LICENCE_LINE.search(text)
+            terms = match.group(1).strip() if match else ""
+            _LICENCES[key] = {"name": terms or f"see {name}", "restricted": bool(RESTRICTED.search(terms or text)),
+                              "file": name}
+        return _LICENCES[key]
+    return None
+
+
+_LICENCES = {}
+
+
+def save_outputs(motion, rep: dict, body, output, report_path=None, *, plot_path=None, view=None,
+                 page: str | None = None) -> None:
+    """Write a transition's or steps' clip (labelled with the body's unit) and, if asked,
+    its report, its plot (drawn from ``rep``) and the viewer page ``page`` at ``view``,
+    together: all renamed into place once all are written, none left behind on
+    failure (:class:`stepcli.io.atomic.Transaction`)."""
     with atomic.Transaction() as t:
         t.write_bytes(output, io.encode(motion, output, metres_per_unit=body.metres_per_unit))
         if report_path is not None:
             t.write_text(report_path, report.dumps(rep))
         if plot_path is not None:
-            t.write_bytes(plot_path, plot.png_bytes(rep))
+            t.write_bytes(plot_path, _plot().png_bytes(rep))
+        if view is not None:
+            t.write_text(view, page)
 
 
 def check_writes(inputs: dict, outputs: dict) -> None:
     """UsageError (before any work) when a file to be written is one of the
-    inputs, or two outputs are one file. inputs / outputs: {option: path or
-    None}; ``-`` (standard output) is no file."""
+    inputs, or two outputs are one file; StepcliError (exit 1) when an output's
+    folder is missing or not writable. inputs / outputs: {option: path or
+    None}; an input that is no path (a joint map given as a dict) is skipped;
+    ``-`` (standard output) is no file."""
     written = [(option, path) for option, path in outputs.items() if path is not None and str(path) != "-"]
     for option, path in written:
+        check_folder(option, path)
+    for option, path in written:
         for source in inputs.values():
-            if source is not None and _same_file(path, source):
+            if isinstance(source, (str, os.PathLike)) and _same_file(path, source):
                 raise UsageError(f"{option} {path} would overwrite the input {source}")
     seen = {}
     for option, path in written:
@@ -211,8 +528,22 @@ def check_writes(inputs: dict, outputs: dict) -> None:
         seen[key] = (option, path)
 
 
+def check_folder(option, path) -> None:
+    """StepcliError (exit 1) naming ``path`` when it is a folder, or its folder is missing or not writable."""
+    folder = os.path.dirname(os.path.abspath(path))
+    if os.path.isdir(path):
+        raise StepcliError(f"{option} {path}: is a folder, not a file")
+    if not os.path.isdir(folder):
+        raise StepcliError(f"{option} {path}: cannot write: the folder {os.path.dirname(str(path)) or folder} "
+                           f"does not exist")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise StepcliError(f"{option} {path}: cannot write in the folder {os.path.dirname(str(path)) or folder} "
+                           f"(permission denied)")
+
+
 def one_line_summary(rep: dict) -> str:
-    """A human summary of a transition report: frames, the step, the headline errors in mm."""
+    """A human summary of a transition report: frames, the step, the headline errors in mm,
+    then what they do not show (a lowered pelvis, no step, the example's origin: :func:`stepcli.report.notes`)."""
     chosen, mm = rep["chosen"], rep["summary_mm"]
     frames = rep["concat"]["total_frames"] if "concat" in rep else chosen["frames"]["count"]
     metres = np.linalg.norm(np.subtract(chosen["target"], chosen["start_foot"])) * rep["units"]["metres_per_unit"]
@@ -222,7 +553,8 @@ def one_line_summary(rep: dict) -> str:
             f"support slide {mm['support_foot_slide']:.2f} mm, final foot error {mm['final_foot_error']:.2f} mm")
     if mm["max_com_error"] is not None:
         text += f", max COM error {mm['max_com_error']:.2f} mm"
-    return text
+    given = rep["inputs"].get("duration") is not None
+    return text + "".join(f"; {label}{n.short}" for label, n in report.labelled_notes(rep, given))
 
 
 def _jsonable(v):

@@ -19,7 +19,6 @@ only complete outputs remain.
 import csv
 import ctypes
 import glob
-import inspect
 import io as text_io
 import json
 import math
@@ -30,11 +29,12 @@ import sys
 import threading
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 from tqdm import tqdm
 
 from . import api, io
+from .body.skeleton import UNITS, parse_units
 from .errors import QUOTE_LIMIT, StepcliError, UsageError, quoted, shorten
 from .io import atomic, inputs
 
@@ -84,18 +84,19 @@ def _number(value, name):
 
 def _units(value, name):
     try:
-        api.check_units(_text(value, name))
-    except UsageError:
-        raise ValueError(f"{name} must be one of {', '.join(api.UNIT_NAMES)} or metres per unit "
+        parse_units(_text(value, name))
+    except StepcliError:
+        raise ValueError(f"{name} must be one of {', '.join(UNITS)} or metres per unit "
                          f"(a positive number), not {_shown(value)}") from None
     return value
 
 
 def _floor_point(value, name):
-    """``"x,z"`` (as ``--foot``) or a JSON pair [x, z]."""
+    """``"x,z"`` (as ``--foot``; ``"forward,left"`` as ``--step``) or a JSON pair [x, z]."""
     parts = value.split(",") if isinstance(value, str) else value
     if not isinstance(parts, list | tuple) or len(parts) != 2:
-        raise ValueError(f"{name} must be two numbers 'X,Z', not {_shown(value)}")
+        form = "FORWARD,LEFT" if name == "step" else "X,Z"
+        raise ValueError(f"{name} must be two numbers '{form}', not {_shown(value)}")
     return tuple(_number(p, name) for p in parts)
 
 
@@ -123,7 +124,7 @@ FIELDS = {
     "a": (_text, None), "b": (_text, None), "output": (_text, None), "report": (_text, None),
     "joint_map": (_text, None), "up": (_choice("x", "y", "z"), None), "units": (_units, None),
     "from_frame": (_integer, "from_frame"), "to_frame": (_integer, "to_frame"),
-    "foot": (_floor_point, "target"), "duration": (_number, "duration"),
+    "foot": (_floor_point, "target"), "step": (_floor_point, "step"), "duration": (_number, "duration"),
     "stepping_foot": (_choice("auto", "left", "right"), "stepping_foot"),
     "method": (_choice("step", "blend"), "method"), "model": (_choice("fitted", "paper"), "model"),
     "foot_width": (_number, "foot_width"), "concat": (_flag, "concat"),
@@ -132,9 +133,10 @@ FIELDS = {
 }
 # The api.transition keywords `stepcli transition` passes, in its order, with
 # the api's defaults (which are the command line's).
-OPTION_ORDER = ("from_frame", "to_frame", "target", "duration", "stepping_foot", "method", "model",
+OPTION_ORDER = ("from_frame", "to_frame", "target", "step", "duration", "stepping_foot", "method", "model",
                 "foot_width", "concat", "db", "facing", "max_steps")
-OPTION_DEFAULTS = {name: inspect.signature(api.transition).parameters[name].default for name in OPTION_ORDER}
+OPTION_DEFAULTS = {f.name: f.default for f in fields(api.TransitionOptions) if f.name in OPTION_ORDER}
+OPTION_DEFAULTS = {name: OPTION_DEFAULTS[name] for name in OPTION_ORDER}
 
 
 @dataclass(frozen=True)
@@ -190,11 +192,9 @@ def read_jobs(path, outdir) -> list:
 
 def _json_rows(path, text) -> list:
     try:
-        data = json.loads(text)
+        data = inputs.json_value(text)
     except ValueError as e:
         raise UsageError(f"{path}: not valid JSON: {e}") from None
-    except RecursionError:
-        raise UsageError(f"{path}: not a jobs file: JSON nested too deeply") from None
     if not isinstance(data, list):
         raise UsageError(f"{path}: a JSON jobs file is a list of objects")
     rows = []
@@ -253,8 +253,10 @@ def _job(number, label, row, base, outdir) -> Job:
     inside = lambda folder, name: None if values.get(name) is None else os.path.join(folder, values[name])
     options = dict(OPTION_DEFAULTS)
     options.update({FIELDS[k][1]: v for k, v in values.items() if FIELDS[k][1] is not None})
-    # As `stepcli transition`: --db DIR, else the bundled database unless --no-db.
-    options["db"] = None if values.get("no_db") else (inside(base, "db") or api.default_database())
+    # As `stepcli transition`: no database unless --db DIR (or "bundled").
+    db = values.get("db")
+    options["db"] = None if values.get("no_db") or db is None else (
+        api.default_database() if db == api.BUNDLED else inside(base, "db"))
     return Job(number, label, inside(base, "a"), inside(base, "b"), inside(outdir, "output"),
                inside(outdir, "report"), inside(base, "joint_map"), values.get("up"), values.get("units"),
                tuple(options.items()))
@@ -412,7 +414,7 @@ def run_job(job: Job) -> Outcome:
         options = dict(job.options)
         motion, rep = api.transition(_clip(job.a), _clip(job.b), body=body,
                                      inputs=api.recorded_inputs(job.a, job.b, options), **options)
-        api.save_transition(motion, rep, job.output, job.report, body)
+        api.save_outputs(motion, rep, body, job.output, job.report)
     except StepcliError as e:
         return Outcome(job.number, error=str(e))
     except Exception as e:  # noqa: BLE001 -- one bad job must not stop the batch

@@ -68,7 +68,7 @@ MIN_FRAME_TIME_S = 1.0 / MAX_FRAME_RATE_HZ
 MAX_FRAME_TIME_S = 60.0
 MAX_TARGET_M = 1e6  # a --foot target further than this from the origin
 
-# Work (stepcli/api.py, stepcli/multistep.py): steps planned or given, one
+# Work (stepcli/api.py): steps planned or given, one
 # step's duration, frames synthesised by one command.
 STEPS = Limit("STEPCLI_MAX_STEPS", 100, " steps", "steps one command plans or takes (--max-steps, --footprints)")
 DURATION_S = Limit("STEPCLI_MAX_DURATION_S", 60.0, " s", "one transition's or step's --duration / --durations")

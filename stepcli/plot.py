@@ -16,13 +16,12 @@ same report gives the same bytes on one matplotlib version.
 """
 
 import io as bytes_io
-import json
 import os
 
 import numpy as np
 
+from . import report
 from .errors import StepcliError
-from .io import inputs
 from .io.atomic import atomic_write_bytes
 
 INSTALL_HINT = "plotting needs matplotlib: pip install 'stepcli[plot]'"
@@ -33,36 +32,13 @@ ACHIEVED = {"linestyle": "-", "linewidth": 3.5, "alpha": 0.4, "zorder": 2}
 FOOT_COLOUR, COM_COLOUR, SUPPORT_COLOUR = "tab:red", "tab:blue", "tab:green"
 
 
-def load(path) -> dict:
-    """A report written by ``stepcli transition --report`` or ``stepcli steps --report``;
-    StepcliError naming the file otherwise."""
-    text = inputs.read_text(path, "report")
-    try:
-        rep = json.loads(text)
-    except ValueError as e:
-        raise StepcliError(f"{path}: not a JSON report: {e}") from None
-    except RecursionError:
-        raise StepcliError(f"{path}: not a JSON report: nested too deeply") from None
-    if not isinstance(rep, dict) or rep.get("tool") != "stepcli" or not all(
-            isinstance(s, dict) and "per_frame" in s for s in steps_of(rep)):
-        raise StepcliError(f"{path}: not a stepcli transition report")
-    return rep
-
-
-def steps_of(rep: dict) -> list:
-    """The one-step reports a report is made of: a multi-step report's steps, or the report itself."""
-    if rep.get("kind") == "steps":
-        steps = rep.get("steps")
-        return steps if isinstance(steps, list) and steps else [{}]
-    return [rep]
-
-
 def require() -> None:
     """Raise the install hint now if matplotlib is missing (before any other work is done)."""
-    _figure_class()
+    figure_class()
 
 
-def _figure_class():
+def figure_class():
+    """matplotlib's (Figure, FigureCanvasAgg), or the install hint as a StepcliError."""
     try:
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
@@ -113,8 +89,8 @@ def _derivative(points: np.ndarray, time: np.ndarray) -> np.ndarray:
 
 def figure(rep: dict):
     """The three-panel matplotlib Figure of a report, one step or several (no pyplot, no window)."""
-    Figure, FigureCanvasAgg = _figure_class()
-    steps = steps_of(rep)
+    Figure, FigureCanvasAgg = figure_class()
+    steps = report.steps_of(rep)
     starts = np.concatenate([[0.0], np.cumsum([s["chosen"]["duration"] for s in steps])[:-1]])
     drawn = [(step, _shifted(series(step), start)) for step, start in zip(steps, starts)]
     fig = Figure(figsize=(12, 5.6), dpi=100, layout="constrained")
@@ -176,12 +152,16 @@ def _top_view(ax, drawn) -> None:
             ax.add_patch(Circle(centre, FOOTPRINT_RADIUS_M, facecolor=colour, alpha=0.18, edgecolor=colour))
             ax.annotate(label, centre, xytext=(0, 9), textcoords="offset points",
                         ha="center", fontsize=8, color=colour)
-        com_model = chosen.get("com_model")
-        if com_model is not None and data["desired_com"] is not None:
+        com_model = chosen.get("com_model") or {}
+        if com_model.get("model") == "bezier" and data["desired_com"] is not None:
             control = np.asarray(com_model["control_point"], float) * scale
             polygon = np.array([data["desired_com"][0], control, data["desired_com"][-1]])
             ax.plot(*polygon.T, color=COM_COLOUR, linestyle=":", linewidth=0.8, marker="x", markersize=4,
                     label=named("COM Bezier control polygon"))
+        elif com_model.get("model") == "pendulum":
+            cop = np.asarray(com_model["cop"], float) * scale
+            ax.plot(*cop.T, color=COM_COLOUR, linestyle=":", linewidth=0.8,
+                    label=named("centre of pressure (pendulum)"))
     axes = drawn[0][1]["ground_axes"]
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel(f"{axes[0]} (m)")
@@ -219,16 +199,17 @@ def _foot_speed(ax, drawn) -> None:
 
 
 def _com_speed(ax, drawn) -> None:
-    """Figure 2: the COM's speed and its three-phase profile (or the example's), t0..t3 marked;
-    for several steps, each step's t0..t3 and its number at its start."""
+    """Figure 2: the COM's desired speed (three phases, the pendulum's, or the example's) and the
+    achieved one, t0..t3 marked; for several steps, each step's t0..t3 and its number at its start."""
     names = ("t0", "t1", "t2", "t3")
     ticks, labels = [], []
     for k, (rep, data) in enumerate(drawn):
         t = data["time"]
         named = lambda label: label if k == 0 else None  # noqa: E731
         if data["com_speed"] is not None:
-            ax.plot(t, data["com_speed"], color=COM_COLOUR, **DESIRED,
-                    label=named("desired (example's profile)" if _from_example(rep) else "desired (three phases)"))
+            model = (rep["chosen"].get("com_model") or {}).get("model")
+            source = "example's profile" if _from_example(rep) else "pendulum" if model == "pendulum" else "three phases"
+            ax.plot(t, data["com_speed"], color=COM_COLOUR, **DESIRED, label=named(f"desired ({source})"))
         ax.plot(t, data["achieved_com_speed"], color=COM_COLOUR, label=named("achieved"), **ACHIEVED)
         timings = rep["chosen"]["timings"]
         for name in names:
@@ -246,8 +227,13 @@ def _com_speed(ax, drawn) -> None:
 
 def png_bytes(rep: dict) -> bytes:
     """The figure as PNG bytes, with no software or date metadata."""
+    return figure_png(figure(rep))
+
+
+def figure_png(fig) -> bytes:
+    """A matplotlib Figure as PNG bytes, with no software or date metadata (deterministic)."""
     buffer = bytes_io.BytesIO()
-    figure(rep).savefig(buffer, format="png", metadata={"Software": None})
+    fig.savefig(buffer, format="png", metadata={"Software": None})
     return buffer.getvalue()
 
 
@@ -266,9 +252,9 @@ def plot_report(rep: dict, output) -> None:
 
 def plot_file(report_path, output) -> None:
     """Read a report file and write its figure."""
-    rep = load(report_path)
+    rep = report.read(report_path)
     try:
         plot_report(rep, output)
     except (KeyError, TypeError, ValueError, IndexError, AttributeError) as e:  # a report edited or made by hand
-        raise StepcliError(f"{report_path}: not a stepcli transition report "
+        raise StepcliError(f"{report_path}: not a stepcli transition or steps report "
                            f"({type(e).__name__}: {str(e)[:80]})") from None

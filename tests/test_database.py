@@ -10,14 +10,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tests.conftest import mocap_file
-from stepcli import dbstats, io
+from tests.conftest import NO_LEGS_BVH, SAMPLES, mocap_file
+from stepcli import api, io
+from stepcli.db import listing, store
 from stepcli.body import contacts, kinematics
 from stepcli.body.mirror import mirror
 from stepcli.body.skeleton import find_body
 from stepcli.cli import main
 from stepcli.errors import StepcliError
-from stepcli.step import database
+from stepcli.step import database, foot, params
+from stepcli.step import example as example_step
+from stepcli.step import transition as step_transition
 
 SHIPPABLE = {"cmu", "reactidle", "bandai"}
 
@@ -27,15 +30,15 @@ def built(tmp_path_factory):
     """A mirrored database from one ReActIdle take (11 from-rest steps)."""
     src = mocap_file("reactidle/013_acted.bvh")
     out = tmp_path_factory.mktemp("db") / "steps"
-    return src, database.build([src], out, mirror=True, progress=False)
+    return src, store.build([src], out, mirror=True, progress=False)
 
 
 @pytest.fixture(scope="module")
 def bundled():
-    path = database.default_path()
+    path = store.default_path()
     if path is None:
         pytest.skip("no bundled database (run make db)")
-    return database.load(path)
+    return store.load(path)
 
 
 def _lift_frame(example):
@@ -64,7 +67,7 @@ def test_build_finds_every_upright_from_rest_step(built):
 def test_index_fields_match_the_clips(built):
     _, db = built
     for e in db.examples:
-        motion = database.example_motion(db, e)
+        motion = db.read(e)
         assert motion.num_frames == int(round(e.duration / e.frame_time)) + 1
         assert e.timings[0] == 0.0 < e.timings[1] < e.timings[2] < e.timings[3] == pytest.approx(e.duration)
         assert e.signature == motion.skeleton.signature() and e.names == motion.skeleton.names
@@ -102,39 +105,57 @@ def test_mirrored_examples_reflect_their_originals(built):
         assert np.allclose(e.relative_target, (o.relative_target[0], -o.relative_target[1]), atol=1e-4)
         assert np.allclose(e.relative_com_displacement, (o.relative_com_displacement[0], -o.relative_com_displacement[1]), atol=1e-4)
         assert e.foot_width == pytest.approx(o.foot_width, rel=1e-3)
-        original = database.example_motion(db, o)
-        mirrored = database.example_motion(db, e)
+        original = db.read(o)
+        mirrored = db.read(e)
         expected = mirror(original, find_body(original))
         assert np.allclose(mirrored.translations, expected.translations)
 
 
 def test_build_is_byte_identical_and_exclude_works(built, tmp_path):
     src, db = built
-    again = database.build([src], tmp_path / "again", mirror=True, progress=False)
+    again = store.build([src], tmp_path / "again", mirror=True, progress=False)
     files = sorted(os.listdir(db.path))
     assert files == sorted(os.listdir(again.path))
     for name in files:
         assert (Path(db.path) / name).read_bytes() == (Path(again.path) / name).read_bytes(), name
     assert "REACTIDLE_SOURCE_AND_LICENSE.txt" in files
-    none = database.build([src], tmp_path / "none", exclude=lambda p: "013_acted" in p, progress=False)
+    none = store.build([src], tmp_path / "none", exclude=lambda p: "013_acted" in p, progress=False)
     assert none.examples == ()
 
 
-def test_select_nearest_same_foot_prefers_signature(built):
+def _score(e, target, start=None, duration=None):
+    out = float(np.linalg.norm(np.subtract(e.relative_target, target))) + database.ACTIVITY_WEIGHT * e.activity
+    if start is not None:
+        out += float(np.linalg.norm(np.subtract(e.relative_start, start)))
+    if duration is not None:
+        out += database.DURATION_WEIGHT * abs(np.log(e.duration / duration))
+    return out
+
+
+def test_select_best_score_same_foot_prefers_signature(built):
     _, db = built
+    assert all(e.activity > 0.0 for e in db.examples)
     for e in db.examples[:6]:
-        chosen, distance = database.select(db, e.side, np.array(e.relative_target), e.signature)
-        assert chosen.side == e.side and distance == pytest.approx(0.0, abs=1e-12)
+        chosen, distance, score = database.select(db, e.side, np.array(e.relative_target), signature=e.signature)
+        assert chosen.side == e.side and score <= _score(e, e.relative_target) + 1e-12
     target = np.array(db.examples[0].relative_target) + [0.05, 0.0]
-    chosen, distance = database.select(db, "left", target, None)
-    brute = min(float(np.linalg.norm(np.subtract(x.relative_target, target))) for x in db.examples if x.side == "left")
-    assert chosen.side == "left" and distance == pytest.approx(brute)
+    start = np.array(db.examples[0].relative_start)
+    for options in ({}, {"relative_start": start}, {"relative_start": start, "duration": 0.7}):
+        chosen, distance, score = database.select(db, "left", target, **options)
+        brute = min(_score(x, target, options.get("relative_start"), options.get("duration"))
+                    for x in db.examples if x.side == "left")
+        assert chosen.side == "left" and score == pytest.approx(brute)
+        assert distance == pytest.approx(float(np.linalg.norm(np.subtract(chosen.relative_target, target))))
+    # Of two examples at the same target, the calmer one (less motion beyond stepping) wins.
+    calm = replace(db.examples[0], name="calm", relative_target=tuple(target), activity=0.0)
+    busy = replace(db.examples[0], name="busy", relative_target=tuple(target), activity=0.5)
+    assert database.select(replace(db, examples=(busy, calm)), calm.side, target)[0].name == "calm"
     # An example of another skeleton, nearer, loses to one of the query's skeleton.
-    near = replace(db.examples[0], name="other", signature="elsewhere", relative_target=tuple(target))
+    near = replace(db.examples[0], name="other", signature="elsewhere", relative_target=tuple(target), activity=0.0)
     mixed = replace(db, examples=db.examples + (near,))
-    picked, _ = database.select(mixed, near.side, target, db.examples[0].signature)
+    picked = database.select(mixed, near.side, target, signature=db.examples[0].signature)[0]
     assert picked.signature == db.examples[0].signature
-    assert database.select(mixed, near.side, target, "elsewhere")[0].name == "other"
+    assert database.select(mixed, near.side, target, signature="elsewhere")[0].name == "other"
     with pytest.raises(StepcliError, match="no left-foot"):
         database.select(replace(db, examples=tuple(x for x in db.examples if x.side == "right")), "left", target)
 
@@ -142,27 +163,27 @@ def test_select_nearest_same_foot_prefers_signature(built):
 def test_load_refuses_missing_and_corrupt(tmp_path, built):
     _, db = built
     with pytest.raises(StepcliError, match="index.json"):
-        database.load(tmp_path / "nothing")
+        store.load(tmp_path / "nothing")
     bad = tmp_path / "bad"
     bad.mkdir()
     (bad / "index.json").write_text("{not json")
     with pytest.raises(StepcliError, match="cannot read"):
-        database.load(bad)
+        store.load(bad)
     (bad / "index.json").write_text(json.dumps({"format": "other"}))
     with pytest.raises(StepcliError, match="not a stepcli step database"):
-        database.load(bad)
+        store.load(bad)
     copy = tmp_path / "copy"
     shutil.copytree(db.path, copy)
     index = json.loads((copy / "index.json").read_text())
     del index["examples"][0]["timings"]
     (copy / "index.json").write_text(json.dumps(index))
     with pytest.raises(StepcliError, match="lacks timings"):
-        database.load(copy)
+        store.load(copy)
     shutil.rmtree(copy)
     shutil.copytree(db.path, copy)
     os.remove(copy / db.examples[0].file)
     with pytest.raises(StepcliError, match="missing"):
-        database.load(copy)
+        store.load(copy)
 
 
 def test_build_refuses_to_replace_other_folders(tmp_path, capsys):
@@ -177,22 +198,22 @@ def test_build_refuses_to_replace_other_folders(tmp_path, capsys):
 def test_fit_width_recovers_a_gaussian():
     x = np.linspace(0.0, 1.0, 15)
     for w in (0.08, 0.2, 0.4):
-        assert database.fit_width(x, database.gaussian(x, w)) == pytest.approx(w, abs=1e-4)
+        assert database.fit_width(x, foot.gaussian(x, 0.5, w)) == pytest.approx(w, abs=1e-4)
 
 
 def test_direction_sectors():
-    assert dbstats.direction((1.0, 0.1)) == "forward"
-    assert dbstats.direction((-1.0, 0.0)) == "back"
-    assert dbstats.direction((0.0, 1.0)) == "left"
-    assert dbstats.direction((0.1, -1.0)) == "right"
-    assert dbstats.direction((1.0, 1.0)) == "diagonal"
+    assert listing.direction((1.0, 0.1)) == "forward"
+    assert listing.direction((-1.0, 0.0)) == "back"
+    assert listing.direction((0.0, 1.0)) == "left"
+    assert listing.direction((0.1, -1.0)) == "right"
+    assert listing.direction((1.0, 1.0)) == "diagonal"
 
 
 def test_bundled_database_is_shippable_and_small(bundled):
     assert len(bundled.examples) > 0
     total = sum(p.stat().st_size for p in Path(bundled.path).iterdir())
     assert total < 2_000_000
-    sources = {dbstats.source_of(e) for e in bundled.examples}
+    sources = {listing.source_of(e) for e in bundled.examples}
     assert sources <= SHIPPABLE, sources
     for source in sources:
         assert f"{source.upper()}_SOURCE_AND_LICENSE.txt" in bundled.licences
@@ -204,14 +225,15 @@ def test_bundled_examples_select_and_load(bundled):
     # Runs without the shared captures: every bundled clip reads, and its
     # support-frame target recomputed from the clip is the indexed one.
     for e in bundled.examples[::7]:
-        motion = database.example_motion(bundled, e)
+        motion = bundled.read(e)
         body = find_body(motion, units=e.metres_per_unit)
         world_rot, world_pos = kinematics.motion_forward(motion)
         i = _lift_frame(e)
         got = database.relative_target(body, world_rot[i], world_pos[i], e.support,
                                        world_pos[-1, body.legs[e.side].ankle], motion.skeleton)
         assert np.allclose(got, e.relative_target, atol=1e-4), e.name
-        assert database.select(bundled, e.side, got, e.signature)[0].relative_target == e.relative_target
+        chosen, distance, score = database.select(bundled, e.side, got, signature=e.signature)
+        assert score <= _score(e, got) + 1e-9
 
 
 def test_db_commands(built, tmp_path, capsys):
@@ -228,4 +250,93 @@ def test_db_commands(built, tmp_path, capsys):
     out = capsys.readouterr().out
     assert "per source (captured): reactidle" in out and "foot-speed w" in out
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    assert main(["db", "list", str(tmp_path / "none")]) == 1
+    assert main(["db", "list", str(tmp_path / "none")]) == 2  # a missing folder is bad usage
+    (tmp_path / "empty").mkdir()
+    assert main(["db", "list", str(tmp_path / "empty")]) == 1  # a folder without an index is bad data
+
+
+def test_db_list_without_a_folder_lists_the_bundled_database(bundled, capsys):
+    assert main(["db", "list"]) == 0
+    out = capsys.readouterr().out
+    assert len(out.strip().splitlines()) == len(bundled.examples) + 3
+    assert out.strip().splitlines()[-1].startswith(f"{len(bundled.examples)} examples in {bundled.path}")
+    assert main(["db", "stats", "-q"]) == 0
+    assert "per source (captured)" in capsys.readouterr().out
+
+
+def test_build_skips_unreadable_files_with_one_warning_each(tmp_path, capsys):
+    from tools import skeletons as conventions
+    src = tmp_path / "src"
+    src.mkdir()
+    for key in ("poser", "kinect_v2"):  # one from-rest step each, on two skeletons
+        shutil.copy(conventions.OUT / f"{key}.bvh", src / f"{key}.bvh")
+    (src / "broken.bvh").write_text("HIERARCHY\nROOT Hips\n{\n")
+    (src / "tail.bvh").write_text(NO_LEGS_BVH)
+    out = tmp_path / "db"
+    assert main(["db", "build", str(src), "-o", str(out)]) == 0
+    err = capsys.readouterr().err.strip().splitlines()
+    warnings = [line for line in err if line.startswith("stepcli: warning: skipped")]
+    assert len(warnings) == 2
+    assert any(str(src / "broken.bvh") in w for w in warnings) and any(
+        str(src / "tail.bvh") in w and "cannot find the legs" in w for w in warnings)
+    assert err[-1] == f"{out}: 2 examples (2 captured, 0 mirrored) from 2 files; 2 skipped (cannot be read or mapped)"
+    # Nothing readable: an error, exit 1.
+    only_bad = tmp_path / "bad"
+    only_bad.mkdir()
+    shutil.copy(src / "broken.bvh", only_bad / "broken.bvh")
+    assert main(["db", "build", str(only_bad), "-o", str(tmp_path / "db2"), "-q"]) == 1
+    assert "none of the 1 source files could be read" in capsys.readouterr().err
+
+
+def test_build_with_a_joint_map_keeps_it_for_the_examples(tmp_path, capsys):
+    from tools import skeletons as conventions
+    src = conventions.OUT / "kinect_v2.bvh"
+    # Make the ankle the search would not pick: the toe joint is called the ankle here.
+    joint_map = tmp_path / "map.json"
+    joint_map.write_text(json.dumps({"left_ankle": "AnkleLeft", "right_ankle": "AnkleRight", "left_toe": None}))
+    out = tmp_path / "db"
+    assert main(["db", "build", str(src), "-o", str(out), "--joint-map", str(joint_map), "--mirror", "-q"]) == 0
+    assert capsys.readouterr().err == ""
+    db = store.load(out)
+    assert db.joint_map == {"left_ankle": "AnkleLeft", "right_ankle": "AnkleRight"}
+    assert len(db.examples) == 2 and database.example_motion(db, db.examples[1]).num_frames > 0
+    wrong = tmp_path / "wrong.json"
+    wrong.write_text(json.dumps({"left_ankle": "LeftFoot"}))
+    assert main(["db", "build", str(src), "-o", str(tmp_path / "db3"), "--joint-map", str(wrong)]) == 1
+    assert "'LeftFoot'" in capsys.readouterr().err
+
+
+def _turned(example, degrees):
+    """The same example with its whole clip turned about the up axis through its
+    root's first position, and moved 0.3 m along the floor."""
+    m, body = example.motion, example.body
+    root = m.translations[0, 0]
+    shift = body.from_ground(np.array([0.3, -0.2]) / body.metres_per_unit, 0.0)
+    moved = step_transition.place(m, body, np.radians(degrees), root, root + shift)
+    return example_step.ExampleUse(moved, body, example.timings, example.side, example.info)
+
+
+def test_an_examples_heading_does_not_change_the_transition():
+    """Where the example was captured facing is not part of it: turning its clip
+    90 degrees about the up axis must give the same transition (to 1 mm)."""
+    path = api.default_database()
+    if path is None:
+        pytest.skip("no bundled step database")
+    a = api.io.load(SAMPLES / "reactidle_000_a.bvh")
+    b = api.io.load(SAMPLES / "reactidle_000_b.bvh")
+    body = find_body(a)
+    db = api.load_database(path)
+    same = [e for e in db.examples if e.signature == a.skeleton.signature() and not e.mirrored]
+    assert same, "the bundled database has ReActIdle examples"
+    chosen = same[0]
+    motion = db.read(chosen)
+    ex = example_step.ExampleUse(motion, find_body(motion, units=chosen.metres_per_unit), tuple(chosen.timings),
+                                 chosen.side, {"name": chosen.name})
+    out = []
+    for e in (ex, _turned(ex, 90.0), _turned(ex, -150.0)):
+        request = step_transition.Request(stepping_foot=chosen.side, model=params.model("fitted"), example=e)
+        motion_out, _ = step_transition.transition(a, b, body, request)
+        out.append(kinematics.motion_forward(motion_out)[1])
+    mm = body.metres_per_unit * 1000.0
+    for other in out[1:]:
+        assert np.abs(other - out[0]).max() * mm < 1.0

@@ -286,7 +286,8 @@ def test_batch_on_fuzzed_jobs_files_changes_nothing_outside_outdir(case):
             code = main(["batch", str(jobs_file), "-o", str(outdir), "-j", "1", "--quiet"])
         lines = err.getvalue().splitlines()
         assert code in (0, 1, 2), err.getvalue()
-        assert lines and all(line.startswith("stepcli: ") or line.startswith("batch: ") for line in lines), lines
+        assert code == 0 or lines, "a failure says why"  # --quiet: a batch that succeeds says nothing
+        assert all(line.startswith("stepcli: ") or line.startswith("batch: ") for line in lines), lines
         assert not any("internal error" in line or "Traceback" in line for line in lines), err.getvalue()
         assert code != 2 or len(lines) == 1, lines
         assert snapshot(root, skip=outdir) == before, "a batch changed files outside OUTDIR"

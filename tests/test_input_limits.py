@@ -237,7 +237,7 @@ def test_unreadable_jobs_files_are_one_line_usage_errors(tmp_path, capsys, case)
 
 
 def test_a_missing_input_is_a_one_line_error(tmp_path, capsys):
-    one_error_line(capsys, ["transition", str(tmp_path / "missing.bvh"), B, "-o", str(tmp_path / "o.bvh")], 1)
+    one_error_line(capsys, ["transition", str(tmp_path / "missing.bvh"), B, "-o", str(tmp_path / "o.bvh")], 2)
     one_error_line(capsys, ["batch", str(tmp_path / "missing.csv"), "-o", str(tmp_path / "out")], 2)
 
 
@@ -348,7 +348,7 @@ def test_usage_errors_from_the_option_parser_are_escaped(capsys):
 
 
 def test_a_path_with_control_characters_is_escaped(tmp_path, capsys):
-    line = one_error_line(capsys, ["inspect", str(tmp_path / f"missing{ESC}.bvh")], 1)
+    line = one_error_line(capsys, ["inspect", str(tmp_path / f"missing{ESC}.bvh")], 2)  # a missing input: usage
     assert_safe(line)
 
 
@@ -389,14 +389,50 @@ def test_the_limits_table_in_the_docs_is_current():
     assert block == "\n" + limits.markdown(), "run: python -m stepcli.limits docs/reliability.md"
 
 
-@pytest.mark.parametrize("command", ["inspect", "transition"])
-@pytest.mark.parametrize("kind", ["100,000-deep JSON", "FIFO"])
+HOSTILE_JSON = ["100,000-deep JSON", "FIFO"]
+
+
+def hostile_json(path: Path, kind: str) -> None:
+    """A JSON input no reader should hang or crash on."""
+    if kind == "FIFO":
+        os.mkfifo(path)  # a reader that opened it would wait for a writer forever
+    else:
+        path.write_text("[" * 100_000 + "]" * 100_000)
+
+
+@pytest.mark.parametrize("command", ["inspect", "transition", "view"])
+@pytest.mark.parametrize("kind", HOSTILE_JSON)
 def test_a_hostile_joint_map_is_a_one_line_error(tmp_path, capsys, command, kind):
     joint_map = tmp_path / "map.json"
-    if kind == "FIFO":
-        os.mkfifo(joint_map)  # a reader that opened it would wait for a writer forever
-    else:
-        joint_map.write_text("[" * 100_000 + "]" * 100_000)
-    argv = [command, A] + ([B, "--no-db", "-o", str(tmp_path / "o.bvh")] if command == "transition" else [])
+    hostile_json(joint_map, kind)
+    argv = {"inspect": ["inspect", A], "transition": ["transition", A, B, "--no-db", "-o", str(tmp_path / "o.bvh")],
+            "view": ["view", A, "-o", str(tmp_path / "v.html")]}[command]
     line = one_error_line(capsys, argv + ["--joint-map", str(joint_map)], 1)
     assert "map.json" in line and ("joint map" in line or "regular file" in line)
+    assert sorted(os.listdir(tmp_path)) == ["map.json"]
+
+
+@pytest.mark.parametrize("command", ["plot", "view", "sheet"])
+@pytest.mark.parametrize("kind", HOSTILE_JSON)
+def test_a_hostile_report_is_a_one_line_error(tmp_path, capsys, command, kind):
+    if command != "view":
+        pytest.importorskip("matplotlib")
+    rep = tmp_path / "r.json"
+    hostile_json(rep, kind)
+    argv = {"plot": ["plot", str(rep), "-o", str(tmp_path / "p.png")],
+            "view": ["view", A, "--report", str(rep), "-o", str(tmp_path / "v.html")],
+            "sheet": ["sheet", A, "--report", str(rep), "-o", str(tmp_path / "s.png")]}[command]
+    line = one_error_line(capsys, argv, 1)
+    assert "r.json" in line and ("report" in line or "regular file" in line)
+    assert sorted(os.listdir(tmp_path)) == ["r.json"]
+
+
+@pytest.mark.parametrize("kind", HOSTILE_JSON)
+def test_a_hostile_step_database_index_is_a_one_line_error(tmp_path, capsys, kind):
+    db = tmp_path / "db"
+    db.mkdir()
+    hostile_json(db / "index.json", kind)
+    for argv in (["db", "list", str(db)], ["transition", A, B, "--db", str(db), "-o", str(tmp_path / "o.bvh")]):
+        line = one_error_line(capsys, argv, 1)
+        assert "index.json" in line and ("index" in line or "regular file" in line)
+    assert sorted(os.listdir(tmp_path)) == ["db"]

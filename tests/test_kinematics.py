@@ -95,3 +95,41 @@ Frame Time: 0.5
     assert np.allclose(ends[1][0], [1, 17, 3], atol=1e-12)
     # Frame 1: B turned -90 deg about Z sends its local +y to world +x.
     assert np.allclose(ends[1][1], [5, 10, 0], atol=1e-12)
+
+
+@pytest.mark.parametrize("relative", ONE_PER_SOURCE)
+def test_to_local_inverts_forward_on_real_captures(relative):
+    motion = bvh.read(mocap_file(relative)).frames(slice(0, 50))
+    parents = motion.skeleton.parents
+    world_rot, world_pos = kinematics.motion_forward(motion)
+    rot, trans = kinematics.to_local(parents, world_rot, world_pos)
+    again_rot, again_pos = kinematics.forward(parents, rot, trans)
+    assert np.allclose(trans, motion.translations, atol=1e-9 * np.abs(motion.translations).max())
+    assert np.allclose(np.abs(np.sum(rot * motion.rotations, axis=-1)), 1.0, atol=1e-12)
+    assert np.allclose(again_pos, world_pos, atol=1e-9 * np.abs(world_pos).max())
+
+
+def test_forward_joints_recomputes_a_subtree_as_full_forward_kinematics_does():
+    motion = bvh.read(mocap_file(ONE_PER_SOURCE[2]))
+    parents = motion.skeleton.parents
+    rot, trans = motion.rotations[:40].copy(), motion.translations[:40]
+    world_rot, world_pos = kinematics.forward(parents, rot, trans)
+    leg = np.flatnonzero(kinematics.subtree(parents, motion.skeleton.index("LHipJoint")))
+    rng = np.random.default_rng(0)
+    rot[:, leg] = quat.normalize(rng.normal(size=rot[:, leg].shape))
+    expected = kinematics.forward(parents, rot, trans)
+    kinematics.forward_joints(parents, rot, trans, world_rot, world_pos, leg)
+    assert np.array_equal(world_rot, expected[0]) and np.array_equal(world_pos, expected[1])
+
+
+def test_one_pose_equals_the_batched_forward_kinematics_to_the_bit():
+    motion = bvh.read(mocap_file(ONE_PER_SOURCE[2]))
+    parents = motion.skeleton.parents
+    batched = kinematics.forward(parents, motion.rotations[:50], motion.translations[:50])
+    for frame in (0, 17, 49):
+        one = kinematics.forward(parents, motion.rotations[frame], motion.translations[frame])
+        assert np.array_equal(one[0], batched[0][frame]) and np.array_equal(one[1], batched[1][frame])
+    ankle = motion.skeleton.index("LeftAnkle")
+    part = kinematics.forward(parents, motion.rotations[0], motion.translations[0], (ankle,))
+    assert np.array_equal(part[1][ankle], batched[1][0, ankle])
+    assert np.isnan(part[1][motion.skeleton.index("RightAnkle")]).all()

@@ -29,9 +29,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from stepcli import api, io, multistep, plot, report
+from stepcli import api, io, plot, report
 from stepcli.body.motion import Motion
-from stepcli.step import plan
+from stepcli.step import plan, sequence
 from stepcli.cli import main
 from stepcli.errors import StepcliError
 from stepcli.io import bvh, fbx
@@ -49,6 +49,25 @@ needs_proc = pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="ne
 
 def transition(out: Path, *extra) -> list:
     return ["transition", A, B, "--no-db", "-o", str(out / "t.bvh"), "--report", str(out / "t.json"), *extra]
+
+
+def steps(out: Path, *extra) -> list:
+    return ["steps", A, "--footprints", "L:0,0", "-o", str(out / "s.bvh"), "--report", str(out / "s.json"), *extra]
+
+
+def on_a_full_disk(monkeypatch, prefix: str):
+    """Make writing the temporary file of the output whose name starts with ``prefix``
+    fail with ENOSPC (its descriptor is /dev/full); returns the /dev/full descriptor to close."""
+    real_open = os.open
+    full = real_open("/dev/full", os.O_WRONLY)
+
+    def open_on_a_full_disk(path, flags, mode=0o777, *args, **kwargs):
+        fd = real_open(path, flags, mode, *args, **kwargs)
+        if os.path.basename(os.fspath(path)).startswith(prefix):
+            os.dup2(full, fd)
+        return fd
+    monkeypatch.setattr(os, "open", open_on_a_full_disk)
+    return full
 
 
 def files(folder: Path) -> list:
@@ -117,10 +136,12 @@ def test_an_output_into_a_missing_or_unwritable_folder_writes_nothing(tmp_path, 
 
 
 def test_output_folders_are_checked_before_any_work(tmp_path, capsys):
-    # A is missing too: the folder is refused first, before A is read.
-    line = one_error_line(capsys, ["transition", str(tmp_path / "missing.bvh"), B, "-o", str(tmp_path / "o.bvh"),
+    # A cannot be read either: the folder is refused first, before A is read.
+    broken = tmp_path / "broken.bvh"
+    broken.write_text("not a clip\n")
+    line = one_error_line(capsys, ["transition", str(broken), B, "-o", str(tmp_path / "o.bvh"),
                                    "--report", str(tmp_path / "nodir" / "r.json")], 1)
-    assert "nodir" in line
+    assert "nodir" in line and "HIERARCHY" not in line
 
 
 def test_a_plot_that_cannot_be_drawn_leaves_no_clip_and_no_report(tmp_path, capsys, monkeypatch):
@@ -133,21 +154,55 @@ def test_a_plot_that_cannot_be_drawn_leaves_no_clip_and_no_report(tmp_path, caps
 
 def test_a_full_disk_on_the_report_leaves_no_clip(tmp_path, capsys, monkeypatch):
     """The report's temporary file is put on /dev/full, so writing it fails with ENOSPC."""
-    real_open = os.open
-    full = real_open("/dev/full", os.O_WRONLY)
-
-    def open_on_a_full_disk(path, flags, mode=0o777, *args, **kwargs):
-        fd = real_open(path, flags, mode, *args, **kwargs)
-        if os.path.basename(os.fspath(path)).startswith(".t.json."):
-            os.dup2(full, fd)
-        return fd
-    monkeypatch.setattr(os, "open", open_on_a_full_disk)
+    full = on_a_full_disk(monkeypatch, ".t.json.")
     try:
         line = one_error_line(capsys, transition(tmp_path), 1)
     finally:
         os.close(full)
     assert "t.json" in line and "No space left" in line
     assert files(tmp_path) == []
+
+
+@pytest.mark.parametrize("command", [transition, steps], ids=["transition", "steps"])
+def test_clip_report_plot_and_page_are_written_together(tmp_path, capsys, command):
+    pytest.importorskip("matplotlib")
+    argv = command(tmp_path, "--plot", str(tmp_path / "p.png"), "--view", str(tmp_path / "v.html"))
+    assert main(argv) == 0, capsys.readouterr().err
+    name = "t" if command is transition else "s"
+    assert files(tmp_path) == sorted([f"{name}.bvh", f"{name}.json", "p.png", "v.html"])
+
+
+@pytest.mark.parametrize("command", [transition, steps], ids=["transition", "steps"])
+def test_a_plot_that_cannot_be_drawn_leaves_no_clip_report_or_page(tmp_path, capsys, monkeypatch, command):
+    pytest.importorskip("matplotlib")
+    def broken(rep):
+        raise StepcliError("the plot cannot be drawn")
+    monkeypatch.setattr(plot, "png_bytes", broken)
+    one_error_line(capsys, command(tmp_path, "--plot", str(tmp_path / "p.png"), "--view", str(tmp_path / "v.html")), 1)
+    assert files(tmp_path) == []
+
+
+@pytest.mark.parametrize("command", [transition, steps], ids=["transition", "steps"])
+def test_a_full_disk_on_the_viewer_page_leaves_no_clip_or_report(tmp_path, capsys, monkeypatch, command):
+    full = on_a_full_disk(monkeypatch, ".v.html.")
+    try:
+        line = one_error_line(capsys, command(tmp_path, "--view", str(tmp_path / "v.html")), 1)
+    finally:
+        os.close(full)
+    assert "v.html" in line and "No space left" in line
+    assert files(tmp_path) == []
+
+
+def test_db_stats_figures_are_written_together(tmp_path, capsys, monkeypatch):
+    pytest.importorskip("matplotlib")
+    full = on_a_full_disk(monkeypatch, ".com.png.")
+    try:
+        line = one_error_line(capsys, ["db", "stats", "--foot-plot", str(tmp_path / "foot.png"),
+                                       "--com-plot", str(tmp_path / "com.png")], 1)
+    finally:
+        os.close(full)
+    assert "com.png" in line and "No space left" in line
+    assert files(tmp_path) == []  # not the foot figure alone
 
 
 def test_an_output_with_a_name_near_the_length_limit_is_written(tmp_path, capsys):
@@ -187,8 +242,10 @@ def test_a_signal_right_after_the_clip_is_renamed_leaves_all_outputs_or_none(tmp
 
 @needs_script
 def test_convert_refuses_a_missing_output_folder_before_reading(tmp_path, capsys):
-    line = one_error_line(capsys, ["convert", str(tmp_path / "missing.bvh"), str(tmp_path / "no" / "o.bvh")], 1)
-    assert "does not exist" in line
+    broken = tmp_path / "broken.bvh"
+    broken.write_text("not a clip\n")
+    line = one_error_line(capsys, ["convert", str(broken), str(tmp_path / "no" / "o.bvh")], 1)
+    assert "does not exist" in line and "HIERARCHY" not in line
 
 
 # ---------------------------------------------------------------- defect 6: -o - short writes, closed pipes
@@ -237,7 +294,7 @@ def ahead_of_a(legs: float) -> tuple:
     """(A's stance feet, the floor vector ``legs`` leg lengths ahead of A's facing at its last frame)."""
     a = io.load(A)
     body = api.body_of(a)
-    feet, facing = multistep._stance(a, body, None)
+    feet, facing = sequence._stance(a, body, None)
     return feet, plan.rotate(np.array([1.0, 0.0]), facing) * legs * body.leg_length
 
 
@@ -279,6 +336,7 @@ BOUNDS = [
      "STEPCLI_MAX_STEPS"),
     (["transition", A, B, "--no-db", "--duration", "1e6", "-o", "{out}"], "STEPCLI_MAX_DURATION_S"),
     (["transition", A, B, "--no-db", "--foot=1e9,0", "-o", "{out}"], "1e+06 m"),
+    (["transition", A, B, "--no-db", "--step=1e9,0", "--stepping-foot", "left", "-o", "{out}"], "1e+06 m"),
     (["steps", A, "--footprints", ";".join(["L:0,0", "R:0,0"] * 60), "-o", "{out}"], "STEPCLI_MAX_STEPS"),
     (["steps", A, "--footprints", "L:8,10", "--durations", "1e6", "-o", "{out}"], "STEPCLI_MAX_DURATION_S"),
 ]
@@ -286,7 +344,7 @@ BOUNDS = [
 
 @needs_script
 @pytest.mark.parametrize("argv,words", BOUNDS, ids=["--max-steps 1e9", "--duration 1e6", "--foot 1e9,0",
-                                                    "120 footprints", "steps --durations 1e6"])
+                                                    "--step 1e9,0", "120 footprints", "steps --durations 1e6"])
 def test_work_beyond_the_bounds_is_refused_up_front(tmp_path, argv, words):
     # In a process with bounded memory: before the bounds these ran for minutes or took gigabytes.
     out = tmp_path / "o.bvh"

@@ -7,7 +7,7 @@ import sys
 import numpy as np
 import pytest
 
-from stepcli import api, plot
+from stepcli import api, plot, report
 from stepcli.cli import main
 from stepcli.errors import StepcliError
 
@@ -60,7 +60,7 @@ def test_achieved_speeds_are_differenced_positions():
 
 
 def test_achieved_speeds_follow_the_plan_on_a_real_transition(real_report):
-    rep = plot.load(real_report)
+    rep = report.read(real_report)
     data = plot.series(rep)
     peak = data["foot_speed"].max()
     assert peak > 0.5  # a real step: the bell peaks well above walking-noise speeds (m/s)
@@ -96,16 +96,16 @@ def test_without_matplotlib_the_message_names_the_extra_and_nothing_is_written(t
     assert list(tmp_path.iterdir()) == []
 
 
-@pytest.mark.parametrize("content, message", [
-    (None, "cannot read report"),
-    ("{not json", "not a JSON report"),
-    (json.dumps({"tool": "other"}), "not a stepcli transition report"),
+@pytest.mark.parametrize("content, message, code", [
+    (None, "does not exist", 2),
+    ("{not json", "not a JSON report", 1),
+    (json.dumps({"tool": "other"}), "not a stepcli transition or steps report", 1),
 ])
-def test_unreadable_reports_are_one_line_errors(tmp_path, capsys, content, message):
+def test_unreadable_reports_are_one_line_errors(tmp_path, capsys, content, message, code):
     path = tmp_path / "r.json"
     if content is not None:
         path.write_text(content)
-    assert main(["plot", str(path), "-o", str(tmp_path / "r.png")]) == 1
+    assert main(["plot", str(path), "-o", str(tmp_path / "r.png")]) == code
     err = capsys.readouterr().err.strip()
     assert message in err and str(path) in err and "\n" not in err
     assert not (tmp_path / "r.png").exists()

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from tests.conftest import mocap_file
+from tests.conftest import mocap_file, mocap_params
 from stepcli import io
 from stepcli.body import skeleton
 from stepcli.body.motion import Motion, Skeleton
@@ -116,6 +116,30 @@ def test_shared_skeletons_are_mapped(relative):
     ).max())
 
 
+# Per source: (hip, knee, ankle, toe) of the left leg, and the unit, as found before the shape-based search.
+BY_SOURCE = {
+    "lafan1": (("LeftUpLeg", "LeftLeg", "LeftFoot", "LeftToe"), "cm"),
+    "bandai": (("UpperLeg_L", "LowerLeg_L", "Foot_L", "Toes_L"), "cm"),
+    "cmu": (("LeftHip", "LeftKnee", "LeftAnkle", "LeftToe"), "unknown"),
+    "reactidle": (("thigh.L", "shin.L", "foot.L", None), "m"),
+}
+
+
+@pytest.mark.parametrize("path", mocap_params())
+def test_every_shared_capture_keeps_its_joints_and_unit(path):
+    motion = io.load(path)
+    body = skeleton.find_body(motion)
+    names = motion.skeleton.names
+    want, unit = BY_SOURCE[path.parent.name]
+    leg = body.legs["left"]
+    assert tuple(None if j is None else names[j] for j in (leg.hip, leg.knee, leg.ankle, leg.toe)) == want
+    right = body.legs["right"]
+    assert names[right.ankle] == want[2].replace("Left", "Right").replace("_L", "_R").replace(".L", ".R")
+    assert (body.unit, body.up_axis, leg.thigh, leg.shin) == (unit, 1, (), ())
+    if unit == "unknown":  # CMU: a typical 0.85 m leg, as before
+        assert body.metres_per_unit == pytest.approx(skeleton.TYPICAL_LEG_M / body.leg_length)
+
+
 def test_cmu_unit_is_inferred_near_the_cgspeed_scale():
     motion = io.load(mocap_file("cmu/131_01.bvh"))
     body = skeleton.find_body(motion)
@@ -181,18 +205,52 @@ def test_joint_map_overrides_and_is_checked(tmp_path):
         skeleton.load_joint_map(bad)
 
 
-def test_missing_feet_are_named_in_the_error():
+def test_feet_without_foot_names_are_found_by_shape():
     motion = mixamo_tpose()
     renamed = tuple(n.replace("Foot", "Paw") for n in motion.skeleton.names)
     sk = Skeleton(renamed, motion.skeleton.parents, motion.skeleton.offsets, motion.skeleton.channels,
                   motion.skeleton.end_sites)
+    body = skeleton.find_body(Motion(sk, motion.rotations, motion.translations, motion.frame_time))
+    assert [renamed[j] for j in (body.legs["left"].ankle, body.legs["right"].ankle)] == [
+        "mixamorig:LeftPaw", "mixamorig:RightPaw"]
+
+
+def test_a_skeleton_without_legs_is_an_error_naming_what_is_missing():
+    # A single chain (a tail, a prop): no two chains hang from one joint.
+    names = ("Base", "Seg1", "Seg2", "Seg3", "Tip")
+    sk = Skeleton(names, np.array([-1, 0, 1, 2, 3]), np.array([[0.0, 1.0, 0.0]] + [[0.0, 0.0, 10.0]] * 4),
+                  tuple(ROOT_CHANNELS if k == 0 else JOINT_CHANNELS for k in range(5)))
+    motion = Motion(sk, np.tile([0.0, 0.0, 0.0, 1.0], (2, 5, 1)), np.tile(sk.offsets, (2, 1, 1)), 1 / 30)
     with pytest.raises(StepcliError) as e:
-        skeleton.find_body(Motion(sk, motion.rotations, motion.translations, motion.frame_time))
+        skeleton.find_body(motion)
     message = str(e.value)
-    assert "left ankle" in message and "right ankle" in message and "--joint-map" in message
-    assert "\n" not in message
+    assert "cannot find the legs" in message and "--joint-map" in message and "\n" not in message
+    assert skeleton.survey(motion).legs == {}
 
 
 def test_legs_only_skeleton_has_no_arms_or_head():
     body = skeleton.find_body(mixamo_tpose(legs_only=True))
     assert body.arms == {} and body.head is None and body.spine == (body.pelvis,)
+
+
+def _fan_or_chain(parents, offsets) -> Motion:
+    parents, offsets = np.array(parents), np.array(offsets, float)
+    sk = Skeleton(tuple(f"j{k}" for k in range(len(parents))), parents, offsets,
+                  tuple(ROOT_CHANNELS if p < 0 else JOINT_CHANNELS for p in parents))
+    return Motion(sk, np.tile([0.0, 0.0, 0.0, 1.0], (2, len(parents), 1)), np.tile(offsets, (2, 1, 1)), 1 / 30)
+
+
+def test_hostile_skeletons_are_searched_in_bounded_work():
+    # A 5,000-deep chain and a root with 3,000 leaves: no legs, said in a line; only the lowest
+    # LOWEST_TIPS leaves are paired, so the search does not grow with the square of the leaves.
+    from stepcli import inspect
+    deep = _fan_or_chain([-1] + list(range(4999)), [[0.0, 0.0, 0.0]] + [[0.0, -0.01, 0.001]] * 4999)
+    angles = np.arange(3000)
+    wide = _fan_or_chain([-1] + [0] * 3000, [[0.0, 1.0, 0.0]] + list(np.stack(
+        [np.cos(angles), -0.5 + 1e-4 * angles, np.sin(angles)], axis=1)))
+    for motion in (deep, wide):
+        found = skeleton.survey(motion)
+        assert found.legs == {} and found.problems[0].startswith("cannot find the legs")
+    text = inspect.format_text(inspect.inspect_motion(deep, skeleton.survey(deep)))
+    tree = text.split("\nhierarchy\n", 1)[1].splitlines()
+    assert len(tree) == 5000 and max(len(line) for line in tree) < 80  # the indentation is capped

@@ -124,22 +124,6 @@ def atomic_write_bytes(path, data: bytes) -> None:
         t.write_bytes(path, data)
 
 
-def check_writable(paths) -> None:
-    """StepcliError (exit 1) naming the first of ``paths`` whose folder is
-    missing or not writable, or which is a folder: checked before any work.
-    None and ``-`` are skipped."""
-    for path in paths:
-        if path is None or str(path) == "-":
-            continue
-        folder = os.path.dirname(os.path.abspath(os.fspath(path)))
-        if os.path.isdir(path):
-            raise StepcliError(f"{path}: cannot write: it is a folder")
-        if not os.path.isdir(folder):
-            raise StepcliError(f"{path}: cannot write: the folder {folder} does not exist")
-        if not os.access(folder, os.W_OK | os.X_OK):
-            raise StepcliError(f"{path}: cannot write: the folder {folder} is not writable")
-
-
 def write_stdout(data: bytes) -> None:
     """Write ``data`` to standard output, all of it: a short write is StepcliError
     (exit 1, e.g. a full disk), a closed pipe BrokenPipeError."""

@@ -24,7 +24,6 @@ import math
 import warnings
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from .. import limits
 from ..body import quat
@@ -215,7 +214,7 @@ def _world(parents, local) -> np.ndarray:
     """World 4x4 matrices (F, N, 4, 4) from local TRS, parents first."""
     t, q, s = local
     m = np.zeros(t.shape[:2] + (4, 4))
-    m[..., :3, :3] = Rotation.from_quat(q.reshape(-1, 4)).as_matrix().reshape(t.shape[:2] + (3, 3)) * s[..., None, :]
+    m[..., :3, :3] = quat.to_matrix(q) * s[..., None, :]
     m[..., :3, 3] = t
     m[..., 3, 3] = 1.0
     world = np.empty_like(m)
@@ -247,8 +246,7 @@ def _joint_locals(path, names, joints, joint_parents, parents, local, axes):
     if bad.size:
         raise StepcliError(f"{path}: joint {quoted(names[bad[0][1]])} is scaled unevenly (frame {bad[0][0]}), "
                            "which a BVH-style skeleton cannot hold")
-    rot = Rotation.from_matrix((basis / norms[..., None, :]).reshape(-1, 3, 3)).as_quat()
-    rot = rot.reshape(basis.shape[:2] + (4,))
+    rot = quat.from_matrix(basis / norms[..., None, :])
     pos = world[..., :3, 3]
     local_rot, local_pos = rot.copy(), pos.copy()
     for j, p in enumerate(joint_parents):
@@ -319,7 +317,7 @@ def _motion(names, parents, nodes, channels, rest_t, rot, trans, frame_time) -> 
     """Assemble the Motion: channels, End Sites (``<joint>_end`` leaves), offsets."""
     scale = max(float(np.abs(trans).max()), 1e-12)
     still = np.abs(trans - trans[:1]).max(axis=0).max(axis=-1) <= STILL_TOLERANCE * scale
-    turning = np.abs(quat.angle(quat.mul(quat.inv(rot[:1]), rot))).max(axis=0) > 1e-9
+    turning = np.abs(quat.angle(quat.inv_mul(rot[:1], rot))).max(axis=0) > 1e-9
     children = [np.flatnonzero(parents == j) for j in range(len(names))]
     is_end = [
         p >= 0 and len(children[j]) == 0 and still[j] and not turning[j]

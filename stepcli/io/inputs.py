@@ -4,10 +4,11 @@ A path may name anything: a symlink to ``/dev/zero`` (endless), a FIFO (a
 plain ``open`` waits for a writer forever), a folder, a file of gigabytes.
 :func:`read_bytes` opens without blocking, refuses what is not a regular
 file and what is larger than :data:`stepcli.limits.FILE_MB`, and only then
-reads; every reader of clips, jobs files, joint maps and reports goes
-through it.
+reads; every reader of clips, jobs files, joint maps, reports and step
+database indexes goes through it (JSON ones by :func:`read_json`).
 """
 
+import json
 import os
 import stat
 
@@ -52,14 +53,19 @@ def read_text(path, what: str = "file", exit_code: int = 1) -> str:
         raise InputError(path, f"line {line}: not UTF-8 text", exit_code) from None
 
 
-def check_file(path, what: str = "file", exit_code: int = 1) -> None:
-    """InputError unless ``path`` is a regular file within the size limit (for
-    readers that take a path, such as ufbx and the joint-map reader)."""
+def json_value(text: str):
+    """``json.loads(text)``, with JSON nested deeper than Python's recursion limit a
+    ValueError too ("nested too deeply"), so a caller words one kind of error."""
     try:
-        st = os.stat(os.fspath(path))
-    except (OSError, ValueError) as e:
-        raise InputError(path, f"cannot read {what}: {getattr(e, 'strerror', None) or e}", exit_code) from None
-    _check_kind(path, st, what, exit_code)
+        return json.loads(text)
+    except RecursionError:
+        raise ValueError("JSON nested too deeply") from None
+
+
+def read_json(path, what: str = "file", exit_code: int = 1):
+    """The JSON value of a regular file (:func:`read_text`'s checks, InputError);
+    ValueError for text that is not JSON (:func:`json_value`)."""
+    return json_value(read_text(path, what, exit_code))
 
 
 def _check_kind(path, st, what, exit_code) -> None:

@@ -11,9 +11,12 @@ import json
 from dataclasses import asdict, dataclass, replace
 from importlib import resources
 
+import numpy as np
+
 from ..errors import UsageError
 
 GRAVITY_M_S2 = 9.81
+TIMING_SPEED_FLOOR = 0.01  # leg lengths/s added to a foot speed before its logarithm (a foot at rest)
 
 
 @dataclass(frozen=True)
@@ -28,13 +31,32 @@ class Model:
     foot_window:  "transition" (the bell spans the whole transition, as in the
                   paper) or "swing" (it spans lift-off t1 to landing t2).
     clearance:    (h0, h1): peak ankle lift = (h0 + h1 * step length) leg lengths.
-    com_bend:     where the Bezier middle control point sits on the line from the
+    com_model:    "bezier" (the paper's path and three-phase speed) or "pendulum"
+                  (an inverted pendulum over a centre of pressure under the support
+                  foot in the air, from A's COM state to B's: com_path.pendulum).
+    com_bend:     bezier: where the middle control point sits on the line from the
                   chord midpoint (0) to the support ankle (1); the paper: 1.
-    free_fall_gain: k in m2 = k * g * sin(theta); the paper: 1.
-    end_velocities: start/end the COM at A's and B's COM speeds (else at rest).
+    free_fall_gain: bezier: k in m2 = k * g * sin(theta); the paper: 1.
+    end_velocities: bezier: start/end the COM at A's and B's COM speeds (else at rest).
     swing_time:   (s0, s1): lift-off to landing = s0 + s1 * step length seconds,
                   used when no example gives the timing.
-    push_share:   share of the non-swing time before lift-off.
+    push_share:   share of the non-swing time before lift-off, when A and B stand still.
+    seams:        leave A and reach B with their own velocities (step/seam.py) in the
+                  blend, the foot's speed and the timing; the paper starts and ends at rest.
+    seam_decay_s: how quickly a seam velocity dies away into the transition, seconds.
+    pivot:        the support foot turns about "ankle" (the paper) or its "contact"
+                  point (the ball when the heel rises or sinks about it, else the heel).
+    lift_peak:    None: the paper's clearance bump over the step's progress; a
+                  fraction of the swing: the fitted model's lift over the swing in
+                  time, peaking there, on a height that leaves A's ankle and reaches
+                  B's with their own vertical speeds (foot.plan).
+    fitted_lengths: (shortest, longest) step, leg lengths, the fitted lines (clearance,
+                  timing) saw; longer or shorter steps are read as these (no extrapolation).
+    timing_before / timing_after: coefficients on (1, ln(v + TIMING_SPEED_FLOOR),
+                  duration s, step length): the stance before lift-off from the
+                  stepping foot's speed v (leg lengths/s) at A's last frame, and the
+                  stance after landing from its speed at B's first; empty: swing_time
+                  and push_share split the transition.
     provenance:   where the numbers come from.
     """
 
@@ -45,12 +67,20 @@ class Model:
     foot_floor: float
     foot_window: str
     clearance: tuple
-    com_bend: float
-    free_fall_gain: float
-    end_velocities: bool
     swing_time: tuple
     push_share: float
     provenance: str
+    com_model: str = "bezier"
+    com_bend: float = 1.0
+    free_fall_gain: float = 1.0
+    end_velocities: bool = False
+    seams: bool = False
+    seam_decay_s: float = 0.0
+    pivot: str = "ankle"
+    timing_before: tuple = ()
+    timing_after: tuple = ()
+    lift_peak: float | None = None
+    fitted_lengths: tuple = ()
 
     def with_foot_width(self, width: float | None) -> "Model":
         """The same model with both bell widths set to ``width`` (``--foot-width``)."""
@@ -62,6 +92,10 @@ class Model:
 
     def as_dict(self) -> dict:
         return asdict(self)
+
+    def within_fit(self, length: float) -> float:
+        """A step length (leg lengths) brought into the range the fitted lines saw."""
+        return float(np.clip(length, *self.fitted_lengths)) if self.fitted_lengths else float(length)
 
 
 PAPER = Model(
@@ -85,14 +119,18 @@ PAPER = Model(
 FITTED_FILE = "fitted_params.json"
 
 
+def from_dict(data: dict) -> Model:
+    """A Model from its fields (as :meth:`Model.as_dict` or ``stepcli fit`` write them; other keys ignored)."""
+    fields = {k: data[k] for k in Model.__dataclass_fields__ if k in data}
+    for name in ("clearance", "swing_time", "timing_before", "timing_after", "fitted_lengths"):
+        if name in fields:
+            fields[name] = tuple(fields[name])
+    return Model(**fields)
+
+
 def fitted() -> Model:
     """The fitted model from the packaged parameter file."""
-    text = resources.files("stepcli.data").joinpath(FITTED_FILE).read_text()
-    data = json.loads(text)
-    fields = {k: data[k] for k in Model.__dataclass_fields__ if k in data}
-    fields["clearance"] = tuple(fields["clearance"])
-    fields["swing_time"] = tuple(fields["swing_time"])
-    return Model(**fields)
+    return from_dict(json.loads(resources.files("stepcli.data").joinpath(FITTED_FILE).read_text()))
 
 
 def model(name: str) -> Model:
