@@ -7,20 +7,20 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from . import io, report
+from . import io, limits, report
 from .body import contacts, kinematics
 from .body.skeleton import find_body, load_joint_map
 from .concat import concatenate
 from .db import store
 from .errors import StepcliError, UsageError
-from .io.atomic import atomic_write_text
+from .io import atomic
 from .step import database, params, plan, sequence
 from .step import transition as step_transition
 
 __all__ = [
     "TransitionOptions", "transition", "transition_files", "steps", "steps_files", "view_files", "sheet_files",
     "body_of", "load_database", "default_database", "build_database", "fit", "evaluate", "stance_warnings",
-    "one_line_summary", "check_writes", "target_of_step",
+    "one_line_summary", "check_writes", "check_outputs", "save_outputs", "target_of_step",
 ]
 
 BUNDLED = "bundled"  # how reports name the bundled step database
@@ -154,9 +154,10 @@ def transition(a, b, options: TransitionOptions = TransitionOptions(), *, body=N
     if options.stepping_foot not in ("auto", "left", "right"):
         raise UsageError(f"--stepping-foot must be left, right or auto, not '{options.stepping_foot}'")
     body = body_of(a) if body is None else body
+    if options.step is not None and options.target is not None:
+        raise UsageError("give the stepping foot's target as --foot or as --step, not both")
+    check_request(a, body, options)
     if options.step is not None:
-        if options.target is not None:
-            raise UsageError("give the stepping foot's target as --foot or as --step, not both")
         target, foot = target_of_step(a, body, options.step, options.stepping_foot, options.from_frame)
         options = replace(options, target=target, stepping_foot=foot)
     db = load_database(options.db)
@@ -200,6 +201,22 @@ def transition(a, b, options: TransitionOptions = TransitionOptions(), *, body=N
     return motion, rep
 
 
+def check_request(a, body, options: TransitionOptions) -> None:
+    """UsageError, before any work, for a request beyond :mod:`stepcli.limits`: more
+    steps, a longer duration or more frames than allowed, a target (or a step) no floor holds."""
+    limits.check_steps(options.max_steps, "--max-steps")
+    if options.duration is not None:
+        limits.check_duration(options.duration, a.frame_time)
+    for option, point, scale, origin in (("--foot", options.target, body.metres_per_unit, "the origin"),
+                                         ("--step", options.step, 1.0, "the support foot")):
+        if point is None:
+            continue
+        metres = max(abs(float(v)) for v in point) * scale
+        if not metres <= limits.MAX_TARGET_M:
+            raise UsageError(f"{option} {','.join(f'{float(v):g}' for v in point)} is {metres:.3g} m from "
+                             f"{origin}, beyond {limits.MAX_TARGET_M:g} m (no floor is that large)")
+
+
 def _transition_far(a, b, body, request, options, inputs) -> tuple:
     """A transition beyond one step or with a turn: planned footprints, each step
     ``request.duration`` (default 0.8 s), the last into B's stance."""
@@ -233,6 +250,10 @@ def steps(a, prints, *, durations=None, timings=None, from_frame=None, end=None,
     durations = [step_transition.DEFAULT_DURATION] * len(prints) if durations is None else list(durations)
     if len(durations) != len(prints) or (timings is not None and len(timings) != len(prints)):
         raise UsageError(f"give one duration (and timing) per footprint ({len(prints)})")
+    limits.check_steps(len(prints), "--footprints")
+    for d in durations:
+        limits.check_duration(d, a.frame_time, "--durations")
+    limits.check_frames(sum(durations) / a.frame_time + 1, "the steps together", a.frame_time)
     chosen_model = model if isinstance(model, params.Model) else params.model(model)
     motion, results, seams = sequence.chain(a, body, prints, durations, timings, from_frame=from_frame, end=end,
                                             end_frame=end_frame, model=chosen_model,
@@ -243,13 +264,17 @@ def steps(a, prints, *, durations=None, timings=None, from_frame=None, end=None,
 
 
 def steps_files(a_path, output, report_path, footprints: str, *, durations=None, timings=None,
-                end_path=None, end_frame=None, joint_map=None, up=None, units=None, view=None, **options) -> dict:
+                end_path=None, end_frame=None, joint_map=None, up=None, units=None, plot_path=None, view=None,
+                **options) -> dict:
     """Read A (and the --end clip), run :func:`steps`, write the clip and report (and,
-    with ``view``, the viewer page: the steps beside the naive blend); returns the
-    report. Nothing is written unless every step succeeds."""
-    check_writes({"A": a_path, "--end": end_path, "--joint-map": joint_map},
-                 {"-o": output, "--report": report_path, "--view": view})
+    with ``plot_path``, its figure; with ``view``, the viewer page: the steps beside
+    the naive blend); returns the report. The outputs are checked before any work
+    and written together (:func:`save_outputs`): nothing is written unless every
+    step succeeds and every output is written."""
     prints = plan.parse_footprints(footprints)
+    check_writes({"A": a_path, "--end": end_path, "--joint-map": joint_map},
+                 {"-o": output, "--report": report_path, "--plot": plot_path, "--view": view})
+    check_outputs(output, plot_path)
     a = io.load(a_path)
     body = body_of(a, joint_map, up, units, source=a_path)
     end = None if end_path is None else io.load(end_path)
@@ -266,11 +291,7 @@ def steps_files(a_path, output, report_path, footprints: str, *, durations=None,
     rep["warnings"] += [label + n.text for label, n in report.labelled_notes(rep, duration_given=True)]
     page = None if view is None else _view().comparison_page(
         motion, rep, body, "steps" if str(output) == "-" else os.path.basename(str(output)), _naive_of(motion, rep))
-    io.save(motion, output)
-    if report_path is not None:
-        report.write(rep, report_path)
-    if page is not None:
-        atomic_write_text(view, page)
+    save_outputs(motion, rep, body, output, report_path, plot_path=plot_path, view=view, page=page)
     return rep
 
 
@@ -280,16 +301,21 @@ def _naive_of(motion, rep: dict):
     return sequence.naive_between(motion, np.asarray(rep["plan"]["seam_frames"]) + first)
 
 
-def transition_files(a_path, b_path, output, report_path=None, *, joint_map=None, up=None,
+def transition_files(a_path, b_path, output, report_path=None, *, plot_path=None, joint_map=None, up=None,
                      units=None, view=None, **options) -> dict:
-    """Read A and B, synthesise, write the clip (and the report, and the viewer page); returns the report.
+    """Read A and B, synthesise, write the clip (and the report, the plot and the viewer page);
+    returns the report.
 
-    Nothing is written unless the whole transition succeeds; each file is
-    written atomically. ``view``: a path for the viewer page (the transition
-    beside the naive blend). ``options`` are those of :func:`transition`.
+    The outputs are checked (formats, folders writable, none an input)
+    before any work and written together (:func:`save_outputs`): nothing
+    is written unless the whole transition succeeds and every output is
+    written. ``plot_path``: a PNG of the report (the plot extra); ``view``: a
+    path for the viewer page (the transition beside the naive blend).
+    ``options`` are those of :func:`transition`.
     """
     check_writes({"A": a_path, "B": b_path, "--joint-map": joint_map},
-                 {"-o": output, "--report": report_path, "--view": view})
+                 {"-o": output, "--report": report_path, "--plot": plot_path, "--view": view})
+    check_outputs(output, plot_path)
     a = io.load(a_path)
     b = a if _same_file(a_path, b_path) else io.load(b_path)  # a step within one take: read it once
     body = body_of(a, joint_map, up, units, source=a_path)
@@ -298,12 +324,17 @@ def transition_files(a_path, b_path, output, report_path=None, *, joint_map=None
     except StepcliError as e:
         named = str(a_path) in str(e) or str(b_path) in str(e)
         raise e.naming(None if named else f"{a_path} -> {b_path}") from None
-    # The page is made before anything is written, so a failure leaves no partial output.
     page = None if view is None else transition_page(a, b, motion, rep, body, output, options)
-    save_transition(motion, rep, output, report_path, body)
-    if page is not None:
-        atomic_write_text(view, page)
+    save_outputs(motion, rep, body, output, report_path, plot_path=plot_path, view=view, page=page)
     return rep
+
+
+def check_outputs(output, plot_path=None) -> None:
+    """Before any work: the clip's format is known, and a plot is a PNG that can be drawn
+    (the folders are :func:`check_writes`'s)."""
+    io.check_format(output)
+    if plot_path is not None:
+        _plot().check_output(plot_path)
 
 
 def transition_page(a, b, motion, rep: dict, body, output, options: dict) -> str:
@@ -346,6 +377,13 @@ def _view():
     from . import view
 
     return view
+
+
+def _plot():
+    """The plot module, imported when a figure is drawn (matplotlib is an extra)."""
+    from . import plot
+
+    return plot
 
 
 def _check_picture_writes(clips, reports, joint_map, output) -> None:
@@ -454,11 +492,20 @@ def licence_of(db, example) -> dict | None:
 _LICENCES = {}
 
 
-def save_transition(motion, rep: dict, output, report_path, body) -> None:
-    """Write a transition's clip (labelled with the body's unit) and, if asked, its report; atomically."""
-    io.save(motion, output, metres_per_unit=body.metres_per_unit)
-    if report_path is not None:
-        report.write(rep, report_path)
+def save_outputs(motion, rep: dict, body, output, report_path=None, *, plot_path=None, view=None,
+                 page: str | None = None) -> None:
+    """Write a transition's or steps' clip (labelled with the body's unit) and, if asked,
+    its report, its plot (drawn from ``rep``) and the viewer page ``page`` at ``view``,
+    together: all renamed into place once all are written, none left behind on
+    failure (:class:`stepcli.io.atomic.Transaction`)."""
+    with atomic.Transaction() as t:
+        t.write_bytes(output, io.encode(motion, output, metres_per_unit=body.metres_per_unit))
+        if report_path is not None:
+            t.write_text(report_path, report.dumps(rep))
+        if plot_path is not None:
+            t.write_bytes(plot_path, _plot().png_bytes(rep))
+        if view is not None:
+            t.write_text(view, page)
 
 
 def check_writes(inputs: dict, outputs: dict) -> None:
@@ -488,7 +535,8 @@ def check_folder(option, path) -> None:
     if os.path.isdir(path):
         raise StepcliError(f"{option} {path}: is a folder, not a file")
     if not os.path.isdir(folder):
-        raise StepcliError(f"{option} {path}: the folder {os.path.dirname(str(path)) or folder} does not exist")
+        raise StepcliError(f"{option} {path}: cannot write: the folder {os.path.dirname(str(path)) or folder} "
+                           f"does not exist")
     if not os.access(folder, os.W_OK | os.X_OK):
         raise StepcliError(f"{option} {path}: cannot write in the folder {os.path.dirname(str(path)) or folder} "
                            f"(permission denied)")

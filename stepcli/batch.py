@@ -17,6 +17,7 @@ only complete outputs remain.
 """
 
 import csv
+import ctypes
 import glob
 import io as text_io
 import json
@@ -25,6 +26,7 @@ import multiprocessing
 import os
 import signal
 import sys
+import threading
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, fields
@@ -32,24 +34,33 @@ from dataclasses import dataclass, fields
 from tqdm import tqdm
 
 from . import api, io
-from .errors import StepcliError, UsageError
+from .body.skeleton import UNITS, parse_units
+from .errors import QUOTE_LIMIT, StepcliError, UsageError, quoted, shorten
+from .io import atomic, inputs
 
 REQUIRED = ("a", "b", "output")
 
 
+def _shown(value) -> str:
+    """A jobs-file value for a message: text quoted (escaped, capped), anything else as JSON (capped)."""
+    return quoted(value) if isinstance(value, str) else shorten(json.dumps(value), QUOTE_LIMIT)
+
+
 def _text(value, name):
     if not isinstance(value, str):
-        raise ValueError(f"{name} must be text, not {json.dumps(value)}")
+        raise ValueError(f"{name} must be text, not {_shown(value)}")
+    if "\0" in value:
+        raise ValueError(f"{name} contains a NUL byte: {_shown(value)}")
     return value
 
 
 def _integer(value, name):
     if isinstance(value, bool) or not isinstance(value, (int, str)):
-        raise ValueError(f"{name} must be a whole number, not {json.dumps(value)}")
+        raise ValueError(f"{name} must be a whole number, not {_shown(value)}")
     try:
         return int(value)
     except ValueError:
-        raise ValueError(f"{name} must be a whole number, not '{value}'") from None
+        raise ValueError(f"{name} must be a whole number, not {_shown(value)}") from None
 
 
 def _count(value, name):
@@ -61,14 +72,23 @@ def _count(value, name):
 
 def _number(value, name):
     if isinstance(value, bool) or not isinstance(value, (int, float, str)):
-        raise ValueError(f"{name} must be a number, not {json.dumps(value)}")
+        raise ValueError(f"{name} must be a number, not {_shown(value)}")
     try:
         number = float(value)
-    except ValueError:
-        raise ValueError(f"{name} must be a number, not '{value}'") from None
+    except (ValueError, OverflowError):  # OverflowError: a JSON integer of hundreds of digits
+        raise ValueError(f"{name} must be a number, not {_shown(value)}") from None
     if not math.isfinite(number):
-        raise ValueError(f"{name} must be finite, not '{value}'")
+        raise ValueError(f"{name} must be finite, not {_shown(value)}")
     return number
+
+
+def _units(value, name):
+    try:
+        parse_units(_text(value, name))
+    except StepcliError:
+        raise ValueError(f"{name} must be one of {', '.join(UNITS)} or metres per unit "
+                         f"(a positive number), not {_shown(value)}") from None
+    return value
 
 
 def _floor_point(value, name):
@@ -76,7 +96,7 @@ def _floor_point(value, name):
     parts = value.split(",") if isinstance(value, str) else value
     if not isinstance(parts, list | tuple) or len(parts) != 2:
         form = "FORWARD,LEFT" if name == "step" else "X,Z"
-        raise ValueError(f"{name} must be two numbers '{form}', not {json.dumps(value)}")
+        raise ValueError(f"{name} must be two numbers '{form}', not {_shown(value)}")
     return tuple(_number(p, name) for p in parts)
 
 
@@ -86,13 +106,13 @@ def _flag(value, name):
         return value
     if isinstance(value, str) and value.lower() in words:
         return words[value.lower()]
-    raise ValueError(f"{name} must be true or false, not {json.dumps(value)}")
+    raise ValueError(f"{name} must be true or false, not {_shown(value)}")
 
 
 def _choice(*allowed):
     def parse(value, name):
         if value not in allowed:
-            raise ValueError(f"{name} must be one of {', '.join(allowed)}, not {json.dumps(value)}")
+            raise ValueError(f"{name} must be one of {', '.join(allowed)}, not {_shown(value)}")
         return value
     return parse
 
@@ -102,7 +122,7 @@ def _choice(*allowed):
 # "inputs" keeps, so batch reports match one-by-one reports byte for byte.
 FIELDS = {
     "a": (_text, None), "b": (_text, None), "output": (_text, None), "report": (_text, None),
-    "joint_map": (_text, None), "up": (_choice("x", "y", "z"), None), "units": (_text, None),
+    "joint_map": (_text, None), "up": (_choice("x", "y", "z"), None), "units": (_units, None),
     "from_frame": (_integer, "from_frame"), "to_frame": (_integer, "to_frame"),
     "foot": (_floor_point, "target"), "step": (_floor_point, "step"), "duration": (_number, "duration"),
     "stepping_foot": (_choice("auto", "left", "right"), "stepping_foot"),
@@ -152,23 +172,27 @@ class Outcome:
 def read_jobs(path, outdir) -> list:
     """The jobs of a CSV or JSON jobs file; UsageError (exit 2) naming the row on any problem."""
     try:
-        with open(path, encoding="utf-8") as f:
-            text = f.read()
-    except OSError as e:
-        raise UsageError(f"{path}: cannot read jobs file: {e.strerror}") from None
+        text = inputs.read_text(path, "jobs file")
+    except inputs.InputError as e:
+        raise UsageError(str(e)) from None
+    if "\0" in text:
+        raise UsageError(f"{path} line {text[:text.index(chr(0))].count(chr(10)) + 1}: a NUL byte "
+                         "(a jobs file is CSV or JSON text)")
     is_json = text.lstrip().startswith(("[", "{"))
     rows = _json_rows(path, text) if is_json else _csv_rows(path, text)
     if not rows:
         raise UsageError(f"{path}: no jobs")
+    if os.path.exists(outdir) and not os.path.isdir(outdir):
+        raise UsageError(f"{outdir}: not a folder (the batch's output folder, -o)")
     base = os.path.dirname(str(path))
     jobs = [_job(number, label, row, base, str(outdir)) for number, (label, row) in enumerate(rows, 1)]
-    _check_outputs(jobs, path)
+    _check_outputs(jobs, path, outdir)
     return jobs
 
 
 def _json_rows(path, text) -> list:
     try:
-        data = json.loads(text)
+        data = inputs.json_value(text)
     except ValueError as e:
         raise UsageError(f"{path}: not valid JSON: {e}") from None
     if not isinstance(data, list):
@@ -177,36 +201,43 @@ def _json_rows(path, text) -> list:
     for i, row in enumerate(data, 1):
         label = f"{path} job {i}"
         if not isinstance(row, dict):
-            raise UsageError(f"{label}: a job is an object with fields a, b, output, not {json.dumps(row)}")
+            raise UsageError(f"{label}: a job is an object with fields a, b, output, not {_shown(row)}")
         rows.append((label, {k: v for k, v in row.items() if v is not None}))
     return rows
 
 
 def _csv_rows(path, text) -> list:
     reader = csv.reader(text_io.StringIO(text))
-    header = [h.strip() for h in next(reader, [])]
-    unknown = [h for h in header if h not in FIELDS]
-    if unknown:
-        raise UsageError(f"{path} line 1: unknown column(s) {', '.join(unknown)} "
-                         f"(columns: {', '.join(FIELDS)})")
-    missing = [h for h in REQUIRED if h not in header]
-    if missing:
-        raise UsageError(f"{path} line 1: missing column(s) {', '.join(missing)}")
-    rows = []
-    for cells in reader:
-        label = f"{path} line {reader.line_num}"
-        if not any(c.strip() for c in cells):
-            continue
-        if len(cells) > len(header):
-            raise UsageError(f"{label}: {len(cells)} cells but {len(header)} columns")
-        rows.append((label, {h: c.strip() for h, c in zip(header, cells) if c.strip()}))
+    try:
+        header = [h.strip() for h in next(reader, [])]
+        unknown = [h for h in header if h not in FIELDS]
+        if unknown:
+            raise UsageError(f"{path} line 1: unknown column(s) {', '.join(map(quoted, unknown))} "
+                             f"(columns: {', '.join(FIELDS)})")
+        twice = sorted({h for h in header if header.count(h) > 1})
+        if twice:
+            raise UsageError(f"{path} line 1: duplicate column(s) {', '.join(twice)}")
+        missing = [h for h in REQUIRED if h not in header]
+        if missing:
+            raise UsageError(f"{path} line 1: missing column(s) {', '.join(missing)}")
+        rows = []
+        for cells in reader:
+            label = f"{path} line {reader.line_num}"
+            if not any(c.strip() for c in cells):
+                continue
+            if len(cells) > len(header):
+                raise UsageError(f"{label}: {len(cells)} cells but {len(header)} columns")
+            rows.append((label, {h: c.strip() for h, c in zip(header, cells) if c.strip()}))
+    except csv.Error as e:
+        raise UsageError(f"{path} line {reader.line_num}: not readable CSV: {e}") from None
     return rows
 
 
 def _job(number, label, row, base, outdir) -> Job:
     unknown = sorted(set(row) - set(FIELDS))
     if unknown:
-        raise UsageError(f"{label}: unknown field(s) {', '.join(unknown)} (fields: {', '.join(FIELDS)})")
+        raise UsageError(f"{label}: unknown field(s) {', '.join(map(quoted, unknown))} "
+                         f"(fields: {', '.join(FIELDS)})")
     missing = [k for k in REQUIRED if k not in row]
     if missing:
         raise UsageError(f"{label}: missing {', '.join(missing)}")
@@ -231,28 +262,65 @@ def _job(number, label, row, base, outdir) -> Job:
                tuple(options.items()))
 
 
-def _check_outputs(jobs, jobs_file) -> None:
-    """Refuse two files written to one path, or a job writing over an input
-    (its clips, joint map, or the jobs file itself)."""
-    writers = {}
+def _check_outputs(jobs, jobs_file, outdir) -> None:
+    """Refuse, before any work and naming the row, a file written outside
+    ``outdir`` (after resolving ``..``, absolute paths and symlinks), two
+    files written to one path or to a folder of another, and a write over
+    anything any job reads: its clips and joint map, a file inside its step
+    database, or the jobs file (also through a symlink or a hard link)."""
+    root = os.path.realpath(outdir)
+    written = {}  # real path -> (job label, path as given)
     for job in jobs:
-        for path in filter(None, (job.output, job.report)):
-            key = os.path.abspath(path)
-            if key in writers:
-                raise UsageError(f"{job.label}: {path} is also written by {writers[key]}")
-            writers[key] = job.label
+        for field, path in (("output", job.output), ("report", job.report)):
+            if path is None:
+                continue
+            real = os.path.realpath(path)
+            if real == root or os.path.commonpath([root, real]) != root:
+                raise UsageError(f"{job.label}: {field} {path} is outside the output folder {outdir}")
+            if os.path.isdir(real):
+                raise UsageError(f"{job.label}: {field} {path} is a folder")
+            if real in written:
+                raise UsageError(f"{job.label}: {path} is also written by {written[real][0]}")
+            written[real] = (job.label, path)
+    # What is read: real path (and inode, for hard links) -> (reader, path as given).
+    sources, inodes, databases = {}, {}, {}
+    readers = [(job.label, p) for job in jobs for p in (job.a, job.b, job.joint_map) if p is not None]
+    for label, source in [("the jobs file", str(jobs_file))] + readers:
+        real = os.path.realpath(source)
+        sources.setdefault(real, (label, source))
+        if (inode := _inode(real)) is not None:
+            inodes.setdefault(inode, (label, source))
     for job in jobs:
-        for written in filter(None, (job.output, job.report)):
-            for source in filter(None, (job.a, job.b, job.joint_map, str(jobs_file))):
-                if os.path.abspath(written) == os.path.abspath(source) or _same_file(written, source):
-                    raise UsageError(f"{job.label}: {written} would overwrite the input {source}")
+        db = dict(job.options).get("db")
+        if isinstance(db, str):
+            databases.setdefault(os.path.realpath(db), (job.label, db))
+    for real, (label, path) in written.items():
+        read = sources.get(real) or inodes.get(_inode(real))
+        if read is not None:
+            reader, source = read
+            whose = "" if reader == label else f", read by {reader}"
+            what = "the jobs file" if reader == "the jobs file" else "the input"
+            raise UsageError(f"{label}: {path} would overwrite {what} {source}{whose}")
+        folder = os.path.dirname(real)
+        while True:
+            if folder in written:
+                other_label, other = written[folder]
+                raise UsageError(f"{label}: {path} is inside {other}, the file {other_label} writes")
+            if folder in databases:
+                reader, db = databases[folder]
+                raise UsageError(f"{label}: {path} is inside the step database {db} read by {reader}")
+            if folder == os.path.dirname(folder):
+                break
+            folder = os.path.dirname(folder)
 
 
-def _same_file(a, b) -> bool:
+def _inode(path):
+    """(device, inode) of an existing file, or None."""
     try:
-        return os.path.samefile(a, b)
-    except OSError:
-        return False
+        st = os.stat(path)
+    except (OSError, ValueError):
+        return None
+    return st.st_dev, st.st_ino
 
 
 # ---------------------------------------------------------------- workers
@@ -270,11 +338,44 @@ _bodies = {}     # (real path, joint map, up, units) -> Body
 _state = {"in_job": False}
 
 
-def _init_worker() -> None:
-    """Worker set-up: Ctrl-C goes to the parent, which stops the workers with SIGTERM."""
+def _init_worker(parent: int) -> None:
+    """Worker set-up: Ctrl-C goes to the parent, which stops the workers with
+    SIGTERM; the worker also stops (SIGTERM) when the parent ``parent`` dies.
+
+    Workers are forked with SIGINT and SIGTERM blocked (:func:`run`), so a
+    Ctrl-C while they start is ignored rather than a traceback of theirs, and
+    a SIGTERM waits for its handler; both are unblocked here once set.
+    """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, _on_sigterm)
+    _stop_with_parent(parent)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT, signal.SIGTERM})
     clear_cache()
+
+
+PR_SET_PDEATHSIG = 1  # linux/prctl.h
+PARENT_POLL_S = 1.0  # how often a worker without prctl looks for its parent
+
+
+def _stop_with_parent(parent: int) -> None:
+    """Have this process get SIGTERM when ``parent`` dies (killed with -9, say), so
+    orphaned workers stop instead of running on: the kernel's parent-death
+    signal on Linux, else a thread watching the parent process id."""
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        armed = libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0) == 0
+    except (OSError, AttributeError):  # not Linux
+        armed = False
+    if os.getppid() != parent:  # the parent died before the signal was armed
+        os.kill(os.getpid(), signal.SIGTERM)
+    if not armed:
+        threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
+
+
+def _watch_parent(parent: int) -> None:
+    while os.getppid() == parent:
+        time.sleep(PARENT_POLL_S)
+    os.kill(os.getpid(), signal.SIGTERM)
 
 
 def clear_cache() -> None:
@@ -313,7 +414,7 @@ def run_job(job: Job) -> Outcome:
         options = dict(job.options)
         motion, rep = api.transition(_clip(job.a), _clip(job.b), body=body,
                                      inputs=api.recorded_inputs(job.a, job.b, options), **options)
-        api.save_transition(motion, rep, job.output, job.report, body)
+        api.save_outputs(motion, rep, body, job.output, job.report)
     except StepcliError as e:
         return Outcome(job.number, error=str(e))
     except Exception as e:  # noqa: BLE001 -- one bad job must not stop the batch
@@ -357,19 +458,18 @@ def run(jobs: list, workers: int | None = None, quiet: bool = False, say=None) -
     say = say or (lambda line: tqdm.write(line, file=sys.stderr))
     workers = max(1, min(workers or os.cpu_count() or 1, len(jobs)))
     by_number = {job.number: job for job in jobs}
-    for job in jobs:
-        for path in filter(None, (job.output, job.report)):
-            os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    _make_folders(jobs)
     start = time.perf_counter()
     outcomes = {}
     previous_int = signal.getsignal(signal.SIGINT)
     previous_term = signal.signal(signal.SIGTERM, _raise_interrupt)
     others = set(multiprocessing.active_children())  # the caller's children, not ours to stop
-    pool = ProcessPoolExecutor(max_workers=workers, initializer=_init_worker,
+    pool = ProcessPoolExecutor(max_workers=workers, initializer=_init_worker, initargs=(os.getpid(),),
                                mp_context=multiprocessing.get_context("fork"))
     bar = tqdm(total=len(jobs), unit="job", file=sys.stderr, disable=quiet or not sys.stderr.isatty())
     try:
-        futures = [pool.submit(run_job, job) for job in jobs]
+        with _blocked_for_children():  # the first submit forks the workers
+            futures = [pool.submit(run_job, job) for job in jobs]
         for future in as_completed(futures):
             outcome = future.result()
             outcomes[outcome.number] = outcome
@@ -394,6 +494,33 @@ def _raise_interrupt(signum, frame):
     raise KeyboardInterrupt()
 
 
+class _blocked_for_children:
+    """Block SIGINT and SIGTERM in this thread meanwhile, so processes it forks
+    start with both blocked (a forked child has only the forking thread, and
+    its mask); :func:`_init_worker` unblocks them once its handlers are set.
+    A signal for this process still reaches it through its other threads."""
+
+    SIGNALS = {signal.SIGINT, signal.SIGTERM}
+
+    def __enter__(self):
+        self.old = signal.pthread_sigmask(signal.SIG_BLOCK, self.SIGNALS)
+
+    def __exit__(self, *exc):
+        signal.pthread_sigmask(signal.SIG_SETMASK, self.old)
+        return False
+
+
+def _make_folders(jobs) -> None:
+    """Create the jobs' output folders; UsageError if one cannot be made or written, before any work."""
+    for folder in sorted({os.path.dirname(os.path.abspath(p)) for job in jobs for p in (job.output, job.report) if p}):
+        try:
+            os.makedirs(folder, exist_ok=True)
+        except OSError as e:
+            raise UsageError(f"{folder}: cannot make the output folder: {e.strerror}") from None
+        if not os.access(folder, os.W_OK | os.X_OK):
+            raise UsageError(f"{folder}: the output folder is not writable")
+
+
 def _stop(pool, workers, jobs) -> None:
     """Cancel what has not started, stop the ``workers`` processes, and delete temporary files."""
     pool.shutdown(wait=False, cancel_futures=True)
@@ -407,9 +534,7 @@ def _stop(pool, workers, jobs) -> None:
     pool.shutdown(wait=True)
     for job in jobs:
         for path in filter(None, (job.output, job.report)):
-            # io.atomic's temporary name: ".<name>.<random>.tmp" beside the file.
-            folder, name = os.path.split(os.path.abspath(path))
-            for tmp in glob.glob(os.path.join(glob.escape(folder), glob.escape("." + name) + ".*.tmp")):
+            for tmp in glob.glob(atomic.temp_path(path)):
                 os.unlink(tmp)
 
 

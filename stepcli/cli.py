@@ -6,6 +6,7 @@ an impossible request on these clips, a diff over tolerance), 2 bad usage,
 ``STEPCLI_DEBUG=1`` to see one for an internal error).
 """
 
+import math
 import os
 import signal
 import sys
@@ -15,7 +16,7 @@ import click
 import numpy as np
 
 from . import __version__, api, report
-from .errors import StepcliError
+from .errors import StepcliError, one_line
 from .step import database
 
 # Each command imports what it needs when it runs (a one-shot transition should not pay for
@@ -38,6 +39,18 @@ def _say(quiet: bool, text: str) -> None:
 CLIP = click.Path(dir_okay=False, exists=True)
 FLOOR_HELP = ("the floor's two axes in A's world and units: X,Z on a Y-up clip, X,Y on a Z-up one "
               "(stepcli inspect says which)")
+
+
+class Finite(click.FloatRange):
+    """A finite number, optionally bounded: nan and inf are bad usage (exit 2)."""
+
+    name = "float"
+
+    def convert(self, value, param, ctx):
+        number = super().convert(value, param, ctx)
+        if not math.isfinite(number):
+            self.fail(f"{value!r} is not a finite number", param, ctx)
+        return number
 
 
 class LazyGroup(click.Group):
@@ -64,9 +77,9 @@ def _diff_command():
     @click.command("diff")
     @click.argument("a", type=CLIP)
     @click.argument("b", type=CLIP)
-    @click.option("--tol-pos", type=click.FloatRange(min=0.0), default=diff.DEFAULT_TOL_POS, show_default=True,
+    @click.option("--tol-pos", type=Finite(min=0.0), default=diff.DEFAULT_TOL_POS, show_default=True,
                   help="Largest allowed world joint-position difference, file units.")
-    @click.option("--tol-rot", type=click.FloatRange(min=0.0), default=diff.DEFAULT_TOL_ROT, show_default=True,
+    @click.option("--tol-rot", type=Finite(min=0.0), default=diff.DEFAULT_TOL_ROT, show_default=True,
                   help="Largest allowed local joint-rotation difference, degrees.")
     @click.option("--json", "as_json", is_flag=True, help="Print the full result as JSON (for CI).")
     @click.option("-q", "--quiet", is_flag=True, help="Print nothing: the exit code alone says whether the clips match.")
@@ -134,7 +147,7 @@ class FloorPoint(click.ParamType):
               help="Where the stepping ankle lands, in metres from the support ankle along the support foot "
                    "(FORWARD heel to toe, LEFT to its left): 0.3,-0.2 puts the right foot 30 cm ahead of the "
                    "left and 20 cm to its right. With --stepping-foot auto the sign of LEFT picks the foot.")
-@click.option("--duration", type=float,
+@click.option("--duration", type=Finite(),
               help="Transition length in seconds [default: 0.8; with --db, the chosen step example's].")
 @click.option("--stepping-foot", type=click.Choice(["auto", "left", "right"]), default="auto", show_default=True,
               help="The foot that steps; auto: the one whose placement of B lands nearest the target (else the "
@@ -145,7 +158,7 @@ class FloorPoint(click.ParamType):
               help="step: the paper's algorithm; blend: the naive global blend, for comparison.")
 @click.option("--model", type=click.Choice(["fitted", "paper"]), default="fitted", show_default=True,
               help="Calibration: the paper's constants or ones fitted to captures.")
-@click.option("--foot-width", type=float, help="Override the foot-speed bell width w.")
+@click.option("--foot-width", type=Finite(), help="Override the foot-speed bell width w.")
 @click.option("--joint-map", type=click.Path(dir_okay=False, exists=True),
               help="JSON part -> joint name map (docs/joint-map.md; stepcli inspect --joint-map-template writes one).")
 @click.option("--up", type=click.Choice(["x", "y", "z"]), help="Up axis [default: detected].")
@@ -161,7 +174,7 @@ class FloorPoint(click.ParamType):
                    "[default: none: measured on held-out captures, examples made every measure worse "
                    "(docs/results.md)]")
 @click.option("--no-db", is_flag=True, help="Work from the two clips alone (the default; the paper's second mode).")
-@click.option("--facing", type=float, help="Final body facing, degrees in A's world (0 = +X, 90 = +Z for Y-up); "
+@click.option("--facing", type=Finite(), help="Final body facing, degrees in A's world (0 = +X, 90 = +Z for Y-up); "
               "turns beyond one step become several steps.")
 @click.option("--max-steps", type=click.IntRange(min=1), default=8, show_default=True,
               help="Most steps to plan for a target beyond one step's reach, or a --facing turn.")
@@ -170,25 +183,15 @@ def transition_command(a, b, output, report_path, foot, step, duration, stepping
                        method, model, foot_width, joint_map, up, units, include_timing, concat, plot_path,
                        view_path, db, no_db, facing, max_steps, quiet):
     """Step from clip A (at --from-frame) into clip B (at --to-frame) and write the transition."""
-    api.check_writes({"A": a, "B": b, "--joint-map": joint_map},
-                     {"-o": output, "--report": report_path, "--plot": plot_path, "--view": view_path})
-    if plot_path is not None:
-        from . import plot
-
-        plot.require()  # before the work, not after it
     rep = api.transition_files(
-        a, b, output, report_path, joint_map=joint_map, up=up, units=units,
+        a, b, output, report_path, plot_path=plot_path, joint_map=joint_map, up=up, units=units,
         from_frame=from_frame, to_frame=to_frame, target=foot, step=step, duration=duration,
         stepping_foot=stepping_foot, method=method, model=model, foot_width=foot_width,
         include_timing=include_timing, concat=concat, view=view_path,
         db=None if no_db else db, facing=facing, max_steps=max_steps,
     )
-    if plot_path is not None:
-        from . import plot
-
-        plot.plot_report(rep, plot_path)
     for warning in rep["warnings"]:
-        _say(quiet, f"stepcli: warning: {warning}")
+        _say(quiet, f"stepcli: warning: {one_line(warning)}")
     if output != "-":
         _say(quiet, f"{output}: {api.one_line_summary(rep)}" + (f"; report {report_path}" if report_path else "")
              + (f"; page {view_path}" if view_path else ""))
@@ -221,7 +224,7 @@ def inspect_command(clip, as_json, template, joint_map, up, units, quiet):
 @click.argument("src", metavar="IN", type=CLIP)
 @click.argument("dst", metavar="OUT", type=click.Path(dir_okay=False))
 @click.option("--frames", help="Keep frames I:J (Python slice; negative counts from the end).")
-@click.option("--fps", type=float, help="Resample to this many frames per second.")
+@click.option("--fps", type=Finite(), help="Resample to this many frames per second.")
 @click.option("--rotation-order", help="Rewrite every rotating joint's channels in this order, e.g. ZXY.")
 @quiet_option
 def convert_command(src, dst, frames, fps, rotation_order, quiet):
@@ -230,6 +233,7 @@ def convert_command(src, dst, frames, fps, rotation_order, quiet):
     from . import io as clip_io
 
     api.check_writes({"IN": src}, {"OUT": dst})
+    api.check_outputs(dst)
     try:
         frame_range = None if frames is None else convert_mod.parse_frame_range(frames)
         motion = clip_io.load(src)
@@ -287,7 +291,7 @@ def db_group():
 @click.argument("sources", metavar="SRC...", nargs=-1, required=True, type=click.Path(exists=True))
 @click.option("-o", "--output", "out_dir", required=True, type=click.Path(file_okay=False),
               help="Database folder to write (replaced whole if it is one already).")
-@click.option("--min-distance", type=click.FloatRange(min=0.0), default=database.DEFAULT_MIN_DISTANCE,
+@click.option("--min-distance", type=Finite(min=0.0), default=database.DEFAULT_MIN_DISTANCE,
               show_default=True, help="Shortest step kept, leg lengths.")
 @click.option("--mirror", is_flag=True, help="Add a left/right mirrored copy of every example.")
 @click.option("--joint-map", type=click.Path(dir_okay=False, exists=True),
@@ -443,21 +447,11 @@ def evaluate_command(sources, output, work, check, quiet):
 def steps_command(a, footprints, durations, step_timings, from_frame, end_path, end_frame, model, output,
                   report_path, plot_path, joint_map, up, units, view_path, quiet):
     """Take a series of steps from clip A onto the given footprints (the paper's careful stepping)."""
-    api.check_writes({"A": a, "--end": end_path, "--joint-map": joint_map},
-                     {"-o": output, "--report": report_path, "--plot": plot_path, "--view": view_path})
-    if plot_path is not None:
-        from . import plot
-
-        plot.require()  # before the work, not after it
     rep = api.steps_files(a, output, report_path, footprints, durations=durations, timings=step_timings,
                           end_path=end_path, end_frame=end_frame, from_frame=from_frame, model=model,
-                          joint_map=joint_map, up=up, units=units, view=view_path)
-    if plot_path is not None:
-        from . import plot
-
-        plot.plot_report(rep, plot_path)
+                          joint_map=joint_map, up=up, units=units, plot_path=plot_path, view=view_path)
     for warning in rep["warnings"]:
-        _say(quiet, f"stepcli: warning: {warning}")
+        _say(quiet, f"stepcli: warning: {one_line(warning)}")
     s = rep["summary_mm"]
     notes = [label + n.short for label, n in report.labelled_notes(rep, duration_given=True)]
     _say(quiet, f"{output}: {rep['summary']['steps']} steps, {rep['summary']['frames']} frames; max support slide "
@@ -559,7 +553,7 @@ def _run(argv) -> int:
     except click.exceptions.Exit as e:
         return e.exit_code
     except click.ClickException as e:
-        click.echo(f"stepcli: error: {e.format_message()}", err=True)
+        click.echo(f"stepcli: error: {one_line(e.format_message())}", err=True)
         return e.exit_code
     except StepcliError as e:
         click.echo(f"stepcli: error: {e}", err=True)
@@ -568,13 +562,26 @@ def _run(argv) -> int:
         click.echo("stepcli: interrupted", err=True)
         return 130
     except BrokenPipeError:
+        # The reader went away (`stepcli ... -o - | head`): exit quietly, non-zero, and
+        # point stdout at /dev/null so Python's final flush does not complain either.
+        _discard_stdout()
         return 1
     except OSError as e:  # a folder that vanished, a full disk: the file and the problem, not a traceback
-        where = f"{e.filename}: " if e.filename else ""
-        click.echo(f"stepcli: error: {where}{e.strerror or e}", err=True)
+        where = f"{e.filename}: " if e.filename else "I/O error: "  # none: most likely standard output
+        click.echo(f"stepcli: error: {one_line(where)}{e.strerror or e}", err=True)
         return 1
     except Exception as e:  # an internal bug: say so in one line, keep the traceback opt-in
         if os.environ.get("STEPCLI_DEBUG"):
             raise
-        click.echo(f"stepcli: internal error: {type(e).__name__}: {e} (STEPCLI_DEBUG=1 shows the traceback)", err=True)
+        click.echo(f"stepcli: internal error: {one_line(f'{type(e).__name__}: {e}')} "
+                   "(STEPCLI_DEBUG=1 shows the traceback)", err=True)
         return 1
+
+
+def _discard_stdout() -> None:
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError, AttributeError):  # no real stdout (a test's capture): nothing to flush
+        pass

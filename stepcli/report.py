@@ -12,6 +12,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .body import quat
+from .errors import StepcliError
+from .io import inputs
 from .io.atomic import atomic_write_text
 from .step import com_path, sequence
 
@@ -327,32 +329,6 @@ def labelled_notes(rep: dict, duration_given: bool) -> list:
     return [("", n) for n in notes(rep, duration_given)]
 
 
-def as_one(rep: dict) -> dict:
-    """A ``steps`` report as one transition report for drawing (:mod:`stepcli.plot`):
-    the steps' per-frame arrays end to end, times running on, with a row of NaN
-    between steps (the stepping foot changes there, so lines break), and the
-    first step's choices with the last step's target and the whole duration."""
-    sections = rep["steps"]
-    per_frame = {}
-    for key in sections[0]["per_frame"]:
-        if any(s["per_frame"][key] is None for s in sections):
-            per_frame[key] = None
-            continue
-        parts, offset = [], 0.0
-        for k, section in enumerate(sections):
-            values = np.asarray(section["per_frame"][key], float)
-            if key == "time":
-                values = values + offset
-                offset += float(section["per_frame"]["time"][-1])
-            if k > 0:
-                parts.append(np.full((1,) + values.shape[1:], np.nan))
-            parts.append(values)
-        per_frame[key] = np.concatenate(parts)
-    chosen = dict(sections[0]["chosen"], target=sections[-1]["chosen"]["target"],
-                  duration=rep["chosen"]["duration"])
-    return {**sections[0], "inputs": rep["inputs"], "chosen": chosen, "per_frame": per_frame}
-
-
 def dumps(report: dict) -> str:
     """The report as JSON text (indent 1, fixed key order, trailing newline)."""
     return json.dumps(report, indent=1, allow_nan=False) + "\n"
@@ -364,6 +340,24 @@ def write(report: dict, path) -> None:
 
 
 def read(path) -> dict:
-    """Read a report written by :func:`write`."""
-    with open(path) as f:
-        return json.load(f)
+    """A transition or steps report file (docs/report.md, docs/multistep.md), such as
+    :func:`write` makes. Reports come from others too, so only a regular file
+    within the size limit is read (:func:`stepcli.io.inputs.read_json`);
+    StepcliError naming the file when it is not JSON or not a stepcli report
+    with every step's ``per_frame``."""
+    try:
+        rep = inputs.read_json(path, "report")
+    except ValueError as e:
+        raise StepcliError(f"{path}: not a JSON report: {e}") from None
+    if not isinstance(rep, dict) or rep.get("tool") != "stepcli" or not all(
+            isinstance(s, dict) and "per_frame" in s for s in steps_of(rep)):
+        raise StepcliError(f"{path}: not a stepcli transition or steps report")
+    return rep
+
+
+def steps_of(rep: dict) -> list:
+    """The one-step reports a report is made of: a steps report's steps, or the report itself."""
+    if rep.get("kind") == "steps":
+        steps = rep.get("steps")
+        return steps if isinstance(steps, list) and steps else [{}]
+    return [rep]

@@ -19,7 +19,6 @@ a transition or steps report (docs/report.md), each step's target, start and
 support ankles, and the desired and achieved stepping-foot and COM paths.
 """
 
-import json
 import math
 import os
 from dataclasses import dataclass, replace
@@ -27,6 +26,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from . import io
+from . import report as report_file
 from .body import com as com_mod
 from .body import contacts, kinematics
 from .body.skeleton import UNITS, find_body, load_joint_map
@@ -176,7 +176,7 @@ def load_clips(paths, report_paths=(), *, joint_map=None, up=None, units=None) -
     names = clip_names(paths)
     out, floors = [], {}
     for k, path in enumerate(paths):
-        rep = read_report(report_paths[k]) if k < len(report_paths) else None
+        rep = report_file.read(report_paths[k]) if k < len(report_paths) else None
         motion = io.load(path)
         options = {"report": rep, "report_name": report_paths[k] if rep else None, "joint_map": mapping,
                    "up": up, "units": units, "source": path}
@@ -194,21 +194,6 @@ def clip_names(paths) -> list:
     """Short names for clip files: the file name, or the path as given where two share a name."""
     base = [os.path.basename(str(p)) for p in paths]
     return [b if base.count(b) == 1 else str(p) for b, p in zip(base, paths)]
-
-
-def read_report(path) -> dict:
-    """A transition or steps report (docs/report.md, docs/multistep.md); StepcliError naming the file otherwise."""
-    try:
-        with open(path, encoding="utf-8") as f:
-            rep = json.load(f)
-    except OSError as e:
-        raise StepcliError(f"{path}: cannot read report: {e.strerror}") from None
-    except ValueError as e:
-        raise StepcliError(f"{path}: not a JSON report: {e}") from None
-    if not isinstance(rep, dict) or rep.get("tool") != "stepcli" or not (
-            "per_frame" in rep or rep.get("kind") == "steps"):
-        raise StepcliError(f"{path}: not a stepcli transition or steps report")
-    return rep
 
 
 def scene_clip(motion, name: str, *, body=None, report=None, report_name=None, joint_map=None, up=None,

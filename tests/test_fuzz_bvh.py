@@ -12,8 +12,8 @@ as named regression tests.
 """
 
 import collections
+import dataclasses
 import os
-import signal
 
 import numpy as np
 import pytest
@@ -21,15 +21,19 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from stepcli.body import kinematics, quat
-from stepcli.errors import BVHError
+from stepcli.body.motion import Motion
+from stepcli.errors import BVHError, StepcliError
 from stepcli.io import bvh
+from tests.conftest import cpu_time_bound
 
 LONG_RUN = "STEPCLI_FUZZ_EXAMPLES" in os.environ
 EXAMPLES = int(os.environ.get("STEPCLI_FUZZ_EXAMPLES", "400"))
-CASE_SECONDS = 5.0  # a case slower than this counts as a hang
+# A case using more than this much CPU time counts as a hang. CPU time of this process, not
+# wall-clock time: other work on a shared machine slows a case down but does not add to it.
+CASE_SECONDS = 30.0
 FUZZ = settings(
     max_examples=EXAMPLES,
-    deadline=None,  # wall-clock bound enforced by the alarm below instead (machine load varies)
+    deadline=None,  # no wall-clock deadline (machine load varies): the CPU-time bound below instead
     derandomize=not LONG_RUN,  # make test: the same cases every run
     database=None,
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
@@ -65,15 +69,7 @@ def outcome_counts():
     yield
     if LONG_RUN:
         print(f"\nBVH fuzzing: {sum(OUTCOMES.values())} cases, {OUTCOMES['ok']} parsed, "
-              f"{OUTCOMES['error']} BVHError, no other exception, none over {CASE_SECONDS:g} s")
-
-
-class Hang(Exception):
-    pass
-
-
-def _alarm(signum, frame):
-    raise Hang(f"case took over {CASE_SECONDS} s")
+              f"{OUTCOMES['error']} BVHError, no other exception, none over {CASE_SECONDS:g} s of CPU")
 
 
 def check(data: bytes) -> str:
@@ -82,9 +78,7 @@ def check(data: bytes) -> str:
     A parsed clip must be finite and must write and read back with the same
     names, channels, frame count and frame time.
     """
-    old = signal.signal(signal.SIGALRM, _alarm)
-    signal.setitimer(signal.ITIMER_REAL, CASE_SECONDS)
-    try:
+    with cpu_time_bound(CASE_SECONDS):
         try:
             motion = bvh.parse_bytes(data, "fuzz.bvh")
         except BVHError as e:
@@ -100,9 +94,6 @@ def check(data: bytes) -> str:
         assert again.frame_time == motion.frame_time
         OUTCOMES["ok"] += 1
         return "ok"
-    finally:
-        signal.setitimer(signal.ITIMER_REAL, 0)
-        signal.signal(signal.SIGALRM, old)
 
 
 def render(depths, layouts, end_sites, offsets, values, frame_time, number) -> str:
@@ -300,13 +291,19 @@ def test_regression_channel_count_crashes(count):
 @pytest.mark.parametrize("value", ["-1e308", "1.7976931348623157e308", "1e303"])
 def test_regression_huge_values_write_back(value):
     """The writer rounded with np.round(v, 6), which scales by 1e6 first: finite
-    values above 1.8e302 were written as 'inf' and could not be read back."""
-    for text in (FOUR_JOINTS.replace("OFFSET 0 0 0", f"OFFSET {value} 0 0", 1),
-                 FOUR_JOINTS.replace("\n1 2 3", f"\n{value} 2 3")):
-        motion = bvh.parse(text)
-        again = bvh.parse(bvh.format_bvh(motion))
-        assert np.array_equal(again.translations[:, 0], motion.translations[:, 0])
-        assert again.skeleton.offsets[0, 0] == motion.skeleton.offsets[0, 0]
+    values above 1.8e302 were written as 'inf' and could not be read back. The
+    reader now refuses values beyond 1e9 (stepcli.limits.MAX_VALUE), so such a
+    motion can only come from memory, and the writer refuses it the same way
+    (one line) instead of writing a file stepcli cannot read."""
+    motion = bvh.parse(FOUR_JOINTS)
+    translations = motion.translations.copy()
+    translations[:, 0, 0] = float(value)
+    with pytest.raises(StepcliError, match="beyond"):
+        bvh.format_bvh(Motion(motion.skeleton, motion.rotations, translations, motion.frame_time))
+    offsets = np.vstack([[float(value), 0, 0], motion.skeleton.offsets[1:]])
+    skeleton = dataclasses.replace(motion.skeleton, offsets=offsets)
+    with pytest.raises(StepcliError, match="OFFSET"):
+        bvh.format_bvh(Motion(skeleton, motion.rotations, motion.translations, motion.frame_time))
 
 
 FOUR_JOINTS = """HIERARCHY

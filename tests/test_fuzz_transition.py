@@ -32,7 +32,6 @@ import io as text_io
 import json
 import math
 import os
-import signal
 from collections import Counter
 
 import numpy as np
@@ -46,17 +45,19 @@ from stepcli.cli import main
 from stepcli.errors import StepcliError
 from stepcli.io import bvh
 from stepcli.step import database
-from tests.conftest import MOCAP
+from tests.conftest import MOCAP, cpu_time_bound, report_fuzz_counts
 
 LONG_RUN = "STEPCLI_FUZZ_TRANSITIONS" in os.environ
 EXAMPLES = int(os.environ.get("STEPCLI_FUZZ_TRANSITIONS", "24"))
 CLI_EXAMPLES = max(4, EXAMPLES // 4)
-CASE_SECONDS = 120.0  # a case slower than this counts as a hang (a 10 s CMU step takes about 1.5 s)
+# A case using more CPU time than this counts as a hang (a 10 s CMU step takes about 1.5 s). CPU time
+# of this process, not wall-clock time: other work on a shared machine does not add to it.
+CASE_SECONDS = 120.0
 MAX_TURN_DEG = 90.0
 SUPPORT_MM = 1.0
 FUZZ = settings(
     max_examples=EXAMPLES,
-    deadline=None,  # wall-clock bound enforced by the alarm below instead (machine load varies)
+    deadline=None,  # no wall-clock deadline (machine load varies): the CPU-time bound below instead
     derandomize=not LONG_RUN,
     database=None,
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
@@ -77,24 +78,6 @@ needs_mocap = pytest.mark.skipif(not HAVE_MOCAP, reason=f"shared captures not fo
 
 COUNTS = Counter()
 
-
-class Hang(Exception):
-    pass
-
-
-def _alarm(signum, frame):
-    raise Hang(f"case took over {CASE_SECONDS} s")
-
-
-@contextlib.contextmanager
-def bounded():
-    old = signal.signal(signal.SIGALRM, _alarm)
-    signal.setitimer(signal.ITIMER_REAL, CASE_SECONDS)
-    try:
-        yield
-    finally:
-        signal.setitimer(signal.ITIMER_REAL, 0)
-        signal.signal(signal.SIGALRM, old)
 
 
 _loaded = {}
@@ -124,12 +107,7 @@ def small_db(tmp_path_factory):
 @pytest.fixture(scope="module", autouse=True)
 def counts():
     yield COUNTS
-    if COUNTS:
-        line = json.dumps({"module": "test_fuzz_transition", "examples_setting": EXAMPLES, **dict(sorted(COUNTS.items()))})
-        print("\n" + line)
-        if os.environ.get("STEPCLI_FUZZ_STATS"):
-            with open(os.environ["STEPCLI_FUZZ_STATS"], "a") as f:
-                f.write(line + "\n")
+    report_fuzz_counts("test_fuzz_transition", EXAMPLES, COUNTS)
 
 
 @st.composite
@@ -271,7 +249,7 @@ def support_drift_mm(ankle, body):
 @given(case=requests())
 def test_transition_succeeds_soundly_or_fails_cleanly(case, small_db):
     a, b, body, options = resolve(case)
-    with bounded():
+    with cpu_time_bound(CASE_SECONDS):
         try:
             motion, rep = api.transition(a, b, body=body, db=small_db if case["db"] else None, **options)
         except StepcliError as e:
@@ -311,7 +289,7 @@ def test_cli_transition_succeeds_soundly_or_fails_in_one_line(case, small_db, tm
     if options["concat"]:
         argv.append("--concat")
     err = text_io.StringIO()
-    with bounded(), contextlib.redirect_stderr(err):
+    with cpu_time_bound(CASE_SECONDS), contextlib.redirect_stderr(err):
         code = main(argv)
     lines = err.getvalue().splitlines()
     assert not any("internal error" in line or "Traceback" in line for line in lines), err.getvalue()

@@ -7,7 +7,7 @@ import sys
 import numpy as np
 import pytest
 
-from stepcli import api, plot
+from stepcli import api, plot, report
 from stepcli.cli import main
 from stepcli.errors import StepcliError
 
@@ -60,7 +60,7 @@ def test_achieved_speeds_are_differenced_positions():
 
 
 def test_achieved_speeds_follow_the_plan_on_a_real_transition(real_report):
-    rep = plot.load(real_report)
+    rep = report.read(real_report)
     data = plot.series(rep)
     peak = data["foot_speed"].max()
     assert peak > 0.5  # a real step: the bell peaks well above walking-noise speeds (m/s)

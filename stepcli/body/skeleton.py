@@ -34,13 +34,13 @@ unit is "unknown" and inferred from a typical leg if that gives a unit between
 a millimetre and a metre (CMU's 5.644 cm), else it must be given (--units).
 """
 
-import json
 import re
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import StepcliError
+from ..errors import StepcliError, quoted
+from ..io import inputs
 from . import kinematics, quat
 
 SIDES = ("left", "right")
@@ -635,7 +635,7 @@ def parse_units(units) -> tuple | None:
     try:
         scale = float(units)
     except (TypeError, ValueError):
-        raise StepcliError(f"--units must be one of {', '.join(UNITS)} or metres per unit, not '{units}'",
+        raise StepcliError(f"--units must be one of {', '.join(UNITS)} or metres per unit, not {quoted(units)}",
                            2) from None
     if not 0 < scale < float("inf"):
         raise StepcliError("--units must be a positive number of metres per unit", 2)
@@ -663,11 +663,12 @@ def _infer_units(leg_length, legs, sk) -> tuple:
 
 def load_joint_map(path) -> dict:
     """Read a joint-map JSON file (docs/joint-map.md): an object of part to
-    joint name (or null); unknown parts are an error naming them and the file."""
+    joint name (or null); unknown parts are an error naming them and the file.
+    Only a regular file within the size limit is read (a FIFO would block,
+    /dev/zero never end: :func:`stepcli.io.inputs.read_json`)."""
     try:
-        with open(path) as f:
-            data = json.load(f)
-    except (OSError, ValueError) as e:
+        data = inputs.read_json(path, "joint map")
+    except ValueError as e:
         raise StepcliError(f"{path}: cannot read joint map: {e}") from None
     if not isinstance(data, dict) or not all(v is None or isinstance(v, str) for v in data.values()):
         raise StepcliError(f"{path}: a joint map is a JSON object of part -> joint name (or null)")

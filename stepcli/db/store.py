@@ -26,6 +26,7 @@ from ..body import contacts
 from ..body.mirror import mirror as mirror_motion
 from ..body.skeleton import find_body
 from ..errors import StepcliError
+from ..io import inputs
 from ..io.atomic import atomic_write_text
 from ..step.database import DEFAULT_MIN_DISTANCE, MARGIN_S, Database, Example, cut_window, describe, upright
 
@@ -217,12 +218,11 @@ def load(path) -> Database:
     path = os.fspath(path)
     folder = os.path.dirname(path) if os.path.basename(path) == INDEX and os.path.isfile(path) else path
     index_path = os.path.join(folder, INDEX)
+    if not os.path.lexists(index_path):
+        raise StepcliError(f"{index_path}: no step database index here (build one with 'stepcli db build')")
     try:
-        with open(index_path, encoding="utf-8") as f:
-            data = json.load(f)
-    except FileNotFoundError:
-        raise StepcliError(f"{index_path}: no step database index here (build one with 'stepcli db build')") from None
-    except (OSError, ValueError) as e:
+        data = inputs.read_json(index_path, "the step database index")  # a regular file within the size limit
+    except ValueError as e:
         raise StepcliError(f"{index_path}: cannot read the step database index: {e}") from None
     if not isinstance(data, dict) or data.get("format") != FORMAT:
         raise StepcliError(f"{index_path}: not a stepcli step database index (format is not '{FORMAT}')")

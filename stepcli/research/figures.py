@@ -18,7 +18,7 @@ from ..body import kinematics
 from ..body.skeleton import find_body
 from ..db.listing import source_of
 from ..errors import StepcliError
-from ..io.atomic import atomic_write_bytes
+from ..io.atomic import Transaction
 from ..step import com_path, database, foot
 from ..step.params import GRAVITY_M_S2
 
@@ -146,7 +146,7 @@ def draw_com(axes, plt, items):
 
 def save_figures(db, combined=None, foot=None, com=None) -> list:
     """Write Figure 1 (``foot``), Figure 2 (``com``) and/or both in one image
-    (``combined``) as PNG; returns the paths written."""
+    (``combined``) as PNG, together (:class:`stepcli.io.atomic.Transaction`); returns the paths written."""
     plt = _pyplot()
     items = profiles(db)
     if not items:
@@ -164,24 +164,25 @@ def save_figures(db, combined=None, foot=None, com=None) -> list:
         jobs.append((com, (1, 2), (13, 5), title_com, None))
     if combined:
         jobs.append((combined, (1, 3), (20, 5.5), None, (title_foot, title_com)))
-    for path, shape, size, title, titles in jobs:
-        fig, axes = plt.subplots(*shape, figsize=size)
-        axes = np.atleast_1d(axes)
-        if len(axes) == 1:
-            draw_foot(axes[0], plt, items, widths)
-        elif len(axes) == 2:
-            draw_com(axes, plt, items)
-        else:
-            draw_foot(axes[0], plt, items, widths)
-            draw_com(axes[1:], plt, items)
-            axes[0].set_title(titles[0], fontsize=9)
-            fig.text(0.67, 0.97, titles[1], ha="center", fontsize=10)
-        if title:
-            fig.suptitle(title, fontsize=10)
-        fig.tight_layout()
-        buffer = _io.BytesIO()
-        fig.savefig(buffer, format="png", dpi=110, metadata={"Software": None})
-        plt.close(fig)
-        atomic_write_bytes(path, buffer.getvalue())
-        written.append(path)
+    with Transaction() as t:  # the figures asked for are renamed into place together, or none is
+        for path, shape, size, title, titles in jobs:
+            fig, axes = plt.subplots(*shape, figsize=size)
+            axes = np.atleast_1d(axes)
+            if len(axes) == 1:
+                draw_foot(axes[0], plt, items, widths)
+            elif len(axes) == 2:
+                draw_com(axes, plt, items)
+            else:
+                draw_foot(axes[0], plt, items, widths)
+                draw_com(axes[1:], plt, items)
+                axes[0].set_title(titles[0], fontsize=9)
+                fig.text(0.67, 0.97, titles[1], ha="center", fontsize=10)
+            if title:
+                fig.suptitle(title, fontsize=10)
+            fig.tight_layout()
+            buffer = _io.BytesIO()
+            fig.savefig(buffer, format="png", dpi=110, metadata={"Software": None})
+            plt.close(fig)
+            t.write_bytes(path, buffer.getvalue())
+            written.append(path)
     return written
