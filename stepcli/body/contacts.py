@@ -17,6 +17,7 @@ import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 
 from . import kinematics, quat
+from .skeleton import SIDES
 
 # Thresholds, as fractions of the leg length (hip-to-ankle), and times in seconds.
 HEIGHT_ON = 0.05     # a point this far above its grounded height may be in contact ...
@@ -30,7 +31,6 @@ MIN_CONTACT_S = 0.10
 MIN_GAP_S = 0.10
 REST_S = 0.20        # double stance this long around a step makes it "from rest"
 STANDING_PELVIS = 0.5  # pelvis at least this far above the lower ankle: standing, not kneeling or lying
-SIDES = ("left", "right")
 
 
 @dataclass(frozen=True)

@@ -26,7 +26,9 @@ from .. import io
 from ..body import contacts, kinematics
 from ..body.skeleton import find_body
 
-PAD_S = 0.4            # protocol (b): stance kept before lift-off and after landing, seconds
+# Protocol (b): stance kept before lift-off and after landing, seconds; less than the
+# database.MARGIN_S an example keeps, so an example always spans the window a cut asks of it.
+PAD_S = 0.4
 MIN_STANCE_S = 0.25    # double stance before and after a step, seconds: the clip stands there
 MIN_STEP_LEGS = 0.1    # shorter "steps" are shuffles
 MAX_STEP_LEGS = 1.0    # longer ones are strides, not steps between stances
