@@ -1,0 +1,27 @@
+"""docs/api.md's example runs as written and does what it says."""
+
+import os
+import re
+from pathlib import Path
+
+from stepcli import io
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_the_api_example_runs(tmp_path, capsys):
+    code = re.search(r"```python\n(.*?)```", (ROOT / "docs" / "api.md").read_text(), re.S).group(1)
+    (tmp_path / "sample_bvh").symlink_to(ROOT / "sample_bvh")
+    cwd = os.getcwd()
+    os.chdir(tmp_path)
+    try:
+        exec(compile(code, "docs/api.md", "exec"), {})
+    finally:
+        os.chdir(cwd)
+    printed = capsys.readouterr().out.splitlines()
+    assert re.fullmatch(r"(left|right) 97 frames", printed[0])
+    step, again = io.load(tmp_path / "step.bvh"), io.load(tmp_path / "step2.bvh")
+    assert step.num_frames == again.num_frames == 97
+    assert (tmp_path / "step2.json").stat().st_size > 0
+    a, b = (io.load(ROOT / "sample_bvh" / f"cmu_131_01_{end}.bvh") for end in ("start", "end"))
+    assert printed[2] == f"{a.num_frames + b.num_frames - 2 + 73} frames: A, the step and B"
