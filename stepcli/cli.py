@@ -171,7 +171,7 @@ class FloorPoint(click.ParamType):
               help="Also write a viewer page (HTML) here: the transition beside the naive blend.")
 @click.option("--db", "db", type=DatabasePath(),
               help="Take the nearest example from this step database folder ('bundled': the one in the package). "
-                   "[default: none: measured on held-out captures, examples made every measure worse "
+                   "[default: none: measured on held-out captures, examples made most measures worse "
                    "(docs/results.md)]")
 @click.option("--no-db", is_flag=True, help="Work from the two clips alone (the default; the paper's second mode).")
 @click.option("--facing", type=Finite(), help="Final body facing, degrees in A's world (0 = +X, 90 = +Z for Y-up); "
