@@ -223,7 +223,8 @@ def across_row(pair, protocol, method, fold) -> dict:
         ci, cj = case_set.window(c, protocol)
         clip_tr = metrics.trajectories(c.clip.motion.frames(slice(max(ci - 1, 0), cj + 2)), body)
         captured.append((metrics.peak_acceleration(clip_tr.com, (1, cj - ci + 1), ft),
-                         _peak_angular(c.clip.motion, (ci, cj))))
+                         _peak_angular(c.clip.motion, (ci, cj)),
+                         float(np.linalg.norm(clip_tr.com[cj - ci + 1] - clip_tr.com[1]))))
     span = int(round(PEAK_WINDOW_S / ft))
     seams = (_peak_angular(a, (max(a.num_frames - 1 - span, 0), a.num_frames - 1)),
              _peak_angular(b, (0, min(span, b.num_frames - 1))))
@@ -243,6 +244,7 @@ def across_row(pair, protocol, method, fold) -> dict:
     row.update({
         "com_accel_ratio": metrics.peak_acceleration(tr.com, window, ft) / max(max(c[0] for c in captured), 1e-9),
         "angular_ratio": _peak_angular(out, window) / max(max(c[1] for c in captured), *seams, 1e-9),
+        "com_shift_ratio": float(np.linalg.norm(tr.com[last] - tr.com[first])) / max(max(c[2] for c in captured), 1e-9),
         "penetration_mm": 10.0 * metrics.cm(max(depth, 0.0), body),
         "overstretch_mm": 10.0 * metrics.cm(max(stretch, 0.0), body),
     })
@@ -308,6 +310,7 @@ ACROSS_MEASURES = (
     ("support_slide_mm", "support-foot contact slide, mm"),
     ("com_accel_ratio", "peak COM ground acceleration / the captured steps'"),
     ("angular_ratio", "peak joint angular speed / peak in A, B and the captured steps"),
+    ("com_shift_ratio", "COM floor displacement over the window / the captured steps'"),
     ("penetration_mm", "floor penetration, mm"),
     ("overstretch_mm", "leg overstretch, mm"),
     ("jump_start_com", "seam velocity jump at A, COM, m/s"),
@@ -444,6 +447,17 @@ def _captures(measured: dict) -> list:
     ]
 
 
+def _demand(rows, protocol: str, label: str = DEFAULT) -> str:
+    """A line splitting a method's across-takes pairs by how far the pair asks the COM to move
+    against the captured steps, with the peak acceleration ratio of each part."""
+    rows = select(rows, method=label, protocol=protocol)
+    near = [r for r in rows if r["com_shift_ratio"] <= 1.0]
+    far = [r for r in rows if r["com_shift_ratio"] > 1.0]
+    return (f"`{label}`, peak COM acceleration / the captured steps', by the COM displacement the pair asks: "
+            f"no more than either captured step's, {len(near)} pairs, mean {mean(near, 'com_accel_ratio'):.3g}; "
+            f"more, {len(far)} pairs, mean {mean(far, 'com_accel_ratio'):.3g}.")
+
+
 def markdown(result: dict) -> str:
     """The generated part of docs/results.md."""
     methods = [m for m in result["methods"] if m != "stepcli, as shipped"]
@@ -464,6 +478,7 @@ def markdown(result: dict) -> str:
         n = len(select(result["across"], method=methods[0], protocol=protocol))
         lines += ["", f"### Across takes, protocol ({protocol}), {n} pairs, held out", ""]
         lines += table(result["across"], ACROSS_MEASURES, methods, protocol)
+        lines += ["", _demand(result["across"], protocol)]
     if "stepcli, as shipped" in result["methods"]:
         shipped = [r for r in result["same_take"] if r["group"].split("/")[0] not in SHIPPABLE]
         lines += ["", "### The shipped parameters (fitted on CMU and ReActIdle only), on the other groups", ""]
