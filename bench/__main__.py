@@ -1,15 +1,18 @@
-"""``python -m bench [NAME ...]``: run every bench/bench_*.py (or those named) and tabulate.
+"""``python -m bench [NAME ...] [--markdown]``: run every bench/bench_*.py (or those named) and tabulate.
 
 Each module has ``run()`` returning a list of rows, dicts with
 ``name``, ``seconds`` and optionally ``baseline``: the name of another row of
 the same module, or that baseline's seconds as a number, measured in the same
 run, and ``note``, a short text shown after the ratio (a throughput, say). A row may instead carry ``skipped`` (a reason) when its data is missing.
 The table shows each row's ratio to its baseline (seconds / baseline
-seconds: below 1 is faster); the rows also go to out/bench.json.
+seconds: below 1 is faster); the rows also go to out/bench.json. With
+``--markdown`` the table is printed as the Markdown of a docs block (the
+timings in docs/bvh.md are such a stored run: python tools/docblocks.py write bench-io).
 """
 
 import importlib.util
 import json
+import os
 import platform
 import sys
 import traceback
@@ -78,9 +81,27 @@ def format_table(rows: list) -> str:
     return "\n".join(lines)
 
 
+def format_markdown(rows: list, command: str, load_average: float) -> str:
+    """The rows as a Markdown table, after a line saying how and where they were measured."""
+    from tools.docblocks import provenance
+
+    lines = [f"`{command}`, {provenance(load_average)}; ratio = seconds / the baseline's seconds in the same run:", "",
+             "| benchmark | seconds | ratio |", "|---|---|---|"]
+    for r in rows:
+        if "skipped" in r:
+            lines.append(f"| {r['name'].strip()} | skipped: {r['skipped']} | |")
+        else:
+            ratio = f"{r['ratio']:.2f}" if "ratio" in r else ""
+            lines.append(f"| {' '.join(r['name'].split())} | {r['seconds']:.3g} | {ratio} |")
+    return "\n".join(lines)
+
+
 def main(argv) -> int:
+    markdown = "--markdown" in argv
+    names = [a for a in argv if a != "--markdown"]
+    load_average = os.getloadavg()[0]
     rows, failed = [], []
-    for path in discover(argv):
+    for path in discover(names):
         print(f"bench: running {path.stem} ...", file=sys.stderr, flush=True)
         try:
             rows += resolve(path.stem, load(path).run())
@@ -88,7 +109,7 @@ def main(argv) -> int:
             failed.append(path.stem)
             print(f"bench: {path.stem} failed:\n{traceback.format_exc()}", file=sys.stderr)
     if rows:
-        print(format_table(rows))
+        print(format_markdown(rows, " ".join(["python -m bench", *argv]), load_average) if markdown else format_table(rows))
     report = {"python": platform.python_version(), "machine": platform.machine(), "failed": failed, "rows": rows}
     OUT.parent.mkdir(exist_ok=True)
     atomic_write_text(OUT, json.dumps(report, indent=2) + "\n")

@@ -13,7 +13,9 @@ not read back (BVH through the reader, JSON through json), ``.tmp`` files.
 With ``--interrupt S`` the batch gets SIGINT after S seconds and the counts
 check that what is left is complete. Outputs go to DIR (default a temporary
 folder, deleted after): derived from LAFAN1 among others, never commit them.
-Prints one JSON line of counts and wall time.
+Prints one JSON line of counts and wall time, or with ``--markdown`` the
+paragraph of docs/reliability.md's hash-checked block (python tools/docblocks.py
+write batch-1000 batch-interrupted).
 """
 
 import argparse
@@ -37,6 +39,7 @@ sys.path.insert(0, str(ROOT))
 
 from stepcli import api, io  # noqa: E402
 from stepcli.body import contacts, kinematics  # noqa: E402
+from tools.docblocks import provenance  # noqa: E402
 
 MOCAP = Path(os.environ.get("STEPCLI_MOCAP", ROOT.parent / "shared" / "mocap"))
 STEPCLI = Path(sys.executable).with_name("stepcli")
@@ -104,13 +107,37 @@ def check_outputs(folder: Path) -> dict:
     return counts
 
 
+def markdown(result: dict, argv: list, load: float) -> str:
+    """The run as a paragraph for docs/reliability.md."""
+    files = result["files"]
+    failed = result["job_failures"]
+    kinds = "; ".join(f"{n} {kind}" for kind, n in result["failure_kinds"].items()) or "none"
+    command = " ".join(["python bench/reliability_batch.py", *argv])
+    if result["interrupt_after"] is None:
+        ok = result["jobs"] - failed
+        return (f"Run: `{command}`, {provenance(load)}: **{result['jobs']:,} jobs, {ok:,} ok, {failed:,} failed** "
+                f"with a one-line error (by kind: {kinds}); **{files.get('bvh', 0) + files.get('json', 0):,} files** "
+                f"({files.get('bvh', 0):,} BVH, {files.get('json', 0):,} JSON), all read back: "
+                f"**{result['lost']:,} lost, {files.get('unreadable', 0):,} unreadable, {files.get('tmp', 0):,} "
+                f"`.tmp`**; {result['batch_seconds']:g} s for the batch "
+                f"({result['batch_seconds'] / result['jobs']:.2f} s per job), {result['generate_seconds']:g} s to "
+                f"generate the jobs.")
+    return (f"Run: `{command}` (SIGINT to the batch's process group after {result['interrupt_after']:g} s), "
+            f"{provenance(load)}: exit {result['exit']}, \"{result['summary']}\"; {failed:,} jobs had failed "
+            f"cleanly; {files.get('bvh', 0):,} BVH and {files.get('json', 0):,} JSON files, all complete: "
+            f"**{files.get('unreadable', 0):,} unreadable, {files.get('tmp', 0):,} `.tmp`**.")
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--jobs", type=int, default=1000)
     parser.add_argument("-j", "--workers", type=int, default=os.cpu_count())
     parser.add_argument("--out", help="output folder (default: a temporary one, deleted after)")
     parser.add_argument("--interrupt", type=float, help="send SIGINT after this many seconds")
+    parser.add_argument("--markdown", action="store_true", help="print the docs' paragraph, not JSON")
+    argv = sys.argv[1:] if argv is None else list(argv)
     args = parser.parse_args(argv)
+    load = os.getloadavg()[0]
     if not MOCAP.exists():
         print(f"shared captures not found at {MOCAP}", file=sys.stderr)
         return 2
@@ -148,7 +175,7 @@ def main(argv=None) -> int:
         if args.interrupt is None:
             ok = len(jobs) - len(failures)
             result["lost"] = 2 * ok - counts.get("bvh", 0) - counts.get("json", 0)
-        print(json.dumps(result))
+        print(markdown(result, [a for a in argv if a != "--markdown"], load) if args.markdown else json.dumps(result))
         bad = counts.get("unreadable", 0) or counts.get("tmp", 0) or result.get("lost", 0)
         return 1 if bad else 0
     finally:

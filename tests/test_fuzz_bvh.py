@@ -24,7 +24,7 @@ from stepcli.body import kinematics, quat
 from stepcli.body.motion import Motion
 from stepcli.errors import BVHError, StepcliError
 from stepcli.io import bvh
-from tests.conftest import cpu_time_bound
+from tests.conftest import cpu_time_bound, report_fuzz_counts
 
 LONG_RUN = "STEPCLI_FUZZ_EXAMPLES" in os.environ
 EXAMPLES = int(os.environ.get("STEPCLI_FUZZ_EXAMPLES", "400"))
@@ -61,19 +61,17 @@ HOSTILE_WORDS = HOSTILE_NUMBERS + [
 ]
 
 
-OUTCOMES = collections.Counter()  # 'ok' / 'error' per case, printed by the long run
+OUTCOMES = collections.Counter()  # "<strategy>: parsed" / "<strategy>: BVHError" cases
 
 
 @pytest.fixture(scope="module", autouse=True)
 def outcome_counts():
     yield
-    if LONG_RUN:
-        print(f"\nBVH fuzzing: {sum(OUTCOMES.values())} cases, {OUTCOMES['ok']} parsed, "
-              f"{OUTCOMES['error']} BVHError, no other exception, none over {CASE_SECONDS:g} s of CPU")
+    report_fuzz_counts("test_fuzz_bvh", EXAMPLES, OUTCOMES)
 
 
-def check(data: bytes) -> str:
-    """Parse ``data``; 'ok' or 'error', or fail the test on anything else.
+def check(data: bytes, strategy: str) -> str:
+    """Parse ``data`` (drawn by ``strategy``, for the counts); 'ok' or 'error', or fail the test on anything else.
 
     A parsed clip must be finite and must write and read back with the same
     names, channels, frame count and frame time.
@@ -83,7 +81,7 @@ def check(data: bytes) -> str:
             motion = bvh.parse_bytes(data, "fuzz.bvh")
         except BVHError as e:
             assert str(e).startswith("fuzz.bvh") and "\n" not in str(e)
-            OUTCOMES["error"] += 1
+            OUTCOMES[f"{strategy}: BVHError"] += 1
             return "error"
         assert np.isfinite(motion.rotations).all() and np.isfinite(motion.translations).all()
         again = bvh.parse(bvh.format_bvh(motion), "written")
@@ -92,7 +90,7 @@ def check(data: bytes) -> str:
         assert np.array_equal(again.skeleton.parents, motion.skeleton.parents)
         assert again.num_frames == motion.num_frames
         assert again.frame_time == motion.frame_time
-        OUTCOMES["ok"] += 1
+        OUTCOMES[f"{strategy}: parsed"] += 1
         return "ok"
 
 
@@ -211,7 +209,7 @@ def mutated_bvh(draw) -> bytes:
 @given(valid_bvh())
 def test_fuzz_valid_files_parse_and_round_trip(text):
     """Valid files parse, and their values survive a write within %.6f rounding."""
-    assert check(text.encode("utf-8")) == "ok"
+    assert check(text.encode("utf-8"), "valid") == "ok"
     motion = bvh.parse(text)
     again = bvh.parse(bvh.format_bvh(motion))
     assert np.abs(again.translations - motion.translations).max() <= 5e-7 + 1e-9
@@ -222,13 +220,13 @@ def test_fuzz_valid_files_parse_and_round_trip(text):
 @FUZZ
 @given(mutated_bvh())
 def test_fuzz_mutated_files_parse_or_raise_bvherror(data):
-    check(data)
+    check(data, "mutated")
 
 
 @FUZZ
 @given(st.binary(max_size=200))
 def test_fuzz_random_bytes(data):
-    check(b"HIERARCHY\nROOT A\n{\n" + data)
+    check(b"HIERARCHY\nROOT A\n{\n" + data, "random bytes")
 
 
 @settings(FUZZ, max_examples=max(3, EXAMPLES // 100))
@@ -237,7 +235,7 @@ def test_fuzz_deep_hierarchies(depth, layout, end_site):
     depths = list(range(depth))
     text = render(depths, [layout] * depth, [end_site] * depth, [(0.0, 1.0, 0.0)] * depth,
                   [[1.5] * len(layout) * depth], "0.04", lambda v: f"{v:g}")
-    assert check(text.encode("utf-8")) == "ok"
+    assert check(text.encode("utf-8"), "deep") == "ok"
 
 
 def test_deep_5000_nested_joints_read_write_and_fk():
