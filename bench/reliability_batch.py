@@ -138,6 +138,10 @@ def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     args = parser.parse_args(argv)
     load = os.getloadavg()[0]
+    if args.interrupt is not None and signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
+        # Started in the background (nohup, &): SIGINT is ignored and would stay ignored in the
+        # batch, so the interrupt would never land. Handled here, it is the default there.
+        signal.signal(signal.SIGINT, signal.default_int_handler)
     if not MOCAP.exists():
         print(f"shared captures not found at {MOCAP}", file=sys.stderr)
         return 2
