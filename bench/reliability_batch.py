@@ -169,7 +169,7 @@ def main(argv=None) -> int:
         kinds = {}
         for line in failures:
             reason = line.split("): ", 1)[-1]
-            key = "internal error" if "internal error" in reason else reason.split(":")[-1].strip()[:70]
+            key = "internal error" if "internal error" in reason else reason.split(":")[-1].split(" (")[0].strip()[:70]
             kinds[key] = kinds.get(key, 0) + 1
         counts = check_outputs(out) if out.exists() else {}
         result = {"jobs": len(jobs), "workers": args.workers, "exit": proc.returncode, "summary": summary,

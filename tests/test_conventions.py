@@ -14,7 +14,7 @@ from stepcli import api, io
 from stepcli.body import kinematics, skeleton
 from stepcli.body.motion import Motion
 from stepcli.errors import StepcliError
-from tools import skeletons as conventions
+from tools import docblocks, skeletons as conventions
 
 CONVENTIONS = {c.key: c for c in conventions.CONVENTIONS}
 FBX = [c.key for c in conventions.CONVENTIONS if c.fmt == "fbx"]
@@ -153,13 +153,9 @@ def test_committed_files_are_what_the_generator_writes(tmp_path):
     assert sorted(p.name for p in conventions.OUT.iterdir()) == sorted(c.path.name for c in conventions.CONVENTIONS)
 
 
-def test_docs_table_is_current():
-    if FBX:
-        pytest.importorskip("pufbx", reason="pufbx not installed (make fbx): the table has FBX rows")
-    text = (ROOT / "docs" / "skeletons.md").read_text(encoding="utf-8")
-    block = text.split(conventions.MARK_BEGIN, 1)[1].split(conventions.MARK_END, 1)[0]
-    assert conventions.MARK_BEGIN + block + conventions.MARK_END == "\n".join(conventions.table_lines()), (
-        "docs/skeletons.md is out of date: run python tools/skeletons.py table")
+def test_docs_table_shows_every_convention_mapped_and_stepping():
+    """docs/skeletons.md's table (kept current by tests/test_docs.py) has every convention found and mapped."""
+    [block] = [b.body for b in docblocks.blocks(ROOT / "docs" / "skeletons.md") if b.name == "skeletons"]
     rows = [line for line in block.splitlines() if line.startswith("| ") and "`" in line]
     assert len(rows) == len(conventions.CONVENTIONS)
     # Every convention found, mapped right, in the right unit, with a transition that lands.

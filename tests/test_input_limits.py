@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from stepcli import batch, limits
+from stepcli import batch
 from stepcli.cli import main
 from stepcli.errors import BVHError, StepcliError, UsageError
 from stepcli.io import bvh, fbx_tree, fbx_writer, load
@@ -381,12 +381,6 @@ def test_a_non_finite_units_field_in_a_jobs_file_is_refused(tmp_path):
     jobs.write_text("a,b,output,units\nx.bvh,y.bvh,o.bvh,inf\n")
     with pytest.raises(UsageError, match="line 2: units"):
         batch.read_jobs(jobs, tmp_path / "out")
-
-
-def test_the_limits_table_in_the_docs_is_current():
-    text = (ROOT / "docs" / "reliability.md").read_text()
-    block = text.split(limits.MARKERS[0])[1].split(limits.MARKERS[1])[0]
-    assert block == "\n" + limits.markdown(), "run: python -m stepcli.limits docs/reliability.md"
 
 
 HOSTILE_JSON = ["100,000-deep JSON", "FIFO"]

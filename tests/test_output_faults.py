@@ -506,6 +506,34 @@ def test_ctrl_c_while_batch_workers_start_prints_no_traceback(tmp_path):
     assert err.strip().splitlines() == ["stepcli: interrupted"], err
 
 
+# The console script's entry while the command line is still being imported (numpy, scipy ...):
+# that import signals the test, then sleeps, so the Ctrl-C surely lands inside it.
+SLOW_IMPORT = """
+import sys, time
+marker = sys.argv.pop(1)
+class Slow:
+    def find_spec(self, name, path=None, target=None):
+        if name == "stepcli.cli":
+            open(marker, "w").close()
+            time.sleep(3)
+        return None
+sys.meta_path.insert(0, Slow())
+sys.argv[0] = "stepcli"
+from stepcli.launch import entry
+entry()
+"""
+
+
+def test_ctrl_c_while_the_command_line_is_imported_is_one_line(tmp_path):
+    marker, out = tmp_path / "importing", tmp_path / "out"
+    out.mkdir()
+    code, err = signal_when([sys.executable, "-c", SLOW_IMPORT, str(marker), *transition(out)], marker.exists,
+                            signal.SIGINT, group=True)
+    assert code == 130, err
+    assert err.strip().splitlines() == ["stepcli: interrupted"], err
+    assert files(out) == []
+
+
 # An exit handler that signals the test and sleeps: a signal arriving once the command is done.
 SLOW_EXIT = """
 import atexit, sys, time

@@ -94,17 +94,18 @@ def check_only_complete(folder: Path, expected: dict) -> int:
 
 
 def startup_interrupt(err: str) -> bool:
-    """Whether stderr is Python's own report of a Ctrl-C while the script was still
-    importing stepcli (before main() runs; nothing is written then). An open
-    cosmetic issue: the console script's import is outside stepcli's handler."""
+    """Whether stderr is Python's own report of a Ctrl-C during Python's start-up,
+    before the console script has imported ``stepcli.launch`` (nothing is written
+    then). From there on ``launch.entry`` turns it into the one line, the import of
+    the command line included (tests/test_output_faults.py)."""
     lines = err.strip().splitlines()
     return (bool(lines) and lines[0] == "Traceback (most recent call last):" and lines[-1] == "KeyboardInterrupt"
             and not any(f", in {name}" in err for name in ("main", "_run", "entry")))
 
 
 def check_exit(done, how, counts) -> None:
-    """A killed run ends finished (0), interrupted (130, one line) or, killed while
-    still importing, by Python's default handling; never an internal error."""
+    """A killed run ends finished (0), interrupted (130, one line) or, killed during
+    Python's own start-up, by Python's default handling; never an internal error."""
     err = done.stderr.decode()
     if done.returncode == 0:
         counts["finished"] += 1

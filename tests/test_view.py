@@ -6,7 +6,6 @@ three.js is the pinned one."""
 
 import base64
 import json
-import os
 import re
 from dataclasses import replace
 
@@ -228,35 +227,3 @@ def test_bundled_three_is_the_pinned_version():
     assert bundled == ["three", pinned] and lock["version"] == pinned and "integrity" in lock
     assert "resolved" not in lock  # no download address in the lock file
     assert (ROOT / "stepcli" / "viewer" / "three" / "LICENSE").read_text().startswith("The MIT License")
-
-
-SIZES_BEGIN = "<!-- viewing-sizes:begin (checked by tests/test_view.py; STEPCLI_UPDATE_DOCS=1 rewrites it) -->"
-SIZES_END = "<!-- viewing-sizes:end -->"
-
-
-def kb10(n_bytes: int) -> str:
-    """A size in KB to the nearest 10 (so a footprint more or less does not change the docs)."""
-    return f"{int(round(n_bytes / 1024 / 10)) * 10} KB"
-
-
-def test_docs_page_sizes_are_current(transition_page, steps_page):
-    """docs/viewing.md's page sizes are these pages' (stepcli view's output for the samples)."""
-    size = lambda text: len(text.encode("utf-8"))  # noqa: E731
-    library = size(json.dumps(view.import_map()))
-    frames = lambda text: " + ".join(str(c["frames"]) for c in page_data(text)["clips"])  # noqa: E731
-    rows = [
-        "| page | frames | size |",
-        "|---|---|---|",
-        f"| `transition --view`, CMU sample, 0.8 s, with the naive blend | {frames(transition_page[1])} | "
-        f"{kb10(size(transition_page[1]))} |",
-        f"| `steps --view`, four steps, with the naive blend | {frames(steps_page[1])} | {kb10(size(steps_page[1]))} |",
-        f"| of which three.js and OrbitControls (base64 in the import map) | | {kb10(library)} |",
-    ]
-    block = "\n".join([SIZES_BEGIN, *rows, SIZES_END])
-    docs = ROOT / "docs" / "viewing.md"
-    text = docs.read_text(encoding="utf-8")
-    current = text[text.index(SIZES_BEGIN):text.index(SIZES_END) + len(SIZES_END)]
-    if current != block and os.environ.get("STEPCLI_UPDATE_DOCS"):
-        docs.write_text(text.replace(current, block), encoding="utf-8")
-        current = block
-    assert current == block, "docs/viewing.md's page sizes are out of date: STEPCLI_UPDATE_DOCS=1 rewrites them"

@@ -14,6 +14,7 @@ run (python tools/docblocks.py write fuzz-bvh, ...).
 
 import json
 import os
+import re
 import subprocess
 import sys
 import tempfile
@@ -35,7 +36,20 @@ MAXIMA = {"max_turn_deg_x10": ("largest one-frame joint turn", 10, "degrees"),
           "max_support_um": ("largest support-ankle drift (floor plane or height)", 1000, "mm")}
 
 
-def markdown(name: str, examples: int, counts: dict, outcome: str, load: float) -> str:
+def failures(output: str) -> list:
+    """What each failing case of a pytest run asserted and the case hypothesis shrank it to, as lines."""
+    lines = [re.sub(r"^\s*\|", "", line).strip() for line in output.splitlines()]
+    found = []
+    for k, line in enumerate(lines):
+        if line.startswith("AssertionError: "):
+            case = next((lines[i:] for i in range(k, len(lines)) if lines[i].startswith("case=")), [])
+            end = next((i for i, text in enumerate(case) if text.rstrip(",)").endswith("}")), -1)
+            found.append(f"- {line.removeprefix('AssertionError: ')}: "
+                         + (f"`{' '.join(case[:end + 1]).rstrip(',')}`" if case else "(no case printed)"))
+    return found
+
+
+def markdown(name: str, examples: int, counts: dict, outcome: str, load: float, failed: list) -> str:
     module, variable, _, what = FUZZERS[name]
     lines = [f"Run: `{variable}={examples} .venv/bin/python -m pytest -q -s {module}` ({examples:,} {what}), "
              f"random, {provenance(load)}: {outcome}.", "",
@@ -46,6 +60,9 @@ def markdown(name: str, examples: int, counts: dict, outcome: str, load: float) 
             lines.append(f"| {label} | {value / divisor:g} {unit} |")
         elif key not in ("module", "examples_setting"):
             lines.append(f"| {key} | {value:,} |")
+    if failed:
+        lines += ["", "Failing cases (each as hypothesis shrank it; the counts above stop where the run did):", "",
+                  *failed]
     return "\n".join(lines)
 
 
@@ -66,7 +83,7 @@ def main(argv) -> int:
     outcome = next((line.strip("= ") for line in reversed(done.stdout.splitlines()) if " in " in line), "no result")
     if done.returncode != 0:
         print(done.stdout[-4000:], file=sys.stderr)
-    print(markdown(name, examples, counts, outcome, load))
+    print(markdown(name, examples, counts, outcome, load, failures(done.stdout)))
     return done.returncode
 
 

@@ -1,11 +1,15 @@
-"""Make docs/multistep_fig5.png and docs/multistep_far.png and print the numbers
-of docs/multistep.md. Reads LAFAN1 from ../shared/mocap (or $STEPCLI_MOCAP);
-writes only the two PNG plots (no clip derived from LAFAN1 is kept).
+"""The numbers and plots of docs/multistep.md's Results. Reads LAFAN1 from ../shared/mocap
+(or $STEPCLI_MOCAP); writes nothing but the two PNG plots (no clip derived from LAFAN1 is kept).
 
-    .venv/bin/python tools/multistep_figures.py
+    .venv/bin/python tools/multistep_figures.py fig5    # print the Figure 5 block (docs/multistep.md)
+    .venv/bin/python tools/multistep_figures.py far     # print the far-target and turn block
+    .venv/bin/python tools/multistep_figures.py png     # write docs/multistep_fig5.png and multistep_far.png
+
+``make docs`` runs all three: the blocks are checked against a fresh run by tests/test_docs.py.
 """
 
 import os
+import sys
 from pathlib import Path
 
 import matplotlib
@@ -17,6 +21,7 @@ import numpy as np  # noqa: E402
 from stepcli import api  # noqa: E402
 from stepcli.step import sequence  # noqa: E402
 from stepcli.body import com as com_model  # noqa: E402
+from stepcli.body import contacts  # noqa: E402
 from stepcli.body import kinematics  # noqa: E402
 from stepcli.io import bvh  # noqa: E402
 from stepcli.step import plan  # noqa: E402
@@ -61,62 +66,174 @@ def panel(ax, p, prints, title, start=None):
     ax.grid(alpha=0.3)
 
 
-def figure5():
-    clip = bvh.read(MOCAP / CAPTURE[0])
+def figure5(png: bool = False) -> str:
+    """The Figure 5 block: four captured steps replayed by ``stepcli steps``, against the capture and the naive blend."""
+    clip = bvh.read(capture(CAPTURE[0]))
     body = api.body_of(clip)
-    prints, durations, timings, bounds = plan.captured(clip, body, CAPTURE[1], CAPTURE[2])
+    first, count = CAPTURE[1], CAPTURE[2]
+    steps = contacts.find_steps(clip, body)[first:first + count]
+    prints, durations, timings, bounds = plan.captured(clip, body, first, count)
     motion, rep, _ = api.steps(clip, prints, durations=durations, timings=timings,
-                                     from_frame=int(bounds[0]), body=body)
+                               from_frame=int(bounds[0]), body=body)
     seams = np.asarray(rep["plan"]["seam_frames"])
     naive = sequence.naive_between(motion, seams)
-    capture = paths(clip.frames(slice(bounds[0], bounds[-1] + 1)), body)
+    capture_paths = paths(clip.frames(slice(bounds[0], bounds[-1] + 1)), body)
     synth, blended = paths(motion, body), paths(naive, body)
-    mm = 10.0  # cm -> mm
-    print(f"capture {CAPTURE[0]} frames {bounds[0]}..{bounds[-1]}, seams {bounds.tolist()}")
-    print("footprints", [(fp.side, np.round(fp.position, 1).tolist(), round(float(np.degrees(fp.facing)), 1))
-                         for fp in prints], "durations", np.round(durations, 3).tolist(),
-          "timings", np.round(timings, 3).tolist())
-    for name, p in (("synthesis", synth), ("naive blend", blended)):
-        print(f"{name}: stepping ankle RMSE {stepping_rmse(p, capture, prints, seams) * mm:.1f} mm, "
-              f"COM RMSE {rmse(p['com'], capture['com']) * mm:.1f} mm")
-    print("summary", rep["summary"], rep["summary_m_per_s"])
-    fig, axes = plt.subplots(1, 3, figsize=(13, 4.6), sharex=True, sharey=True)
-    panel(axes[0], capture, prints, "motion capture (LAFAN1 obstacles4_subject2_turning)")
-    panel(axes[1], synth, prints, "stepcli steps (captured footprints and timings)")
-    panel(axes[2], blended, prints, "naive blend between the same keyframes")
-    axes[0].set_ylabel("z (cm)")
-    axes[0].legend(fontsize=7, loc="best")
-    fig.suptitle("Figure 5 reproduction: stepping-foot (red) and COM (green) paths over four steps, top view", fontsize=10)
-    fig.tight_layout()
-    fig.savefig(ROOT / "docs" / "multistep_fig5.png", dpi=110)
+    mm = 1000.0 * body.metres_per_unit
+    world_rot, world_pos = kinematics.motion_forward(clip)
+    _, start_facing = plan.stance_of(body, clip.skeleton, world_rot[bounds[0]], world_pos[bounds[0]])
+    facings = np.degrees(np.unwrap([start_facing] + [fp.facing for fp in prints]))
+    turns = np.diff(facings)
+    name = Path(CAPTURE[0]).stem
+    footprints = ";".join(f"{fp.side[0].upper()}:{fp.position[0]:.1f},{fp.position[1]:.1f}@{np.degrees(fp.facing):.1f}"
+                          for fp in prints)
+    same = len({round(d, 4) for d in durations}) == 1
+    durations_text = f"{durations[0]:.6g}" if same else ",".join(f"{d:.6g}" for d in durations)
+    timings_text = ",".join(f"{t1:.6g}:{t2:.6g}" for t1, t2 in timings)
+    summary, speeds = rep["summary"], rep["summary_m_per_s"]
+    lines = [
+        f"`contacts.find_steps` finds {count} alternating steps at frames {steps[0].lift_off}-{steps[-1].landing} of "
+        f"LAFAN1 `{name}` (lift-offs {', '.join(f'{s.lift_off} {s.side[0].upper()}' for s in steps)}) with double "
+        f"stances of {', '.join(str(b.lift_off - a.landing) for a, b in zip(steps, steps[1:]))} frames between them. "
+        f"Each step runs from mid-stance to mid-stance (the first from frame {bounds[0]}, the last to {bounds[-1]}); "
+        "the footprint is the captured stepping ankle at the step's end, the facing the captured stance facing "
+        "there, the duration and lift-off/landing times the captured ones. The body turns "
+        f"{' -> '.join(f'{f:.0f}' for f in facings)} degrees ({turns.min():.0f} to {turns.max():.0f} degrees a step, "
+        f"{'beyond' if np.abs(turns).max() > plan.TURN_DEG else 'within'} the planner's {plan.TURN_DEG:g} but given "
+        "here). The equivalent command, in a temp dir:", "",
+        "```",
+        f"stepcli steps ../shared/mocap/{CAPTURE[0]} --from-frame {bounds[0]} \\",
+        f'  --footprints "{footprints}" \\',
+        f"  --durations {durations_text} --timings {timings_text} -o /tmp/steps.bvh --report /tmp/steps.json",
+        "```", "",
+        f"| {summary['frames']} frames, {summary['steps']} steps | synthesis (`steps`) | naive blend, same keyframes |",
+        "|---|---|---|",
+        f"| stepping-ankle floor RMSE vs capture | {stepping_rmse(synth, capture_paths, prints, seams) * mm:.1f} mm | "
+        f"{stepping_rmse(blended, capture_paths, prints, seams) * mm:.1f} mm |",
+        f"| COM floor RMSE vs capture | {rmse(synth['com'], capture_paths['com']) * mm:.1f} mm | "
+        f"{rmse(blended['com'], capture_paths['com']) * mm:.1f} mm |",
+        f"| max support-ankle slide (all steps, from the output) | {tiny_mm(summary['max_support_foot_slide'] * mm)} | "
+        "(slides by design) |",
+        f"| final foot error per step | {tiny_mm(summary['max_final_foot_error'] * mm)} | |",
+        f"| max COM error vs plan | {tiny_mm(summary['max_com_error'] * mm)} | |",
+        f"| max COM velocity jump at a seam | {speeds['max_seam_com_velocity_jump']:.3f} m/s | |",
+        f"| max frame-to-frame COM velocity change inside steps | {speeds['max_com_velocity_change_inside']:.3f} m/s | |",
+    ]
+    if png:
+        fig, axes = plt.subplots(1, 3, figsize=(13, 4.6), sharex=True, sharey=True)
+        panel(axes[0], capture_paths, prints, f"motion capture (LAFAN1 {name})")
+        panel(axes[1], synth, prints, "stepcli steps (captured footprints and timings)")
+        panel(axes[2], blended, prints, "naive blend between the same keyframes")
+        axes[0].set_ylabel("z (cm)")
+        axes[0].legend(fontsize=7, loc="best")
+        fig.suptitle("Figure 5 reproduction: stepping-foot (red) and COM (green) paths over four steps, top view",
+                     fontsize=10)
+        fig.tight_layout()
+        fig.savefig(ROOT / "docs" / "multistep_fig5.png", dpi=110)
+    return "\n".join(lines)
 
 
-def figure_far():
-    clip = bvh.read(MOCAP / STANDING[0])
+def figure_far(png: bool = False) -> str:
+    """The far-target and turn block: ``stepcli transition`` beyond one step and with ``--facing``."""
+    from stepcli.errors import StepcliError
+
+    clip = bvh.read(capture(STANDING[0]))
     body = api.body_of(clip)
     frame = STANDING[1]
     world_rot, world_pos = kinematics.forward(clip.skeleton.parents, clip.rotations[frame], clip.translations[frame])
     feet, facing = plan.stance_of(body, clip.skeleton, world_rot, world_pos)
     forward = plan.rotate(np.array([1.0, 0.0]), facing)
     target = feet["left"] + 2.5 * body.leg_length * forward
-    cases = (("target 2.5 leg lengths ahead (left foot)", dict(target=target, stepping_foot="left")),
-             ("120-degree turn on the spot", dict(facing=float(np.degrees(facing)) + 120.0)))
-    fig, axes = plt.subplots(1, 2, figsize=(11, 5))
-    for ax, (title, options) in zip(axes, cases):
+    final_facing = float(np.degrees(facing)) + 120.0
+    cm = 100.0 * body.metres_per_unit
+    mm = 10.0 * cm
+    cases = (("target 2.5 leg lengths ahead", "target 2.5 leg lengths ahead (left foot)",
+              dict(target=target, stepping_foot="left")),
+             ("120-degree turn on the spot", "120-degree turn on the spot", dict(facing=final_facing)))
+    rows, results = [], []
+    for label, title, options in cases:
         motion, rep = api.transition(clip, clip, from_frame=frame, to_frame=frame, body=body, db=None, **options)
-        prints = [plan.Footprint(f["side"], np.asarray(f["position"]), None) for f in rep["plan"]["footprints"]]
-        print(title, "steps", rep["summary"]["steps"], "frames", rep["summary"]["frames"],
-              "footprints", [(f["side"], f["position"], f["facing_deg"]) for f in rep["plan"]["footprints"]])
-        print("  summary_mm", rep["summary_mm"], "m/s", rep["summary_m_per_s"],
-              "per-step slide mm", [round(s["summary_mm"]["support_foot_slide"], 4) for s in rep["steps"]])
-        panel(ax, paths(motion, body), prints, f"{title}: {len(prints)} steps", start=feet["left"])
-    axes[0].set_ylabel("z (cm)")
-    axes[0].legend(fontsize=7)
-    fig.suptitle("stepcli transition beyond one step: planned footprints (x), ankle (red) and COM (green) paths", fontsize=10)
-    fig.tight_layout()
-    fig.savefig(ROOT / "docs" / "multistep_far.png", dpi=110)
+        prints = [plan.Footprint(f["side"], np.asarray(f["position"]), np.radians(f["facing_deg"]))
+                  for f in rep["plan"]["footprints"]]
+        results.append((title, motion, prints))
+        place, travel = dict(feet), []
+        for fp in prints:
+            travel.append(float(np.linalg.norm(fp.position - place[fp.side])))
+            place[fp.side] = fp.position
+        turns = np.degrees(np.diff(np.unwrap([facing] + [fp.facing for fp in prints])))
+        order = " ".join(fp.side[0].upper() for fp in prints)
+        s, speeds = rep["summary"], rep["summary_m_per_s"]
+        steps = (f"{len(prints)} ({order})" if "target" in options else
+                 f"{len(prints)} ({order}), body {'/'.join(f'{abs(t):.0f}' for t in turns)} degrees")
+        rows.append(f"| {label} | {steps} | {s['frames']} | "
+                    + (f"{max(travel) * cm:.1f} cm ({max(travel) / body.leg_length:.2f} L) | " if "target" in options
+                       else "| ")
+                    + f"{tiny_mm(s['max_support_foot_slide'] * mm)} | {tiny_mm(s['max_final_foot_error'] * mm)} | "
+                    f"{speeds['max_seam_com_velocity_jump']:.3f} m/s | {speeds['max_com_velocity_change_inside']:.3f} m/s |")
+    try:
+        api.transition(clip, clip, from_frame=frame, to_frame=frame, body=body, db=None, target=target,
+                       stepping_foot="left", max_steps=len(results[0][2]) - 1)
+        fewer = f"`--max-steps {len(results[0][2]) - 1}` succeeds too"
+    except StepcliError as e:
+        fewer = f"`--max-steps {len(results[0][2]) - 1}` fails with the one-line error `{e}`"
+    turned = results[1][2]
+    mid_before = 0.5 * (feet["left"] + feet["right"])
+    last = {fp.side: fp.position for fp in turned}
+    mid_after = 0.5 * (last.get("left", feet["left"]) + last.get("right", feet["right"]))
+    lines = [
+        f"From LAFAN1 `{Path(STANDING[0]).stem}` frame {frame} (a staggered stance facing "
+        f"{np.degrees(facing):.0f} degrees, leg length {body.leg_length * cm:.1f} cm):", "",
+        "```",
+        f"stepcli transition STAND.bvh STAND.bvh --from-frame {frame} --to-frame {frame} --no-db --stepping-foot left \\",
+        f"  --foot={target[0]:.2f},{target[1]:.2f} -o /tmp/far.bvh --report /tmp/far.json      "
+        "# 2.5 leg lengths ahead of the left ankle",
+        f"stepcli transition STAND.bvh STAND.bvh --from-frame {frame} --to-frame {frame} --no-db "
+        f"--facing {final_facing:.1f} -o /tmp/turn.bvh",
+        "```", "",
+        "| | steps | frames | per-foot travel | max support slide | final foot error | seam COM velocity jump (max) "
+        "| inside-step change (max) |",
+        "|---|---|---|---|---|---|---|---|", *rows, "",
+        f"The far target takes {len(results[0][2])} steps; {fewer}. The turn ends facing "
+        f"{np.degrees(turned[-1].facing):.1f} degrees (= {np.degrees(facing):.1f} + 120) with the stance midpoint "
+        f"moved {np.linalg.norm(mid_after - mid_before) * mm:.1f} mm.",
+    ]
+    if png:
+        fig, axes = plt.subplots(1, 2, figsize=(11, 5))
+        for ax, (title, motion, prints) in zip(axes, results):
+            panel(ax, paths(motion, body), prints, f"{title}: {len(prints)} steps", start=feet["left"])
+        axes[0].set_ylabel("z (cm)")
+        axes[0].legend(fontsize=7)
+        fig.suptitle("stepcli transition beyond one step: planned footprints (x), ankle (red) and COM (green) paths",
+                     fontsize=10)
+        fig.tight_layout()
+        fig.savefig(ROOT / "docs" / "multistep_far.png", dpi=110)
+    return "\n".join(lines)
+
+
+def tiny_mm(x: float) -> str:
+    """A length in mm for the tables: "< 0.001 mm" below that, else 3 significant digits."""
+    return "< 0.001 mm" if abs(x) < 0.001 else f"{x:.3g} mm"
+
+
+def capture(relative: str) -> Path:
+    path = MOCAP / relative
+    if not path.exists():
+        from tools.docblocks import unavailable
+
+        unavailable(f"shared captures not found ({path}); set STEPCLI_MOCAP or add ../shared/mocap")
+    return path
 
 
 if __name__ == "__main__":
-    figure5()
-    figure_far()
+    sys.path.insert(0, str(ROOT))
+    what = sys.argv[1:]
+    if what == ["fig5"]:
+        print(figure5())
+    elif what == ["far"]:
+        print(figure_far())
+    elif what == ["png"]:
+        figure5(png=True)
+        figure_far(png=True)
+    else:
+        print(__doc__.split("\n\n")[1], file=sys.stderr)
+        sys.exit(2)
