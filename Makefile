@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
 OUT := out
 
-.PHONY: demo test bench fuzz fit db db-local clean results check-results browser viewer-lib
+.PHONY: demo test bench fuzz fit db db-local clean results check-results browser viewer-lib docs
 
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -75,6 +75,13 @@ results: $(STAMP)
 # CI: docs/results.md must be what make results prints now.
 check-results: $(STAMP)
 	$(BIN)/stepcli evaluate $(RESULTS_SOURCES) -o docs/results.md --work $(OUT)/evaluate --check
+
+# docs/*.md: every quick generated block run again and rewritten (tools/docblocks.py; tests/test_docs.py
+# checks them), and docs/multistep.md's plots. Hash-checked blocks (stored runs of slow commands):
+# $(BIN)/python tools/docblocks.py write NAME.
+docs: $(STAMP)
+	$(BIN)/python tools/docblocks.py write
+	$(BIN)/python tools/multistep_figures.py png || test $$? = 75
 
 # The bundled step database: only captures whose licences allow shipping (CMU, ReActIdle).
 db: $(STAMP)

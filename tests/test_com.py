@@ -2,19 +2,16 @@
 
 import numpy as np
 import pytest
-from scipy.spatial import Delaunay
 from scipy.spatial.transform import Rotation
 
 from tests.conftest import mocap_file
 from stepcli import io
-from stepcli.body import com, contacts, kinematics, quat, skeleton
+from stepcli.body import com, kinematics, quat, skeleton
 from tests.test_skeleton import mixamo_tpose
+from tools import docfigures
 
 SHARED = ["lafan1/push1_subject2.bvh", "bandai/dataset-1_bow_active_001.bvh", "cmu/131_01.bvh",
           "reactidle/000_genuine.bvh"]
-# de Leva's mean male stature over his hip-to-ankle length (1741 / (422.2 + 440.3) mm):
-# a stature estimate for skeletons whose head joint is not the top of the head.
-STATURE_PER_LEG = 1741.0 / (422.2 + 440.3)
 
 
 def test_de_leva_masses_sum_to_the_whole_body():
@@ -105,41 +102,13 @@ def test_end_site_models_need_rotations():
         com.from_world(model, kinematics.motion_forward(motion)[1])
 
 
-STANDING = ["lafan1/pushAndFall1_subject4_stand.bvh", "lafan1/pushAndStumble1_subject5_side.bvh",
-            "bandai/dataset-1_guide_active_001.bvh", "cmu/131_01.bvh", "reactidle/013_acted.bvh"]
-
-
-def _standing_frames(motion, body, points):
-    """Frames in double stance with both feet still."""
-    both = contacts.double_stance(contacts.foot_contacts(motion, body, points))
-    still = np.all([np.all(contacts.speeds(p, motion.frame_time) < 0.1 * body.leg_length, axis=1)
-                    for p in points.values()], axis=0)
-    return np.flatnonzero(both & still)
-
-
-@pytest.mark.parametrize("relative", STANDING)
+@pytest.mark.parametrize("relative", docfigures.STANDING)
 def test_standing_com_lies_over_the_feet_at_half_height(relative):
+    """Quiet standing (docs/com.md's table is the same measure, tools/docfigures.py com-standing)."""
     motion = io.load(mocap_file(relative))
-    body = skeleton.find_body(motion)
-    rot, pos = kinematics.motion_forward(motion)
-    sites = kinematics.end_site_positions(motion, rot, pos)
-    # Support polygon: each foot's ankle, toe joint and any End Site below the ankle.
-    foot = []
-    for leg in body.legs.values():
-        foot.append(pos[:, leg.ankle])
-        for j in (leg.ankle, leg.toe):
-            if j is not None:
-                foot.append(pos[:, j])
-                if j in sites:
-                    foot.append(sites[j])
-    foot = np.stack(foot, axis=1)
-    frames = _standing_frames(motion, body, contacts.foot_points(motion, body))
+    frames, inside, ratio = docfigures.standing_com(motion, skeleton.find_body(motion))
     assert len(frames) >= 20
-    c = com.positions(motion, body)
-    inside = [Delaunay(body.ground(foot[i])).find_simplex(body.ground(c[i])) >= 0 for i in frames]
-    assert np.mean(inside) > 0.95
+    assert inside > 0.95
     if relative.startswith("reactidle"):
         return  # a small avatar whose proportions the stature estimate does not fit
-    floor = np.percentile(foot[..., body.up_axis], 2)
-    ratio = (c[frames, body.up_axis] - floor) / (STATURE_PER_LEG * body.leg_length)
     assert np.all((ratio > 0.50) & (ratio < 0.60))

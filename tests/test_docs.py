@@ -13,13 +13,13 @@ import shutil
 import click
 import pytest
 
-from stepcli import convert, diff, limits, report
+from stepcli import convert, diff, limits, report, sheet
 from stepcli.body import com, contacts, skeleton
 from stepcli.cli import cli
 from stepcli.io import bvh, fbx_writer
 from stepcli.step import plan, transition
 from tests.conftest import ROOT
-from tools import docblocks
+from tools import docblocks, docfigures, fuzz_runs, skeletons as conventions
 
 BLOCKS = docblocks.all_blocks()
 QUICK = [pytest.param(b, id=f"{b.doc.name}:{b.name}") for b in BLOCKS
@@ -144,7 +144,7 @@ def _quoted():
         ("bvh.md", f"above the limit of {limits.number(limits.FILE_MB.default)}{limits.FILE_MB.unit}"),
         ("bvh.md", f"above the limit of {limits.number(limits.FRAMES.default)}{limits.FRAMES.unit}"),
         ("bvh.md", f"above the limit of {limits.number(limits.JOINTS.default)}{limits.JOINTS.unit}"),
-        ("fbx.md", f"within {fbx_writer.RATE_TOLERANCE:g} relative"),
+        ("fbx.md", f"within {fbx_writer.RATE_TOLERANCE:.0e} relative".replace("e-0", "e-")),
         ("fbx.md", f"round(*i* × {fbx_writer.TICKS_PER_SECOND:,} / fps)"),
         ("com.md", f"{100 * t['foot']['com']:.2f} % of the way from the ankle"),
         ("com.md", f"at {100 * t['hand']['com']:.0f} % of de Leva's hand length"),
@@ -181,13 +181,48 @@ def _quoted():
         ("skeletons.md", f"plus shin) {skeleton.HUMAN_LEG_M[0]:g}-{skeleton.HUMAN_LEG_M[1]:g} m, the one nearest a "
                          f"typical {skeleton.TYPICAL_LEG_M:g} m leg"),
         ("viewing.md", f"[--frames {_default('sheet', 'frames')}]"),
+        ("viewing.md", f"the clips stay within {sheet.MAX_FIXED_M:g} m every cell shows the same window"),
+        ("viewing.md", "**speed** {}x to {}x".format(*(lambda v: (v[0], v[-1]))(
+            (ROOT / "stepcli" / "viewer" / "viewer.js").read_text().split("const SPEEDS = [", 1)[1].split("]")[0]
+            .replace(" ", "").split(",")))),
+        ("skeletons.md", f"a {conventions.rest_landmarks('down')['top'][1]:g} m humanoid with "
+                         f"{conventions.THIGH_M + conventions.SHIN_M:g} m legs"),
+        ("skeletons.md", f"stands again, {(conventions.FRAMES - 1) / conventions.FPS:g} s at {conventions.FPS:g} fps"),
+        ("com.md", f"estimated as {docfigures.STATURE_PER_LEG:.2f} leg lengths"),
         ("viewing.md", "three.js **{}**".format((ROOT / "stepcli" / "viewer" / "three" / "VERSION").read_text().split()[1])),
     ]
 
 
+def _words(doc: str) -> str:
+    """docs/DOC's text with every run of white space one space (so line breaks do not matter)."""
+    return " ".join((ROOT / "docs" / doc).read_text(encoding="utf-8").split())
+
+
 @pytest.mark.parametrize("doc, text", _quoted(), ids=lambda v: v if v.endswith(".md") else v[:40])
 def test_quoted_constants_and_defaults_are_the_codes(doc, text):
-    assert text in (ROOT / "docs" / doc).read_text(encoding="utf-8"), f"docs/{doc} should say: {text}"
+    assert " ".join(text.split()) in _words(doc), f"docs/{doc} should say: {text}"
+
+
+def test_the_fuzzers_settings_the_docs_quote_are_the_tests():
+    from tests import test_fuzz_bvh as fuzz_bvh, test_fuzz_jobs as fuzz_jobs, test_fuzz_transition as fuzz_transition
+
+    text = _words("reliability.md")
+    assert f"within {fuzz_bvh.CASE_SECONDS:g} s of CPU time" in text
+    assert f"any case over {fuzz_transition.CASE_SECONDS:g} s of CPU time" in text
+    if not fuzz_bvh.LONG_RUN:
+        n = fuzz_bvh.EXAMPLES
+        assert f"quick pass: {n} valid, {n} mutated, {n} random-byte and {max(3, n // 100)} deep cases" in text
+    if not fuzz_transition.LONG_RUN:
+        assert (f"quick pass ({fuzz_transition.EXAMPLES} api cases, {fuzz_transition.CLI_EXAMPLES} CLI cases)"
+                in text)
+    if not fuzz_jobs.LONG_RUN:
+        assert f"quick pass ({fuzz_jobs.EXAMPLES} files, {fuzz_jobs.CLI_EXAMPLES} batch runs)" in text
+    long = {name: (variable, default) for name, (_, variable, default, _) in fuzz_runs.FUZZERS.items()}
+    assert f"{long['bvh'][1]:,} examples per strategy by default" in text
+    assert f"`{long['transition'][0]}` api cases (default {long['transition'][1]:,})" in text
+    assert f"`{long['jobs'][0]}` files (default {long['jobs'][1]:,})" in text
+    makefile = (ROOT / "Makefile").read_text()
+    assert all(f"{variable}:-{default}}}" in makefile for variable, default in long.values())  # make fuzz's defaults
 
 
 def test_de_levas_trunk_parts_reproduce_the_whole_trunk_within_what_com_md_says():

@@ -41,6 +41,7 @@ import re
 import runpy
 import shlex
 import sys
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -133,7 +134,10 @@ def run(command: str) -> str:
         os.chdir(ROOT)
         if str(ROOT) not in sys.path:
             sys.path.insert(0, str(ROOT))
-        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err), warnings.catch_warnings():
+            # A module run as __main__ that this process has imported already (stepcli.limits) is
+            # run afresh from its file, which is what the command does too.
+            warnings.filterwarnings("ignore", message=".*found in sys.modules", category=RuntimeWarning)
             try:
                 go()
             except SystemExit as e:
@@ -245,7 +249,9 @@ def main(argv) -> int:
         return 0
     if what == "list" and not names:
         for b in all_blocks():
-            print(f"{b.doc.relative_to(ROOT)}  {b.name}  {'hash-checked' if b.hashed else 'quick'}  {b.command}")
+            kind = (f"checked by {CHECKED_ELSEWHERE[b.name]}" if b.name in CHECKED_ELSEWHERE
+                    else "hash-checked" if b.hashed else "quick")
+            print(f"{b.doc.relative_to(ROOT)}  {b.name}  {kind}  {b.command}")
         return 0
     print(__doc__.rsplit("\n\n", 1)[-1], file=sys.stderr)
     return 2

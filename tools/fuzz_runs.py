@@ -61,7 +61,8 @@ def markdown(name: str, examples: int, counts: dict, outcome: str, load: float, 
         elif key not in ("module", "examples_setting"):
             lines.append(f"| {key} | {value:,} |")
     if failed:
-        lines += ["", "Failing cases (each as hypothesis shrank it; the counts above stop where the run did):", "",
+        lines += ["", "Failing cases, each as hypothesis shrank it (the counts above include the cases it ran to "
+                  "shrink them, and end where the run did):", "",
                   *failed]
     return "\n".join(lines)
 
