@@ -238,3 +238,15 @@ def test_pinned_tools_the_docs_name_are_the_pinned_ones():
     assert "bpy==5.0.1" in makefile and "`bpy==5.0.1`" in (ROOT / "docs" / "fbx.md").read_text(encoding="utf-8")
     assert '"bvhio>=1.5"' in (ROOT / "pyproject.toml").read_text()
     assert "`bvhio>=1.5`" in (ROOT / "docs" / "bvh.md").read_text(encoding="utf-8")
+
+
+def test_joint_map_md_names_every_command_that_takes_a_joint_map():
+    ctx = click.Context(cli)
+    taking = []
+    for name in cli.list_commands(ctx):
+        command = cli.get_command(ctx, name)
+        for sub, c in (getattr(command, "commands", None) or {name: command}).items():
+            if any(p.name == "joint_map" for p in c.params):
+                taking.append(name if c is command else f"{name} {sub}")
+    said = _words("joint-map.md").split("`--joint-map` is taken by ", 1)[1].split(" and batch jobs", 1)[0]
+    assert sorted(taking) == sorted(said.replace("`", "").split(", ")), said

@@ -337,3 +337,27 @@ def test_mirrored_bandai_example_keeps_the_body_upright():
     assert rep["chosen"]["example"]["mirrored"]
     assert wpos[:, body.pelvis, body.up_axis].min() > 0.5 * body.leg_length
     assert turn_deg(motion.rotations).max() < MAX_TURN_DEG
+
+
+# Found by long random runs (tools/fuzz_runs.py transition; docs/reliability.md, "Open"), not fixed
+# yet: strict xfails, so each turns into a failure to remove from here once the synthesis is fixed.
+OPEN = [
+    pytest.param({"source": "reactidle", "a": "013_acted.bvh", "b": "013_acted.bvh", "from_frame": 6,
+                  "to_frame": 330, "stepping_foot": "auto", "target": None, "duration": None, "model": "fitted",
+                  "method": "step", "db": False, "concat": False}, id="reactidle-support-leaves-its-heights"),
+    pytest.param({"source": "reactidle", "a": "013_acted.bvh", "b": "013_acted.bvh", "from_frame": 965,
+                  "to_frame": 965, "stepping_foot": "auto", "target": ("left", 1.25, 1.5), "duration": None,
+                  "model": "fitted", "method": "step", "db": True, "concat": False}, id="reactidle-support-slides"),
+    pytest.param({"source": "cmu", "a": "131_03.bvh", "b": "131_01.bvh", "from_frame": 237, "to_frame": 33,
+                  "stepping_foot": "auto", "target": None, "duration": None, "model": "fitted", "method": "step",
+                  "db": False, "concat": False}, id="cmu-thumb-turns-in-one-frame"),
+]
+
+
+@needs_mocap
+@pytest.mark.xfail(strict=True, raises=AssertionError, reason="open: found by a long random run, not fixed yet")
+@pytest.mark.parametrize("case", OPEN)
+def test_open_cases_found_by_long_runs(case, small_db):
+    a, b, body, options = resolve(case)
+    motion, rep = api.transition(a, b, body=body, db=small_db if case["db"] else None, **options)
+    check_success(motion, rep, a, b, body, options)
