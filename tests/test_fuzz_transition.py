@@ -341,6 +341,9 @@ def test_mirrored_bandai_example_keeps_the_body_upright():
 
 # Found by long random runs (tools/fuzz_runs.py transition; docs/reliability.md, "Open"), not fixed
 # yet: strict xfails, so each turns into a failure to remove from here once the synthesis is fixed.
+# Both are a hyperextended support knee unlocking through straight (ik.reach, ik.UNLOCK): the leg is
+# up to a millimetre and a half longer than asked meanwhile, so the pinned foot's pivot dips or slides
+# by that; without the unlock the knee flipped forward by twice its angle in one frame instead.
 OPEN = [
     pytest.param({"source": "reactidle", "a": "013_acted.bvh", "b": "013_acted.bvh", "from_frame": 6,
                   "to_frame": 330, "stepping_foot": "auto", "target": None, "duration": None, "model": "fitted",
@@ -348,10 +351,24 @@ OPEN = [
     pytest.param({"source": "reactidle", "a": "013_acted.bvh", "b": "013_acted.bvh", "from_frame": 965,
                   "to_frame": 965, "stepping_foot": "auto", "target": ("left", 1.25, 1.5), "duration": None,
                   "model": "fitted", "method": "step", "db": True, "concat": False}, id="reactidle-support-slides"),
+]
+
+# Found by long random runs and fixed: each must now pass.
+FIXED = [
+    # A's RThumb turns 173 degrees between its last two frames (a capture flip), which the seam
+    # velocity carried on: seam.FLIP_RAD.
     pytest.param({"source": "cmu", "a": "131_03.bvh", "b": "131_01.bvh", "from_frame": 237, "to_frame": 33,
                   "stepping_foot": "auto", "target": None, "duration": None, "model": "fitted", "method": "step",
                   "db": False, "concat": False}, id="cmu-thumb-turns-in-one-frame"),
 ]
+
+
+@needs_mocap
+@pytest.mark.parametrize("case", FIXED)
+def test_fixed_cases_found_by_long_runs(case, small_db):
+    a, b, body, options = resolve(case)
+    motion, rep = api.transition(a, b, body=body, db=small_db if case["db"] else None, **options)
+    check_success(motion, rep, a, b, body, options)
 
 
 @needs_mocap

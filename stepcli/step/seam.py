@@ -25,6 +25,7 @@ import numpy as np
 
 from ..body import kinematics, quat
 
+FLIP_RAD = 0.5 * np.pi  # a quarter turn between two frames: past it, a turn's direction is a guess
 
 
 @dataclass(frozen=True)
@@ -73,8 +74,11 @@ def velocity(motion, frame: int, side: str) -> Velocity:
         zero = np.zeros((motion.skeleton.num_joints, 3))
         return Velocity(zero, zero, world_rot, world_pos, 0.0)
     dt = (hi - lo) * motion.frame_time
-    delta = quat.inv_mul(motion.rotations[lo], motion.rotations[hi])
-    return Velocity(quat.to_scaled_angle_axis(delta) / dt,
+    turn = quat.to_scaled_angle_axis(quat.inv_mul(motion.rotations[lo], motion.rotations[hi]))
+    # A joint turning more than FLIP_RAD between two frames is a capture's flip (CMU's
+    # thumbs turn half a turn in one frame), not motion to carry on.
+    turn[np.linalg.norm(turn, axis=-1) > FLIP_RAD] = 0.0
+    return Velocity(turn / dt,
                     (motion.translations[hi] - motion.translations[lo]) / dt, world_rot, world_pos, dt)
 
 
