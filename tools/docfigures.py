@@ -383,6 +383,26 @@ def fbx_roundtrip() -> str:
                            rows))
 
 
+# ---- docs/database.md ---------------------------------------------------------------------------
+
+@figure("database-bundled")
+def database_bundled() -> str:
+    folder = api.default_database()
+    size = sum(f.stat().st_size for f in Path(folder).iterdir() if f.is_file())
+    return "\n".join(["```", f"$ stepcli db stats    # the bundled database, {size / 1e6:.2f} MB",
+                      succeed(["db", "stats"]).rstrip().replace(str(folder), "stepcli/data/steps"), "```"])
+
+
+@figure("database-all")
+def database_all() -> str:
+    sources = sorted({path.parent for path in captures()})
+    with tempfile.TemporaryDirectory() as tmp:
+        succeed(["db", "build", *sources, "-o", Path(tmp) / "all", "--mirror", "--quiet"])
+        stats = succeed(["db", "stats", Path(tmp) / "all"]).rstrip().replace(str(Path(tmp) / "all"), "out/db_all")
+    return "\n".join(["```", "$ stepcli db build ../shared/mocap/* -o out/db_all --mirror && stepcli db stats out/db_all",
+                      stats, "```"])
+
+
 if __name__ == "__main__":
     if len(sys.argv) != 2 or sys.argv[1] not in FIGURES:
         print("tools/docfigures.py NAME, NAME one of: " + ", ".join(FIGURES), file=sys.stderr)
