@@ -283,10 +283,8 @@ def _stat_line(label: str, s: dict, tol: float) -> str:
 
 def _describe(d: dict) -> str:
     kind, joint = d["kind"], d["joint"]
-    if kind == "only_in_a":
-        return f"joint '{joint}' only in A"
-    if kind == "only_in_b":
-        return f"joint '{joint}' only in B"
+    if kind in ("only_in_a", "only_in_b"):
+        return f"joint '{joint}' only in {kind[-1].upper()}"
     if kind == "order":
         return f"joint order differs from '{joint}' (position {d['a']} in A, {d['b']} in B)"
     if kind == "offset":

@@ -85,3 +85,29 @@ def cpu_time_bound(seconds: float):
     finally:
         signal.setitimer(signal.ITIMER_PROF, 0)
         signal.signal(signal.SIGPROF, old)
+
+
+def two_joint_bvh(rows: str, frame_time: float, end_site: str = "0 5 0") -> str:
+    """A BVH text of a root A (six channels) and its child B 10 units up (three), with an
+    End Site at ``end_site`` from B, and the frame lines ``rows`` (nine values each)."""
+    frames = len(rows.strip().splitlines())
+    return f"""HIERARCHY
+ROOT A
+{{
+	OFFSET 0 0 0
+	CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
+	JOINT B
+	{{
+		OFFSET 0 10 0
+		CHANNELS 3 Zrotation Xrotation Yrotation
+		End Site
+		{{
+			OFFSET {end_site}
+		}}
+	}}
+}}
+MOTION
+Frames: {frames}
+Frame Time: {frame_time}
+{rows.strip()}
+"""

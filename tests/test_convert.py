@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from tests.conftest import mocap_file
+from tests.conftest import mocap_file, two_joint_bvh
 from stepcli import convert
 from stepcli.body import kinematics, quat
 from stepcli.cli import main
@@ -33,26 +33,7 @@ def tiny_motion(num_frames=7, fps=30.0):
     angles = np.concatenate([10.0 * t + [0, 5, -5], -7.0 * t + [20, 0, 3]], axis=1)
     values = np.concatenate([t * [1.0, 0.5, -2.0], angles], axis=1)
     rows = "\n".join(" ".join(f"{v:.6f}" for v in row) for row in values)
-    return bvh.parse(f"""HIERARCHY
-ROOT A
-{{
-	OFFSET 0 0 0
-	CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
-	JOINT B
-	{{
-		OFFSET 0 10 0
-		CHANNELS 3 Zrotation Xrotation Yrotation
-		End Site
-		{{
-			OFFSET 0 4 1
-		}}
-	}}
-}}
-MOTION
-Frames: {num_frames}
-Frame Time: {1.0 / fps}
-{rows}
-""")
+    return bvh.parse(two_joint_bvh(rows, 1.0 / fps, end_site="0 4 1"))
 
 
 @pytest.mark.parametrize("text, expected", [

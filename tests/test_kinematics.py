@@ -4,7 +4,7 @@ import bvhio
 import numpy as np
 import pytest
 
-from tests.conftest import mocap_file
+from tests.conftest import mocap_file, two_joint_bvh
 from stepcli.body import kinematics, quat
 from stepcli.io import bvh
 
@@ -68,27 +68,7 @@ def test_end_sites_follow_their_joint():
     """An End Site sits at its joint's world position plus the joint's world
     rotation applied to the End Site offset; with identity rotations, plainly
     at the sum of offsets along the chain."""
-    text = """HIERARCHY
-ROOT A
-{
-	OFFSET 0 0 0
-	CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
-	JOINT B
-	{
-		OFFSET 0 10 0
-		CHANNELS 3 Zrotation Xrotation Yrotation
-		End Site
-		{
-			OFFSET 0 5 0
-		}
-	}
-}
-MOTION
-Frames: 2
-Frame Time: 0.5
-1 2 3 0 0 0 0 0 0
-0 0 0 0 0 0 -90 0 0
-"""
+    text = two_joint_bvh("1 2 3 0 0 0 0 0 0\n0 0 0 0 0 0 -90 0 0", 0.5)
     motion = bvh.parse(text)
     ends = kinematics.end_site_positions(motion)
     assert list(ends) == [1]
