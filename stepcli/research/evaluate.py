@@ -179,6 +179,9 @@ def same_take_row(case, protocol, method, fold) -> dict:
         "com_accel_ratio": metrics.peak_acceleration(tr.com, window, ft)
         / max(metrics.peak_acceleration(truth.com, (k, k + last - first), ft), 1e-9),
     })
+    support = "left" if case.side == "right" else "right"
+    row["capture_slide_mm"] = 10.0 * metrics.cm(
+        metrics.contact_slide(truth, (k, k + last - first), body, support), body)
     captured = metrics.seam_jumps(truth, (k, k + last - first), body)
     for seam_name in ("start", "end"):
         for key in ("com", "root", "foot", "joint"):
@@ -447,6 +450,17 @@ def _captures(measured: dict) -> list:
     ]
 
 
+def _capture_slide(rows, protocol: str, label: str = DEFAULT) -> str:
+    """A line comparing a method's support-foot contact slide with the capture's own over the same frames."""
+    rows = select(rows, method=label, protocol=protocol)
+    over = [r for r in rows if r["support_slide_mm"] > 1.0]
+    both = [r for r in over if r["capture_slide_mm"] > 1.0]
+    return (f"The capture's own support foot, over the same frames: contact slide mean "
+            f"{mean(rows, 'capture_slide_mm'):.3g} mm (max {worst(rows, 'capture_slide_mm'):.3g}); of the "
+            f"{len(over)} steps where `{label}`'s slides more than 1 mm, {len(both)} slide more than 1 mm in the "
+            f"capture too.")
+
+
 def _demand(rows, protocol: str, label: str = DEFAULT) -> str:
     """A line splitting a method's across-takes pairs by how far the pair asks the COM to move
     against the captured steps, with the peak acceleration ratio of each part."""
@@ -474,6 +488,7 @@ def markdown(result: dict) -> str:
         n = len(select(result["same_take"], method=methods[0], protocol=protocol))
         lines += ["", f"### Same take, protocol ({protocol}), {n} steps, held out", ""]
         lines += table(result["same_take"], SAME_MEASURES, methods, protocol)
+        lines += ["", _capture_slide(result["same_take"], protocol)]
     for protocol in result["protocols"]:
         n = len(select(result["across"], method=methods[0], protocol=protocol))
         lines += ["", f"### Across takes, protocol ({protocol}), {n} pairs, held out", ""]
