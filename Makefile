@@ -56,6 +56,18 @@ $(FBX_STAMP): $(STAMP)
 
 fbx: $(FBX_STAMP)
 
+# Batch on a Dask cluster: the optional `cluster` extra (dask, distributed), for
+# `stepcli batch --scheduler` and its tests (tests/test_batch_cluster.py).
+CLUSTER_STAMP := $(VENV)/.cluster-stamp
+
+.PHONY: cluster
+
+$(CLUSTER_STAMP): $(STAMP)
+	$(BIN)/python -m pip install -q -e '.[dev,plot,cluster]'
+	touch $@
+
+cluster: $(CLUSTER_STAMP)
+
 $(BLENDER_STAMP):
 	$(PY) -m venv $(BLENDER_VENV)
 	$(BLENDER_VENV)/bin/python -m pip install -q 'bpy==5.0.1'

@@ -91,6 +91,11 @@ def load_database(db):
 _DATABASES = {}
 
 
+def forget_databases() -> None:
+    """Forget the databases :func:`load_database` has kept (a long-lived process between batches)."""
+    _DATABASES.clear()
+
+
 def default_database():
     """The bundled step database's folder, or None when the package has none."""
     return store.default_path()

@@ -1,4 +1,4 @@
-"""Many transitions in parallel processes: a jobs file in, clips and reports out, a summary.
+"""Many transitions in parallel: a jobs file in, clips and reports out, a manifest, a summary.
 
 A job is one ``stepcli transition`` run. The jobs file is a CSV file with a
 header row or a JSON list of objects; the fields are those of :data:`FIELDS`.
@@ -14,11 +14,15 @@ once per job; step databases are likewise kept per process by
 SIGTERM the pending jobs are cancelled and the running ones stop; files are
 written atomically, and any temporary file a stopped job left is removed, so
 only complete outputs remain.
+
+The jobs run in local worker processes (:class:`LocalPool`) or, given a
+scheduler's address, on a Dask cluster (:mod:`stepcli.cluster`); either way
+each job's line goes to the batch's manifest as it ends, and ``--resume``
+skips the jobs it lists as done (:mod:`stepcli.manifest`).
 """
 
 import csv
 import ctypes
-import glob
 import io as text_io
 import json
 import math
@@ -33,7 +37,7 @@ from dataclasses import dataclass, fields
 
 from tqdm import tqdm
 
-from . import api, io
+from . import api, io, manifest
 from .body.skeleton import UNITS, parse_units
 from .errors import QUOTE_LIMIT, StepcliError, UsageError, quoted, shorten
 from .io import atomic, inputs
@@ -159,12 +163,13 @@ class Job:
 
 @dataclass
 class Outcome:
-    """What a worker sends back: an error line, or the headline errors in metres."""
+    """What a worker sends back: an error line, or the headline errors in metres; the job's seconds."""
 
     number: int
     error: str | None = None
     final_foot_error_m: float | None = None
     max_com_error_m: float | None = None
+    seconds: float | None = None
 
 
 # ---------------------------------------------------------------- jobs file
@@ -269,6 +274,8 @@ def _check_outputs(jobs, jobs_file, outdir) -> None:
     anything any job reads: its clips and joint map, a file inside its step
     database, or the jobs file (also through a symlink or a hard link)."""
     root = os.path.realpath(outdir)
+    the_manifest = os.path.realpath(manifest.path_in(outdir))
+    manifest_inode = _inode(the_manifest)
     written = {}  # real path -> (job label, path as given)
     for job in jobs:
         for field, path in (("output", job.output), ("report", job.report)):
@@ -279,6 +286,8 @@ def _check_outputs(jobs, jobs_file, outdir) -> None:
                 raise UsageError(f"{job.label}: {field} {path} is outside the output folder {outdir}")
             if os.path.isdir(real):
                 raise UsageError(f"{job.label}: {field} {path} is a folder")
+            if real == the_manifest:
+                raise UsageError(f"{job.label}: {field} {path} is the batch's manifest")
             if real in written:
                 raise UsageError(f"{job.label}: {path} is also written by {written[real][0]}")
             written[real] = (job.label, path)
@@ -287,6 +296,9 @@ def _check_outputs(jobs, jobs_file, outdir) -> None:
     readers = [(job.label, p) for job in jobs for p in (job.a, job.b, job.joint_map) if p is not None]
     for label, source in [("the jobs file", str(jobs_file))] + readers:
         real = os.path.realpath(source)
+        if real == the_manifest or (manifest_inode is not None and _inode(real) == manifest_inode):
+            which = str(jobs_file) if label == "the jobs file" else label
+            raise UsageError(f"{which}: {source} is the batch's manifest, which the batch rewrites")
         sources.setdefault(real, (label, source))
         if (inode := _inode(real)) is not None:
             inodes.setdefault(inode, (label, source))
@@ -379,9 +391,10 @@ def _watch_parent(parent: int) -> None:
 
 
 def clear_cache() -> None:
-    """Forget the clips and bodies this process has read."""
+    """Forget the clips, bodies and step databases this process has read."""
     _clips.clear()
     _bodies.clear()
+    api.forget_databases()
 
 
 def _on_sigterm(signum, frame):
@@ -409,6 +422,8 @@ def _body(path, joint_map, up, units):
 def run_job(job: Job) -> Outcome:
     """Do one job in this process (clips from the cache); errors become the Outcome's line."""
     _state["in_job"] = True
+    start = time.perf_counter()
+    error = None
     try:
         body = _body(job.a, job.joint_map, job.up, job.units)
         options = dict(job.options)
@@ -416,9 +431,9 @@ def run_job(job: Job) -> Outcome:
                                      inputs=api.recorded_inputs(job.a, job.b, options), **options)
         api.save_outputs(motion, rep, body, job.output, job.report)
     except StepcliError as e:
-        return Outcome(job.number, error=str(e))
+        error = str(e)
     except Exception as e:  # noqa: BLE001 -- one bad job must not stop the batch
-        return Outcome(job.number, error=f"internal error: {type(e).__name__}: {e}")
+        error = f"internal error: {type(e).__name__}: {e}"
     except Stopped:
         # Unwound: the atomic writes have deleted their temporary files. Exit
         # now rather than go back to the pool's queue, which the parent is
@@ -426,68 +441,131 @@ def run_job(job: Job) -> Outcome:
         os._exit(128 + signal.SIGTERM)
     finally:
         _state["in_job"] = False
+    seconds = time.perf_counter() - start
+    if error is not None:
+        return Outcome(job.number, error=error, seconds=seconds)
     metres = rep["units"]["metres_per_unit"]
     s = rep["summary"]
     return Outcome(job.number, final_foot_error_m=s["final_foot_error"] * metres,
-                   max_com_error_m=None if s["max_com_error"] is None else s["max_com_error"] * metres)
+                   max_com_error_m=None if s["max_com_error"] is None else s["max_com_error"] * metres,
+                   seconds=seconds)
+
+
+class LocalPool:
+    """The local engine: jobs in ``workers`` forked processes (default: one per core)."""
+
+    def __init__(self, workers: int | None = None):
+        self.workers = workers
+        self.pool = None
+        self.others = set()
+
+    def run(self, jobs: list, done) -> None:
+        """Run ``jobs``, calling ``done(outcome)`` in this thread as each one ends."""
+        workers = max(1, min(self.workers or os.cpu_count() or 1, len(jobs)))
+        self.others = set(multiprocessing.active_children())  # the caller's children, not ours to stop
+        self.pool = ProcessPoolExecutor(max_workers=workers, initializer=_init_worker, initargs=(os.getpid(),),
+                                        mp_context=multiprocessing.get_context("fork"))
+        with _blocked_for_children():  # the first submit forks the workers
+            futures = [self.pool.submit(run_job, job) for job in jobs]
+        for future in as_completed(futures):
+            done(future.result())
+        self.pool.shutdown()
+
+    def stop(self) -> None:
+        """Cancel what has not started and stop the worker processes (a running job unwinds)."""
+        if self.pool is None:
+            return
+        self.pool.shutdown(wait=False, cancel_futures=True)
+        workers = [p for p in multiprocessing.active_children() if p not in self.others]
+        for process in workers:
+            process.terminate()
+        for process in workers:
+            process.join(STOP_WAIT_S)
+            if process.is_alive():
+                process.kill()  # its temporary file, if any, is swept by run()
+                process.join()
+        self.pool.shutdown(wait=True)
 
 
 # ---------------------------------------------------------------- the batch
 
 @dataclass
 class Result:
-    """A finished (or interrupted) batch: jobs, outcomes by job number, seconds."""
+    """A finished (or interrupted) batch: jobs, outcomes by job number, seconds, and the
+    numbers of the jobs ``--resume`` skipped."""
 
     jobs: list
     outcomes: dict
     seconds: float
+    skipped: tuple = ()
 
     @property
     def failed(self) -> list:
         return [o for o in self.outcomes.values() if o.error is not None]
 
 
-def run(jobs: list, workers: int | None = None, quiet: bool = False, say=None) -> Result:
-    """Run ``jobs`` in ``workers`` processes (default: one per core).
+def run(jobs: list, workers: int | None = None, quiet: bool = False, say=None, *, manifest_path=None,
+        resume: bool = False, scheduler: str | None = None) -> Result:
+    """Run ``jobs`` in ``workers`` local processes (default: one per core), or on the Dask
+    cluster whose scheduler is at the address ``scheduler`` (:mod:`stepcli.cluster`).
 
-    ``say(line)`` receives one line per failed job as it fails (stderr by
-    default). A progress bar is drawn on stderr when it is a terminal and
-    ``quiet`` is false. KeyboardInterrupt (SIGINT, or SIGTERM to this
-    process) stops the workers, removes temporary files and is re-raised.
+    ``manifest_path``: the manifest to write, a line per job as it ends
+    (:mod:`stepcli.manifest`); with ``resume``, the jobs its earlier version
+    lists as done, whose hash is unchanged and whose outputs exist, are
+    skipped. ``say(line)`` receives one line per failed job as it fails
+    (stderr by default). A progress bar is drawn on stderr when it is a
+    terminal and ``quiet`` is false. KeyboardInterrupt (SIGINT, or SIGTERM to
+    this process) stops the workers, removes temporary files and is re-raised.
     """
     say = say or (lambda line: tqdm.write(line, file=sys.stderr))
-    workers = max(1, min(workers or os.cpu_count() or 1, len(jobs)))
+    if scheduler is None:
+        return _run(jobs, LocalPool(workers), quiet, say, manifest_path, resume)
+    from . import cluster
+
+    with cluster.Cluster(scheduler) as engine:  # connected first: nothing is written if it cannot be reached
+        return _run(jobs, engine, quiet, say, manifest_path, resume)
+
+
+def _run(jobs, engine, quiet, say, manifest_path, resume) -> Result:
+    """The batch on ``engine`` (its ``run(jobs, done)`` and ``stop()``): folders, manifest,
+    progress, failure lines, clean stops."""
     by_number = {job.number: job for job in jobs}
     _make_folders(jobs)
     start = time.perf_counter()
+    book = None if manifest_path is None else manifest.Book(manifest_path, jobs, resume)
+    todo = jobs if book is None else book.todo
     outcomes = {}
+
+    def done(outcome: Outcome) -> None:
+        outcomes[outcome.number] = outcome
+        job = by_number[outcome.number]
+        if book is not None:
+            book.record(job, outcome.error, outcome.seconds)
+        if outcome.error is not None:
+            say(f"stepcli: job failed: {job.label} ({job.output}): {outcome.error}")
+        bar.update()
+
     previous_int = signal.getsignal(signal.SIGINT)
     previous_term = signal.signal(signal.SIGTERM, _raise_interrupt)
-    others = set(multiprocessing.active_children())  # the caller's children, not ours to stop
-    pool = ProcessPoolExecutor(max_workers=workers, initializer=_init_worker, initargs=(os.getpid(),),
-                               mp_context=multiprocessing.get_context("fork"))
-    bar = tqdm(total=len(jobs), unit="job", file=sys.stderr, disable=quiet or not sys.stderr.isatty())
+    bar = tqdm(total=len(jobs), initial=len(jobs) - len(todo), unit="job", file=sys.stderr,
+               disable=quiet or not sys.stderr.isatty())
     try:
-        with _blocked_for_children():  # the first submit forks the workers
-            futures = [pool.submit(run_job, job) for job in jobs]
-        for future in as_completed(futures):
-            outcome = future.result()
-            outcomes[outcome.number] = outcome
-            if outcome.error is not None:
-                job = by_number[outcome.number]
-                say(f"stepcli: job failed: {job.label} ({job.output}): {outcome.error}")
-            bar.update()
+        if todo:
+            engine.run(todo, done)
     except BaseException:
         signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C must not cut the clean-up short
-        _stop(pool, [p for p in multiprocessing.active_children() if p not in others], jobs)
+        engine.stop()
         raise
-    else:
-        pool.shutdown()
     finally:
         bar.close()
+        # What a stopped or killed worker left; then the manifest, whole, in the jobs' order.
+        atomic.remove_temporaries([p for job in jobs for p in (job.output, job.report) if p is not None])
+        if book is not None:
+            book.close()
         signal.signal(signal.SIGTERM, previous_term)
         signal.signal(signal.SIGINT, previous_int)
-    return Result(jobs, outcomes, time.perf_counter() - start)
+    skipped = tuple(job.number for job in book.skipped) if book is not None else ()
+    return Result(jobs, outcomes, time.perf_counter() - start, skipped)
 
 
 def _raise_interrupt(signum, frame):
@@ -521,28 +599,13 @@ def _make_folders(jobs) -> None:
             raise UsageError(f"{folder}: the output folder is not writable")
 
 
-def _stop(pool, workers, jobs) -> None:
-    """Cancel what has not started, stop the ``workers`` processes, and delete temporary files."""
-    pool.shutdown(wait=False, cancel_futures=True)
-    for process in workers:
-        process.terminate()
-    for process in workers:
-        process.join(STOP_WAIT_S)
-        if process.is_alive():
-            process.kill()  # its temporary file, if any, is swept below
-            process.join()
-    pool.shutdown(wait=True)
-    for job in jobs:
-        for path in filter(None, (job.output, job.report)):
-            for tmp in glob.glob(atomic.temp_path(path)):
-                os.unlink(tmp)
-
-
 def format_summary(result: Result) -> str:
     """One line: ok and failed counts, time, and the worst errors with their jobs (mm)."""
     done = [o for o in result.outcomes.values() if o.error is None]
     by_number = {job.number: job for job in result.jobs}
-    parts = [f"{len(done)} ok, {len(result.failed)} failed of {len(result.jobs)} jobs in {result.seconds:.1f} s"]
+    skipped = f", {len(result.skipped)} skipped" if result.skipped else ""
+    parts = [f"{len(done)} ok, {len(result.failed)} failed{skipped} of {len(result.jobs)} jobs "
+             f"in {result.seconds:.1f} s"]
     for label, attribute in (("worst final foot error", "final_foot_error_m"),
                              ("worst COM error", "max_com_error_m")):
         measured = [o for o in done if getattr(o, attribute) is not None]

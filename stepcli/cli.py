@@ -251,18 +251,29 @@ def convert_command(src, dst, frames, fps, rotation_order, quiet):
 @click.option("-j", "--jobs", "workers", type=click.IntRange(min=1), help="Worker processes [default: one per core].")
 @click.option("-q", "--quiet", is_flag=True,
               help="No progress bar (it is drawn only on a terminal anyway) and no summary; errors still show.")
+@click.option("--scheduler", envvar="STEPCLI_SCHEDULER", metavar="tcp://HOST:PORT",
+              help="Run the jobs on the Dask cluster of this scheduler (the cluster extra; paths on a filesystem "
+                   "the workers share) [default: $STEPCLI_SCHEDULER, else local processes].")
+@click.option("--resume", is_flag=True,
+              help="Skip the jobs OUTDIR/manifest.jsonl lists as done whose inputs, options and outputs "
+                   "are unchanged and whose outputs exist.")
 @click.pass_context
-def batch_command(ctx, jobs_file, outdir, workers, quiet):
+def batch_command(ctx, jobs_file, outdir, workers, quiet, scheduler, resume):
     """Run the transitions listed in JOBS (CSV with a header row, or a JSON list) in parallel.
 
     Fields: a, b, output (required); report, foot (X,Z), step (FORWARD,LEFT), duration, stepping_foot,
     from_frame, to_frame, model, method, foot_width, concat, joint_map, up, units, db, no_db,
-    facing, max_steps.
+    facing, max_steps. Each job's line goes to OUTDIR/manifest.jsonl as it ends.
     Exit 0 if every job succeeded, 1 if any failed, 2 for an unusable jobs file.
     """
-    from . import batch
+    from . import batch, manifest
 
-    result = batch.run(batch.read_jobs(jobs_file, outdir), workers=workers, quiet=quiet)
+    if scheduler and workers is not None:
+        raise click.UsageError("-j is the number of local processes: a Dask cluster has its own workers")
+    if scheduler:  # a worker has its own working folder: it is given absolute paths
+        jobs_file, outdir = (os.path.join(os.getcwd(), p) for p in (jobs_file, outdir))
+    result = batch.run(batch.read_jobs(jobs_file, outdir), workers=workers, quiet=quiet,
+                       manifest_path=manifest.path_in(outdir), resume=resume, scheduler=scheduler or None)
     _say(quiet and not result.failed, batch.format_summary(result))
     ctx.exit(1 if result.failed else 0)
 

@@ -52,6 +52,12 @@ def mocap_params(pattern: str = "*/*.bvh") -> list:
     return [pytest.param(None, marks=pytest.mark.skip(reason=f"shared captures not found at {MOCAP}"))]
 
 
+def timeless(manifest) -> list:
+    """A batch manifest's lines (its path) without their ``seconds``, the one field that varies."""
+    return [{k: v for k, v in json.loads(line).items() if k != "seconds"}
+            for line in Path(manifest).read_text().splitlines()]
+
+
 def report_fuzz_counts(module: str, examples: int, counts) -> None:
     """Print a fuzzer's outcome counts as one JSON line, and append it to the file
     ``$STEPCLI_FUZZ_STATS`` names (the long runs' counts in docs/reliability.md)."""

@@ -125,7 +125,7 @@ def test_failed_jobs_are_reported_and_the_others_finish(tmp_path, capsys):
     assert len(failures) == 1 and "line 3" in failures[0] and "missing.bvh" in failures[0]
     assert "2 ok, 1 failed of 3 jobs" in err
     assert sorted(p.name for p in (tmp_path / "out").iterdir()) == sorted(
-        [jobs[0]["output"], jobs[0]["report"], jobs[2]["output"], jobs[2]["report"]])
+        [jobs[0]["output"], jobs[0]["report"], jobs[2]["output"], jobs[2]["report"], "manifest.jsonl"])
 
 
 def test_summary_names_the_worst_job():

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from .conftest import MOCAP, ROOT
+from .conftest import MOCAP, ROOT, timeless
 
 CLIPS = ROOT / "examples" / "clips"
 STEPCLI = Path(sys.executable).with_name("stepcli")
@@ -57,7 +57,10 @@ def run(argv, seed: str):
 
 
 def contents(folder: Path) -> dict:
-    return {p.name: p.read_bytes() for p in sorted(folder.iterdir())}
+    """Every file's bytes; the batch manifest's lines without their times, and without
+    their outputs' paths (in this folder) and the hash of those."""
+    return {p.name: [{k: v for k, v in e.items() if k not in ("outputs", "hash")} for e in timeless(p)]
+            if p.name == "manifest.jsonl" else p.read_bytes() for p in sorted(folder.iterdir())}
 
 
 @needs_script
@@ -67,7 +70,7 @@ def test_batch_j1_and_j2_and_reruns_are_byte_identical(tmp_path):
     run(["batch", str(jobs_file), "-o", str(tmp_path / "j1"), "-j", "1", "--quiet"], seed="1")
     run(["batch", str(jobs_file), "-o", str(tmp_path / "j2"), "-j", "2", "--quiet"], seed="2")
     one, two = contents(tmp_path / "j1"), contents(tmp_path / "j2")
-    assert len(one) == 2 * len(jobs)
+    assert len(one) == 2 * len(jobs) + 1  # and the manifest
     assert sorted(one) == sorted(two)
     different = [name for name in one if one[name] != two[name]]
     assert not different, f"-j 1 and -j 2 differ in {different}"

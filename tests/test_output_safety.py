@@ -84,12 +84,17 @@ def reference(tmp_path_factory):
 
 
 def check_only_complete(folder: Path, expected: dict) -> int:
-    """Every file in ``folder`` is one the uninterrupted run wrote, byte for byte; returns how many."""
+    """Every file in ``folder`` is one the uninterrupted run wrote, byte for byte (a batch's
+    manifest: whole lines, each an ok job whose files are there); returns how many."""
     names = sorted(p.name for p in folder.iterdir()) if folder.exists() else []
     assert not [n for n in names if n.endswith(".tmp") or n.startswith(".")], names
     for name in names:
         assert name in expected, f"unexpected file {name}"
-        assert digest(folder / name) == expected[name], f"{name} differs from the uninterrupted run's"
+        if name == "manifest.jsonl":
+            for entry in map(json.loads, (folder / name).read_text().splitlines()):
+                assert entry["status"] == "ok" and all(Path(p).name in names for p in entry["outputs"]), entry
+        else:
+            assert digest(folder / name) == expected[name], f"{name} differs from the uninterrupted run's"
     return len(names)
 
 

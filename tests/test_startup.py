@@ -1,5 +1,6 @@
 """A one-shot ``stepcli transition`` imports only what it uses: no scipy, matplotlib or tqdm,
-and none of the other commands' modules; every command's --help still works."""
+and none of the other commands' modules; a local ``stepcli batch`` no Dask; every command's
+--help still works."""
 
 import json
 import subprocess
@@ -14,7 +15,7 @@ from tests.conftest import SAMPLES
 # own lazily imported module that np.median and np.percentile pull in (10-15 ms).
 NOT_ON_THE_PATH = ("scipy.", "matplotlib.", "tqdm.", "numpy.ma.", "stepcli.io.fbx", "stepcli.io.fbx_reader",
                    "stepcli.research.", "stepcli.diff", "stepcli.batch", "stepcli.plot", "stepcli.inspect",
-                   "stepcli.convert", "stepcli.db.listing")
+                   "stepcli.convert", "stepcli.db.listing", "stepcli.cluster", "dask.", "distributed.")
 
 RUN = """
 import json, sys
@@ -42,6 +43,14 @@ def test_a_transition_imports_no_scipy_and_no_other_command(tmp_path, extra):
                       "-o", str(tmp_path / "out.bvh"), "--report", str(tmp_path / "out.json"), *extra)
     assert "stepcli.step.solve" in modules and "numpy" in modules
     assert _heavy(modules) == []
+
+
+def test_a_local_batch_imports_no_dask(tmp_path):
+    jobs = tmp_path / "jobs.csv"
+    jobs.write_text(f"a,b,output\n{SAMPLES / 'cmu_131_01_start.bvh'},{SAMPLES / 'cmu_131_01_end.bvh'},out.bvh\n")
+    modules = _loaded("batch", str(jobs), "-o", str(tmp_path / "out"), "-j", "1", "--quiet")
+    assert "stepcli.batch" in modules and "stepcli.manifest" in modules
+    assert [m for m in _heavy(modules) if m.split(".")[0] in ("dask", "distributed") or m == "stepcli.cluster"] == []
 
 
 def test_the_check_would_see_a_heavy_import(tmp_path):

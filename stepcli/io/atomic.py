@@ -16,7 +16,6 @@ is an error and a closed pipe is :class:`BrokenPipeError`.
 """
 
 import errno
-import glob
 import os
 import secrets
 import signal
@@ -103,14 +102,32 @@ class Transaction:
         self._files, self._stdout = [], []
 
 
-def temp_path(path, token: str = "*") -> str:
-    """The temporary file beside ``path`` for the random ``token``; with ``*``, a glob
-    pattern matching every such file (what a stopped batch sweeps)."""
+def temp_path(path, token: str) -> str:
+    """The temporary file beside ``path`` for the random ``token`` (hex digits: no dot)."""
     folder, name = os.path.split(os.path.abspath(os.fspath(path)))
-    start = "." + name[:TEMP_NAME_CHARS] + "."
-    if token == "*":
-        return os.path.join(glob.escape(folder), glob.escape(start) + "*" + TEMP_SUFFIX)
-    return os.path.join(folder, start + token + TEMP_SUFFIX)
+    return os.path.join(folder, "." + name[:TEMP_NAME_CHARS] + "." + token + TEMP_SUFFIX)
+
+
+def remove_temporaries(paths) -> None:
+    """Delete every temporary file beside the destinations ``paths`` (left by a
+    writer that was stopped or killed), listing each folder once however many
+    destinations it holds."""
+    starts = {}  # folder -> the temporary names' beginnings of its destinations
+    for path in paths:
+        folder, name = os.path.split(os.path.abspath(os.fspath(path)))
+        starts.setdefault(folder, set()).add("." + name[:TEMP_NAME_CHARS] + ".")
+    for folder, wanted in starts.items():
+        try:
+            names = os.listdir(folder)
+        except OSError:
+            continue
+        for name in names:
+            stem = name[: -len(TEMP_SUFFIX)]
+            if name.endswith(TEMP_SUFFIX) and stem[: stem.rfind(".") + 1] in wanted:
+                try:
+                    os.unlink(os.path.join(folder, name))
+                except FileNotFoundError:
+                    pass
 
 
 def atomic_write_text(path, text: str) -> None:
