@@ -11,7 +11,6 @@ load tests/cluster_preload.py, which adds jobs that kill their worker or take
 longer (by their output's name). Without the cluster extra the tests skip.
 """
 
-import csv
 import importlib.util
 import json
 import os
@@ -29,26 +28,18 @@ from stepcli import io
 from stepcli.cli import main
 
 from .conftest import MOCAP, ROOT, SAMPLES, timeless
+from .test_determinism import write_jobs
+from .test_output_faults import wait_for
 
 HAVE_DASK = importlib.util.find_spec("distributed") is not None
 needs_dask = pytest.mark.skipif(not HAVE_DASK, reason="the cluster extra is not installed "
                                 "(make cluster, or pip install 'stepcli[cluster]')")
 BIN = Path(sys.executable).parent
 CLIPS = ROOT / "examples" / "clips"
-WAIT_S = 180  # a hang guard only: every wait below ends as soon as what it waits for is there
+WAIT_S = 180  # a hang guard only, as wait_for's: nothing is asserted about time
 DASK_ENV = {"DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES": "1",
             "DASK_DISTRIBUTED__SCHEDULER__WORKER_SATURATION": "1.0",
             "DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT": "10s"}
-
-
-def wait_for(what: str, ready, proc=None):
-    """Poll ``ready()`` until it is true; fail after WAIT_S or when ``proc`` ended first."""
-    deadline = time.monotonic() + WAIT_S
-    while not ready():
-        if proc is not None and proc.poll() is not None:
-            raise AssertionError(f"the process ended before {what}: {proc.stderr.read().decode()}")
-        assert time.monotonic() < deadline, f"no {what} after {WAIT_S} s"
-        time.sleep(0.05)
 
 
 class Cluster:
@@ -67,7 +58,7 @@ class Cluster:
         scheduler_file = self.folder / "scheduler.json"
         self._spawn("scheduler", "scheduler", "--host", "127.0.0.1", "--port", "0",
                     "--dashboard-address", "127.0.0.1:0", "--scheduler-file", str(scheduler_file))
-        wait_for("scheduler file", lambda: scheduler_file.exists() and "address" in scheduler_file.read_text())
+        wait_for(lambda: scheduler_file.exists() and "address" in scheduler_file.read_text(), "scheduler file")
         self.address = json.loads(scheduler_file.read_text())["address"]
         assert self.address.startswith("tcp://127.0.0.1:"), self.address
         for n in (1, 2):
@@ -87,7 +78,7 @@ class Cluster:
     def ready(self):
         """Wait for both workers (a killed one is restarted by its nanny) and for no task to be running."""
         self.client.wait_for_workers(2, timeout=WAIT_S)
-        wait_for("idle cluster", lambda: not any(self.client.processing().values()))
+        wait_for(lambda: not any(self.client.processing().values()), "idle cluster")
 
     def worker_pids(self) -> list:
         return sorted(self.client.run(os.getpid).values())
@@ -124,15 +115,6 @@ def cluster(tmp_path_factory):
         yield running
     finally:
         running.stop()
-
-
-def write_jobs(path: Path, rows: list) -> Path:
-    header = list(dict.fromkeys(k for row in rows for k in row))
-    with open(path, "w", newline="") as f:
-        writer = csv.writer(f)
-        writer.writerow(header)
-        writer.writerows([str(row.get(k, "")) for k in header] for row in rows)
-    return path
 
 
 def stepcli(*args, **kwargs):
@@ -205,10 +187,10 @@ def test_a_lost_worker_and_ctrl_c_lose_no_finished_job_and_resume_finishes(clust
     proc = subprocess.Popen([str(BIN / "stepcli"), "batch", str(jobs_file), "-o", str(out), "--scheduler",
                              cluster.address], stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
     try:
-        wait_for("first manifest line", lambda: lines() >= 1, proc)
+        wait_for(lambda: lines() >= 1, "first manifest line", proc)
         os.kill(cluster.worker_pids()[0], signal.SIGKILL)  # a worker process dies; its nanny starts another
         first = lines()
-        wait_for("three more manifest lines", lambda: lines() >= first + 3, proc)
+        wait_for(lambda: lines() >= first + 3, "three more manifest lines", proc)
         proc.send_signal(signal.SIGINT)
         _, err = proc.communicate(timeout=WAIT_S)
     finally:

@@ -10,7 +10,6 @@ import shutil
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -18,6 +17,7 @@ import pytest
 from stepcli.cli import main
 
 from .conftest import ROOT, timeless
+from .test_output_faults import wait_for
 
 CLIPS = ROOT / "examples" / "clips"
 STEPCLI = Path(sys.executable).with_name("stepcli")
@@ -136,11 +136,7 @@ def test_a_batch_killed_outright_leaves_a_manifest_that_resume_reads(tmp_path, c
     proc = subprocess.Popen([str(STEPCLI), "batch", str(jobs_file), "-o", str(out), "-j", "2"],
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)
     try:
-        deadline = time.monotonic() + 120
-        while not (manifest.exists() and manifest.read_text().count("\n") >= 2):
-            assert proc.poll() is None, f"batch ended before it was killed: {proc.stderr.read().decode()}"
-            assert time.monotonic() < deadline, "no manifest lines after 120 s"
-            time.sleep(0.01)
+        wait_for(lambda: manifest.exists() and manifest.read_text().count("\n") >= 2, "two manifest lines", proc)
         proc.kill()  # no clean-up at all: the manifest is as appended so far (its workers stop with it)
         proc.wait(60)
     finally:
