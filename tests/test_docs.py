@@ -1,0 +1,252 @@
+"""docs/*.md: every figure comes from a command in the repo, in a generated block that is checked.
+
+Quick blocks are run again and must be what their command prints now; hash-checked
+blocks (stored runs of slow or noisy commands) must still have their body's hash. A
+number edited by hand inside either kind fails the check (tools/docblocks.py). The
+constants and option defaults the prose quotes must be the code's.
+"""
+
+import importlib.util
+import shlex
+import shutil
+
+import click
+import pytest
+
+from stepcli import convert, diff, limits, report, sheet
+from stepcli.body import com, contacts, skeleton
+from stepcli.cli import cli
+from stepcli.io import bvh, fbx_writer
+from stepcli.step import plan, transition
+from tests.conftest import ROOT
+from tools import docblocks, docfigures, fuzz_runs, skeletons as conventions
+
+BLOCKS = docblocks.all_blocks()
+QUICK = [pytest.param(b, id=f"{b.doc.name}:{b.name}") for b in BLOCKS
+         if not b.hashed and b.name not in docblocks.CHECKED_ELSEWHERE]
+HASHED = [pytest.param(b, id=f"{b.doc.name}:{b.name}") for b in BLOCKS if b.hashed]
+
+
+@pytest.mark.parametrize("block", QUICK)
+def test_quick_block_is_what_its_command_prints_now(block):
+    try:
+        fresh = docblocks.run(block.command)
+    except docblocks.Unavailable as e:
+        pytest.skip(f"{block.name}: {e}")
+    problems = docblocks.stale(block, fresh)
+    assert not problems, "\n".join(problems)
+
+
+@pytest.mark.parametrize("block", HASHED)
+def test_hash_checked_block_is_its_stored_run(block):
+    problems = docblocks.stale(block)
+    assert not problems, "\n".join(problems)
+
+
+@pytest.mark.parametrize("block", [pytest.param(b, id=f"{b.doc.name}:{b.name}") for b in BLOCKS])
+def test_every_block_names_a_command_in_the_repo(block):
+    if block.name in docblocks.CHECKED_ELSEWHERE:
+        return
+    words = shlex.split(block.command)
+    assert words[0] == "python", block.command
+    if words[1] == "-m":
+        assert importlib.util.find_spec(words[2]) is not None, block.command
+    else:
+        assert (ROOT / words[1]).is_file(), block.command
+    assert block.body.strip(), f"{block.doc.name}: block '{block.name}' is empty: run make docs"
+
+
+def _edit_a_number(body: str) -> str:
+    """``body`` with its first digit changed, as a hand edit would."""
+    k = next(i for i, ch in enumerate(body) if ch.isdigit())
+    return body[:k] + ("7" if body[k] != "7" else "8") + body[k + 1:]
+
+
+def _copy_docs(tmp_path, *names):
+    docs = tmp_path / "docs"
+    docs.mkdir()
+    for name in names:
+        shutil.copy(ROOT / "docs" / name, docs / name)
+    return docs
+
+
+def test_a_number_edited_by_hand_in_a_quick_block_fails_the_check(tmp_path):
+    docs = _copy_docs(tmp_path, "reliability.md")
+    doc = docs / "reliability.md"
+    quiet = lambda line: None  # noqa: E731
+    assert docblocks.check(docs, log=quiet) == 0
+    [block] = [b for b in docblocks.blocks(doc) if b.name == "limits"]
+    text = doc.read_text(encoding="utf-8")
+    doc.write_text(text[:block.start] + text[block.start:block.end].replace(block.body, _edit_a_number(block.body))
+                   + text[block.end:], encoding="utf-8")
+    said = []
+    assert docblocks.check(docs, log=said.append) == 1
+    assert any("block 'limits' is not what `python -m stepcli.limits` prints now" in line for line in said), said
+    docblocks.write(["limits"], docs=docs, log=quiet)  # what make docs does: the block is right again
+    assert doc.read_text(encoding="utf-8") == text
+
+
+def test_a_number_edited_by_hand_in_a_hash_checked_block_fails_the_check(tmp_path):
+    docs = _copy_docs(tmp_path, "bvh.md")
+    doc = docs / "bvh.md"
+    block = next(b for b in docblocks.blocks(doc) if b.hashed)
+    assert not docblocks.stale(block)
+    text = doc.read_text(encoding="utf-8")
+    doc.write_text(text[:block.start] + text[block.start:block.end].replace(block.body, _edit_a_number(block.body))
+                   + text[block.end:], encoding="utf-8")
+    said = []
+    assert docblocks.check(docs, log=said.append) == 1  # without running the (slow) command
+    assert any(f"block '{block.name}' was edited by hand" in line and f"write {block.name}" in line
+               for line in said), said
+
+
+def test_rewriting_a_hash_checked_block_stores_its_new_hash():
+    doc = ROOT / "docs" / "bvh.md"
+    text = doc.read_text(encoding="utf-8")
+    block = next(b for b in docblocks.blocks(doc, text) if b.hashed)
+    again = docblocks.rewrite(text, block, "a new run: 1.23 s")
+    [new] = [b for b in docblocks.blocks(doc, again) if b.name == block.name]
+    assert new.body == "a new run: 1.23 s" and new.hash == docblocks.digest(new.body) != block.hash
+    assert not docblocks.stale(new)
+    assert again.replace(new.body, block.body).replace(new.hash, block.hash) == text
+
+
+def test_markers_must_pair_and_names_be_unique(tmp_path):
+    doc = tmp_path / "d.md"
+    begin = "<!-- x:begin (generated by python -m stepcli.limits; edit outside the markers) -->"
+    with pytest.raises(ValueError, match="no end marker"):
+        docblocks.blocks(doc, f"{begin}\n1\n")
+    with pytest.raises(ValueError, match="end marker without a begin"):
+        docblocks.blocks(doc, "1\n<!-- y:end -->\n")
+    with pytest.raises(ValueError, match="two blocks named"):
+        docblocks.blocks(doc, f"{begin}\n1\n<!-- x:end -->\n{begin}\n2\n<!-- x:end -->\n")
+
+
+def _default(command: str, option: str):
+    """The default of ``stepcli COMMAND --OPTION`` as the command line declares it."""
+    params = cli.get_command(click.Context(cli), command).params
+    return next(p.default for p in params if p.name == option)
+
+
+def _quoted():
+    """(doc, text) pairs: constants and defaults of the code as the docs must quote them."""
+    t = com.table("male")
+    frac = com.trunk_fractions(t)
+    arm = t["upper_arm"]["mass"] + t["forearm"]["mass"] + t["hand"]["mass"]
+    leg_m = 0.86  # the example leg of docs/contacts.md
+    return [
+        ("diff.md", f"| `--tol-pos X` | `{_default('diff', 'tol_pos'):g}` |"),
+        ("diff.md", f"| `--tol-rot DEG` | `{_default('diff', 'tol_rot'):g}` |"),
+        ("diff.md", f'"tolerance": {{"position": {diff.DEFAULT_TOL_POS:g}, "rotation_deg": {diff.DEFAULT_TOL_ROT:g}}}'),
+        ("bvh.md", f"within {100 * convert.WHOLE_FPS_TOLERANCE:g} % of"),
+        ("bvh.md", f"counts longer than {bvh.MAX_COUNT_DIGITS} digits"),
+        ("bvh.md", f"The writer indents at most {bvh.MAX_INDENT} tabs"),
+        ("bvh.md", f"above the limit of {limits.number(limits.FILE_MB.default)}{limits.FILE_MB.unit}"),
+        ("bvh.md", f"above the limit of {limits.number(limits.FRAMES.default)}{limits.FRAMES.unit}"),
+        ("bvh.md", f"above the limit of {limits.number(limits.JOINTS.default)}{limits.JOINTS.unit}"),
+        ("fbx.md", f"within {fbx_writer.RATE_TOLERANCE:.0e} relative".replace("e-0", "e-")),
+        ("fbx.md", f"round(*i* × {fbx_writer.TICKS_PER_SECOND:,} / fps)"),
+        ("com.md", f"{100 * t['foot']['com']:.2f} % of the way from the ankle"),
+        ("com.md", f"at {100 * t['hand']['com']:.0f} % of de Leva's hand length"),
+        ("com.md", f"({t['hand']['com']:.2f} x {t['hand']['length']:.1f} / {t['forearm']['length']:.1f} = "
+                   f"{t['hand']['com'] * t['hand']['length'] / t['forearm']['length']:.2f} forearm lengths"),
+        ("com.md", f"({t['trunk']['length']:.1f} - {t['trunk_sjc']['length']:.1f}) mm above mid-shoulder"),
+        ("com.md", f"giving {frac['lower_trunk']:.3f} (lower),\n  {frac['middle_trunk']:.3f} (middle) and "
+                   f"{frac['upper_trunk']:.3f} (upper)"),
+        ("com.md", f"**head**: {frac['head'] - 1:.3f} trunk lengths"),
+        ("com.md", f"both arms' mass ({2 * arm:.2f} %)"),
+        ("com.md", f'`("arms (on upper trunk)", {2 * arm:.2f})`'),
+        ("com.md", f"on {t['foot']['mass']:.1f} % of the mass"),
+        ("contacts.md", f"the {contacts.FLOOR_PERCENTILE:g}th percentile"),
+        ("contacts.md", f"running median over {contacts.SMOOTH_S:g} s"),
+        ("contacts.md", f"| height | < {contacts.HEIGHT_ON:.2f} L ({contacts.HEIGHT_ON * leg_m * 100:.0f} cm for a "
+                        f"{leg_m} m leg) | < {contacts.HEIGHT_OFF:.2f} L |"),
+        ("contacts.md", f"| speed | < {contacts.SPEED_ON:.2f} L/s ({contacts.SPEED_ON * leg_m * 100:.0f} cm/s) | "
+                        f"< {contacts.SPEED_OFF:.2f} L/s |"),
+        ("contacts.md", f"gaps shorter than {contacts.MIN_GAP_S:g} s inside a contact are filled and\ncontacts "
+                        f"shorter than {contacts.MIN_CONTACT_S:g} s are dropped"),
+        ("contacts.md", f"than {contacts.SPEED_STILL:.2f} L/s) for at least {contacts.REST_S:g} s on end"),
+        ("multistep.md", f"`REACH_LEGS` = {transition.REACH_LEGS:g} leg lengths"),
+        ("multistep.md", f"each step moves its ankle at most {plan.TRAVEL_LEGS:g} leg lengths"),
+        ("multistep.md", f"lands within {transition.REACH_LEGS:g} leg lengths of the support ankle"),
+        ("multistep.md", f"support foot at most {plan.TURN_DEG:g} degrees"),
+        ("multistep.md", f"`--max-steps N` (default {_default('transition', 'max_steps')})"),
+        ("multistep.md", f"Each step lasts `--duration` (default {transition.DEFAULT_DURATION:g} s)"),
+        ("report.md", f"the {transition.COM_TOLERANCE_M * 1000:g} mm COM tolerance"),
+        ("report.md", f"| `schema_version` | {report.SCHEMA_VERSION} |"),
+        ("report.md", f"the pelvis was lowered more than {report.LOWERED_NOTE_M * 100:g} cm"),
+        ("report.md", f"the stepping foot moves less than {report.SHORT_STEP_M * 100:g} cm"),
+        ("reliability.md", f"lands more than {transition.REACH_MISS_M * 1000:g} mm from its target"),
+        ("skeletons.md", f"is shorter than {skeleton.FOOT_SHARE:g}\n     of the leg above it"),
+        ("skeletons.md", f"plus shin) {skeleton.HUMAN_LEG_M[0]:g}-{skeleton.HUMAN_LEG_M[1]:g} m, the one nearest a "
+                         f"typical {skeleton.TYPICAL_LEG_M:g} m leg"),
+        ("viewing.md", f"[--frames {_default('sheet', 'frames')}]"),
+        ("viewing.md", f"the clips stay within {sheet.MAX_FIXED_M:g} m every cell shows the same window"),
+        ("viewing.md", "**speed** {}x to {}x".format(*(lambda v: (v[0], v[-1]))(
+            (ROOT / "stepcli" / "viewer" / "viewer.js").read_text().split("const SPEEDS = [", 1)[1].split("]")[0]
+            .replace(" ", "").split(",")))),
+        ("skeletons.md", f"a {conventions.rest_landmarks('down')['top'][1]:g} m humanoid with "
+                         f"{conventions.THIGH_M + conventions.SHIN_M:g} m legs"),
+        ("skeletons.md", f"stands again, {(conventions.FRAMES - 1) / conventions.FPS:g} s at {conventions.FPS:g} fps"),
+        ("com.md", f"estimated as {docfigures.STATURE_PER_LEG:.2f} leg lengths"),
+        ("viewing.md", "three.js **{}**".format((ROOT / "stepcli" / "viewer" / "three" / "VERSION").read_text().split()[1])),
+    ]
+
+
+def _words(doc: str) -> str:
+    """docs/DOC's text with every run of white space one space (so line breaks do not matter)."""
+    return " ".join((ROOT / "docs" / doc).read_text(encoding="utf-8").split())
+
+
+@pytest.mark.parametrize("doc, text", _quoted(), ids=lambda v: v if v.endswith(".md") else v[:40])
+def test_quoted_constants_and_defaults_are_the_codes(doc, text):
+    assert " ".join(text.split()) in _words(doc), f"docs/{doc} should say: {text}"
+
+
+def test_the_fuzzers_settings_the_docs_quote_are_the_tests():
+    from tests import test_fuzz_bvh as fuzz_bvh, test_fuzz_jobs as fuzz_jobs, test_fuzz_transition as fuzz_transition
+
+    text = _words("reliability.md")
+    assert f"within {fuzz_bvh.CASE_SECONDS:g} s of CPU time" in text
+    assert f"any case over {fuzz_transition.CASE_SECONDS:g} s of CPU time" in text
+    if not fuzz_bvh.LONG_RUN:
+        n = fuzz_bvh.EXAMPLES
+        assert f"quick pass: {n} valid, {n} mutated, {n} random-byte and {max(3, n // 100)} deep cases" in text
+    if not fuzz_transition.LONG_RUN:
+        assert (f"quick pass ({fuzz_transition.EXAMPLES} api cases, {fuzz_transition.CLI_EXAMPLES} CLI cases)"
+                in text)
+    if not fuzz_jobs.LONG_RUN:
+        assert f"quick pass ({fuzz_jobs.EXAMPLES} files, {fuzz_jobs.CLI_EXAMPLES} batch runs)" in text
+    long = {name: (variable, default) for name, (_, variable, default, _) in fuzz_runs.FUZZERS.items()}
+    assert f"{long['bvh'][1]:,} examples per strategy by default" in text
+    assert f"`{long['transition'][0]}` api cases (default {long['transition'][1]:,})" in text
+    assert f"`{long['jobs'][0]}` files (default {long['jobs'][1]:,})" in text
+    makefile = (ROOT / "Makefile").read_text()
+    assert all(f"{variable}:-{default}}}" in makefile for variable, default in long.values())  # make fuzz's defaults
+
+
+def test_de_levas_trunk_parts_reproduce_the_whole_trunk_within_what_com_md_says():
+    t = com.table("male")
+    frac = com.trunk_fractions(t)
+    whole = sum(t[p]["mass"] * frac[p] for p in com.TRUNK_PARTS) / t["trunk"]["mass"]
+    assert abs(whole - (1.0 - 0.4310)) * t["trunk_sjc"]["length"] < 3.0  # mm
+    assert "one-piece mid-shoulder trunk COM within 3 mm" in (ROOT / "docs" / "com.md").read_text(encoding="utf-8")
+
+
+def test_pinned_tools_the_docs_name_are_the_pinned_ones():
+    makefile = (ROOT / "Makefile").read_text()
+    assert "bpy==5.0.1" in makefile and "`bpy==5.0.1`" in (ROOT / "docs" / "fbx.md").read_text(encoding="utf-8")
+    assert '"bvhio>=1.5"' in (ROOT / "pyproject.toml").read_text()
+    assert "`bvhio>=1.5`" in (ROOT / "docs" / "bvh.md").read_text(encoding="utf-8")
+
+
+def test_joint_map_md_names_every_command_that_takes_a_joint_map():
+    ctx = click.Context(cli)
+    taking = []
+    for name in cli.list_commands(ctx):
+        command = cli.get_command(ctx, name)
+        for sub, c in (getattr(command, "commands", None) or {name: command}).items():
+            if any(p.name == "joint_map" for p in c.params):
+                taking.append(name if c is command else f"{name} {sub}")
+    said = _words("joint-map.md").split("`--joint-map` is taken by ", 1)[1].split(" and batch jobs", 1)[0]
+    assert sorted(taking) == sorted(said.replace("`", "").split(", ")), said
