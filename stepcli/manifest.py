@@ -25,6 +25,7 @@ from .io import atomic, inputs
 
 NAME = "manifest.jsonl"
 DONE = ("ok", "skipped")  # statuses of a job whose outputs a later --resume may keep
+SECONDS_DECIMALS = 3
 
 
 def path_in(outdir) -> str:
@@ -100,7 +101,7 @@ def line(job, hash_: str | None, status: str, error: str | None = None, seconds:
     entry = {"job": job.number, "label": job.label, "inputs": _inputs(job), "options": _options(job),
              "hash": hash_, "outputs": _outputs(job), "status": status,
              "error": None if error is None else one_line(error),
-             "seconds": None if seconds is None else round(seconds, 3)}
+             "seconds": None if seconds is None else round(seconds, SECONDS_DECIMALS)}
     return json.dumps(entry, ensure_ascii=False) + "\n"
 
 

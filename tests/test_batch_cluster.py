@@ -1,10 +1,9 @@
 """stepcli batch --scheduler: jobs on a real Dask cluster, a scheduler and two workers started here.
 
-The cluster listens on 127.0.0.1 only (its dashboards too), on ports it
-picks itself (``--port 0``, the address read from its scheduler file). Its
-scheduler retries a job whose worker dies once (``allowed-failures`` 1) and
-counts only the jobs a worker is running when it dies (``worker-saturation``
-1.0), as docs/pipelines.md advises. Outputs must be byte-identical to a
+The cluster (tools/dask_cluster.py) listens on 127.0.0.1 only (its dashboards
+too), on ports it picks itself; its scheduler retries a job whose worker dies
+once and counts only the jobs a worker is running when it dies, as
+docs/pipelines.md advises. Outputs must be byte-identical to a
 local run's; a worker killed half way and a Ctrl-C must lose no finished job
 and leave no partial file, and ``--resume`` must finish the rest. The workers
 load tests/cluster_preload.py, which adds jobs that kill their worker or take
@@ -19,7 +18,6 @@ import signal
 import socket
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -27,94 +25,32 @@ import pytest
 from stepcli import io
 from stepcli.cli import main
 
+from tools import dask_cluster
+
 from .conftest import MOCAP, ROOT, SAMPLES, timeless
 from .test_determinism import write_jobs
 from .test_output_faults import wait_for
 
 HAVE_DASK = importlib.util.find_spec("distributed") is not None
-needs_dask = pytest.mark.skipif(not HAVE_DASK, reason="the cluster extra is not installed "
-                                "(make cluster, or pip install 'stepcli[cluster]')")
+NO_DASK = "the cluster extra is not installed (make cluster, or pip install 'stepcli[cluster]')"
+needs_dask = pytest.mark.skipif(not HAVE_DASK, reason=NO_DASK)
 BIN = Path(sys.executable).parent
 CLIPS = ROOT / "examples" / "clips"
-WAIT_S = 180  # a hang guard only, as wait_for's: nothing is asserted about time
-DASK_ENV = {"DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES": "1",
-            "DASK_DISTRIBUTED__SCHEDULER__WORKER_SATURATION": "1.0",
-            "DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT": "10s"}
-
-
-class Cluster:
-    """A Dask scheduler and two workers (nannies, one thread each) on 127.0.0.1, and a client to watch them."""
-
-    def __init__(self, folder: Path):
-        self.folder = folder
-        self.attempts = folder / "attempts.txt"
-        self.env = dict(os.environ, **DASK_ENV, STEPCLI_TEST_ATTEMPTS=str(self.attempts))
-        self.processes = []
-        self.client = None
-
-    def start(self):
-        import distributed
-
-        scheduler_file = self.folder / "scheduler.json"
-        self._spawn("scheduler", "scheduler", "--host", "127.0.0.1", "--port", "0",
-                    "--dashboard-address", "127.0.0.1:0", "--scheduler-file", str(scheduler_file))
-        wait_for(lambda: scheduler_file.exists() and "address" in scheduler_file.read_text(), "scheduler file")
-        self.address = json.loads(scheduler_file.read_text())["address"]
-        assert self.address.startswith("tcp://127.0.0.1:"), self.address
-        for n in (1, 2):
-            self._spawn(f"worker{n}", "worker", "--scheduler-file", str(scheduler_file), "--host", "127.0.0.1",
-                        "--dashboard-address", "127.0.0.1:0", "--nthreads", "1", "--nworkers", "1",
-                        "--local-directory", str(self.folder / f"worker{n}"),
-                        "--preload", str(Path(__file__).with_name("cluster_preload.py")))
-        self.client = distributed.Client(self.address, timeout=WAIT_S, set_as_default=False)
-        self.ready()
-
-    def _spawn(self, name, *args):
-        log = open(self.folder / f"{name}.log", "wb")
-        self.processes.append(subprocess.Popen([str(BIN / "dask"), *args], stdout=log, stderr=log, env=self.env,
-                                               cwd=self.folder, start_new_session=True))
-        log.close()
-
-    def ready(self):
-        """Wait for both workers (a killed one is restarted by its nanny) and for no task to be running."""
-        self.client.wait_for_workers(2, timeout=WAIT_S)
-        wait_for(lambda: not any(self.client.processing().values()), "idle cluster")
-
-    def worker_pids(self) -> list:
-        return sorted(self.client.run(os.getpid).values())
-
-    def stop(self):
-        if self.client is not None:
-            self.client.close()
-        for proc in self.processes:
-            with_group(proc, signal.SIGTERM)
-        for proc in self.processes:
-            try:
-                proc.wait(30)
-            except subprocess.TimeoutExpired:
-                with_group(proc, signal.SIGKILL)
-                proc.wait()
-
-
-def with_group(proc, signum):
-    try:
-        os.killpg(proc.pid, signum)  # its own session: the process, its nanny's worker and nothing else
-    except ProcessLookupError:
-        pass
+WAIT_S = dask_cluster.WAIT_S  # a hang guard only: nothing is asserted about time
 
 
 @pytest.fixture(scope="module")
 def cluster(tmp_path_factory):
     if not HAVE_DASK:
-        pytest.skip("the cluster extra is not installed (make cluster, or pip install 'stepcli[cluster]')")
-    if not (BIN / "dask").exists():
+        pytest.skip(NO_DASK)
+    if not dask_cluster.DASK.exists():
         pytest.skip(f"no dask command beside {sys.executable}")
-    running = Cluster(tmp_path_factory.mktemp("cluster"))
-    try:
-        running.start()
+    folder = tmp_path_factory.mktemp("cluster")
+    attempts = folder / "attempts.txt"
+    with dask_cluster.LoopbackCluster(folder, workers=2, preload=Path(__file__).with_name("cluster_preload.py"),
+                                      env={"STEPCLI_TEST_ATTEMPTS": str(attempts)}) as running:
+        running.attempts = attempts
         yield running
-    finally:
-        running.stop()
 
 
 def stepcli(*args, **kwargs):
@@ -195,7 +131,7 @@ def test_a_lost_worker_and_ctrl_c_lose_no_finished_job_and_resume_finishes(clust
         _, err = proc.communicate(timeout=WAIT_S)
     finally:
         if proc.poll() is None:
-            with_group(proc, signal.SIGKILL)
+            dask_cluster.signal_group(proc, signal.SIGKILL)
     assert proc.returncode == 130, err.decode()
     assert err.decode().strip().splitlines()[-1] == "stepcli: interrupted"
     cluster.ready()  # a job that was running runs to its end: its files are complete, or not there
@@ -295,3 +231,24 @@ def test_without_the_cluster_extra_a_scheduler_is_bad_usage_naming_the_extra(tmp
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "pip install 'stepcli[cluster]'" in err[0], err
     assert not (tmp_path / "out").exists()
+
+
+def test_local_processes_and_a_scheduler_are_not_asked_for_together(tmp_path, capsys):
+    jobs_file = write_jobs(tmp_path / "jobs.csv", SAMPLE_JOBS[:1])
+    assert main(["batch", str(jobs_file), "-o", str(tmp_path / "out"), "-j", "2", "--scheduler", "tcp://h:1"]) == 2
+    assert "-j is the number of local processes" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
+
+
+@needs_dask
+def test_the_dask_settings_the_docs_quote_are_dasks_and_the_tests():
+    import dask.config
+    import distributed  # noqa: F401 -- adds its defaults to dask's
+
+    scheduler = dask.config.merge(*dask.config.defaults)["distributed"]["scheduler"]
+    text = " ".join((ROOT / "docs" / "pipelines.md").read_text(encoding="utf-8").split())
+    assert f"Dask's default `allowed-failures` is {scheduler['allowed-failures']}" in text
+    assert f"(`worker-saturation` {scheduler['worker-saturation']:g} queues one more per thread)" in text
+    for name in ("ALLOWED_FAILURES", "WORKER_SATURATION"):  # the advised settings, as the test cluster runs
+        variable = f"DASK_DISTRIBUTED__SCHEDULER__{name}"
+        assert f"{variable}={dask_cluster.SETTINGS[variable]}" in text

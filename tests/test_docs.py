@@ -13,7 +13,7 @@ import shutil
 import click
 import pytest
 
-from stepcli import convert, diff, limits, report, sheet
+from stepcli import cluster, convert, diff, limits, manifest, report, sheet
 from stepcli.body import com, contacts, skeleton
 from stepcli.cli import cli
 from stepcli.io import bvh, fbx_writer
@@ -177,6 +177,10 @@ def _quoted():
         ("report.md", f"the pelvis was lowered more than {report.LOWERED_NOTE_M * 100:g} cm"),
         ("report.md", f"the stepping foot moves less than {report.SHORT_STEP_M * 100:g} cm"),
         ("reliability.md", f"lands more than {transition.REACH_MISS_M * 1000:g} mm from its target"),
+        ("pipelines.md", f"cannot be reached within {cluster.CONNECT_TIMEOUT_S:g} s, or has no worker "
+                         f"{cluster.CONNECT_TIMEOUT_S:g} s later"),
+        ("pipelines.md", f"the job's own time, {manifest.SECONDS_DECIMALS} decimals"),
+        ("pipelines.md", f"`{cluster.INSTALL_HINT}`"),
         ("skeletons.md", f"is shorter than {skeleton.FOOT_SHARE:g}\n     of the leg above it"),
         ("skeletons.md", f"plus shin) {skeleton.HUMAN_LEG_M[0]:g}-{skeleton.HUMAN_LEG_M[1]:g} m, the one nearest a "
                          f"typical {skeleton.TYPICAL_LEG_M:g} m leg"),
