@@ -116,10 +116,11 @@ class Cluster:
         """Run ``jobs`` on the cluster, calling ``done(outcome)`` in this thread as each one ends."""
         distributed = _distributed()
         batch_id = secrets.token_hex(8)
-        futures = self.client.map(_run_on_worker, [_portable(job) for job in jobs], batch_id=batch_id,
-                                  key=[f"stepcli-batch-{batch_id}-{job.number}" for job in jobs], pure=False)
-        self.futures = dict(zip(futures, jobs))
-        del futures
+        bundled = api.default_database()
+        self.futures = dict(zip(self.client.map(_run_on_worker, [_portable(job, bundled) for job in jobs],
+                                                batch_id=batch_id, pure=False,
+                                                key=[f"stepcli-batch-{batch_id}-{job.number}" for job in jobs]),
+                                jobs))
         for future in distributed.as_completed(list(self.futures), loop=self.client.loop):
             job = self.futures.pop(future)
             done(self._outcome(future, job, distributed))
@@ -162,10 +163,9 @@ def _with_db(job, db):
     return dataclasses.replace(job, options=tuple((k, db if k == "db" else v) for k, v in job.options))
 
 
-def _portable(job):
-    """The job as sent to a worker: the bundled step database named, not located (a worker finds
-    its own installed copy)."""
-    bundled = api.default_database()
+def _portable(job, bundled):
+    """The job as sent to a worker: the bundled step database (at ``bundled`` here) named, not
+    located (a worker finds its own installed copy)."""
     return _with_db(job, api.BUNDLED) if bundled is not None and dict(job.options).get("db") == bundled else job
 
 

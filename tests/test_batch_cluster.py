@@ -37,6 +37,7 @@ needs_dask = pytest.mark.skipif(not HAVE_DASK, reason=NO_DASK)
 BIN = Path(sys.executable).parent
 CLIPS = ROOT / "examples" / "clips"
 WAIT_S = dask_cluster.WAIT_S  # a hang guard only: nothing is asserted about time
+PRELOAD = Path(__file__).with_name("cluster_preload.py")
 
 
 @pytest.fixture(scope="module")
@@ -47,7 +48,7 @@ def cluster(tmp_path_factory):
         pytest.skip(f"no dask command beside {sys.executable}")
     folder = tmp_path_factory.mktemp("cluster")
     attempts = folder / "attempts.txt"
-    with dask_cluster.LoopbackCluster(folder, workers=2, preload=Path(__file__).with_name("cluster_preload.py"),
+    with dask_cluster.LoopbackCluster(folder, workers=2, preload=PRELOAD,
                                       env={"STEPCLI_TEST_ATTEMPTS": str(attempts)}) as running:
         running.attempts = attempts
         yield running
@@ -159,6 +160,33 @@ def test_a_lost_worker_and_ctrl_c_lose_no_finished_job_and_resume_finishes(clust
 
 
 @needs_dask
+def test_a_lost_scheduler_is_one_line_and_exit_1_and_a_local_resume_finishes(tmp_path):
+    rows = [{"a": CLIPS / "131_01_end.bvh", "b": CLIPS / "131_02_start.bvh", "output": f"slow{i:02d}.bvh"}
+            for i in range(30)]
+    jobs_file = write_jobs(tmp_path / "jobs.csv", rows)
+    out, manifest = tmp_path / "out", tmp_path / "out" / "manifest.jsonl"
+    (tmp_path / "cluster").mkdir()
+    with dask_cluster.LoopbackCluster(tmp_path / "cluster", workers=1, preload=PRELOAD) as own:
+        proc = subprocess.Popen([str(BIN / "stepcli"), "batch", str(jobs_file), "-o", str(out), "--scheduler",
+                                 own.address], stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+        try:
+            wait_for(lambda: manifest.exists() and manifest.read_text().count("\n") >= 2, "two manifest lines", proc)
+            dask_cluster.signal_group(own.processes[0], signal.SIGKILL)  # the scheduler
+            _, err = proc.communicate(timeout=WAIT_S)
+        finally:
+            if proc.poll() is None:
+                dask_cluster.signal_group(proc, signal.SIGKILL)
+    lines = err.decode().strip().splitlines()
+    assert proc.returncode == 1 and len(lines) == 1 and "lost the Dask scheduler" in lines[0], lines
+    done = statuses(manifest)
+    assert 2 <= len(done) < len(rows) and set(done.values()) == {"ok"}, done
+    resumed = stepcli("batch", jobs_file, "-o", out, "--resume", "-j", "2")  # the same hashes, locally
+    assert resumed.returncode == 0, resumed.stderr
+    assert {n for n, s in statuses(manifest).items() if s == "skipped"} == set(done)
+    assert not [p for p in out.iterdir() if p.name.endswith(".tmp")]
+
+
+@needs_dask
 def test_a_job_that_kills_its_worker_is_tried_twice_then_fails(cluster, tmp_path):
     cluster.ready()
     cluster.attempts.unlink(missing_ok=True)
@@ -210,6 +238,20 @@ def test_an_unreachable_scheduler_is_one_line_exit_1_and_writes_nothing(tmp_path
     assert main(["batch", str(jobs_file), "-o", str(tmp_path / "out"), "--scheduler", address]) == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith(f"stepcli: error: {address}: cannot reach the Dask scheduler"), err
+    assert not (tmp_path / "out").exists()
+
+
+@needs_dask
+def test_a_scheduler_without_workers_is_one_line_exit_1_and_writes_nothing(tmp_path, monkeypatch, capsys):
+    from stepcli import cluster as engine
+
+    monkeypatch.setattr(engine, "CONNECT_TIMEOUT_S", 1.0)
+    jobs_file = write_jobs(tmp_path / "jobs.csv", SAMPLE_JOBS[:1])
+    (tmp_path / "cluster").mkdir()
+    with dask_cluster.LoopbackCluster(tmp_path / "cluster", workers=0) as empty:
+        assert main(["batch", str(jobs_file), "-o", str(tmp_path / "out"), "--scheduler", empty.address]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "the Dask scheduler has no workers" in err[0], err
     assert not (tmp_path / "out").exists()
 
 

@@ -57,6 +57,7 @@ class LoopbackCluster:
         import distributed
 
         scheduler_file = self.folder / "scheduler.json"
+        scheduler_file.unlink(missing_ok=True)  # an earlier cluster's, whose address would be read instead
         self._spawn("scheduler", "scheduler", "--host", "127.0.0.1", "--port", "0",
                     "--dashboard-address", "127.0.0.1:0", "--scheduler-file", str(scheduler_file))
         self._wait(lambda: scheduler_file.exists() and "address" in scheduler_file.read_text(), "scheduler file")
@@ -85,7 +86,8 @@ class LoopbackCluster:
 
     def ready(self) -> None:
         """Wait for every worker (a killed one is restarted by its nanny) and for no task to be running."""
-        self.client.wait_for_workers(self.workers, timeout=WAIT_S)
+        if self.workers:
+            self.client.wait_for_workers(self.workers, timeout=WAIT_S)
         self._wait(lambda: not any(self.client.processing().values()), "idle cluster")
 
     def worker_pids(self) -> list:
