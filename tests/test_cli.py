@@ -21,7 +21,10 @@ UNREAL = ROOT / "tests" / "data" / "skeletons" / "unreal_mannequin.bvh"  # Z up,
 
 
 def leaf_commands(group=cli, prefix=()):
-    for name, command in sorted(group.commands.items()):
+    ctx = click.Context(group)
+    # list_commands/get_command, not .commands: the lazy ones are built on first use.
+    for name in group.list_commands(ctx):
+        command = group.get_command(ctx, name)
         if isinstance(command, click.Group):
             yield from leaf_commands(command, prefix + (name,))
         else:
