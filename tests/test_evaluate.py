@@ -96,8 +96,10 @@ def test_contact_slide_counts_points_on_the_floor_only():
     ankle[:, 1] = np.linspace(0.0, 5.0, frames)    # ... while lifting 5: down only for its first frame
     tr = metrics.Trajectories(None, None, None, {"left_ankle": ankle, "left_toe": toe}, 1 / 30)
     assert metrics.contact_slide(tr, (0, frames - 1), Body, "left") == pytest.approx(0.0)
+    assert metrics.contact_rolls(tr, (0, frames - 1), Body, "left")  # the heel leaves the floor: a roll
     ankle[:, 1] = 0.0                              # a heel turning on the floor slides
     assert metrics.contact_slide(tr, (0, frames - 1), Body, "left") == pytest.approx(2.0)
+    assert not metrics.contact_rolls(tr, (0, frames - 1), Body, "left")  # both on the floor throughout
 
 
 def test_the_results_check_catches_a_number_edited_by_hand(result, tmp_path):

@@ -136,6 +136,7 @@ def _common(tr, window, body, rep, side, target) -> dict:
         "side_ok": None if rep is None else rep["chosen"]["stepping_foot"] == side,
         "final_foot_mm": 10.0 * metrics.cm(np.linalg.norm(body.ground(ankle[last]) - target), body),
         "support_slide_mm": 10.0 * metrics.cm(metrics.contact_slide(tr, window, body, support), body),
+        "support_rolls": metrics.contact_rolls(tr, window, body, support),
         "lowering_mm": None if rep is None else rep["summary_mm"]["max_pelvis_lowering"],
     }
     for seam_name in ("start", "end"):
@@ -450,15 +451,19 @@ def _captures(measured: dict) -> list:
     ]
 
 
-def _capture_slide(rows, protocol: str, label: str = DEFAULT) -> str:
-    """A line comparing a method's support-foot contact slide with the capture's own over the same frames."""
+def _slide(rows, protocol: str, label: str = DEFAULT, capture: bool = True) -> str:
+    """A line on a method's support-foot contact slides over 1 mm: how many of those feet roll
+    between heel and ball, and (same take) the capture's own slide over the same frames."""
     rows = select(rows, method=label, protocol=protocol)
     over = [r for r in rows if r["support_slide_mm"] > 1.0]
+    rolls = sum(r["support_rolls"] for r in over)
+    line = f"Of the {len(over)} {'steps' if capture else 'pairs'} where `{label}`'s support foot slides more than 1 mm, "
+    if not capture:
+        return line + f"{rolls} roll between heel and ball."
     both = [r for r in over if r["capture_slide_mm"] > 1.0]
-    return (f"The capture's own support foot, over the same frames: contact slide mean "
-            f"{mean(rows, 'capture_slide_mm'):.3g} mm (max {worst(rows, 'capture_slide_mm'):.3g}); of the "
-            f"{len(over)} steps where `{label}`'s slides more than 1 mm, {len(both)} slide more than 1 mm in the "
-            f"capture too.")
+    return (line + f"{rolls} roll between heel and ball and {len(both)} slide more than 1 mm in the capture too. "
+            f"The capture's own support foot, over the same frames: contact slide mean "
+            f"{mean(rows, 'capture_slide_mm'):.3g} mm (max {worst(rows, 'capture_slide_mm'):.3g}).")
 
 
 def _demand(rows, protocol: str, label: str = DEFAULT) -> str:
@@ -488,12 +493,12 @@ def markdown(result: dict) -> str:
         n = len(select(result["same_take"], method=methods[0], protocol=protocol))
         lines += ["", f"### Same take, protocol ({protocol}), {n} steps, held out", ""]
         lines += table(result["same_take"], SAME_MEASURES, methods, protocol)
-        lines += ["", _capture_slide(result["same_take"], protocol)]
+        lines += ["", _slide(result["same_take"], protocol)]
     for protocol in result["protocols"]:
         n = len(select(result["across"], method=methods[0], protocol=protocol))
         lines += ["", f"### Across takes, protocol ({protocol}), {n} pairs, held out", ""]
         lines += table(result["across"], ACROSS_MEASURES, methods, protocol)
-        lines += ["", _demand(result["across"], protocol)]
+        lines += ["", _slide(result["across"], protocol, capture=False), "", _demand(result["across"], protocol)]
     if "stepcli, as shipped" in result["methods"]:
         shipped = [r for r in result["same_take"] if r["group"].split("/")[0] not in SHIPPABLE]
         lines += ["", "### The shipped parameters (fitted on CMU and ReActIdle only), on the other groups", ""]

@@ -108,7 +108,23 @@ def seam_jumps(tr: Trajectories, window, body) -> dict:
     return out
 
 
-def contact_slide(tr: Trajectories, window, body, side: str, clearance_legs: float = 0.003) -> float:
+CLEARANCE_LEGS = 0.003  # a foot point this close to its lowest height in the window (leg lengths) is on the floor
+
+
+def _down(tr: Trajectories, window, body, side: str, clearance_legs: float) -> dict:
+    """Each of a foot's points (ankle, toe) over the window (F, 3) and whether it is on the
+    floor (F,): within ``clearance_legs`` leg lengths of its lowest height in the window."""
+    first, last = window
+    points = {}
+    for key in (f"{side}_ankle", f"{side}_toe"):
+        if key in tr.points:
+            p = tr.points[key][first:last + 1]
+            height = p[:, body.up_axis]
+            points[key] = (p, height <= height.min() + clearance_legs * body.leg_length)
+    return points
+
+
+def contact_slide(tr: Trajectories, window, body, side: str, clearance_legs: float = CLEARANCE_LEGS) -> float:
     """Largest floor-plane slide (file units) of a foot point while it is on the floor.
 
     Each of the foot's points (ankle, toe) counts while it is within
@@ -116,14 +132,16 @@ def contact_slide(tr: Trajectories, window, body, side: str, clearance_legs: flo
     is its largest floor distance from where it first was down. The foot's slide
     is the largest over its points, so a foot that pivots on its ball while the
     heel lifts does not count the heel, but a heel turning on the floor does."""
-    first, last = window
     worst = 0.0
-    for key in (f"{side}_ankle", f"{side}_toe"):
-        if key not in tr.points:
-            continue
-        p = tr.points[key][first:last + 1]
-        height = p[:, body.up_axis]
-        down = height <= height.min() + clearance_legs * body.leg_length
+    for p, down in _down(tr, window, body, side, clearance_legs).values():
         g = body.ground(p[down])
         worst = max(worst, float(np.linalg.norm(g - g[0], axis=-1).max()))
     return worst
+
+
+def contact_rolls(tr: Trajectories, window, body, side: str, clearance_legs: float = CLEARANCE_LEGS) -> bool:
+    """Whether the foot rolls between heel and ball over the window: a point on the floor
+    (as :func:`contact_slide` counts it) at the first frame is off it at the last, or the
+    other way. Such a foot must turn while a point is still within the contact height, so
+    that point moves along the floor however the foot is pivoted."""
+    return any(bool(down[0] != down[-1]) for _, down in _down(tr, window, body, side, clearance_legs).values())

@@ -40,7 +40,6 @@ REACH_MISS_M = 0.001  # a stepping foot landing farther than this from its targe
 AMBIGUOUS_LEGS = 0.05  # foot choice: end-pose adjustments closer than this (leg lengths) do not decide
 WEIGHT_LEAD_S = 0.2  # foot choice without a target: where A's COM will be this soon, at its velocity
 WEIGHT_AMBIGUOUS_LEGS = 0.02  # ... and a weight shift smaller than this (leg lengths) does not decide
-PIVOT_LEGS = 0.01  # the support heel moving this much more than the ball (leg lengths) pivots the foot on the ball
 CONTACT_WINDOW_S = 1.0  # A's last and B's first second tell where each one's floor is
 PIVOT_SEAM_S = 0.1  # a pivot candidate's speed at the seams counts as the distance it covers in this long
 SAME_WORLD_DEG = 45.0  # a placement's size: floor displacement in leg lengths plus its turn in these degrees ...
@@ -211,9 +210,11 @@ def support_contact(a, frame_i, b, frame_j, body, support: str, model) -> str:
     a toe point); for the fitted model, of the heel ("ankle") and the ball ("ball"),
     the one that stays put best: its height above its clip's floor changing least from
     A's frame I to B's frame J and moving least at the two seams
-    (counted over PIVOT_SEAM_S). So a heel that rises or comes down, or a foot
-    rolling onto its toes, turns about the ball, and a foot as flat in both stays on
-    its heel as the paper's does."""
+    (counted over PIVOT_SEAM_S); a tie goes to the heel. So a heel that rises or
+    comes down, or a foot rolling onto its toes, turns about the ball, and a foot as
+    flat in both stays on its heel as the paper's does. No margin favours the heel:
+    a heel coming down a few millimetres while the ankle is pinned swings the toe,
+    which sits well below and ahead of the ankle, along the floor."""
     leg = body.legs[support]
     tip = toe_point(a.skeleton, leg, a.translations[frame_i])
     if model.pivot != "contact" or tip is None:
@@ -227,7 +228,7 @@ def support_contact(a, frame_i, b, frame_j, body, support: str, model) -> str:
         heights = [fn(p.world_rot, p.world_pos)[body.up_axis] - floor for p, floor in zip(poses, floors)]
         moving = sum(float(np.linalg.norm(v.of(fn))) for v in seams)
         score[name] = abs(heights[1] - heights[0]) + PIVOT_SEAM_S * moving
-    return "ball" if score["ball"] + PIVOT_LEGS * body.leg_length < score["ankle"] else "ankle"
+    return "ball" if score["ball"] < score["ankle"] else "ankle"
 
 
 def floor_of(motion, frame: int, body, side: str) -> float:
