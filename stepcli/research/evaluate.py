@@ -234,12 +234,13 @@ def across_row(pair, protocol, method, fold) -> dict:
              _peak_angular(b, (0, min(span, b.num_frames - 1))))
     floor = contacts.floor_heights(contacts.foot_points(a.frames(slice(max(i - 3 * span, 0), i + 1)), body), body)
     first, last = window
-    depth = 0.0
+    depth = end_depth = 0.0
     for side in body.legs:
         for kind, level in (("ankle", floor[0]), ("toe", floor[1])):
             key = f"{side}_{kind}"
             if key in tr.points:
                 depth = max(depth, level - tr.points[key][first:last + 1, body.up_axis].min())
+                end_depth = max(end_depth, level - tr.points[key][last, body.up_axis])
     stretch = 0.0
     for leg in body.legs.values():
         limit = np.linalg.norm(a.skeleton.offsets[leg.knee]) + np.linalg.norm(a.skeleton.offsets[leg.ankle])
@@ -250,6 +251,8 @@ def across_row(pair, protocol, method, fold) -> dict:
         "angular_ratio": _peak_angular(out, window) / max(max(c[1] for c in captured), *seams, 1e-9),
         "com_shift_ratio": float(np.linalg.norm(tr.com[last] - tr.com[first])) / max(max(c[2] for c in captured), 1e-9),
         "penetration_mm": 10.0 * metrics.cm(max(depth, 0.0), body),
+        # The last frame is B's own first pose, placed on A's floor.
+        "end_penetration_mm": 10.0 * metrics.cm(max(end_depth, 0.0), body),
         "overstretch_mm": 10.0 * metrics.cm(max(stretch, 0.0), body),
     })
     return row
@@ -466,6 +469,16 @@ def _slide(rows, protocol: str, label: str = DEFAULT, capture: bool = True) -> s
             f"{mean(rows, 'capture_slide_mm'):.3g} mm (max {worst(rows, 'capture_slide_mm'):.3g}).")
 
 
+def _penetration(rows, protocol: str, label: str = DEFAULT) -> str:
+    """A line on a method's across-takes pairs penetrating A's floor over 5 mm: how many
+    penetrate nearly as deep (within 1 mm) at the last frame, B's own pose placed on A's floor."""
+    rows = select(rows, method=label, protocol=protocol)
+    deep = [r for r in rows if r["penetration_mm"] > 5.0]
+    at_b = [r for r in deep if r["end_penetration_mm"] >= r["penetration_mm"] - 1.0]
+    return (f"Of the {len(deep)} pairs where `{label}`'s feet go more than 5 mm below A's floor, {len(at_b)} are "
+            f"within 1 mm as deep at the last frame, B's own first pose placed on A's floor.")
+
+
 def _demand(rows, protocol: str, label: str = DEFAULT) -> str:
     """A line splitting a method's across-takes pairs by how far the pair asks the COM to move
     against the captured steps, with the peak acceleration ratio of each part."""
@@ -498,7 +511,8 @@ def markdown(result: dict) -> str:
         n = len(select(result["across"], method=methods[0], protocol=protocol))
         lines += ["", f"### Across takes, protocol ({protocol}), {n} pairs, held out", ""]
         lines += table(result["across"], ACROSS_MEASURES, methods, protocol)
-        lines += ["", _slide(result["across"], protocol, capture=False), "", _demand(result["across"], protocol)]
+        lines += ["", _slide(result["across"], protocol, capture=False), "", _penetration(result["across"], protocol),
+                  "", _demand(result["across"], protocol)]
     if "stepcli, as shipped" in result["methods"]:
         shipped = [r for r in result["same_take"] if r["group"].split("/")[0] not in SHIPPABLE]
         lines += ["", "### The shipped parameters (fitted on CMU and ReActIdle only), on the other groups", ""]
