@@ -29,7 +29,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from .. import api
-from ..body import contacts, kinematics
+from ..body import contacts, kinematics, quat
 from ..errors import StepcliError
 from ..io.atomic import atomic_write_text
 from ..step import transition as step
@@ -246,9 +246,18 @@ def across_row(pair, protocol, method, fold) -> dict:
         limit = np.linalg.norm(a.skeleton.offsets[leg.knee]) + np.linalg.norm(a.skeleton.offsets[leg.ankle])
         reach = np.linalg.norm(tr.world_pos[first:last + 1, leg.hip] - tr.world_pos[first:last + 1, leg.ankle], axis=-1)
         stretch = max(stretch, float(reach.max() - limit))
+    # The joint turning fastest, and the least speed it needs: from A's pose to B's at a
+    # constant speed over the window.
+    speeds = metrics.angular_speed(out.rotations[max(first - 1, 0):last + 2], ft)
+    joint = int(np.unravel_index(np.argmax(speeds), speeds.shape)[1])
+    legs = np.any([kinematics.subtree(a.skeleton.parents, leg.hip) for leg in body.legs.values()], axis=0)
+    angular_scale = max(max(c[1] for c in captured), *seams, 1e-9)
+    need = float(quat.angle(quat.inv_mul(out.rotations[first, joint], out.rotations[last, joint]))) / duration
     row.update({
         "com_accel_ratio": metrics.peak_acceleration(tr.com, window, ft) / max(max(c[0] for c in captured), 1e-9),
-        "angular_ratio": _peak_angular(out, window) / max(max(c[1] for c in captured), *seams, 1e-9),
+        "angular_ratio": float(speeds.max()) / angular_scale,
+        "angular_peak_upper_body": not bool(legs[joint]),
+        "angular_need_ratio": need / angular_scale,
         "com_shift_ratio": float(np.linalg.norm(tr.com[last] - tr.com[first])) / max(max(c[2] for c in captured), 1e-9),
         "penetration_mm": 10.0 * metrics.cm(max(depth, 0.0), body),
         # The last frame is B's own first pose, placed on A's floor.
@@ -479,6 +488,20 @@ def _penetration(rows, protocol: str, label: str = DEFAULT) -> str:
             f"within 1 mm as deep at the last frame, B's own first pose placed on A's floor.")
 
 
+def _angular(rows, protocol: str, label: str = DEFAULT, floor: float = 1.3) -> str:
+    """A line on a method's across-takes pairs whose peak joint angular speed is over ``floor`` x
+    A's, B's and the captured steps': where that joint is, and the least speed it needs."""
+    rows = select(rows, method=label, protocol=protocol)
+    fast = [r for r in rows if r["angular_ratio"] > floor]
+    if not fast:
+        return f"No pair where `{label}`'s peak joint angular speed is over {floor:g} x A's, B's and the captured steps'."
+    upper = sum(r["angular_peak_upper_body"] for r in fast)
+    return (f"Of the {len(fast)} pairs where `{label}`'s peak joint angular speed is over {floor:g} x A's, B's and the "
+            f"captured steps', {upper} peak in the upper body (not in a leg); turning that joint from A's pose to B's "
+            f"at a constant speed over the window would already take {mean(fast, 'angular_need_ratio'):.3g} x on "
+            f"average (largest {worst(fast, 'angular_need_ratio'):.3g}).")
+
+
 def _demand(rows, protocol: str, label: str = DEFAULT) -> str:
     """A line splitting a method's across-takes pairs by how far the pair asks the COM to move
     against the captured steps, with the peak acceleration ratio of each part."""
@@ -512,6 +535,7 @@ def markdown(result: dict) -> str:
         lines += ["", f"### Across takes, protocol ({protocol}), {n} pairs, held out", ""]
         lines += table(result["across"], ACROSS_MEASURES, methods, protocol)
         lines += ["", _slide(result["across"], protocol, capture=False), "", _penetration(result["across"], protocol),
+                  "", _angular(result["across"], protocol),
                   "", _demand(result["across"], protocol)]
     if "stepcli, as shipped" in result["methods"]:
         shipped = [r for r in result["same_take"] if r["group"].split("/")[0] not in SHIPPABLE]
