@@ -52,6 +52,10 @@ class Finite(click.FloatRange):
             self.fail(f"{value!r} is not a finite number", param, ctx)
         return number
 
+    def _describe_range(self) -> str:
+        # click describes an unbounded range as "x<=None" in --help: say nothing instead.
+        return "" if self.min is None and self.max is None else super()._describe_range()
+
 
 class LazyGroup(click.Group):
     """A click group whose commands listed in ``lazy`` ({name: function returning

@@ -40,6 +40,9 @@ def test_every_subcommand_has_quiet_and_every_option_has_help():
         for p in options:
             assert p.help and p.help.strip(), f"stepcli {name} {p.opts[-1]} has no help text"
         assert command.help, f"stepcli {name} has no description"
+        ctx = click.Context(command, info_name=name)
+        shown = command.get_help(ctx)
+        assert "None" not in shown, f"stepcli {name} --help shows a None: {shown}"
 
 
 def one_line_error(capsys) -> str:
