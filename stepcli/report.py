@@ -62,11 +62,15 @@ def summary(result, body) -> dict:
     support = body.legs[result.placement.support]
     stepping = body.legs[result.placement.stepping]
     # The support foot's slide is that of the point it pivots on (the ankle, or the ball
-    # of the foot): the other points lift or turn about it.
-    offset = np.zeros(3) if paths is None else paths.support.offset
-    pivot = syn.world_pos[:, support.ankle] + quat.rotate(syn.world_rot[:, support.ankle],
-                                                          np.broadcast_to(offset, (len(syn.world_pos), 3)))
-    slide = np.linalg.norm(body.ground(pivot - pivot[0]), axis=-1)
+    # of the foot; a rolling foot's first, then its second from where it comes down): the
+    # other points lift or turn about it.
+    frames = len(syn.world_pos)
+    offsets = np.zeros((frames, 3)) if paths is None else paths.support.offsets
+    phases = (0,) if paths is None else paths.support.phases
+    pivot = syn.world_pos[:, support.ankle] + quat.rotate(syn.world_rot[:, support.ankle], offsets)
+    slide = np.zeros(frames)
+    for begin, end in zip(phases, phases[1:] + (frames,)):
+        slide[begin:end] = np.linalg.norm(body.ground(pivot[begin:end] - pivot[begin]), axis=-1)
     final = np.linalg.norm(body.ground(syn.world_pos[-1, stepping.ankle] - result.goal.target))
     com = None if paths is None else paths.com
     return {
@@ -165,7 +169,12 @@ def build(result, body, inputs: dict, *, warnings=(), model_parameters=None, tim
                                 "distance": f.distance, "end_speeds": f.end_speeds, "detour": f.detour,
                                 "toe_pitch_deg": f.toe_pitch_deg, "source": f.source}
         chosen["com_model"] = _com_model(paths.com)
-        chosen["support_model"] = {"contact": paths.support.contact, "pivot_offset": paths.support.offset}
+        support_plan = paths.support
+        rolls = len(support_plan.phases) > 1
+        chosen["support_model"] = {
+            "contact": support_plan.contact, "pivot_offset": support_plan.offsets[0],
+            "roll": {"offset": support_plan.offsets[-1], "frame": support_plan.phases[1],
+                     "time": float(timing.times[support_plan.phases[1]])} if rolls else None}
     solved = syn.solved
     per_frame = {
         "time": timing.times,

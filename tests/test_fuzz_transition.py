@@ -209,16 +209,12 @@ def check_success(motion, rep, a, b, body, options):
         # section per step and the seam frames between them.
         if rep.get("kind") == "steps":
             seams = rep["plan"]["seam_frames"]
-            spans = [(first + lo, first + hi + 1, s["chosen"]["support_foot"], _pivot_offset(s))
-                     for lo, hi, s in zip(seams[:-1], seams[1:], rep["steps"])]
+            steps = [(first + lo, first + hi + 1, s) for lo, hi, s in zip(seams[:-1], seams[1:], rep["steps"])]
             COUNTS["multistep_ok"] += 1
         else:
-            spans = [(first, first + count, rep["chosen"]["support_foot"], _pivot_offset(rep))]
+            steps = [(first, first + count, rep)]
         wrot, wpos = kinematics.motion_forward(written)
-        for lo, hi, side, offset in spans:
-            ankle = body.legs[side].ankle
-            # The point the support foot pivots on (its ankle, or the ball of the foot).
-            pivot = wpos[lo:hi, ankle] + quat.rotate(wrot[lo:hi, ankle], np.broadcast_to(offset, (hi - lo, 3)))
+        for lo, hi, side, pivot in (span for step in steps for span in support_pivots(*step, wrot, wpos, body)):
             slide_mm, height_mm = support_drift_mm(pivot, body)
             assert slide_mm < SUPPORT_MM, f"{side} (support) foot's pivot slides {slide_mm:.3f} mm in frames {lo}-{hi - 1}"
             assert height_mm < SUPPORT_MM, (f"{side} (support) foot's pivot leaves the heights of its ends by "
@@ -226,9 +222,20 @@ def check_success(motion, rep, a, b, body, options):
             COUNTS["max_support_um"] = max(COUNTS["max_support_um"], int(1000 * max(slide_mm, height_mm)))
 
 
-def _pivot_offset(rep) -> np.ndarray:
-    """The support foot's pivot in its ankle's frame (file units) a transition report gives."""
-    return np.asarray(rep["chosen"].get("support_model", {}).get("pivot_offset", np.zeros(3)), float)
+def support_pivots(lo: int, hi: int, rep, wrot, wpos, body):
+    """(first frame, end frame, support side, (n, 3) world path) of each point the support
+    foot of a transition's frames lo..hi-1 pivots on (its ankle, or the ball of the foot; a
+    rolling foot's first point, then its second from the frame it comes down), from the report."""
+    side = rep["chosen"]["support_foot"]
+    ankle = body.legs[side].ankle
+    model = rep["chosen"].get("support_model") or {}
+    phases = [(0, model.get("pivot_offset", np.zeros(3)))]
+    if model.get("roll"):
+        phases.append((model["roll"]["frame"], model["roll"]["offset"]))
+    for (begin, offset), (end, _) in zip(phases, phases[1:] + [(hi - lo, None)]):
+        a, b = lo + begin, lo + end
+        offset = np.broadcast_to(np.asarray(offset, float), (b - a, 3))
+        yield a, b, side, wpos[a:b, ankle] + quat.rotate(wrot[a:b, ankle], offset)
 
 
 def support_drift_mm(ankle, body):
@@ -312,13 +319,15 @@ def test_regression_support_ankle_stays_between_actors_of_different_proportions(
     """ReActIdle 000 (legs 0.62 m) into 013 (0.73 m), same joint names: the blend's
     legs are shorter than the longest end pose's, and the pelvis was lowered for
     the longer leg, so the support ankle rose 4.4 mm off its spot (the report's
-    floor-plane slide said 0.75 mm). Now the lowering uses each frame's leg."""
+    floor-plane slide said 0.75 mm). Now the lowering uses each frame's leg. (The foot
+    rolls from its ball onto its heel: each point stays put while it is the pivot.)"""
     a, body, _ = clip("reactidle", "000_genuine.bvh")
     b, _, _ = clip("reactidle", "013_acted.bvh")
     motion, rep = api.transition(a, b, body=body, from_frame=0, to_frame=6, stepping_foot="left")
-    _, wpos = kinematics.motion_forward(motion)
-    slide_mm, height_mm = support_drift_mm(wpos[:, body.legs[rep["chosen"]["support_foot"]].ankle], body)
-    assert slide_mm < SUPPORT_MM and height_mm < SUPPORT_MM
+    wrot, wpos = kinematics.motion_forward(motion)
+    for *_, pivot in support_pivots(0, motion.num_frames, rep, wrot, wpos, body):
+        slide_mm, height_mm = support_drift_mm(pivot, body)
+        assert slide_mm < SUPPORT_MM and height_mm < SUPPORT_MM
     assert rep["summary"]["max_leg_reach_error"] * body.metres_per_unit * 1000.0 < SUPPORT_MM
 
 @needs_mocap

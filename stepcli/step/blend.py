@@ -12,7 +12,9 @@ reaches B moving as they do.
 The support foot is the fixed root of the chain (:func:`support_path`): its
 world orientation is blended the same way (so it may pivot), the point it
 pivots on stays where it is on the floor (the paper: the ankle; the fitted
-model: the ball of the foot, or the heel when the ball is off the floor), and
+model: the ball of the foot, or the heel when the ball is off the floor, or
+for a foot rolling from one onto the other, the first until the second comes
+down), and
 the body's mover joint (pelvis) is placed from it through the leg chain
 (:func:`root_at_support`).
 
@@ -107,30 +109,75 @@ def seam_blend(ref_rot, ref_trans, start_rot, start_trans, end_rot, end_trans, s
 class SupportPlan:
     """The support foot over the transition (world): ankle ``position`` (F, 3) and
     ``orientation`` (F, 4), the ``pivot`` point it turns on (F, 3), which of its
-    points that is (``contact``: "ball" or "ankle") and the point's offset in the
-    ankle's frame (3,)."""
+    points that is (``contact``: "ball", "ankle", or a roll "ball_to_ankle" /
+    "ankle_to_ball"), the point's offset in the ankle's frame (``offsets`` (F, 3)),
+    and the frames each point starts being the pivot (``phases``: (0,), or (0, k) for
+    a roll whose second point comes down at frame k)."""
 
     position: np.ndarray
     orientation: np.ndarray
     pivot: np.ndarray
     contact: str
-    offset: np.ndarray
+    offsets: np.ndarray
+    phases: tuple
 
 
-def support_path(start_rot, start_pos, end_rot, end_pos, orientation, offset, contact: str, w) -> SupportPlan:
+def first_crossing(points, height: float, up: int) -> np.ndarray:
+    """(3,) where the path ``points`` (n, 3) first comes down to ``height`` along axis ``up``,
+    interpolated between the two samples around it (its first point if it starts there, its
+    last if it never does)."""
+    below = np.flatnonzero(points[:, up] <= height)
+    if below.size == 0:
+        return points[-1].copy()
+    k = int(below[0])
+    if k == 0:
+        return points[0].copy()
+    h0, h1 = points[k - 1, up], points[k, up]
+    out = points[k - 1] + (h0 - height) / (h0 - h1) * (points[k] - points[k - 1])
+    out[up] = height
+    return out
+
+
+def support_path(start_rot, start_pos, end_rot, end_pos, orientation, offsets, contact: str, w, up: int) -> SupportPlan:
     """The support ankle's path when its foot turns (``orientation`` (F, 4), already
     blended from A's to B's) about a point fixed on the floor.
 
     start_* / end_*: the support ankle's world rotation (4,) and position (3,) at the
-    first and last frame; offset: the pivot point in the ankle's frame (zeros for
-    the ankle itself). The pivot's floor position is A's (B is placed so its pivot
-    is there too); only its height moves, from A's to B's, with weights ``w`` (F,).
+    first and last frame; offsets: the pivot point at A's end and at B's start in
+    the ankle's frame ((3,) each; zeros for the ankle itself), the same point unless
+    the foot rolls. The pivot's floor position is A's (B is placed so its pivot is
+    there too); only its height moves, from A's to B's, with weights ``w`` (F,).
+    A rolling foot turns about its first point, held where it is at A's end, until
+    the second comes down to its height in B; from that frame it turns about the
+    second, which moves from where it came down to where B has it (nowhere, when B
+    was placed by :func:`stepcli.step.transition.roll_landing` and the foot turns as
+    it predicts), with the weights that are left.
     """
-    pivot_a = start_pos + quat.rotate(start_rot, offset)
-    pivot_b = end_pos + quat.rotate(end_rot, offset)
-    pivot = pivot_a + w[:, None] * (pivot_b - pivot_a)
-    position = pivot - quat.rotate(orientation, np.broadcast_to(offset, orientation.shape[:-1] + (3,)))
-    return SupportPlan(position, orientation, pivot, contact, np.asarray(offset, float))
+    first, last = (np.asarray(o, float) for o in offsets)
+    frames = len(w)
+    pivot_a = start_pos + quat.rotate(start_rot, first)
+    pivot_b = end_pos + quat.rotate(end_rot, last)
+    if contact not in ("ball_to_ankle", "ankle_to_ball"):
+        pivot = pivot_a + w[:, None] * (pivot_b - pivot_a)
+        offset = np.broadcast_to(first, (frames, 3))
+        phases = (0,)
+    else:
+        # The second point's path while the foot turns about the first, and where it comes down.
+        second = pivot_a + quat.rotate(orientation, np.broadcast_to(last - first, (frames, 3)))
+        height = pivot_b[up]
+        below = np.flatnonzero(second[:, up] <= height)
+        k = int(below[0]) if below.size else frames - 1
+        k = max(k, 1)
+        landing = first_crossing(second[:k + 1], height, up)
+        # The weight at the landing, between the frames around it.
+        h0, h1 = second[k - 1, up], second[k, up]
+        at = w[k - 1] + (np.clip((h0 - height) / (h0 - h1), 0.0, 1.0) if h0 != h1 else 1.0) * (w[k] - w[k - 1])
+        after = np.clip((w - at) / max(1.0 - at, 1e-12), 0.0, 1.0)
+        pivot = np.where((np.arange(frames) < k)[:, None], pivot_a, landing + after[:, None] * (pivot_b - landing))
+        offset = np.where((np.arange(frames) < k)[:, None], first, last)
+        phases = (0, k)
+    position = pivot - quat.rotate(orientation, offset)
+    return SupportPlan(position, orientation, pivot, contact, np.array(offset, float), phases)
 
 
 def root_at_support(parents, rot, trans, mover: int, support_ankle: int, ankle_rot, ankle_pos) -> tuple:

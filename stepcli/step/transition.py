@@ -42,6 +42,8 @@ WEIGHT_LEAD_S = 0.2  # foot choice without a target: where A's COM will be this 
 WEIGHT_AMBIGUOUS_LEGS = 0.02  # ... and a weight shift smaller than this (leg lengths) does not decide
 CONTACT_WINDOW_S = 1.0  # A's last and B's first second tell where each one's floor is
 PIVOT_SEAM_S = 0.1  # a pivot candidate's speed at the seams counts as the distance it covers in this long
+ROLL_LEGS = 0.003  # a support-foot point coming down this much (leg lengths) while the other rises: the foot rolls
+ROLL_SAMPLES = 129  # orientations sampled to predict where the rolling foot's second point lands
 SAME_WORLD_DEG = 45.0  # a placement's size: floor displacement in leg lengths plus its turn in these degrees ...
 SAME_WORLD_SIZE = 0.5  # ... at most this, and at most half the other's, says A and B share a world
 HINGE_WINDOW_S = 2.0  # seconds of A before I and of B after J searched for a bent knee
@@ -181,7 +183,8 @@ class Candidate:
 class Placement:
     """Stage 1: the stepping and support feet, why (``choice``; ``ambiguous`` when the
     figures hardly decide), both ``candidates``, the support foot's ``contact``
-    point B is placed by ("ball" or "ankle"), and B moved into A's world (``b``)."""
+    point B is placed by ("ball" or "ankle", or a roll from one to the other, see
+    :func:`support_contact`), and B moved into A's world (``b``)."""
 
     stepping: str
     support: str
@@ -205,11 +208,28 @@ def _weight_shift(body, start: Pose, com_now, com_velocity, stepping: str) -> fl
     return float(ahead @ toward) / body.leg_length
 
 
+ROLLS = {"ball_to_ankle": ("ball", "ankle"), "ankle_to_ball": ("ankle", "ball")}
+
+
+def contact_points(contact: str) -> tuple:
+    """The support foot's points it turns about at A's end and at B's start: ("ball", "ankle")
+    for a foot rolling from its ball onto its heel, (contact, contact) for one that does not roll."""
+    return ROLLS.get(contact, (contact, contact))
+
+
+def contact_offset(skeleton, leg, translations, point: str) -> np.ndarray:
+    """(3,) a support-foot point in the ankle's frame, file units: zeros for the ankle, the toe point for the ball."""
+    return np.zeros(3) if point == "ankle" else toe_point(skeleton, leg, translations)
+
+
 def support_contact(a, frame_i, b, frame_j, body, support: str, model) -> str:
     """The support foot's point it pivots on: "ankle" for the paper (and feet without
-    a toe point); for the fitted model, of the heel ("ankle") and the ball ("ball"),
-    the one that stays put best: its height above its clip's floor changing least from
-    A's frame I to B's frame J and moving least at the two seams
+    a toe point). For the fitted model, a foot rolling between heel and ball (one
+    coming down by ROLL_LEGS from A's frame I to B's frame J while the other rises as
+    much, each above its clip's floor) turns about the point on the floor at I until
+    the other comes down ("ball_to_ankle", "ankle_to_ball"). Otherwise, of the heel
+    ("ankle") and the ball ("ball"), the one that stays put best: its height above
+    its clip's floor changing least from I to J and moving least at the two seams
     (counted over PIVOT_SEAM_S); a tie goes to the heel. So a heel that rises or
     comes down, or a foot rolling onto its toes, turns about the ball, and a foot as
     flat in both stays on its heel as the paper's does. No margin favours the heel:
@@ -223,11 +243,15 @@ def support_contact(a, frame_i, b, frame_j, body, support: str, model) -> str:
     seams = (seam.velocity(a, frame_i, "before"), seam.velocity(b, frame_j, "after"))
     poses = (frame_pose(a, frame_i), frame_pose(b, frame_j))
     floors = (floor_of(a, frame_i, body, "before"), floor_of(b, frame_j, body, "after"))
-    score = {}
+    score, change = {}, {}
     for name, fn in points.items():
         heights = [fn(p.world_rot, p.world_pos)[body.up_axis] - floor for p, floor in zip(poses, floors)]
         moving = sum(float(np.linalg.norm(v.of(fn))) for v in seams)
+        change[name] = (heights[1] - heights[0]) / body.leg_length
         score[name] = abs(heights[1] - heights[0]) + PIVOT_SEAM_S * moving
+    for contact, (first, last) in ROLLS.items():
+        if change[first] > ROLL_LEGS and change[last] < -ROLL_LEGS:
+            return contact
     return "ball" if score["ball"] < score["ankle"] else "ankle"
 
 
@@ -325,27 +349,45 @@ def place_b(a, b, body, request, frame_i, frame_j, start: Pose, model) -> Placem
     contact = "ankle" if request.pivot else support_contact(a, frame_i, b, frame_j, body, support, model)
     yaw, pivot, dest = chosen.yaw, chosen.pivot, chosen.destination
     if model.pivot == "contact":
-        # The same turn, then the floor-plane translation that puts B's pivot point on A's,
-        # and the vertical one that puts B's floor on A's: clips of other takes stand on
-        # floors at other heights.
+        # The same turn, then the floor-plane translation that puts B's pivot point on A's
+        # (a rolling foot's second point where it comes down), and the vertical one that puts
+        # B's floor on A's: clips of other takes stand on floors at other heights.
         leg = body.legs[support]
         turned = frame_pose(place(b.frames(slice(frame_j, frame_j + 1)), body, yaw, pivot, pivot), 0)
-        tip = np.zeros(3) if contact == "ankle" else toe_point(a.skeleton, leg, b_first.trans)
-        point_b = turned.world_pos[leg.ankle] + quat.rotate(turned.world_rot[leg.ankle], tip)
-        point_a = start.world_pos[leg.ankle] + quat.rotate(start.world_rot[leg.ankle], tip)
+        first, last = (contact_offset(a.skeleton, leg, b_first.trans, point) for point in contact_points(contact))
+        point_b = turned.world_pos[leg.ankle] + quat.rotate(turned.world_rot[leg.ankle], last)
+        lift = floor_of(a, frame_i, body, "before") - floor_of(b, frame_j, body, "after")
+        point_a = start.world_pos[leg.ankle] + quat.rotate(start.world_rot[leg.ankle], first)
+        if contact in ROLLS:
+            point_a = roll_landing(start.world_rot[leg.ankle], turned.world_rot[leg.ankle], point_a,
+                                   last - first, point_b[body.up_axis] + lift, body.up_axis)
         dest = pivot + body.from_ground(body.ground(point_a - point_b), 0.0)
-        dest[body.up_axis] += floor_of(a, frame_i, body, "before") - floor_of(b, frame_j, body, "after")
+        dest[body.up_axis] += lift
     # The paper's placement: floor-plane translation only, the support foot keeps each
     # clip's own height and rises or sinks between them (a heel lift is not a slide).
     return Placement(stepping, support, choice, ambiguous, candidates, contact, yaw, pivot, dest,
                      place(b, body, yaw, pivot, dest))
 
 
-def support_point(a, body, placement: Placement):
-    """``fn(world_rot, world_pos) -> (3,)``: the support foot's point B is placed by (its pivot)."""
+def roll_landing(start_rot, end_rot, first_point, lever, height: float, up: int) -> np.ndarray:
+    """(3,) where a rolling support foot's second point comes down: the foot turning from
+    ``start_rot`` to ``end_rot`` (its ankle's world rotations, (4,)) about its first point,
+    held at ``first_point`` (3,), until the second, ``lever`` (3,) from the first in the
+    ankle's frame, reaches ``height`` (file units along axis ``up``), its height in B. The
+    turn is the support foot's blend with B's pose held (:func:`stepcli.step.blend.error_rotations`),
+    sampled at ROLL_SAMPLES weights; a foot that never comes down lands at the end."""
+    w = np.linspace(0.0, 1.0, ROLL_SAMPLES)
+    turn = blend.error_rotations(np.broadcast_to(end_rot, (ROLL_SAMPLES, 4)), start_rot, end_rot, w)
+    second = first_point + quat.rotate(turn, np.broadcast_to(lever, (ROLL_SAMPLES, 3)))
+    return blend.first_crossing(second, height, up)
+
+
+def support_points(a, body, placement: Placement) -> tuple:
+    """``fn(world_rot, world_pos) -> (3,)`` for the support foot's point it turns about at
+    A's end and at B's start (the same point unless the foot rolls)."""
     leg = body.legs[placement.support]
-    tip = np.zeros(3) if placement.contact == "ankle" else toe_point(a.skeleton, leg, a.translations[-1])
-    return lambda wr, wp: wp[leg.ankle] + quat.rotate(wr[leg.ankle], tip)
+    offsets = [contact_offset(a.skeleton, leg, a.translations[-1], point) for point in contact_points(placement.contact)]
+    return tuple((lambda wr, wp, tip=tip: wp[leg.ankle] + quat.rotate(wr[leg.ankle], tip)) for tip in offsets)
 
 
 def relative_velocity(velocity, point_fn, support_fn) -> np.ndarray:
@@ -508,7 +550,8 @@ def plan_timing(a, body, request, model, placement: Placement, goal: Goal, frame
     chord = body.ground(goal.target - goal.start)
     along = chord / max(np.linalg.norm(chord), 1e-12)
     seams = (seam.velocity(a, frame_i, "before"), seam.velocity(placement.b, frame_j, "after"))
-    velocities = [relative_velocity(v, lambda wr, wp: wp[ankle], support_point(a, body, placement)) for v in seams]
+    velocities = [relative_velocity(v, lambda wr, wp: wp[ankle], point)
+                  for v, point in zip(seams, support_points(a, body, placement))]
     foot_speeds = tuple(float(max(body.ground(v) @ along, 0.0)) if model.seams else 0.0 for v in velocities)
     foot_rises = tuple(float(v[body.up_axis]) if model.seams else 0.0 for v in velocities)
     left = body.ground(np.cross(body.up, body.from_ground(along, 0.0)))
@@ -578,9 +621,9 @@ def plan_paths(a, body, model, frame_i, frame_j, start: Pose, placement: Placeme
     # Held still at the seams (an eased blend): continuing A's and B's own turning or rising
     # of this foot into the transition, measured, made its other end slide and sink.
     orientation = blend.error_rotations(ref_world_rot[:, ankle], start.world_rot[ankle], end.world_rot[ankle], w)
-    offset = np.zeros(3) if placement.contact == "ankle" else toe_point(skeleton, s_leg, start.trans)
+    offsets = tuple(contact_offset(skeleton, s_leg, start.trans, point) for point in contact_points(placement.contact))
     support = blend.support_path(start.world_rot[ankle], start.world_pos[ankle], end.world_rot[ankle],
-                                 end.world_pos[ankle], orientation, offset, placement.contact, w)
+                                 end.world_pos[ankle], orientation, offsets, placement.contact, w, body.up_axis)
     if model.seams:
         # Every joint, the pelvis included, leaves A and reaches B with their own velocities;
         # the legs' IK then pins the support foot. Rooting this blend at the support foot (the
