@@ -331,6 +331,18 @@ def test_regression_support_ankle_stays_between_actors_of_different_proportions(
     assert rep["summary"]["max_leg_reach_error"] * body.metres_per_unit * 1000.0 < SUPPORT_MM
 
 @needs_mocap
+def test_regression_legs_that_cannot_reach_the_paths_are_refused():
+    """Found by a long random run: LAFAN1 subject 4 standing (frame 76) into subject 2's
+    turning take at frame 0, whose support foot is off the floor, over 2 s: the stepping
+    foot was 726 mm off its path mid-step, the pelvis lowered to 6 cm above the floor and
+    then jumping 46 cm in one frame, the support foot turning 175 degrees. Now refused."""
+    a, body, _ = clip("lafan1", "pushAndFall1_subject4_stand.bvh")
+    b, _, _ = clip("lafan1", "obstacles4_subject2_turning.bvh")
+    with pytest.raises(StepcliError, match="cannot reach the feet's paths .*: a foot is 726 mm off its path"):
+        api.transition(a, b, body=body, from_frame=76, to_frame=0, duration=2.0)
+
+
+@needs_mocap
 def test_mirrored_bandai_example_keeps_the_body_upright():
     """Found by the fuzzer: Bandai guide_active_001 frame 0 into itself, left foot,
     the bundled database: its nearest left-foot example is the mirror of

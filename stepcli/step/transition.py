@@ -37,6 +37,7 @@ DEFAULT_DURATION = 0.8  # seconds, when neither the user nor an example gives on
 REACH_LEGS = 1.3  # longest single step, support ankle to target, in leg lengths
 COM_TOLERANCE_M = 0.005  # the solver's promise on the projected COM, metres
 REACH_MISS_M = 0.001  # a stepping foot landing farther than this from its target is an error
+PATH_MISS_M = 0.01  # ... and a foot farther than this from its path on any frame (held-out steps: under 3 mm)
 AMBIGUOUS_LEGS = 0.05  # foot choice: end-pose adjustments closer than this (leg lengths) do not decide
 WEIGHT_LEAD_S = 0.2  # foot choice without a target: where A's COM will be this soon, at its velocity
 WEIGHT_AMBIGUOUS_LEGS = 0.02  # ... and a weight shift smaller than this (leg lengths) does not decide
@@ -778,6 +779,15 @@ def synthesise(a, body, model, frame_i, frame_j, start: Pose, placement: Placeme
         raise StepcliError(
             f"the {placement.stepping} foot cannot reach the target from B's end pose: it lands "
             f"{miss * 1000:.0f} mm short (is B's frame {frame_j} a standing pose? bring the target closer)")
+    # A leg that cannot reach its foot's path on the way there leaves the pose to the pelvis's
+    # lowering, which then jumps where the legs can reach again.
+    worst = int(np.argmax(solved.reach_error))
+    miss = float(solved.reach_error[worst]) * body.metres_per_unit
+    if miss > PATH_MISS_M:
+        raise StepcliError(
+            f"the legs cannot reach the feet's paths (the feet are farther apart than the legs allow): a foot "
+            f"is {miss * 1000:.0f} mm off its path at frame {worst} of the transition; is B's frame {frame_j} "
+            f"a standing pose?")
     return Synthesis(solved.rotations, solved.translations, solved.world_rot, solved.world_pos, solved.as_dict(),
                      toe_pitch)
 
