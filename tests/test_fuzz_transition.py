@@ -362,10 +362,17 @@ def test_mirrored_bandai_example_keeps_the_body_upright():
 
 # Found by long random runs (tools/fuzz_runs.py transition; docs/reliability.md, "Open"), not fixed
 # yet: strict xfails, so each turns into a failure to remove from here once the synthesis is fixed.
-# Both are a hyperextended support knee unlocking through straight (ik.reach, ik.UNLOCK): the leg is
-# up to a millimetre and a half longer than asked meanwhile, so the pinned foot's pivot dips or slides
-# by that; without the unlock the knee flipped forward by twice its angle in one frame instead.
+# The two ReActIdle ones are a hyperextended support knee unlocking through straight (ik.reach,
+# ik.UNLOCK): the leg is up to a millimetre and a half longer than asked meanwhile, so the pinned
+# foot's pivot dips or slides by that; without the unlock the knee flipped forward by twice its angle
+# in one frame instead. The LAFAN1 one asks for feet farther apart than the legs allow: the pelvis is
+# lowered (the report warns) but not moved toward the support foot, whose leg then stays about 4 mm
+# short of it on the floor, so the pivot slides by nearly 2 mm.
 OPEN = [
+    pytest.param({"source": "lafan1", "a": "pushAndFall1_subject4_stand.bvh", "b": "obstacles4_subject2_turning.bvh",
+                  "from_frame": 10, "to_frame": 24, "stepping_foot": "left", "target": ("left", 1.25, 1.0),
+                  "duration": None, "model": "fitted", "method": "step", "db": False, "concat": False},
+                 id="lafan1-support-leg-short-of-its-foot"),
     pytest.param({"source": "reactidle", "a": "013_acted.bvh", "b": "013_acted.bvh", "from_frame": 6,
                   "to_frame": 330, "stepping_foot": "auto", "target": None, "duration": None, "model": "fitted",
                   "method": "step", "db": False, "concat": False}, id="reactidle-support-leaves-its-heights"),
