@@ -24,9 +24,9 @@ STEPCLI = Path(sys.executable).with_name("stepcli")
 PAIRS = [("131_01_end", "131_02_start"), ("131_02_end", "131_03_start"), ("131_03_end", "131_01_start")]
 # Options on the command line and the same as jobs-file columns.
 VARIED = (["--duration", "0.7", "--stepping-foot", "right", "--from-frame", "40", "--to-frame", "5",
-           "--foot=-1.5,10", "--model", "paper", "--max-steps", "3"],
+           "--foot=0,30", "--model", "paper", "--max-steps", "3"],
           {"duration": "0.7", "stepping_foot": "right", "from_frame": "40", "to_frame": "5",
-           "foot": "-1.5,10", "model": "paper", "max_steps": "3"})
+           "foot": "0,30", "model": "paper", "max_steps": "3"})
 
 
 def clip(name) -> str:
@@ -68,13 +68,13 @@ def test_batch_is_byte_identical_to_one_by_one_transitions(tmp_path):
 def test_json_and_csv_jobs_files_give_the_same_jobs(tmp_path):
     rows = pair_jobs()[:1] + [{"a": "x.bvh", "b": "y.bvh", "output": "z.bvh", **VARIED[1]}]
     from_csv = batch.read_jobs(write_csv(tmp_path / "jobs.csv", rows), tmp_path / "o")
-    typed = dict(rows[1], duration=0.7, from_frame=40, to_frame=5, foot=[-1.5, 10], max_steps=3)
+    typed = dict(rows[1], duration=0.7, from_frame=40, to_frame=5, foot=[0, 30], max_steps=3)
     (tmp_path / "jobs.json").write_text(json.dumps([rows[0], typed]))
     from_json = batch.read_jobs(tmp_path / "jobs.json", tmp_path / "o")
     strip = lambda jobs: [(j.a, j.b, j.output, j.report, j.options) for j in jobs]
     assert strip(from_csv) == strip(from_json)
     assert from_csv[1].a == str(tmp_path / "x.bvh") and from_csv[1].output == str(tmp_path / "o" / "z.bvh")
-    assert dict(from_csv[1].options)["target"] == (-1.5, 10.0)
+    assert dict(from_csv[1].options)["target"] == (0.0, 30.0)
 
 
 @pytest.mark.parametrize("text, message", [
