@@ -173,6 +173,10 @@ class Candidate:
     adjustment: float | None
     weight_shift: float
 
+    def size(self, leg_length: float) -> float:
+        """How far the placement moves B: its floor displacement in leg lengths plus its turn in SAME_WORLD_DEG."""
+        return self.displacement / leg_length + abs(np.degrees(self.yaw)) / SAME_WORLD_DEG
+
     @property
     def displacement(self) -> float:
         """How far the placement moves B in the floor plane (file units; the destination
@@ -223,7 +227,7 @@ def contact_offset(skeleton, leg, translations, point: str) -> np.ndarray:
     return np.zeros(3) if point == "ankle" else toe_point(skeleton, leg, translations)
 
 
-def support_contact(a, frame_i, b, frame_j, body, support: str, model) -> str:
+def support_contact(a, frame_i, b, frame_j, body, support: str, model, floors) -> str:
     """The support foot's point it pivots on: "ankle" for the paper (and feet without
     a toe point). For the fitted model, a foot rolling between heel and ball (one
     coming down by ROLL_LEGS from A's frame I to B's frame J while the other rises as
@@ -231,7 +235,8 @@ def support_contact(a, frame_i, b, frame_j, body, support: str, model) -> str:
     the other comes down ("ball_to_ankle", "ankle_to_ball"). Otherwise, of the heel
     ("ankle") and the ball ("ball"), the one that stays put best: its height above
     its clip's floor changing least from I to J and moving least at the two seams
-    (counted over PIVOT_SEAM_S); a tie goes to the heel. So a heel that rises or
+    (counted over PIVOT_SEAM_S); a tie goes to the heel. ``floors``: the heights (file
+    units along up) of A's and B's floors, as B's placement sets them. So a heel that rises or
     comes down, or a foot rolling onto its toes, turns about the ball, and a foot as
     flat in both stays on its heel as the paper's does. No margin favours the heel:
     a heel coming down a few millimetres while the ankle is pinned swings the toe,
@@ -243,7 +248,6 @@ def support_contact(a, frame_i, b, frame_j, body, support: str, model) -> str:
     points = {"ankle": lambda wr, wp: wp[leg.ankle], "ball": lambda wr, wp: wp[leg.ankle] + quat.rotate(wr[leg.ankle], tip)}
     seams = (seam.velocity(a, frame_i, "before"), seam.velocity(b, frame_j, "after"))
     poses = (frame_pose(a, frame_i), frame_pose(b, frame_j))
-    floors = (floor_of(a, frame_i, body, "before"), floor_of(b, frame_j, body, "after"))
     score, change = {}, {}
     for name, fn in points.items():
         heights = [fn(p.world_rot, p.world_pos)[body.up_axis] - floor for p, floor in zip(poses, floors)]
@@ -282,6 +286,15 @@ def _candidate(a, b, body, request, frame_j, start: Pose, b_first: Pose, steppin
     return Candidate(stepping, yaw, pivot, dest, adjustment, _weight_shift(body, start, *com_state, stepping))
 
 
+def shares_world(candidates, stepping: str, leg_length: float) -> bool:
+    """Whether placing B with ``stepping`` as the stepping foot leaves B almost where it is
+    (SAME_WORLD_SIZE), and half as far as the other placement: A and B share a world, as
+    two cuts of one take do, and so a floor."""
+    by = {c.stepping: c for c in candidates}
+    size = by[stepping].size(leg_length)
+    return size <= SAME_WORLD_SIZE and size <= 0.5 * by[other(stepping)].size(leg_length)
+
+
 def choose_foot(candidates, request, body) -> tuple:
     """(stepping side, how it was chosen, ambiguous?) from the two :class:`Candidate` s.
 
@@ -302,9 +315,9 @@ def choose_foot(candidates, request, body) -> tuple:
                      f"{by['right'].adjustment:.4g}")
         if abs(by["left"].adjustment - by["right"].adjustment) >= AMBIGUOUS_LEGS * L:
             return side, "auto: " + notes[0], False
-    size = {s: c.displacement / L + abs(np.degrees(c.yaw)) / SAME_WORLD_DEG for s, c in by.items()}
+    size = {s: c.size(L) for s, c in by.items()}
     small = min(size, key=lambda s: (size[s], s))
-    if size[small] <= SAME_WORLD_SIZE and size[small] <= 0.5 * size[other(small)]:
+    if shares_world(candidates, small, L):
         c = by[small]
         notes.append(f"B placed on the {other(small)} foot moves only {c.displacement:.4g} {unit} units and "
                      f"turns {abs(np.degrees(c.yaw)):.3g} degrees (A and B share a world), on the "
@@ -346,18 +359,23 @@ def place_b(a, b, body, request, frame_i, frame_j, start: Pose, model) -> Placem
                          place(b, body, yaw, pivot, dest))
     if request.method != "step":
         raise UsageError(f"--method must be 'step' or 'blend', not '{request.method}'")
+    # Clips that share a world stand on one floor (the two estimates of it differ only by
+    # which frames each saw); others may stand on floors at other heights.
+    floors = (0.0, 0.0)
+    if model.pivot == "contact" and not shares_world(candidates, stepping, body.leg_length):
+        floors = (floor_of(a, frame_i, body, "before"), floor_of(b, frame_j, body, "after"))
     # A B already turned about the support ankle (a planned sequence's) turns about it here too.
-    contact = "ankle" if request.pivot else support_contact(a, frame_i, b, frame_j, body, support, model)
+    contact = "ankle" if request.pivot else support_contact(a, frame_i, b, frame_j, body, support, model, floors)
     yaw, pivot, dest = chosen.yaw, chosen.pivot, chosen.destination
     if model.pivot == "contact":
         # The same turn, then the floor-plane translation that puts B's pivot point on A's
         # (a rolling foot's second point where it comes down), and the vertical one that puts
-        # B's floor on A's: clips of other takes stand on floors at other heights.
+        # B's floor on A's.
         leg = body.legs[support]
         turned = frame_pose(place(b.frames(slice(frame_j, frame_j + 1)), body, yaw, pivot, pivot), 0)
         first, last = (contact_offset(a.skeleton, leg, b_first.trans, point) for point in contact_points(contact))
         point_b = turned.world_pos[leg.ankle] + quat.rotate(turned.world_rot[leg.ankle], last)
-        lift = floor_of(a, frame_i, body, "before") - floor_of(b, frame_j, body, "after")
+        lift = floors[0] - floors[1]
         point_a = start.world_pos[leg.ankle] + quat.rotate(start.world_rot[leg.ankle], first)
         if contact in ROLLS:
             point_a = roll_landing(start.world_rot[leg.ankle], turned.world_rot[leg.ankle], point_a,
