@@ -197,11 +197,18 @@ def check_success(motion, rep, a, b, body, options):
     # twice the mean one.
     ends = written.rotations[[first, first + count - 1]]
     needed = turn_deg(ends)[0]
-    allowed = np.maximum(MAX_TURN_DEG, 2.0 * needed / max(count - 1, 1) + 1.0)
+    allowed = np.broadcast_to(np.maximum(MAX_TURN_DEG, 2.0 * needed / max(count - 1, 1) + 1.0), turns.shape).copy()
+    # Into A and on into B the step is the clip's own (a capture's flip there is A's or B's).
+    i = _frame(options["from_frame"], a.num_frames - 1, a.num_frames)
+    j = _frame(options["to_frame"], 0, b.num_frames)
+    if lo < first and i > 0:
+        allowed[0] = np.maximum(allowed[0], turn_deg(a.rotations[[i - 1, i]])[0] + 1.0)
+    if hi > first + count and j + 1 < b.num_frames:
+        allowed[-1] = np.maximum(allowed[-1], turn_deg(b.rotations[[j, j + 1]])[0] + 1.0)
     worst = int(np.argmax((turns - allowed).max(axis=0)))
     assert (turns <= allowed).all(), (
         f"joint {written.skeleton.names[worst]} turns {turns[:, worst].max():.1f} deg in one frame "
-        f"(allowed {allowed[worst]:.1f})")
+        f"(allowed {allowed[:, worst].min():.1f})")
     COUNTS["max_turn_deg_x10"] = max(COUNTS["max_turn_deg_x10"], int(10 * turns.max()))
 
     if options["method"] == "step":
@@ -220,6 +227,11 @@ def check_success(motion, rep, a, b, body, options):
             assert height_mm < SUPPORT_MM, (f"{side} (support) foot's pivot leaves the heights of its ends by "
                                             f"{height_mm:.3f} mm in frames {lo}-{hi - 1}")
             COUNTS["max_support_um"] = max(COUNTS["max_support_um"], int(1000 * max(slide_mm, height_mm)))
+
+
+def _frame(option, default: int, frames: int) -> int:
+    """A --from-frame / --to-frame value as a frame index (negative ones count from the end)."""
+    return default if option is None else (option + frames if option < 0 else option)
 
 
 def support_pivots(lo: int, hi: int, rep, wrot, wpos, body):
@@ -362,27 +374,38 @@ def test_mirrored_bandai_example_keeps_the_body_upright():
 
 # Found by long random runs (tools/fuzz_runs.py transition; docs/reliability.md, "Open"), not fixed
 # yet: strict xfails, so each turns into a failure to remove from here once the synthesis is fixed.
-# The two ReActIdle ones are a hyperextended support knee unlocking through straight (ik.reach,
-# ik.UNLOCK): the leg is up to a millimetre and a half longer than asked meanwhile, so the pinned
-# foot's pivot dips or slides by that; without the unlock the knee flipped forward by twice its angle
-# in one frame instead. The LAFAN1 one asks for feet farther apart than the legs allow: the pelvis is
-# lowered (the report warns) but not moved toward the support foot, whose leg then stays about 4 mm
-# short of it on the floor, so the pivot slides by nearly 2 mm.
+# The ReActIdle one is a hyperextended support knee unlocking through straight (ik.reach, ik.UNLOCK)
+# while the stepping leg is at full stretch on the same frames: moving the pelvis back along the
+# unlocking leg (solve._legs_at) overstretches the other, so the pinned pivot still dips by about
+# 1.2 mm. The LAFAN1 one asks for feet farther apart than the legs allow: the pelvis is lowered (the
+# report warns) but not moved toward the support foot, whose leg then stays about 4 mm short of it on
+# the floor, so the pivot slides by nearly 2 mm.
 OPEN = [
+    pytest.param({"source": "reactidle", "a": "013_acted.bvh", "b": "013_acted.bvh", "from_frame": 6,
+                  "to_frame": 330, "stepping_foot": "auto", "target": None, "duration": None, "model": "fitted",
+                  "method": "step", "db": False, "concat": False}, id="reactidle-support-leaves-its-heights"),
     pytest.param({"source": "lafan1", "a": "pushAndFall1_subject4_stand.bvh", "b": "obstacles4_subject2_turning.bvh",
                   "from_frame": 10, "to_frame": 24, "stepping_foot": "left", "target": ("left", 1.25, 1.0),
                   "duration": None, "model": "fitted", "method": "step", "db": False, "concat": False},
                  id="lafan1-support-leg-short-of-its-foot"),
-    pytest.param({"source": "reactidle", "a": "013_acted.bvh", "b": "013_acted.bvh", "from_frame": 6,
-                  "to_frame": 330, "stepping_foot": "auto", "target": None, "duration": None, "model": "fitted",
-                  "method": "step", "db": False, "concat": False}, id="reactidle-support-leaves-its-heights"),
-    pytest.param({"source": "reactidle", "a": "013_acted.bvh", "b": "013_acted.bvh", "from_frame": 965,
-                  "to_frame": 965, "stepping_foot": "auto", "target": ("left", 1.25, 1.5), "duration": None,
-                  "model": "fitted", "method": "step", "db": True, "concat": False}, id="reactidle-support-slides"),
 ]
 
 # Found by long random runs and fixed: each must now pass.
 FIXED = [
+    # A hyperextended support knee unlocking through straight left the leg up to 1.5 mm longer than
+    # its target was far, so the pinned pivot slid or dipped: the pelvis now moves back along it
+    # (solve._legs_at, UNLOCK_EXCESS_LEGS).
+    pytest.param({"source": "reactidle", "a": "013_acted.bvh", "b": "013_acted.bvh", "from_frame": 965,
+                  "to_frame": 965, "stepping_foot": "auto", "target": ("left", 1.25, 1.5), "duration": None,
+                  "model": "fitted", "method": "step", "db": True, "concat": False}, id="reactidle-support-slides"),
+    pytest.param({"source": "reactidle", "a": "000_genuine.bvh", "b": "013_acted.bvh", "from_frame": 156,
+                  "to_frame": -1, "stepping_foot": "left", "target": ("right", 0.0, 0.0), "duration": None,
+                  "model": "fitted", "method": "step", "db": True, "concat": False},
+                 id="reactidle-support-leaves-its-heights-unlocking"),
+    # With --concat the check looked at A's own last step into the transition, where A's thumb flips.
+    pytest.param({"source": "cmu", "a": "131_03.bvh", "b": "131_01.bvh", "from_frame": 237, "to_frame": 33,
+                  "stepping_foot": "auto", "target": None, "duration": None, "model": "fitted", "method": "step",
+                  "db": False, "concat": True}, id="cmu-thumb-flips-in-a-with-concat"),
     # A's RThumb turns 173 degrees between its last two frames (a capture flip), which the seam
     # velocity carried on: seam.FLIP_RAD.
     pytest.param({"source": "cmu", "a": "131_03.bvh", "b": "131_01.bvh", "from_frame": 237, "to_frame": 33,
