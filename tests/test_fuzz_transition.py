@@ -374,16 +374,23 @@ def test_mirrored_bandai_example_keeps_the_body_upright():
 
 # Found by long random runs (tools/fuzz_runs.py transition; docs/reliability.md, "Open"), not fixed
 # yet: strict xfails, so each turns into a failure to remove from here once the synthesis is fixed.
-# The ReActIdle one is a hyperextended support knee unlocking through straight (ik.reach, ik.UNLOCK)
-# while the stepping leg is at full stretch on the same frames: moving the pelvis back along the
-# unlocking leg (solve._legs_at) overstretches the other, so the pinned pivot still dips by about
-# 1.2 mm. The LAFAN1 one asks for feet farther apart than the legs allow: the pelvis is lowered (the
-# report warns) but not moved toward the support foot, whose leg then stays about 4 mm short of it on
-# the floor, so the pivot slides by nearly 2 mm.
+# The ReActIdle ones are a hyperextended support knee unlocking through straight (ik.reach,
+# ik.UNLOCK): the leg is up to a millimetre and a half longer than asked meanwhile, so the pinned
+# foot's pivot dips or slides by that; without the unlock the knee flipped forward by twice its angle
+# in one frame instead. The LAFAN1 one asks for feet farther apart than the legs allow: the pelvis is
+# lowered (the report warns) but not moved toward the support foot, whose leg then stays about 4 mm
+# short of it on the floor, so the pivot slides by nearly 2 mm.
 OPEN = [
     pytest.param({"source": "reactidle", "a": "013_acted.bvh", "b": "013_acted.bvh", "from_frame": 6,
                   "to_frame": 330, "stepping_foot": "auto", "target": None, "duration": None, "model": "fitted",
                   "method": "step", "db": False, "concat": False}, id="reactidle-support-leaves-its-heights"),
+    pytest.param({"source": "reactidle", "a": "013_acted.bvh", "b": "013_acted.bvh", "from_frame": 965,
+                  "to_frame": 965, "stepping_foot": "auto", "target": ("left", 1.25, 1.5), "duration": None,
+                  "model": "fitted", "method": "step", "db": True, "concat": False}, id="reactidle-support-slides"),
+    pytest.param({"source": "reactidle", "a": "000_genuine.bvh", "b": "013_acted.bvh", "from_frame": 156,
+                  "to_frame": -1, "stepping_foot": "left", "target": ("right", 0.0, 0.0), "duration": None,
+                  "model": "fitted", "method": "step", "db": True, "concat": False},
+                 id="reactidle-support-leaves-its-heights-between-actors"),
     pytest.param({"source": "lafan1", "a": "pushAndFall1_subject4_stand.bvh", "b": "obstacles4_subject2_turning.bvh",
                   "from_frame": 10, "to_frame": 24, "stepping_foot": "left", "target": ("left", 1.25, 1.0),
                   "duration": None, "model": "fitted", "method": "step", "db": False, "concat": False},
@@ -392,25 +399,15 @@ OPEN = [
 
 # Found by long random runs and fixed: each must now pass.
 FIXED = [
-    # A hyperextended support knee unlocking through straight left the leg up to 1.5 mm longer than
-    # its target was far, so the pinned pivot slid or dipped: the pelvis now moves back along it
-    # (solve._legs_at, UNLOCK_EXCESS_LEGS).
-    pytest.param({"source": "reactidle", "a": "013_acted.bvh", "b": "013_acted.bvh", "from_frame": 965,
-                  "to_frame": 965, "stepping_foot": "auto", "target": ("left", 1.25, 1.5), "duration": None,
-                  "model": "fitted", "method": "step", "db": True, "concat": False}, id="reactidle-support-slides"),
-    pytest.param({"source": "reactidle", "a": "000_genuine.bvh", "b": "013_acted.bvh", "from_frame": 156,
-                  "to_frame": -1, "stepping_foot": "left", "target": ("right", 0.0, 0.0), "duration": None,
-                  "model": "fitted", "method": "step", "db": True, "concat": False},
-                 id="reactidle-support-leaves-its-heights-unlocking"),
-    # With --concat the check looked at A's own last step into the transition, where A's thumb flips.
-    pytest.param({"source": "cmu", "a": "131_03.bvh", "b": "131_01.bvh", "from_frame": 237, "to_frame": 33,
-                  "stepping_foot": "auto", "target": None, "duration": None, "model": "fitted", "method": "step",
-                  "db": False, "concat": True}, id="cmu-thumb-flips-in-a-with-concat"),
     # A's RThumb turns 173 degrees between its last two frames (a capture flip), which the seam
     # velocity carried on: seam.FLIP_RAD.
     pytest.param({"source": "cmu", "a": "131_03.bvh", "b": "131_01.bvh", "from_frame": 237, "to_frame": 33,
                   "stepping_foot": "auto", "target": None, "duration": None, "model": "fitted", "method": "step",
                   "db": False, "concat": False}, id="cmu-thumb-turns-in-one-frame"),
+    # With --concat the check looked at A's own last step into the transition, where A's thumb flips.
+    pytest.param({"source": "cmu", "a": "131_03.bvh", "b": "131_01.bvh", "from_frame": 237, "to_frame": 33,
+                  "stepping_foot": "auto", "target": None, "duration": None, "model": "fitted", "method": "step",
+                  "db": False, "concat": True}, id="cmu-thumb-flips-in-a-with-concat"),
 ]
 
 

@@ -195,9 +195,6 @@ def _take(frames: _Frames, rows) -> _Frames:
     return replace(frames, chains=chains, **{name: getattr(frames, name)[rows] for name in _PER_FRAME})
 
 
-UNLOCK_EXCESS_LEGS = 1e-7  # a leg longer than its target is far by more than this (leg lengths) moves the pelvis
-
-
 def _legs_at(frames: _Frames, offset, rotations: bool = True):
     """Both legs re-solved with the mover shifted by the floor ``offset`` (F, 2): (shift (F, 3),
     the mover's shift lowering included; lowering (F,); new world rotations of hips and knees
@@ -215,22 +212,6 @@ def _legs_at(frames: _Frames, offset, rotations: bool = True):
     hip[..., up] -= lowering[:, None]
     to_target[..., up] += lowering[:, None]
     hip_new, knee_new, knee, ankle = ik.reach(frames.chains, to_target, rotations)
-    # A hyperextended knee unlocking through straight leaves its leg longer than its target is
-    # far (ik.reach), which would push that foot through its target: move the pelvis back along
-    # that leg by the excess (the leg with the most, on each frame) and solve both legs again.
-    # Once, and on every such frame alike, so the pelvis moves as smoothly as the excess does:
-    # near straight the leg's length changes with the distance about as fast, so repeating it
-    # can run away rather than settle.
-    excess = np.linalg.norm(ankle, axis=-1) - np.linalg.norm(to_target, axis=-1)
-    leg = np.argmax(excess, axis=1)
-    worst = np.take_along_axis(excess, leg[:, None], axis=1)[:, 0]
-    worst = np.where(worst > UNLOCK_EXCESS_LEGS * frames.body.leg_length, worst, 0.0)
-    if worst.any():
-        line = np.take_along_axis(to_target, leg[:, None, None], axis=1)[:, 0]
-        back = -line * (worst / np.maximum(np.linalg.norm(line, axis=-1), 1e-12))[:, None]
-        shift = shift + back
-        hip = hip + back[:, None]
-        hip_new, knee_new, knee, ankle = ik.reach(frames.chains, to_target - back[:, None], rotations)
     return shift, lowering, hip_new, knee_new, hip, hip + knee, hip + ankle
 
 
