@@ -45,6 +45,7 @@ from stepcli.cli import main
 from stepcli.errors import StepcliError
 from stepcli.io import bvh
 from stepcli.step import database
+from stepcli.step import transition as step_transition
 from tests.conftest import MOCAP, cpu_time_bound, report_fuzz_counts
 
 LONG_RUN = "STEPCLI_FUZZ_TRANSITIONS" in os.environ
@@ -199,8 +200,8 @@ def check_success(motion, rep, a, b, body, options):
     needed = turn_deg(ends)[0]
     allowed = np.broadcast_to(np.maximum(MAX_TURN_DEG, 2.0 * needed / max(count - 1, 1) + 1.0), turns.shape).copy()
     # Into A and on into B the step is the clip's own (a capture's flip there is A's or B's).
-    i = _frame(options["from_frame"], a.num_frames - 1, a.num_frames)
-    j = _frame(options["to_frame"], 0, b.num_frames)
+    i = step_transition.check_frame(a, options["from_frame"], a.num_frames - 1, "--from-frame", "A")
+    j = step_transition.check_frame(b, options["to_frame"], 0, "--to-frame", "B")
     if lo < first and i > 0:
         allowed[0] = np.maximum(allowed[0], turn_deg(a.rotations[[i - 1, i]])[0] + 1.0)
     if hi > first + count and j + 1 < b.num_frames:
@@ -227,11 +228,6 @@ def check_success(motion, rep, a, b, body, options):
             assert height_mm < SUPPORT_MM, (f"{side} (support) foot's pivot leaves the heights of its ends by "
                                             f"{height_mm:.3f} mm in frames {lo}-{hi - 1}")
             COUNTS["max_support_um"] = max(COUNTS["max_support_um"], int(1000 * max(slide_mm, height_mm)))
-
-
-def _frame(option, default: int, frames: int) -> int:
-    """A --from-frame / --to-frame value as a frame index (negative ones count from the end)."""
-    return default if option is None else (option + frames if option < 0 else option)
 
 
 def support_pivots(lo: int, hi: int, rep, wrot, wpos, body):

@@ -198,9 +198,14 @@ def _truth_target(a, b, body, side, model) -> np.ndarray:
     return body.ground(step.frame_pose(placement.b, 0).world_pos[body.legs[side].ankle])
 
 
-def _peak_angular(motion, window) -> float:
+def _angular_speeds(motion, window) -> np.ndarray:
+    """(F, J) joint angular speeds (radians/s) over the frames ``window`` and the steps into and out of it."""
     first, last = window
-    return float(metrics.angular_speed(motion.rotations[max(first - 1, 0):last + 2], motion.frame_time).max())
+    return metrics.angular_speed(motion.rotations[max(first - 1, 0):last + 2], motion.frame_time)
+
+
+def _peak_angular(motion, window) -> float:
+    return float(_angular_speeds(motion, window).max())
 
 
 def across_row(pair, protocol, method, fold) -> dict:
@@ -248,7 +253,7 @@ def across_row(pair, protocol, method, fold) -> dict:
         stretch = max(stretch, float(reach.max() - limit))
     # The joint turning fastest, and the least speed it needs: from A's pose to B's at a
     # constant speed over the window.
-    speeds = metrics.angular_speed(out.rotations[max(first - 1, 0):last + 2], ft)
+    speeds = _angular_speeds(out, window)
     joint = int(np.unravel_index(np.argmax(speeds), speeds.shape)[1])
     legs = np.any([kinematics.subtree(a.skeleton.parents, leg.hip) for leg in body.legs.values()], axis=0)
     angular_scale = max(max(c[1] for c in captured), *seams, 1e-9)

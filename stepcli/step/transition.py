@@ -189,7 +189,8 @@ class Placement:
     """Stage 1: the stepping and support feet, why (``choice``; ``ambiguous`` when the
     figures hardly decide), both ``candidates``, the support foot's ``contact``
     point B is placed by ("ball" or "ankle", or a roll from one to the other, see
-    :func:`support_contact`), and B moved into A's world (``b``)."""
+    :func:`support_contact`), B moved into A's world (``b``), and the ``seams``: A's
+    velocity at its frame I and placed B's at its frame J (:func:`stepcli.step.seam.velocity`)."""
 
     stepping: str
     support: str
@@ -201,6 +202,7 @@ class Placement:
     pivot: np.ndarray
     destination: np.ndarray
     b: Motion
+    seams: tuple
 
 
 def _weight_shift(body, start: Pose, com_now, com_velocity, stepping: str) -> float:
@@ -227,7 +229,7 @@ def contact_offset(skeleton, leg, translations, point: str) -> np.ndarray:
     return np.zeros(3) if point == "ankle" else toe_point(skeleton, leg, translations)
 
 
-def support_contact(a, frame_i, b, frame_j, body, support: str, model, floors) -> str:
+def support_contact(a, frame_i, b, frame_j, body, support: str, model, floors, a_velocity) -> str:
     """The support foot's point it pivots on: "ankle" for the paper (and feet without
     a toe point). For the fitted model, a foot rolling between heel and ball (one
     coming down by ROLL_LEGS from A's frame I to B's frame J while the other rises as
@@ -235,18 +237,20 @@ def support_contact(a, frame_i, b, frame_j, body, support: str, model, floors) -
     the other comes down ("ball_to_ankle", "ankle_to_ball"). Otherwise, of the heel
     ("ankle") and the ball ("ball"), the one that stays put best: its height above
     its clip's floor changing least from I to J and moving least at the two seams
-    (counted over PIVOT_SEAM_S); a tie goes to the heel. ``floors``: the heights (file
-    units along up) of A's and B's floors, as B's placement sets them. So a heel that rises or
-    comes down, or a foot rolling onto its toes, turns about the ball, and a foot as
-    flat in both stays on its heel as the paper's does. No margin favours the heel:
-    a heel coming down a few millimetres while the ankle is pinned swings the toe,
-    which sits well below and ahead of the ankle, along the floor."""
+    (counted over PIVOT_SEAM_S); a tie goes to the heel. So a heel that rises or comes
+    down, or a foot rolling onto its toes, turns about the ball, and a foot as flat in
+    both stays on its heel as the paper's does. No margin favours the heel: a heel
+    coming down a few millimetres while the ankle is pinned swings the toe, which sits
+    well below and ahead of the ankle, along the floor.
+
+    ``floors``: the heights (file units along up) of A's and B's floors, as B's placement
+    sets them; ``a_velocity``: A's :func:`stepcli.step.seam.velocity` at I."""
     leg = body.legs[support]
     tip = toe_point(a.skeleton, leg, a.translations[frame_i])
     if model.pivot != "contact" or tip is None:
         return "ankle"
-    points = {"ankle": lambda wr, wp: wp[leg.ankle], "ball": lambda wr, wp: wp[leg.ankle] + quat.rotate(wr[leg.ankle], tip)}
-    seams = (seam.velocity(a, frame_i, "before"), seam.velocity(b, frame_j, "after"))
+    points = {"ankle": foot_point(leg, np.zeros(3)), "ball": foot_point(leg, tip)}
+    seams = (a_velocity, seam.velocity(b, frame_j, "after"))
     poses = (frame_pose(a, frame_i), frame_pose(b, frame_j))
     score, change = {}, {}
     for name, fn in points.items():
@@ -355,8 +359,9 @@ def place_b(a, b, body, request, frame_i, frame_j, start: Pose, model) -> Placem
                            root_heading(body, a.skeleton, start.world_rot, start.world_pos))
         pivot, dest = b_first.world_pos[mover].copy(), start.world_pos[mover].copy()
         dest[body.up_axis] = pivot[body.up_axis]
-        return Placement(stepping, support, choice, ambiguous, candidates, "ankle", yaw, pivot, dest,
-                         place(b, body, yaw, pivot, dest))
+        placed = place(b, body, yaw, pivot, dest)
+        return Placement(stepping, support, choice, ambiguous, candidates, "ankle", yaw, pivot, dest, placed,
+                         (a_vel, seam.velocity(placed, frame_j, "after")))
     if request.method != "step":
         raise UsageError(f"--method must be 'step' or 'blend', not '{request.method}'")
     # Clips that share a world stand on one floor (the two estimates of it differ only by
@@ -365,7 +370,8 @@ def place_b(a, b, body, request, frame_i, frame_j, start: Pose, model) -> Placem
     if model.pivot == "contact" and not shares_world(candidates, stepping, body.leg_length):
         floors = (floor_of(a, frame_i, body, "before"), floor_of(b, frame_j, body, "after"))
     # A B already turned about the support ankle (a planned sequence's) turns about it here too.
-    contact = "ankle" if request.pivot else support_contact(a, frame_i, b, frame_j, body, support, model, floors)
+    contact = "ankle" if request.pivot else support_contact(a, frame_i, b, frame_j, body, support, model, floors,
+                                                            a_vel)
     yaw, pivot, dest = chosen.yaw, chosen.pivot, chosen.destination
     if model.pivot == "contact":
         # The same turn, then the floor-plane translation that puts B's pivot point on A's
@@ -384,8 +390,9 @@ def place_b(a, b, body, request, frame_i, frame_j, start: Pose, model) -> Placem
         dest[body.up_axis] += lift
     # The paper's placement: floor-plane translation only, the support foot keeps each
     # clip's own height and rises or sinks between them (a heel lift is not a slide).
-    return Placement(stepping, support, choice, ambiguous, candidates, contact, yaw, pivot, dest,
-                     place(b, body, yaw, pivot, dest))
+    placed = place(b, body, yaw, pivot, dest)
+    return Placement(stepping, support, choice, ambiguous, candidates, contact, yaw, pivot, dest, placed,
+                     (a_vel, seam.velocity(placed, frame_j, "after")))
 
 
 def roll_landing(start_rot, end_rot, first_point, lever, height: float, up: int) -> np.ndarray:
@@ -405,8 +412,13 @@ def support_points(a, body, placement: Placement) -> tuple:
     """``fn(world_rot, world_pos) -> (3,)`` for the support foot's point it turns about at
     A's end and at B's start (the same point unless the foot rolls)."""
     leg = body.legs[placement.support]
-    offsets = [contact_offset(a.skeleton, leg, a.translations[-1], point) for point in contact_points(placement.contact)]
-    return tuple((lambda wr, wp, tip=tip: wp[leg.ankle] + quat.rotate(wr[leg.ankle], tip)) for tip in offsets)
+    return tuple(foot_point(leg, contact_offset(a.skeleton, leg, a.translations[-1], point))
+                 for point in contact_points(placement.contact))
+
+
+def foot_point(leg, offset):
+    """``fn(world_rot, world_pos) -> (3,)``: the point ``offset`` (3,) in ``leg``'s ankle frame, in the world."""
+    return lambda wr, wp: wp[leg.ankle] + quat.rotate(wr[leg.ankle], offset)
 
 
 def relative_velocity(velocity, point_fn, support_fn) -> np.ndarray:
@@ -546,7 +558,7 @@ def estimate_timings(model, duration: float, distance: float, leg_length: float,
     return (0.0, t1, t1 + swing, duration)
 
 
-def plan_timing(a, body, request, model, placement: Placement, goal: Goal, frame_i, frame_j) -> Timing:
+def plan_timing(a, body, request, model, placement: Placement, goal: Goal) -> Timing:
     """Stage 3: the duration (given, the example's, else DEFAULT_DURATION) and the timings
     (given, the example's time-warped, else :func:`estimate_timings` from the step length
     and how much the stepping foot already moves at the two seams)."""
@@ -568,9 +580,8 @@ def plan_timing(a, body, request, model, placement: Placement, goal: Goal, frame
     ankle = body.legs[placement.stepping].ankle
     chord = body.ground(goal.target - goal.start)
     along = chord / max(np.linalg.norm(chord), 1e-12)
-    seams = (seam.velocity(a, frame_i, "before"), seam.velocity(placement.b, frame_j, "after"))
     velocities = [relative_velocity(v, lambda wr, wp: wp[ankle], point)
-                  for v, point in zip(seams, support_points(a, body, placement))]
+                  for v, point in zip(placement.seams, support_points(a, body, placement))]
     foot_speeds = tuple(float(max(body.ground(v) @ along, 0.0)) if model.seams else 0.0 for v in velocities)
     foot_rises = tuple(float(v[body.up_axis]) if model.seams else 0.0 for v in velocities)
     left = body.ground(np.cross(body.up, body.from_ground(along, 0.0)))
@@ -607,11 +618,7 @@ class Paths:
     joints_from_example: int = 0
 
 
-def _velocities(a, frame_i, placed_b, frame_j):
-    return seam.velocity(a, frame_i, "before"), seam.velocity(placed_b, frame_j, "after")
-
-
-def plan_paths(a, body, model, frame_i, frame_j, start: Pose, placement: Placement, goal: Goal,
+def plan_paths(a, body, model, start: Pose, placement: Placement, goal: Goal,
                timing: Timing) -> Paths:
     """Stage 4: the stepping foot's path and speed, the support foot's pivot, the starting
     blend rooted at the support foot, and the projected COM's path and speed."""
@@ -620,7 +627,7 @@ def plan_paths(a, body, model, frame_i, frame_j, start: Pose, placement: Placeme
     s_leg = body.legs[placement.support]
     end, times, duration, example = goal.end, timing.times, timing.duration, goal.example
     frames = len(times)
-    vel_a, vel_b = _velocities(a, frame_i, placement.b, frame_j)
+    vel_a, vel_b = placement.seams
 
     foot_plan = foot.plan(goal.start, goal.target, times, model, duration, timing.timings, body.up_axis,
                           body.leg_length, end_speeds=timing.foot_speeds, end_rises=timing.foot_rises,
@@ -863,11 +870,11 @@ def transition(a: Motion, b: Motion, body, request: Request) -> tuple:
 
     placement = place_b(a, b, body, request, frame_i, frame_j, start, model)
     goal = plan_goal(a, b, body, request, frame_i, frame_j, start, placement)
-    timing = plan_timing(a, body, request, model, placement, goal, frame_i, frame_j)
+    timing = plan_timing(a, body, request, model, placement, goal)
     if request.method == "blend":
         paths, synthesis = None, naive(a, body, start, goal, timing)
     else:
-        paths = plan_paths(a, body, model, frame_i, frame_j, start, placement, goal, timing)
+        paths = plan_paths(a, body, model, start, placement, goal, timing)
         synthesis = synthesise(a, body, model, frame_i, frame_j, start, placement, goal, timing, paths)
         paths = replace(paths, foot=replace(paths.foot, toe_pitch_deg={
             side: float(np.degrees(angle)) for side, angle in synthesis.toe_pitch.items()}))
