@@ -328,7 +328,7 @@ def db_build_command(sources, out_dir, min_distance, mirror, joint_map, quiet):
             tqdm.write(f"stepcli: warning: skipped {message if str(path) in message else f'{path}: {message}'}",
                        file=sys.stderr)
 
-    files = store.source_files(sources)
+    files = store.source_files(sources, skip_dir=out_dir)
     db = api.build_database(sources, out_dir, min_distance=min_distance, mirror=mirror, joint_map=joint_map,
                             skip=skip, progress=False if quiet else None)
     if skipped and len(skipped) == len(files):

@@ -195,6 +195,47 @@ def test_build_refuses_to_replace_other_folders(tmp_path, capsys):
     assert "refusing" in capsys.readouterr().err
 
 
+def test_build_never_deletes_a_folder_that_only_holds_an_index(tmp_path, capsys):
+    # Issue 22.1: a stray index.json made the whole folder, sources included, replaceable.
+    caps = tmp_path / "caps"
+    caps.mkdir()
+    shutil.copy(SAMPLES / "reactidle_000_a.bvh", caps / "take.bvh")
+    (caps / "notes.txt").write_text("precious")
+    (caps / "index.json").write_text("{}")
+    assert main(["db", "build", str(caps), "-o", str(caps)]) == 2
+    err = capsys.readouterr().err
+    assert "refusing" in err and len(err.strip().splitlines()) == 1
+    assert sorted(p.name for p in caps.iterdir()) == ["index.json", "notes.txt", "take.bvh"]
+    assert (caps / "notes.txt").read_text() == "precious"
+
+
+def test_build_replaces_a_database_but_not_what_was_added_to_it(built, tmp_path, capsys):
+    src, db = built
+    copy = tmp_path / "steps"
+    shutil.copytree(db.path, copy)
+    (copy / "mine.txt").write_text("precious")
+    assert main(["db", "build", str(src), "-o", str(copy), "--quiet"]) == 2
+    assert "mine.txt" in capsys.readouterr().err and (copy / "mine.txt").is_file()
+    (copy / "mine.txt").unlink()
+    assert main(["db", "build", str(src), "-o", str(copy), "--quiet"]) == 0  # a whole database is replaced
+    fake = json.loads((copy / "index.json").read_text())
+    fake["format"] = "something-else"
+    (copy / "index.json").write_text(json.dumps(fake))
+    assert main(["db", "build", str(src), "-o", str(copy), "--quiet"]) == 2
+    assert (copy / "index.json").is_file()
+
+
+def test_build_skips_its_own_output_when_scanning(tmp_path, capsys):
+    # Issue 22.16: `db build s3 -o s3/db` run twice read the first database's examples as sources.
+    src = tmp_path / "s3"
+    src.mkdir()
+    shutil.copy(mocap_file("reactidle/013_acted.bvh"), src / "take.bvh")
+    for _ in range(2):
+        assert main(["db", "build", str(src), "-o", str(src / "db")]) == 0
+        assert "from 1 files" in capsys.readouterr().err
+    assert {e.source for e in store.load(src / "db").examples} == {str(src / "take.bvh")}
+
+
 def test_fit_width_recovers_a_gaussian():
     x = np.linspace(0.0, 1.0, 15)
     for w in (0.08, 0.2, 0.4):

@@ -37,15 +37,17 @@ SIG_DIGITS = 6  # floats in index.json
 LICENCE_GLOB = ("*LICENSE*", "*LICENCE*")
 
 
-def source_files(sources) -> list:
+def source_files(sources, skip_dir=None) -> list:
     """The BVH files named by ``sources`` (files, or folders searched recursively),
-    as given (folder + relative path), sorted, without repeats."""
+    as given (folder + relative path), sorted, without repeats. A folder search
+    does not enter ``skip_dir`` (the database being built: its examples are not sources)."""
+    skip = os.path.realpath(skip_dir) if skip_dir is not None else None
     found = []
     for src in sources:
         src = os.fspath(src)
         if os.path.isdir(src):
             for root, dirs, files in os.walk(src):
-                dirs.sort()
+                dirs[:] = sorted(d for d in dirs if os.path.realpath(os.path.join(root, d)) != skip)
                 found += [os.path.join(root, f) for f in sorted(files) if f.lower().endswith(".bvh")]
         elif os.path.isfile(src):
             found.append(src)
@@ -118,8 +120,8 @@ def build(sources, out_dir, min_distance: float = DEFAULT_MIN_DISTANCE, mirror: 
     if not min_distance >= 0:
         raise StepcliError(f"--min-distance must be >= 0, not {min_distance}", 2)
     out_dir = os.fspath(out_dir)
-    _check_replaceable(out_dir)
-    files = [f for f in source_files(sources) if exclude is None or not exclude(f)]
+    files = [f for f in source_files(sources, skip_dir=out_dir) if exclude is None or not exclude(f)]
+    _check_replaceable(out_dir, files)
     entries, licences = [], {}
     bar = tqdm(files, desc="scanning", unit="file", disable=None if progress is None else not progress)
     parent = os.path.dirname(os.path.abspath(out_dir))
@@ -175,11 +177,40 @@ def _licences_beside(path: str) -> dict:
     return {f"{os.path.basename(folder).upper()}_{os.path.basename(p)}": p for p in found if os.path.isfile(p)}
 
 
-def _check_replaceable(out_dir: str):
+def _check_replaceable(out_dir: str, sources: list):
+    """Refuse an ``out_dir`` that is not ours to replace: a file, a folder holding a
+    source, or a non-empty folder that is not a whole stepcli database (an index
+    with its format marker, and nothing beside it that the index does not name).
+    A build replaces the folder whole, so anything else in it would be deleted."""
     if os.path.isfile(out_dir):
         raise StepcliError(f"{out_dir}: exists and is a file, not a database folder", 2)
-    if os.path.isdir(out_dir) and os.listdir(out_dir) and not os.path.isfile(os.path.join(out_dir, INDEX)):
+    if not os.path.isdir(out_dir):
+        return
+    real = os.path.realpath(out_dir)
+    inside = [s for s in sources if os.path.realpath(s).startswith(real + os.sep)]
+    if inside:
+        raise StepcliError(f"{out_dir}: holds the source {inside[0]}; refusing to replace it "
+                           "(write the database to another folder)", 2)
+    entries = sorted(os.listdir(out_dir))
+    if not entries:
+        return
+    index_path = os.path.join(out_dir, INDEX)
+    if not os.path.isfile(index_path):
         raise StepcliError(f"{out_dir}: exists, is not empty and holds no {INDEX}; refusing to replace it", 2)
+    try:
+        data = inputs.read_json(index_path, "the step database index")
+    except (StepcliError, ValueError):
+        data = None
+    if not isinstance(data, dict) or data.get("format") != FORMAT:
+        raise StepcliError(f"{index_path}: not a stepcli step database index; refusing to replace {out_dir}", 2)
+    licences, examples = data.get("licences"), data.get("examples")
+    named = {INDEX}
+    named |= {n for n in licences if isinstance(n, str)} if isinstance(licences, list) else set()
+    named |= {e.get("file") for e in examples if isinstance(e, dict)} if isinstance(examples, list) else set()
+    foreign = [e for e in entries if e not in named]
+    if foreign:
+        raise StepcliError(f"{out_dir}: holds {foreign[0]}, which is not part of its step database; "
+                           "refusing to replace it", 2)
 
 
 def _swap_in(tmp: str, out_dir: str):
