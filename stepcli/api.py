@@ -15,6 +15,7 @@ from .db import store
 from .errors import StepcliError, UsageError
 from .io import atomic
 from .step import database, params, plan, sequence
+from .step import stages, timing
 from .step import transition as step_transition
 
 __all__ = [
@@ -168,7 +169,7 @@ def transition(a, b, options: TransitionOptions = TransitionOptions(), *, body=N
     db = load_database(options.db)
     chosen_model = (options.model if isinstance(options.model, params.Model)
                     else params.model(options.model)).with_foot_width(options.foot_width)
-    request = step_transition.Request(
+    request = stages.Request(
         from_frame=options.from_frame, to_frame=options.to_frame,
         target=None if options.target is None else tuple(float(v) for v in options.target),
         duration=options.duration, stepping_foot=options.stepping_foot, method=options.method,
@@ -226,7 +227,7 @@ def _transition_far(a, b, body, request, options, inputs) -> tuple:
     """A transition beyond one step or with a turn: planned footprints, each step
     ``request.duration`` (default 0.8 s), the last into B's stance."""
     prints, source = sequence.plan_far(a, body, request, facing=options.facing, max_steps=options.max_steps)
-    duration = step_transition.DEFAULT_DURATION if request.duration is None else request.duration
+    duration = timing.DEFAULT_DURATION if request.duration is None else request.duration
     motion, rep, results = steps(
         a, prints, durations=[duration] * len(prints), from_frame=request.from_frame, end=b,
         end_frame=request.to_frame, model=request.model, body=body, inputs=inputs,
@@ -252,7 +253,7 @@ def steps(a, prints, *, durations=None, timings=None, from_frame=None, end=None,
     if isinstance(prints, str):
         prints = plan.parse_footprints(prints)
     body = find_body(a) if body is None else body
-    durations = [step_transition.DEFAULT_DURATION] * len(prints) if durations is None else list(durations)
+    durations = [timing.DEFAULT_DURATION] * len(prints) if durations is None else list(durations)
     if len(durations) != len(prints) or (timings is not None and len(timings) != len(prints)):
         raise UsageError(f"give one duration (and timing) per footprint ({len(prints)})")
     limits.check_steps(len(prints), "--footprints")
@@ -288,7 +289,7 @@ def steps_files(a_path, output, report_path, footprints: str, *, durations=None,
     try:
         motion, rep, _ = steps(
             a, prints, durations=plan.parse_numbers(durations, len(prints), "--durations",
-                                                    step_transition.DEFAULT_DURATION),
+                                                    timing.DEFAULT_DURATION),
             timings=plan.parse_timings(timings, len(prints)), end=end, end_frame=end_frame, body=body,
             inputs=inputs, **options)
     except StepcliError as e:
@@ -424,7 +425,7 @@ def target_of_step(a, body, step, stepping_foot: str, from_frame=None) -> tuple:
                              f"could take it: give --stepping-foot left or right")
         stepping_foot = "left" if left_m > 0 else "right"
     support = "right" if stepping_foot == "left" else "left"
-    frame = step_transition.check_frame(a, from_frame, a.num_frames - 1, "--from-frame", "A")
+    frame = stages.check_frame(a, from_frame, a.num_frames - 1, "--from-frame", "A")
     wrot, wpos = kinematics.forward(a.skeleton.parents, a.rotations[frame], a.translations[frame])
     origin, forward, left = database.support_frame(body, wrot, wpos, support, a.skeleton)
     point = origin + (forward_m * forward + left_m * left) / body.metres_per_unit

@@ -20,6 +20,7 @@ from stepcli.cli import main
 from stepcli.errors import StepcliError
 from stepcli.step import database, foot, params
 from stepcli.step import example as example_step
+from stepcli.step import stages
 from stepcli.step import transition as step_transition
 
 SHIPPABLE = {"cmu", "reactidle", "bandai"}
@@ -353,7 +354,7 @@ def _turned(example, degrees):
     m, body = example.motion, example.body
     root = m.translations[0, 0]
     shift = body.from_ground(np.array([0.3, -0.2]) / body.metres_per_unit, 0.0)
-    moved = step_transition.place(m, body, np.radians(degrees), root, root + shift)
+    moved = stages.place(m, body, np.radians(degrees), root, root + shift)
     return example_step.ExampleUse(moved, body, example.timings, example.side, example.info)
 
 
@@ -375,7 +376,7 @@ def test_an_examples_heading_does_not_change_the_transition():
                                  chosen.side, {"name": chosen.name})
     out = []
     for e in (ex, _turned(ex, 90.0), _turned(ex, -150.0)):
-        request = step_transition.Request(stepping_foot=chosen.side, model=params.model("fitted"), example=e)
+        request = stages.Request(stepping_foot=chosen.side, model=params.model("fitted"), example=e)
         motion_out, _ = step_transition.transition(a, b, body, request)
         out.append(kinematics.motion_forward(motion_out)[1])
     mm = body.metres_per_unit * 1000.0

@@ -45,7 +45,7 @@ from stepcli.cli import main
 from stepcli.errors import StepcliError
 from stepcli.io import bvh
 from stepcli.step import database
-from stepcli.step import transition as step_transition
+from stepcli.step import stages
 from tests.conftest import MOCAP, cpu_time_bound, report_fuzz_counts
 
 LONG_RUN = "STEPCLI_FUZZ_TRANSITIONS" in os.environ
@@ -200,8 +200,8 @@ def check_success(motion, rep, a, b, body, options):
     needed = turn_deg(ends)[0]
     allowed = np.broadcast_to(np.maximum(MAX_TURN_DEG, 2.0 * needed / max(count - 1, 1) + 1.0), turns.shape).copy()
     # Into A and on into B the step is the clip's own (a capture's flip there is A's or B's).
-    i = step_transition.check_frame(a, options["from_frame"], a.num_frames - 1, "--from-frame", "A")
-    j = step_transition.check_frame(b, options["to_frame"], 0, "--to-frame", "B")
+    i = stages.check_frame(a, options["from_frame"], a.num_frames - 1, "--from-frame", "A")
+    j = stages.check_frame(b, options["to_frame"], 0, "--to-frame", "B")
     if lo < first and i > 0:
         allowed[0] = np.maximum(allowed[0], turn_deg(a.rotations[[i - 1, i]])[0] + 1.0)
     if hi > first + count and j + 1 < b.num_frames:

@@ -22,6 +22,8 @@ from ..body import kinematics, quat
 from ..body.motion import Motion
 from ..concat import concatenate
 from ..step import blend, params, seam, solve
+from ..step import stages
+from ..step.placement import place_b
 from ..step import transition as step
 
 
@@ -62,10 +64,10 @@ def industry(a, b, body, *, stepping: str, target, duration: float) -> tuple:
     """Inertialization from A's last frame into B's first (placed on A's support foot,
     its stepping foot moved to ``target`` by IK), then the support foot locked where
     A has it and both legs re-solved by two-bone IK."""
-    request = step.Request(target=target, duration=duration, stepping_foot=stepping, model=params.PAPER)
+    request = stages.Request(target=target, duration=duration, stepping_foot=stepping, model=params.PAPER)
     frame_i, frame_j = a.num_frames - 1, 0
-    start = step.frame_pose(a, frame_i)
-    placement = step.place_b(a, b, body, request, frame_i, frame_j, start, params.PAPER)
+    start = stages.frame_pose(a, frame_i)
+    placement = place_b(a, b, body, request, frame_i, frame_j, start, params.PAPER)
     goal = step.plan_goal(a, b, body, request, frame_i, frame_j, start, placement)
     frames = int(round(duration / a.frame_time)) + 1
     times = np.arange(frames) * a.frame_time
@@ -83,7 +85,7 @@ def industry(a, b, body, *, stepping: str, target, duration: float) -> tuple:
     locked = start.world_pos[s_leg.ankle] + w[:, None] * (end.world_pos[s_leg.ankle] - start.world_pos[s_leg.ankle])
     out = solve.pose_with_offset(
         parents=parents, rotations=rot, translations=trans, offset=np.zeros((frames, 2)), body=body,
-        mover=step.mover_of(a.skeleton, body),
+        mover=stages.mover_of(a.skeleton, body),
         targets={placement.support: locked, placement.stepping: world_pos[:, f_leg.ankle]},
         orientations={placement.support: world_rot[:, s_leg.ankle], placement.stepping: world_rot[:, f_leg.ankle]},
         max_len=goal.max_len, hinges=goal.hinges)

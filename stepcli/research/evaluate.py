@@ -32,7 +32,8 @@ from .. import api
 from ..body import contacts, kinematics, quat
 from ..errors import StepcliError
 from ..io.atomic import atomic_write_text
-from ..step import transition as step
+from ..step import stages
+from ..step.placement import place_b
 from . import baselines, cases as case_set, fit, metrics
 
 SHIPPABLE = ("cmu", "reactidle")  # sources whose licences allow shipping derived data
@@ -180,6 +181,9 @@ def same_take_row(case, protocol, method, fold) -> dict:
         "com_accel_ratio": metrics.peak_acceleration(tr.com, window, ft)
         / max(metrics.peak_acceleration(truth.com, (k, k + last - first), ft), 1e-9),
     })
+    toe_floor = float(_floor(a, body)[1])
+    row.update(_swing(tr, window, body, case.side, toe_floor, "swing_"))
+    row.update(_swing(truth, (k, k + last - first), body, case.side, toe_floor, "capture_swing_"))
     support = "left" if case.side == "right" else "right"
     row["capture_slide_mm"] = 10.0 * metrics.cm(
         metrics.contact_slide(truth, (k, k + last - first), body, support), body)
@@ -192,10 +196,26 @@ def same_take_row(case, protocol, method, fold) -> dict:
 
 def _truth_target(a, b, body, side, model) -> np.ndarray:
     """Where B's stepping ankle lands with B placed on A's true support foot (floor point)."""
-    request = step.Request(stepping_foot=side, model=model)
-    start = step.frame_pose(a, a.num_frames - 1)
-    placement = step.place_b(a, b, body, request, a.num_frames - 1, 0, start, model)
-    return body.ground(step.frame_pose(placement.b, 0).world_pos[body.legs[side].ankle])
+    request = stages.Request(stepping_foot=side, model=model)
+    start = stages.frame_pose(a, a.num_frames - 1)
+    placement = place_b(a, b, body, request, a.num_frames - 1, 0, start, model)
+    return body.ground(stages.frame_pose(placement.b, 0).world_pos[body.legs[side].ankle])
+
+
+FLOOR_WINDOW_S = 1.5  # A's last seconds whose foot heights say where its floor is
+
+
+def _floor(a, body) -> np.ndarray:
+    """The grounded heights (2,) of the ankles and of the toes (file units along up) over A's
+    last FLOOR_WINDOW_S (:func:`stepcli.body.contacts.floor_heights`)."""
+    span = int(round(FLOOR_WINDOW_S / a.frame_time))
+    points = contacts.foot_points(a.frames(slice(max(a.num_frames - 1 - span, 0), a.num_frames)), body)
+    return contacts.floor_heights(points, body)
+
+
+def _swing(tr, window, body, side, toe_floor, prefix) -> dict:
+    """:func:`stepcli.research.metrics.swing`'s measures, keys prefixed."""
+    return {prefix + k: v for k, v in metrics.swing(tr, window, body, side, toe_floor).items()}
 
 
 def _angular_speeds(motion, window) -> np.ndarray:
@@ -234,10 +254,16 @@ def across_row(pair, protocol, method, fold) -> dict:
         captured.append((metrics.peak_acceleration(clip_tr.com, (1, cj - ci + 1), ft),
                          _peak_angular(c.clip.motion, (ci, cj)),
                          float(np.linalg.norm(clip_tr.com[cj - ci + 1] - clip_tr.com[1]))))
+    floor = _floor(a, body)
+    row.update(_swing(tr, window, body, case_a.side, float(floor[1]), "swing_"))
+    # The captured step B comes from: what a person's leg did to reach B's stance.
+    bi, bj = case_set.window(case_b, protocol)
+    b_motion = case_b.clip.motion
+    row.update(_swing(metrics.trajectories(b_motion.frames(slice(bi, bj + 1)), body), (0, bj - bi), body,
+                      case_b.side, float(_floor(b_motion.frames(slice(0, bi + 1)), body)[1]), "capture_swing_"))
     span = int(round(PEAK_WINDOW_S / ft))
     seams = (_peak_angular(a, (max(a.num_frames - 1 - span, 0), a.num_frames - 1)),
              _peak_angular(b, (0, min(span, b.num_frames - 1))))
-    floor = contacts.floor_heights(contacts.foot_points(a.frames(slice(max(i - 3 * span, 0), i + 1)), body), body)
     first, last = window
     depth = end_depth = 0.0
     for side in body.legs:
@@ -338,6 +364,14 @@ ACROSS_MEASURES = (
     ("jump_end_com", "seam velocity jump at B, COM, m/s"),
 )
 
+SWING_MEASURES = (
+    ("ankle_lift_cm", "stepping ankle's peak lift above the higher of its ends, cm"),
+    ("toe_lift_cm", "stepping toe's peak lift above the higher of its ends, cm"),
+    ("pitch_change_deg", "stepping foot's pitch range (heel-off, toe-off, heel-strike), deg"),
+    ("knee_flex_deg", "swing knee's peak flexion over the larger of its ends', deg"),
+)
+CLEARANCE = ("toe_clearance_cm", "stepping toe's lowest height above the floor during the swing, cm")
+
 
 def _values(rows, key):
     return [float(r[key]) for r in rows if r.get(key) is not None]
@@ -371,6 +405,30 @@ def table(rows, measures, methods, protocol) -> list:
         cells = [_cell(select(rows, method=m, protocol=protocol), key) for m in methods]
         lines.append(f"| {title} | " + " | ".join(cells) + " |")
     return lines
+
+
+def swing_table(rows, methods, protocol) -> list:
+    """Markdown rows: each swing measure's mean for the capture and per method, each method's
+    as a ratio to the capture's mean in brackets; the toe clearance's mean (lowest)."""
+    lines = ["| measure: mean [x the capture's] | capture | " + " | ".join(methods) + " |",
+             "|---|---|" + "---|" * len(methods)]
+    capture = select(rows, method=methods[0], protocol=protocol)
+    for key, title in SWING_MEASURES:
+        reference = mean(capture, "capture_swing_" + key)
+        cells = []
+        for m in methods:
+            value = mean(select(rows, method=m, protocol=protocol), "swing_" + key)
+            cells.append(f"{value:.3g} [{value / reference:.2f}]" if reference > 0 else f"{value:.3g}")
+        lines.append(f"| {title} | {reference:.3g} | " + " | ".join(cells) + " |")
+    key, title = CLEARANCE
+    cells = [_lowest(select(rows, method=m, protocol=protocol), "swing_" + key) for m in methods]
+    lines.append(f"| {title} | {_lowest(capture, 'capture_swing_' + key)} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def _lowest(rows, key) -> str:
+    values = _values(rows, key)
+    return f"{np.mean(values):.3g} ({np.min(values):.3g})" if values else "-"
 
 
 @dataclass(frozen=True)
@@ -534,11 +592,14 @@ def markdown(result: dict) -> str:
         n = len(select(result["same_take"], method=methods[0], protocol=protocol))
         lines += ["", f"### Same take, protocol ({protocol}), {n} steps, held out", ""]
         lines += table(result["same_take"], SAME_MEASURES, methods, protocol)
-        lines += ["", _slide(result["same_take"], protocol)]
+        lines += ["", _slide(result["same_take"], protocol), "", "What the stepping leg does:", ""]
+        lines += swing_table(result["same_take"], methods, protocol)
     for protocol in result["protocols"]:
         n = len(select(result["across"], method=methods[0], protocol=protocol))
         lines += ["", f"### Across takes, protocol ({protocol}), {n} pairs, held out", ""]
         lines += table(result["across"], ACROSS_MEASURES, methods, protocol)
+        lines += ["", "What the stepping leg does (the capture: the captured step B comes from):", ""]
+        lines += swing_table(result["across"], methods, protocol)
         lines += ["", _slide(result["across"], protocol, capture=False), "", _penetration(result["across"], protocol),
                   "", _angular(result["across"], protocol),
                   "", _demand(result["across"], protocol)]

@@ -22,7 +22,7 @@ move into and out of the cut; over all steps together we fit:
   (after landing) in windows cut TIMING_PADS_S into the stances, on the
   stepping foot's log speed at A's last frame (B's first), the window's
   duration and the step length: what a user's clips show of where the swing
-  sits (:func:`stepcli.step.transition.estimate_timings`);
+  sits (:func:`stepcli.step.timing.estimate_timings`);
 - seam_decay_s: how quickly the joints' velocities at the two seams die away
   into the transition (:mod:`stepcli.step.seam`), the value whose
   interpolation of the captured joint rotations between the seams (both

@@ -145,3 +145,61 @@ def contact_rolls(tr: Trajectories, window, body, side: str, clearance_legs: flo
     other way. Such a foot must turn while a point is still within the contact height, so
     that point moves along the floor however the foot is pivoted."""
     return any(bool(down[0] != down[-1]) for _, down in _down(tr, window, body, side, clearance_legs).values())
+
+
+SWING_PROGRESS = (0.1, 0.9)  # "during the swing": the stepping ankle between these fractions of its floor chord
+
+
+def pitch_deg(ankle, toe, body) -> np.ndarray:
+    """(F,) the foot's pitch: the elevation of its ankle-to-toe line above the floor plane,
+    degrees, positive toe up (ankle and toe (F, 3) world points)."""
+    line = np.asarray(toe, float) - np.asarray(ankle, float)
+    return np.degrees(np.arcsin(np.clip(line[:, body.up_axis] / np.maximum(np.linalg.norm(line, axis=-1), 1e-12),
+                                        -1.0, 1.0)))
+
+
+def knee_flexion_deg(world_pos, leg) -> np.ndarray:
+    """(F,) the knee's flexion, degrees: the angle between the thigh (hip to knee) and the shin
+    (knee to ankle), 0 for a straight leg (world positions (F, J, 3))."""
+    thigh = world_pos[:, leg.knee] - world_pos[:, leg.hip]
+    shin = world_pos[:, leg.ankle] - world_pos[:, leg.knee]
+    cos = np.sum(thigh * shin, axis=-1) / np.maximum(np.linalg.norm(thigh, axis=-1) * np.linalg.norm(shin, axis=-1),
+                                                      1e-12)
+    return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+
+
+def swing(tr: Trajectories, window, body, side: str, toe_floor: float) -> dict:
+    """What the stepping leg does over the frames ``window`` (first, last), the measures of a
+    step rather than a shuffle:
+
+    - ankle_lift_cm / toe_lift_cm: the point's peak height above the higher of its two ends;
+    - pitch_change_deg: the range (largest less smallest) of the foot's pitch (:func:`pitch_deg`):
+      heel-off and toe-off pitch it down, heel-strike up;
+    - knee_flex_deg: the knee's peak flexion (:func:`knee_flexion_deg`) less the larger of its two ends';
+    - toe_clearance_cm: the toe's lowest height above ``toe_floor`` (its grounded height, file
+      units along up) during the swing, the frames where the ankle has covered SWING_PROGRESS
+      of its floor chord (None without a toe point).
+    """
+    first, last = window
+    frames = slice(first, last + 1)
+    up = body.up_axis
+    ankle = tr.points[f"{side}_ankle"][frames]
+    toe = tr.points.get(f"{side}_toe")
+    toe = None if toe is None else toe[frames]
+
+    def lift(z):
+        return cm(z.max() - max(z[0], z[-1]), body)
+
+    flex = knee_flexion_deg(tr.world_pos[frames], body.legs[side])
+    out = {"ankle_lift_cm": lift(ankle[:, up]), "knee_flex_deg": float(flex.max() - max(flex[0], flex[-1])),
+           "toe_lift_cm": None, "pitch_change_deg": None, "toe_clearance_cm": None}
+    if toe is None:
+        return out
+    pitch = pitch_deg(ankle, toe, body)
+    ground = body.ground(ankle)
+    chord = ground[-1] - ground[0]
+    progress = (ground - ground[0]) @ chord / max(float(chord @ chord), 1e-12)
+    during = (progress >= SWING_PROGRESS[0]) & (progress <= SWING_PROGRESS[1])
+    out.update(toe_lift_cm=lift(toe[:, up]), pitch_change_deg=float(pitch.max() - pitch.min()),
+               toe_clearance_cm=cm(toe[during, up].min() - toe_floor, body) if during.any() else None)
+    return out

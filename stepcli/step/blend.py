@@ -150,7 +150,7 @@ def support_path(start_rot, start_pos, end_rot, end_pos, orientation, offsets, c
     A rolling foot turns about its first point, held where it is at A's end, until
     the second comes down to its height in B; from that frame it turns about the
     second, which moves from where it came down to where B has it (nowhere, when B
-    was placed by :func:`stepcli.step.transition.roll_landing` and the foot turns as
+    was placed by :func:`stepcli.step.placement.roll_landing` and the foot turns as
     it predicts), with the weights that are left.
     """
     first, last = (np.asarray(o, float) for o in offsets)

@@ -24,7 +24,7 @@ import numpy as np
 from ..body import com as com_model
 from ..body import kinematics, quat
 from ..errors import StepcliError
-from . import blend, params, plan
+from . import blend, params, plan, stages
 from . import transition as step_transition
 
 
@@ -42,9 +42,9 @@ def turned_end(pose, body, stepping: str, turn: float, foot_turn: float):
     parents = pose.skeleton.parents
     _, world_pos = kinematics.motion_forward(pose)
     pivot = world_pos[0, body.legs[support].ankle]
-    turned = step_transition.place(pose, body, turn, pivot, pivot)
+    turned = stages.place(pose, body, turn, pivot, pivot)
     turned_rot, _ = kinematics.motion_forward(turned)
-    foot_rot, _ = kinematics.motion_forward(step_transition.place(pose, body, foot_turn, pivot, pivot))
+    foot_rot, _ = kinematics.motion_forward(stages.place(pose, body, foot_turn, pivot, pivot))
     rot = turned.rotations.copy()
     ankle = body.legs[stepping].ankle
     rot[0, ankle] = quat.inv_mul(turned_rot[0, parents[ankle]], foot_rot[0, ankle])
@@ -62,7 +62,7 @@ def chain(a, body, prints: list, durations: list, timings: list | None = None, *
     Returns (Motion, [transition result per step], seam frame indices (N+1,)
     of each step's first frame and the last frame, in the output).
     """
-    frame_i = step_transition.check_frame(a, from_frame, a.num_frames - 1, "--from-frame", "A")
+    frame_i = stages.check_frame(a, from_frame, a.num_frames - 1, "--from-frame", "A")
     wrot, wpos = kinematics.forward(a.skeleton.parents, a.rotations[frame_i], a.translations[frame_i])
     _, facing = plan.stance_of(body, a.skeleton, wrot, wpos)
     foot_facing = {side: facing for side in plan.SIDES}
@@ -77,7 +77,7 @@ def chain(a, body, prints: list, durations: list, timings: list | None = None, *
         else:
             b, b_frame = turned_end(current, body, fp.side, plan.wrap(new - facing),
                                     plan.wrap(new - foot_facing[fp.side])), 0
-        request = step_transition.Request(
+        request = stages.Request(
             from_frame=start_frame, to_frame=b_frame, target=tuple(float(v) for v in fp.position),
             duration=durations[k], stepping_foot=fp.side, method="step", model=model,
             timings=None if timings is None else tuple(timings[k]), database=database,
@@ -182,7 +182,7 @@ def plan_far(a, body, request, *, facing=None, max_steps=plan.MAX_STEPS) -> tupl
 
 
 def _stance(a, body, from_frame):
-    frame = step_transition.check_frame(a, from_frame, a.num_frames - 1, "--from-frame", "A")
+    frame = stages.check_frame(a, from_frame, a.num_frames - 1, "--from-frame", "A")
     wrot, wpos = kinematics.forward(a.skeleton.parents, a.rotations[frame], a.translations[frame])
     return plan.stance_of(body, a.skeleton, wrot, wpos)
 

@@ -1,0 +1,105 @@
+"""Stage 3 of one step: the duration and the timing (push-off start, lift-off, landing, settle end).
+
+Times in seconds from the transition's first frame; speeds in file units per second
+unless named (leg lengths per second for the regression's features).
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import UsageError
+from . import params
+from . import example as example_step
+from .placement import Placement, relative_velocity, support_points
+from .stages import Goal
+
+DEFAULT_DURATION = 0.8  # seconds, when neither the user nor an example gives one
+
+
+@dataclass(frozen=True)
+class Timing:
+    """Stage 3: the ``duration`` (s, a whole number of frames), frame ``times`` (F,),
+    ``timings`` t0..t3 (push-off start, lift-off, landing, settle end; seconds), how they
+    were obtained (``source``), the example frame each of our frames shows
+    (``example_index`` (F,) or None), and the stepping ankle's speeds along the step,
+    upwards and across it at the two seams (``foot_speeds``, ``foot_rises``, ``foot_drifts``,
+    units/s: A's at its last frame, B's at its first)."""
+
+    duration: float
+    times: np.ndarray
+    timings: tuple
+    source: str
+    example_index: np.ndarray | None
+    foot_speeds: tuple
+    foot_rises: tuple
+    foot_drifts: tuple
+
+
+def estimate_timings(model, duration: float, distance: float, leg_length: float, foot_speeds=(0.0, 0.0)) -> tuple:
+    """(t0, t1, t2, t3) without an example.
+
+    With fitted timing coefficients, the stance before lift-off and after landing
+    come from how fast the stepping foot already moves at A's last frame and B's
+    first (``foot_speeds``, leg lengths/s: a foot already unloading lifts off soon,
+    one still settling has just landed), the duration and the step length; the
+    swing takes the rest, at least a fifth of the transition. Without them (the
+    paper), the swing lasts s0 + s1 * step length and the rest is split by the
+    push-off share.
+    """
+    if model.timing_before and model.timing_after:
+        stance = []
+        for coef, speed in zip((model.timing_before, model.timing_after), foot_speeds):
+            x = np.array([1.0, np.log(max(speed, 0.0) + params.TIMING_SPEED_FLOOR), duration,
+                          model.within_fit(distance / leg_length)])
+            stance.append(max(float(np.dot(coef, x)), 0.0))
+        most = 0.8 * duration
+        if sum(stance) > most:
+            stance = [v * most / sum(stance) for v in stance]
+        return (0.0, stance[0], duration - stance[1], duration)
+    swing = model.swing_time[0] + model.swing_time[1] * distance / leg_length
+    swing = float(np.clip(swing, 0.2 * duration, 0.7 * duration))
+    t1 = model.push_share * (duration - swing)
+    return (0.0, t1, t1 + swing, duration)
+
+
+def plan_timing(a, body, request, model, placement: Placement, goal: Goal) -> Timing:
+    """Stage 3: the duration (given, the example's, else DEFAULT_DURATION) and the timings
+    (given, the example's time-warped, else :func:`estimate_timings` from the step length
+    and how much the stepping foot already moves at the two seams)."""
+    example = goal.example
+    if request.duration is not None:
+        duration = float(request.duration)
+    elif example is not None:
+        duration = float(example.timings[3] - example.timings[0])
+    else:
+        duration = DEFAULT_DURATION
+    if not duration > 0.0:
+        raise UsageError(f"--duration must be positive, not {request.duration}")
+    frames = int(round(duration / a.frame_time)) + 1
+    if frames < 2:
+        raise UsageError(f"--duration {duration} s is shorter than one frame ({a.frame_time:.4g} s)")
+    duration = (frames - 1) * a.frame_time
+    times = np.arange(frames) * a.frame_time
+
+    ankle = body.legs[placement.stepping].ankle
+    chord = body.ground(goal.target - goal.start)
+    along = chord / max(np.linalg.norm(chord), 1e-12)
+    velocities = [relative_velocity(v, lambda wr, wp: wp[ankle], point)
+                  for v, point in zip(placement.seams, support_points(a, body, placement))]
+    foot_speeds = tuple(float(max(body.ground(v) @ along, 0.0)) if model.seams else 0.0 for v in velocities)
+    foot_rises = tuple(float(v[body.up_axis]) if model.seams else 0.0 for v in velocities)
+    left = body.ground(np.cross(body.up, body.from_ground(along, 0.0)))
+    foot_drifts = tuple(float(body.ground(v) @ left) if model.seams else 0.0 for v in velocities)
+    if request.timings:
+        timings, source = (0.0, *request.timings, duration), "given"
+    elif example is not None:
+        timings = example_step.warp(example, duration, times)[0]
+        source = f"example {example.info.get('name')}, time-warped to {duration:.4g} s"
+    else:
+        speeds = tuple(float(np.linalg.norm(v)) / body.leg_length for v in velocities)
+        timings = estimate_timings(model, duration, goal.distance, body.leg_length, speeds)
+        source = "estimated"
+    example_index = None if example is None else example_step.warp(example, duration, times, timings)[1]
+    timings = tuple(float(t) for t in np.clip(timings, 0.0, duration))
+    return Timing(duration, times, timings, source, example_index, foot_speeds, foot_rises, foot_drifts)
