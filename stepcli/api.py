@@ -366,16 +366,16 @@ def view_files(clips, output, reports=(), *, joint_map=None, up=None, units=None
 
 
 def sheet_files(clips, output, reports=(), *, frames: int | None = None, joint_map=None, up=None,
-                units=None, title=None) -> dict:
+                units=None, title=None, view: str = "body") -> dict:
     """`stepcli sheet`: a contact sheet (PNG) of the clip files ``clips``, side and top
     views of ``frames`` evenly spaced frames, a row pair per clip, the k-th of
-    ``reports`` over the k-th clip (the plot extra; docs/viewing.md).
-    Returns {"clips", "frames", "bytes"}."""
+    ``reports`` over the k-th clip (the plot extra; docs/viewing.md); ``view`` "legs":
+    the side view of the feet and shins only, magnified. Returns {"clips", "frames", "bytes"}."""
     _check_picture_writes(clips, reports, joint_map, output)
     from . import sheet
 
-    return sheet.sheet_files(clips, output, reports, frames=sheet.DEFAULT_FRAMES if frames is None else frames, joint_map=joint_map, up=up, units=units,
-                             title=title)
+    return sheet.sheet_files(clips, output, reports, frames=sheet.DEFAULT_FRAMES if frames is None else frames,
+                             joint_map=joint_map, up=up, units=units, title=title, view=view)
 
 
 def _view():

@@ -523,11 +523,14 @@ def _sheet_command():
     @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False), help="PNG to write (- for stdout).")
     @click.option("--frames", type=click.IntRange(1, sheet.MAX_FRAMES), default=sheet.DEFAULT_FRAMES, show_default=True,
                   help="Evenly spaced frames per clip.")
+    @click.option("--view", "view", type=click.Choice(sheet.VIEWS), default="body", show_default=True,
+                  help=f"body: side and top views of the whole body; legs: the side view of the floor up to "
+                       f"{sheet.LEGS_M:g} m, magnified (the feet lifting, pitching and landing).")
     @quiet_option
-    def sheet_command(clips, reports, title, joint_map, up, units, output, frames, quiet):
+    def sheet_command(clips, reports, title, joint_map, up, units, output, frames, view, quiet):
         """Draw a contact sheet of CLIP...: side and top views of evenly spaced frames, a row per clip (plot extra)."""
         result = api.sheet_files(clips, output, reports, frames=frames, joint_map=joint_map, up=up, units=units,
-                                 title=title)
+                                 title=title, view=view)
         if output != "-":
             _say(quiet, f"{output}: {result['clips']} clip{'s' if result['clips'] > 1 else ''} x {result['frames']} "
                         "frames")

@@ -28,6 +28,9 @@ MAX_FIXED_M = 3.0     # clips spread farther than this over the floor are follow
 MARGIN_M = 0.15       # space around the drawing in each cell
 CELL_INCHES = 1.7     # width of one cell
 GRID_M = 0.5
+LEGS_M = 0.6          # the legs view: the floor up to this height (metres), at a larger scale
+LEGS_GRID_M = 0.1
+VIEWS = ("body", "legs")
 
 
 def frame_times(clips: list, count: int) -> np.ndarray:
@@ -42,9 +45,16 @@ def _facings(clips) -> list:
     return [first if c.facing is None else c.facing for c in clips]
 
 
-def _windows(clips, times) -> dict:
-    """Cell windows in (forward, left, height) metres: fixed, or centred on the root per clip and time."""
+def _windows(clips, times, view: str = "body") -> dict:
+    """Cell windows in (forward, left, height) metres: fixed, or centred on the root per clip and time.
+    The legs view frames what lies below LEGS_M (the feet, shins and knees)."""
     flat = [scene.side_and_top(c.points, f) for c, f in zip(clips, _facings(clips))]
+    if view == "legs":
+        low = [c.points[..., 1] <= LEGS_M for c in clips]
+        every = np.concatenate([f[m] for f, m in zip(flat, low)])
+        centre = (every.min(axis=0) + every.max(axis=0)) / 2
+        half = np.ptp(every, axis=0) / 2 + MARGIN_M / 2
+        return {"half": half, "height": LEGS_M, "centre": lambda k, frame: centre}
     every = np.concatenate([f.reshape(-1, 2) for f in flat])
     height = max(float(c.points[..., 1].max()) for c in clips) + MARGIN_M
     span = np.ptp(every, axis=0)
@@ -57,22 +67,29 @@ def _windows(clips, times) -> dict:
     return {"half": half, "height": height, "centre": lambda k, frame: flat[k][frame, clips[k].root]}
 
 
-def figure(clips: list, frames: int = DEFAULT_FRAMES, title: str | None = None):
-    """The contact sheet Figure of SceneClips (no pyplot, no window)."""
+def figure(clips: list, frames: int = DEFAULT_FRAMES, title: str | None = None, view: str = "body"):
+    """The contact sheet Figure of SceneClips (no pyplot, no window); ``view`` "legs": the side
+    view only, of the floor up to LEGS_M, magnified (does the foot lift, the heel peel, the knee bend?)."""
     from matplotlib.collections import LineCollection
     from matplotlib.patches import Circle, Polygon
 
     if not 1 <= frames <= MAX_FRAMES:
         raise StepcliError(f"--frames must be 1 to {MAX_FRAMES}, not {frames}", 2)
+    if view not in VIEWS:
+        raise StepcliError(f"--view must be one of {', '.join(VIEWS)}, not {view!r}", 2)
+    legs = view == "legs"
+    grid_m = LEGS_GRID_M if legs else GRID_M
     Figure, FigureCanvasAgg = plot.figure_class()
     times = frame_times(clips, frames)
-    window = _windows(clips, times)
+    window = _windows(clips, times, view)
     half, height = window["half"], window["height"]
-    side_ratio, top_ratio = (height + MARGIN_M) / (2 * half[0]), half[1] / half[0]
+    margin = MARGIN_M / 4 if legs else MARGIN_M
+    side_ratio, top_ratio = (height + margin) / (2 * half[0]), 0.0 if legs else half[1] / half[0]
     fig = Figure(figsize=(CELL_INCHES * frames + 0.6, CELL_INCHES * len(clips) * (side_ratio + top_ratio) + 0.9),
                  dpi=100, layout="constrained")
     FigureCanvasAgg(fig)
-    grid = fig.add_gridspec(2 * len(clips), frames, height_ratios=[side_ratio, top_ratio] * len(clips))
+    rows = 1 if legs else 2
+    grid = fig.add_gridspec(rows * len(clips), frames, height_ratios=[side_ratio, top_ratio][:rows] * len(clips))
     colours = scene.OVERLAY_COLOURS
     for k, (clip, facing) in enumerate(zip(clips, _facings(clips))):
         colour = scene.CLIP_COLOURS[k % len(scene.CLIP_COLOURS)]
@@ -83,12 +100,14 @@ def figure(clips: list, frames: int = DEFAULT_FRAMES, title: str | None = None):
         for column, time in enumerate(times):
             frame = clip.frame_at(time)
             centre = window["centre"](k, frame)
-            side, top = fig.add_subplot(grid[2 * k, column]), fig.add_subplot(grid[2 * k + 1, column])
-            for ax, (lo, hi) in ((side, (-MARGIN_M, height)), (top, (centre[1] - half[1], centre[1] + half[1]))):
+            side = fig.add_subplot(grid[rows * k, column])
+            top = None if legs else fig.add_subplot(grid[rows * k + 1, column])
+            axes = [(side, (-margin, height))] + ([] if legs else [(top, (centre[1] - half[1], centre[1] + half[1]))])
+            for ax, (lo, hi) in axes:
                 ax.set_xlim(centre[0] - half[0], centre[0] + half[0])
                 ax.set_ylim(lo, hi)
                 ax.set_aspect("equal")
-                ticks = lambda a, b: np.arange(np.ceil(a / GRID_M), np.floor(b / GRID_M) + 1) * GRID_M
+                ticks = lambda a, b: np.arange(np.ceil(a / grid_m), np.floor(b / grid_m) + 1) * grid_m
                 ax.set_xticks(ticks(centre[0] - half[0], centre[0] + half[0]))
                 ax.set_yticks(ticks(lo, hi))
                 ax.tick_params(length=0, labelbottom=False, labelleft=False)
@@ -99,35 +118,42 @@ def figure(clips: list, frames: int = DEFAULT_FRAMES, title: str | None = None):
             pose = clip.points[frame]
             segments = [[(flat[frame, a, 0], pose[a, 1]), (flat[frame, b, 0], pose[b, 1])] for a, b in clip.bones]
             side.add_collection(LineCollection(segments, colors=colour, linewidths=1.6, capstyle="round"))
-            top.add_collection(LineCollection([[flat[frame, a], flat[frame, b]] for a, b in clip.bones],
-                                              colors=colour, linewidths=1.2, capstyle="round"))
             for fp, outline in prints:
-                down = fp.first <= frame <= fp.last
-                top.add_patch(Polygon(outline, closed=True, facecolor=colour, edgecolor=colour,
-                                      alpha=0.75 if down else 0.18, linewidth=0.5))
-                if down:
+                if fp.first <= frame <= fp.last:
                     side.plot([outline[:, 0].min(), outline[:, 0].max()], [0, 0], color=colour, linewidth=3.5,
                               solid_capstyle="butt")
             if com is not None:
+                side.plot(com[frame, 0], 0.0, marker="^", markersize=4, color=colours["com"])
+            for lines in parts:
+                side.plot(lines["target"][0], 0.0, marker="x", markersize=5, color=colours["foot"])
+            side.text(0.03, 0.97, f"frame {frame}", transform=side.transAxes, fontsize=6.5, va="top", color="0.3")
+            if k == 0:
+                side.set_title(f"{time:.2f} s", fontsize=8)
+            if column == 0:
+                side.set_ylabel(f"{_short(clip.name)}\n{'legs, side' if legs else 'side'}", fontsize=7)
+            if top is None:
+                continue
+            top.add_collection(LineCollection([[flat[frame, a], flat[frame, b]] for a, b in clip.bones],
+                                              colors=colour, linewidths=1.2, capstyle="round"))
+            for fp, outline in prints:
+                top.add_patch(Polygon(outline, closed=True, facecolor=colour, edgecolor=colour,
+                                      alpha=0.75 if fp.first <= frame <= fp.last else 0.18, linewidth=0.5))
+            if com is not None:
                 top.plot(*com.T, color=colours["com"], linewidth=0.6, alpha=0.5)
                 top.plot(*com[frame], marker="o", markersize=3.5, color=colours["com"])
-                side.plot(com[frame, 0], 0.0, marker="^", markersize=4, color=colours["com"])
-            for part, lines in zip(clip.parts, parts):
+            for lines in parts:
                 if lines["desired_com"] is not None:
                     top.plot(*lines["desired_com"].T, color=colours["com"], linestyle="--", linewidth=0.8)
                 top.plot(*lines["achieved_com"].T, color=colours["com"], linewidth=2.2, alpha=0.35)
                 top.plot(*lines["target"], marker="x", markersize=5, color=colours["foot"])
                 top.add_patch(Circle(lines["target"], 0.06, fill=False, edgecolor=colours["foot"], linewidth=0.8))
                 top.add_patch(Circle(lines["support"], 0.06, fill=False, edgecolor=colours["support"], linewidth=0.8))
-                side.plot(lines["target"][0], 0.0, marker="x", markersize=5, color=colours["foot"])
-            side.text(0.03, 0.97, f"frame {frame}", transform=side.transAxes, fontsize=6.5, va="top", color="0.3")
-            if k == 0:
-                side.set_title(f"{time:.2f} s", fontsize=8)
             if column == 0:
-                side.set_ylabel(f"{_short(clip.name)}\nside", fontsize=7)
                 top.set_ylabel("top", fontsize=7)
-    fig.suptitle((title or " vs ".join(c.name for c in clips)) + f"\ngrid {GRID_M:g} m; side view from the body's "
-                 "right, top view from above; forward (the facing at frame 0) to the right", fontsize=9)
+    views = (f"side view of the floor up to {LEGS_M:g} m, from the body's right" if legs else
+             "side view from the body's right, top view from above")
+    fig.suptitle((title or " vs ".join(c.name for c in clips)) + f"\ngrid {grid_m:g} m; {views}; forward (the "
+                 "facing at frame 0) to the right", fontsize=9)
     return fig
 
 
@@ -157,13 +183,13 @@ def _part_lines(part, facing) -> dict:
             "target": flat(part.target), "support": flat(part.support)}
 
 
-def png_bytes(clips: list, frames: int = DEFAULT_FRAMES, title: str | None = None) -> bytes:
+def png_bytes(clips: list, frames: int = DEFAULT_FRAMES, title: str | None = None, view: str = "body") -> bytes:
     """The contact sheet as PNG bytes (deterministic)."""
-    return plot.figure_png(figure(clips, frames, title))
+    return plot.figure_png(figure(clips, frames, title, view))
 
 
 def sheet_files(paths, output, report_paths=(), *, frames=DEFAULT_FRAMES, joint_map=None, up=None, units=None,
-                title=None) -> dict:
+                title=None, view="body") -> dict:
     """`stepcli sheet`: read the clips (and reports, the k-th with the k-th clip), write the PNG."""
     if str(output) != "-" and not str(output).lower().endswith(".png"):
         raise StepcliError(f"{output}: contact sheets are written as .png", 2)
@@ -171,6 +197,6 @@ def sheet_files(paths, output, report_paths=(), *, frames=DEFAULT_FRAMES, joint_
         raise StepcliError(f"--frames must be 1 to {MAX_FRAMES}, not {frames}", 2)
     plot.require()
     clips = scene.load_clips(paths, report_paths, joint_map=joint_map, up=up, units=units)
-    data = png_bytes(clips, frames, title)
+    data = png_bytes(clips, frames, title, view)
     atomic_write_bytes(output, data)
     return {"clips": len(clips), "frames": frames, "bytes": len(data)}

@@ -8,7 +8,7 @@ import pytest
 
 from stepcli.research import cases as case_set
 from stepcli.research import fit
-from stepcli.step import foot, params
+from stepcli.step import foot, params, swing
 from tests.conftest import mocap_file
 
 TRUE = replace(params.PAPER, foot_centre=0.56, foot_width_early=0.44, foot_width_late=0.23,
@@ -63,8 +63,10 @@ def test_fit_on_real_steps_writes_a_model_the_pipeline_reads(real_cases, tmp_pat
     result = fit.fit(real_cases)
     model = fit.model_of(result)
     assert model.com_model == "pendulum" and model.seams and model.pivot == "contact"
-    assert 0.35 <= model.lift_peak <= 0.85 and model.seam_decay_s in fit.DECAYS
-    assert len(model.timing_before) == len(model.timing_after) == 4
+    assert model.seam_decay_s in fit.DECAYS
+    for params in (model.swing_ankle, model.swing_toe):
+        assert np.shape(params[:3]) == (3, len(swing.SHAPE)) and min(params[3]) >= 0.0  # amplitudes: never negative
+    assert len(model.timing_before) == len(model.timing_after) == 5
     assert result["measured"]["steps"] == len(real_cases)
     path = tmp_path / "params.json"
     fit.write(result, path)
@@ -94,8 +96,18 @@ def test_seam_velocities_explain_the_joints_better_than_none(real_cases):
     assert fit.DECAYS[best] > 0.0 and errors[best] < 0.95 * errors[0]
 
 
-def test_lift_fit_finds_a_bump_that_explains_the_heights(real_cases):
-    peak, (h0, h1), rms = fit.fit_lift(real_cases)
-    samples = [fit.lift_samples(c, p) for c in real_cases for p in case_set.PROTOCOLS]
-    flat = float(np.sqrt(np.mean(np.concatenate([s[2] for s in samples]) ** 2)))
-    assert rms < flat and peak in fit.LIFT_PEAKS
+def test_swing_fit_explains_the_heights_and_peels_the_heel_first(real_cases):
+    ankle, toe, rms = fit.fit_swing(real_cases)
+    windows = [w for c in real_cases for w in fit.swing_samples(c)]
+    for point, params_, residual in zip(("ankle", "toe"), (ankle, toe), rms):
+        seen = [w for w in windows if getattr(w, point) is not None]
+        flat = float(np.sqrt(sum(float(np.mean(getattr(w, point) ** 2)) for w in seen) / len(seen)))
+        assert residual < flat  # a typical step, not each one: much of the rest is the actor's style
+        # ... whose peaks are the captured steps' peaks, on average (each step in its widest window).
+        widest = [fit.swing_samples(c)[-1] for c in real_cases]
+        peaks = np.array([[getattr(w, point).max(), swing.predicted(w, params_).max()]
+                          for w in widest if getattr(w, point) is not None])
+        assert 0.8 < peaks[:, 1].mean() / peaks[:, 0].mean() < 1.25
+    # Stepping forward, the heel rises before the toes and peaks before them (heel-off, then toe-off).
+    forward = swing.DIRECTIONS.index(1.0)
+    assert ankle[forward][0] > toe[forward][0] and ankle[forward][1] < toe[forward][1]

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from stepcli.step import foot, params
+from stepcli.step import swing as swing_model
 
 SKEWED = replace(params.PAPER, foot_centre=0.55, foot_width_early=0.45, foot_width_late=0.25,
                  foot_floor=0.05, foot_window="swing")
@@ -84,7 +85,7 @@ def test_toes_above_lifts_only_dipping_toes_to_the_floor():
     # Level, pitched 60 degrees down (toe 13 below the ankle: 3 below the floor), and pitched up.
     angles = np.radians([0.0, 60.0, -30.0])
     rot = np.stack([np.sin(angles / 2), np.zeros(3), np.zeros(3), np.cos(angles / 2)], axis=-1)
-    out, largest = foot_model.toes_above(ankle, rot, toe, floor=0.0, up_axis=1)
+    out, largest = swing_model.toes_above(ankle, rot, toe, floor=0.0, up_axis=1)
     heights = ankle[:, 1] + quat.rotate(out, toe)[:, 1]
     before = ankle[:, 1] + quat.rotate(rot, toe)[:, 1]
     assert before[1] < 0.0 and abs(heights[1]) < 1e-9  # raised exactly to the floor

@@ -346,7 +346,7 @@ def test_regression_legs_that_cannot_reach_the_paths_are_refused():
     then jumping 46 cm in one frame, the support foot turning 175 degrees. Now refused."""
     a, body, _ = clip("lafan1", "pushAndFall1_subject4_stand.bvh")
     b, _, _ = clip("lafan1", "obstacles4_subject2_turning.bvh")
-    with pytest.raises(StepcliError, match="cannot reach the feet's paths .*: a foot is 726 mm off its path"):
+    with pytest.raises(StepcliError, match=r"cannot reach the feet.s paths .*: a foot is \d{3} mm off its path"):
         api.transition(a, b, body=body, from_frame=76, to_frame=0, duration=2.0)
 
 

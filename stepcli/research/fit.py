@@ -11,11 +11,10 @@ move into and out of the cut; over all steps together we fit:
 - the foot-speed bell (section 4) over the swing window (lift-off = 0,
   landing = 1): centre, early and late widths, no floor (so the speed has no
   jump at lift-off or landing);
-- lift_peak and clearance (h0, h1): the stepping ankle's height, less the cubic
-  from A's ankle height and vertical speed to B's (:func:`stepcli.step.foot.hermite`),
-  in both protocols' windows, is fitted by the swing bump (:func:`stepcli.step.foot.swing_bump`):
-  the peak time (one for all steps) and each step's amplitude by least squares,
-  the amplitudes then against step length;
+- swing_ankle and swing_toe: the stepping ankle's and toe point's heights, less the
+  cubic from A's height and vertical speed to B's (:func:`stepcli.step.foot.hermite`),
+  in windows cut TIMING_PADS_S into the stances, fitted by the swing templates
+  (:mod:`stepcli.step.swing`) with non-negative least squares;
 - swing_time (s0, s1): lift-off to landing against step length;
 - push_share: the share of the stance in a cut that comes before lift-off;
 - timing_before / timing_after: least squares of the stance before lift-off
@@ -40,19 +39,18 @@ import json
 from dataclasses import replace
 
 import numpy as np
-from scipy.optimize import least_squares
+from scipy.optimize import least_squares, nnls
 
 from ..body import com as com_model
 from ..body import kinematics, quat
 from ..errors import StepcliError
 from ..io.atomic import atomic_write_text
-from ..step import foot, params, seam
+from ..step import foot, params, seam, swing, timing
 from . import cases as case_set
 
 BELL_GRID = 101        # normalised-time samples per cut for the bell fit
 DECAYS = (0.0, 0.05, 0.1, 0.15, 0.2, 0.3, 0.5, 1.0)  # seam decays tried, seconds
-TIMING_PADS_S = (0.0, 0.1, 0.2, 0.3, 0.4)
-LIFT_PEAKS = np.round(np.arange(0.35, 0.86, 0.05), 2)  # swing-bump peak times tried, fractions of the swing  # stance kept before lift-off and after landing, windows for the timing fit
+TIMING_PADS_S = (0.0, 0.1, 0.2, 0.3, 0.4)  # stance kept before lift-off and after landing: the windows fitted
 FITTED_BASE = replace(params.PAPER, name="fitted", foot_window="swing", com_model="pendulum", seams=True,
                       pivot="contact", provenance="")
 
@@ -175,56 +173,81 @@ def seam_errors(case, protocol: str) -> np.ndarray:
     return np.array(out)
 
 
-def lift_samples(case, protocol: str) -> tuple:
-    """(times (F,), captured timings, the ankle's height above the seams' cubic (F,), leg lengths)."""
-    motion, body = case.clip.motion, case.clip.body
-    m = measure(case, protocol)
-    i, j = m["window"]
-    ankle = body.legs[case.side].ankle
-    up = body.up_axis
-    rises = [v.of(lambda wr, wp: wp[ankle])[up] for v in (seam.velocity(motion, i, "before"),
-                                                            seam.velocity(motion, j, "after"))]
-    z = m["ankle"][:, up]
-    base = foot.hermite(z[0], z[-1], rises[0], rises[1], m["times"], m["times"][-1])
-    return m["times"], m["timings"], (z - base) / body.leg_length
-
-
-def fit_lift(cases) -> tuple:
-    """(lift_peak, (h0, h1), RMS residual in leg lengths) of the swing bump (see the module notes)."""
-    samples = [(c, lift_samples(c, protocol)) for c in cases for protocol in case_set.PROTOCOLS]
-    best = None
-    for peak in LIFT_PEAKS:
-        amplitudes, residual = [], 0.0
-        for _, (times, timings, lift) in samples:
-            bump = foot.swing_bump(times, timings, float(peak))
-            amp = float(lift @ bump / max(bump @ bump, 1e-12))
-            amplitudes.append(amp)
-            residual += float(np.sum((lift - amp * bump) ** 2))
-        if best is None or residual < best[0]:
-            best = (residual, float(peak), amplitudes)
-    _, peak, amplitudes = best
-    h1, h0 = np.polyfit([c.distance for c, _ in samples], amplitudes, 1)
-    count = sum(len(x[0]) for _, x in samples)
-    return peak, (round(float(h0), 4), round(float(h1), 4)), float(np.sqrt(best[0] / count))
-
-
-def timing_rows(case) -> list:
-    """(features before, stance before, features after, stance after) of the case's windows
-    with TIMING_PADS_S of stance kept either side (at least the last double-stance frame)."""
-    motion, body = case.clip.motion, case.clip.body
-    ft, L = motion.frame_time, body.leg_length
-    ankle = body.legs[case.side].ankle
+def swing_windows(case) -> list:
+    """The case's windows with TIMING_PADS_S of stance kept either side (at least the last
+    double-stance frame before lift-off and the landing frame): (A's last frame I, B's first J)."""
+    ft = case.clip.motion.frame_time
     out = []
     for pad in TIMING_PADS_S:
         k = int(round(pad / ft))
-        i = max(case.stance_before[0], case.lift_off - 1 - k)
-        j = min(case.stance_after[1] - 1, case.landing + k)
+        out.append((max(case.stance_before[0], case.lift_off - 1 - k), min(case.stance_after[1] - 1, case.landing + k)))
+    return out
+
+
+def swing_samples(case) -> list:
+    """The case's step seen in each of its :func:`swing_windows` (:func:`stepcli.step.swing.observe`):
+    what :func:`fit_swing` fits, as the pipeline plans it."""
+    motion, body = case.clip.motion, case.clip.body
+    return [swing.observe(motion, body, case.side, i, j, case.lift_off, case.landing) for i, j in swing_windows(case)]
+
+
+SWING_BOUNDS = ((0.0, -0.3, -0.3, -0.2, 0.0), (0.6, 1.0, 1.3, 0.4, 0.5))  # stepcli.step.swing.SHAPE, amplitude
+
+
+def step_pulse(seen, lift) -> np.ndarray:
+    """(lead, peak, fall, settle, amplitude): one captured ``lift`` (F,) of the step ``seen`` above
+    its seams' cubic, leg lengths, fitted by a pulse (:func:`stepcli.step.swing.regressor`) by least squares."""
+    n = len(swing.SHAPE)
+
+    def residual(p):
+        return p[n] * swing.regressor(seen.times, seen.duration, seen.timings, p[:n]) - lift
+
+    start = (0.15, 0.3, 0.5, 0.05, max(float(lift.max()), 0.0))
+    return least_squares(residual, start, bounds=SWING_BOUNDS, x_scale=(0.1, 0.1, 0.1, 0.1, 0.01)).x
+
+
+def fit_swing(cases) -> tuple:
+    """(ankle params, toe params, RMS residuals in leg lengths (ankle, toe)), each params
+    (a :data:`stepcli.step.swing.SHAPE` for steps back, sideways and forward, then a coefficient per
+    FEATURE) as :func:`stepcli.step.swing.heights` reads them: every step's own pulse
+    (:func:`step_pulse`, in its widest window), the medians of their times over the steps of
+    each direction (a cosine with the foot's heading under -SIDEWAYS_COS, within it, above it;
+    a direction no step took borrows the median of all) and their amplitudes by non-negative
+    least squares on the steps' FEATURES. (A least-squares amplitude over the windows with one
+    typical shape would come out lower than the steps' peaks wherever a step's timing differs
+    from it.) The residuals: of the model's heights over every window of every step."""
+    samples = [swing_samples(c) for c in cases]
+    out, rms = [], []
+    for point in ("ankle", "toe"):
+        widest = [seen[-1] for seen in samples if getattr(seen[-1], point) is not None]
+        fitted = np.array([step_pulse(seen, getattr(seen, point)) for seen in widest])
+        cosine = np.array([seen.forward for seen in widest])
+        bins = (cosine < -swing.SIDEWAYS_COS, np.abs(cosine) <= swing.SIDEWAYS_COS, cosine > swing.SIDEWAYS_COS)
+        n = len(swing.SHAPE)
+        shapes = np.array([np.median(fitted[k, :n] if k.any() else fitted[:, :n], axis=0) for k in bins])
+        coef, _ = nnls(np.array([seen.x for seen in widest]), fitted[:, n])
+        params = tuple(tuple(round(float(v), 5) for v in row) for row in (*shapes, coef))
+        squares, count = 0.0, 0
+        for seen in (w for windows in samples for w in windows if getattr(w, point) is not None):
+            squares += float(np.mean((swing.predicted(seen, params) - getattr(seen, point)) ** 2))
+            count += 1
+        out.append(params)
+        rms.append(float(np.sqrt(squares / count)))
+    return out[0], out[1], tuple(rms)
+
+
+def timing_rows(case) -> list:
+    """(features before, stance before, features after, stance after) of the case's :func:`swing_windows`."""
+    motion, body = case.clip.motion, case.clip.body
+    ft = motion.frame_time
+    out = []
+    for i, j in swing_windows(case):
         duration = (j - i) * ft
         # What A shows up to frame I and B from frame J, as the pipeline measures it.
-        speeds = [float(np.linalg.norm(v.of(lambda wr, wp: wp[ankle]))) / L
-                  for v in (seam.velocity(motion, i, "before"), seam.velocity(motion, j, "after"))]
-        feats = [np.array([1.0, np.log(v + params.TIMING_SPEED_FLOOR), duration, case.distance]) for v in speeds]
-        out.append((feats[0], (case.lift_off - i) * ft, feats[1], (j - case.landing) * ft))
+        v = timing.seam_speeds((seam.velocity(motion, i, "before"), seam.velocity(motion, j, "after")),
+                               body.legs[case.side].ankle, body.leg_length)
+        out.append((timing.features(v[0], v[1], duration, case.distance), (case.lift_off - i) * ft,
+                    timing.features(v[1], v[0], duration, case.distance), (j - case.landing) * ft))
     return out
 
 
@@ -276,14 +299,15 @@ def fit(cases) -> dict:
     one = fit_bell(recs, "swing", symmetric=True, base=FITTED_BASE)
     dist = np.array([r["distance"] for r in recs])
     lift = np.array([r["lift"] for r in recs])
-    swing = np.array([r["swing"] for r in recs])
-    peak, clearance_fit, lift_rms = fit_lift(cases)
-    s1, s0 = np.polyfit(dist, swing, 1)
+    swings = np.array([r["swing"] for r in recs])
+    swing_ankle, swing_toe, swing_rms = fit_swing(cases)
+    s1, s0 = np.polyfit(dist, swings, 1)
     errors = np.mean([r["seam_errors"] for r in recs], axis=0)
     decay = float(DECAYS[int(np.argmin(errors))])
     before, after, timing_rms = fit_timing(cases)
     fitted = replace(
-        bell["model"], clearance=clearance_fit, lift_peak=peak,
+        bell["model"], swing_ankle=swing_ankle, swing_toe=swing_toe,
+        fitted_swings=(round(float(swings.min()), 4), round(float(swings.max()), 4)),
         swing_time=(round(float(s0), 4), round(float(s1), 4)),
         push_share=round(float(np.median([r["push_share"] for r in recs])), 4), seam_decay_s=decay,
         timing_before=before, timing_after=after,
@@ -304,7 +328,7 @@ def fit(cases) -> dict:
         "sources": {s: sum(r["case"].clip.source == s for r in recs) for s in sources},
         "steps": len(recs),
         "step_length_m_quartiles": _quartiles(dist * np.array([r["metres_per_leg"] for r in recs])),
-        "swing_s_quartiles": _quartiles(swing),
+        "swing_s_quartiles": _quartiles(swings),
         "push_share_quartiles": _quartiles([r["push_share"] for r in recs]),
         "bell_rms": {"skewed": round(bell["rms"], 4), "one_gaussian": round(one["rms"], 4)},
         "one_gaussian": [round(v, 4) for v in one["values"][:2]],
@@ -314,7 +338,7 @@ def fit(cases) -> dict:
             "paper": _quartiles([speed_correlation(r, params.PAPER) for r in recs]),
         },
         "lift_legs_quartiles": _quartiles(lift),
-        "lift_bump_rms_legs": round(lift_rms, 5),
+        "swing_rms_legs": {"ankle": round(swing_rms[0], 5), "toe": round(swing_rms[1], 5)},
         "timing_rms_s": {"before": round(timing_rms[0], 4), "after": round(timing_rms[1], 4)},
         "seam_decay_errors_deg": {f"{d:g}": round(float(np.degrees(e)), 4) for d, e in zip(DECAYS, errors)},
         "com_path_length_over_chord_quartiles": _quartiles([c["length"] / max(c["chord"], 1e-9) for c in com]),

@@ -12,16 +12,14 @@ landing: its tails run on over the whole transition rather than being cut at
 lift-off and landing, and are brought to the foot's own speeds at the two seams
 (:func:`speed_shape`: A's foot may already be lifting, B's still settling; at
 rest that eases them to zero). A floor (a fraction of the peak, inside
-0 <= x <= 1) is kept for the shape the fit may ask for. Both models lift the
-ankle by a clearance bump so the foot never scrapes the floor.
+0 <= x <= 1) is kept for the shape the fit may ask for. The paper's model lifts the
+ankle by a clearance bump; the fitted one plans its heights with :mod:`stepcli.step.swing`.
 Positions are world coordinates in file units, times in seconds.
 """
 
 from dataclasses import dataclass, field
 
 import numpy as np
-
-from ..body import quat
 
 GRID = 2001  # samples of the transition used to integrate the bell
 
@@ -168,56 +166,38 @@ def hermite(z0, z1, v0, v1, times, duration: float) -> np.ndarray:
             + (-2 * u**3 + 3 * u**2) * z1 + (u**3 - u**2) * duration * v1)
 
 
-def swing_bump(times, timings, peak: float) -> np.ndarray:
-    """(F,) lift shape over the swing t1..t2: 0 outside, 1 at ``peak`` (a fraction of the
-    swing, at least 0.35), (u^k (1 - u))^2 with k = peak / (1 - peak): flat where it
-    starts and ends, so a swing that begins at A's last frame or ends at B's first
-    adds no jump to the foot's vertical speed there."""
-    t1, t2 = float(timings[1]), float(timings[2])
-    u = np.clip((np.asarray(times, float) - t1) / max(t2 - t1, 1e-9), 0.0, 1.0)
-    peak = max(peak, 0.35)
-    k = peak / (1.0 - peak)
-    return (u**k * (1.0 - u) / (peak**k * (1.0 - peak))) ** 2
-
-
 def plan(start: np.ndarray, target: np.ndarray, times: np.ndarray, model, duration, timings,
-         up_axis: int, leg_length: float, end_speeds=(0.0, 0.0), end_rises=(0.0, 0.0),
-         end_drifts=(0.0, 0.0)) -> FootPlan:
+         up_axis: int, leg_length: float, end_speeds=(0.0, 0.0), end_drifts=(0.0, 0.0), height=None) -> FootPlan:
     """The stepping ankle's desired trajectory from ``start`` to ``target`` ((3,) world
     ankle positions at the first and last frame) at ``times`` (F,) seconds from the
     transition's start.
 
-    The paper's model: along the straight segment, lifted by 4s(1 - s) times the
-    clearance at progress s. The fitted model (``model.lift_peak`` set): along the
-    floor chord with the bell's progress, leaving and reaching the seams' speeds
-    ``end_speeds`` (units/s along the floor chord), while the height is a cubic from
-    A's ankle height rising at ``end_rises[0]`` (units/s) to B's arriving at
-    ``end_rises[1]`` (a heel already lifting goes on up for a moment), plus the
-    clearance as a bump over the swing in time (:func:`swing_bump`); sideways, the
-    path leaves the chord and comes back to it with the seams' floor speeds across
-    it, ``end_drifts`` (units/s, positive to the left of the chord: up x chord).
+    The paper's model (``height`` None): along the straight segment, lifted by 4s(1 - s)
+    times the clearance at progress s. The fitted model: along the floor chord with the
+    bell's progress, leaving and reaching the seams' speeds ``end_speeds`` (units/s along
+    the floor chord), at the heights ``height`` (F,) along up that the swing model plans
+    (:mod:`stepcli.step.swing`: the lift, the heel-off and the heel-strike); sideways, the
+    path leaves the chord and comes back to it with the seams' floor speeds across it,
+    ``end_drifts`` (units/s, positive to the left of the chord: up x chord).
     """
     chord = target - start
     ground = chord.copy()
     ground[up_axis] = 0.0
     distance = float(np.linalg.norm(ground))
-    along = distance if model.lift_peak is not None else float(np.linalg.norm(chord))
+    along = distance if height is not None else float(np.linalg.norm(chord))
     per_unit = tuple(v / along for v in end_speeds) if along > 1e-12 else (0.0, 0.0)
     grid = _grid(duration)
     shape, a = speed_shape(grid, model, duration, timings, per_unit)
     cum = np.concatenate([[0.0], np.cumsum(0.5 * (shape[1:] + shape[:-1]) * np.diff(grid))])
     s = np.interp(times, grid, cum / cum[-1])
-    lift = lift_height(distance, model, leg_length)
-    if model.lift_peak is None:
+    if height is None:
+        lift = lift_height(distance, model, leg_length)
         position = start + s[:, None] * chord
         position[:, up_axis] += lift * 4.0 * s * (1.0 - s)
     else:
         position = start + s[:, None] * ground
-        # The cubic may dip below both ends (a heel coming down fast, a foot rising again
-        # after landing): the ankle goes no lower than the lower of its two heights.
-        height = np.maximum(hermite(start[up_axis], target[up_axis], end_rises[0], end_rises[1], times, duration),
-                            min(start[up_axis], target[up_axis]))
-        position[:, up_axis] = height + lift * swing_bump(times, timings, model.lift_peak)
+        position[:, up_axis] = height
+        lift = float(np.max(height - (start[up_axis] + s * chord[up_axis]), initial=0.0))
         if distance > 1e-12:
             across = np.cross(np.eye(3)[up_axis], ground / distance)
             position += hermite(0.0, 0.0, end_drifts[0], end_drifts[1], times, duration)[:, None] * across
@@ -264,27 +244,3 @@ def detour(position, progress, start, target, support, up_axis: int, radius: flo
     out = position.copy()
     out[:, ground] += amount[:, None] * away
     return out, float(radius - gap)
-
-
-def toes_above(ankle_pos, ankle_rot, toe_offset, floor: float, up_axis: int) -> tuple:
-    """Ankle world rotations (F, 4) pitched up just enough that the toe point stays at
-    or above ``floor`` (a height along the up axis, file units), beyond the paper.
-
-    ankle_pos (F, 3) and ankle_rot (F, 4): the planned ankle; toe_offset (3,): the
-    toe point in the ankle's frame (the toe joint's offset, or the ankle's End
-    Site). The blended foot orientation can dip the toes a few millimetres into
-    the floor mid-step; the pitch is about the floor-plane axis across the foot.
-    Returns (rotations, largest correction in radians).
-    """
-    toe = quat.rotate(ankle_rot, np.broadcast_to(toe_offset, ankle_rot.shape[:-1] + (3,)))
-    length = np.linalg.norm(toe, axis=-1)
-    up = np.eye(3)[up_axis]
-    have = np.arcsin(np.clip(toe[:, up_axis] / np.maximum(length, 1e-12), -1.0, 1.0))
-    need = np.arcsin(np.clip((floor - ankle_pos[:, up_axis]) / np.maximum(length, 1e-12), -1.0, 1.0))
-    angle = np.maximum(need - have, 0.0)
-    axis = np.cross(toe, up)
-    norm = np.linalg.norm(axis, axis=-1, keepdims=True)
-    angle = np.where(norm[:, 0] > 1e-9, angle, 0.0)
-    half = 0.5 * angle[:, None]
-    pitch = np.concatenate([np.sin(half) * axis / np.maximum(norm, 1e-12), np.cos(half)], axis=-1)
-    return quat.mul(pitch, ankle_rot), float(angle.max(initial=0.0))

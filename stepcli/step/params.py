@@ -46,17 +46,20 @@ class Model:
     seam_decay_s: how quickly a seam velocity dies away into the transition, seconds.
     pivot:        the support foot turns about "ankle" (the paper) or its "contact"
                   point (the ball when the heel rises or sinks about it, else the heel).
-    lift_peak:    None: the paper's clearance bump over the step's progress; a
-                  fraction of the swing: the fitted model's lift over the swing in
-                  time, peaking there, on a height that leaves A's ankle and reaches
-                  B's with their own vertical speeds (foot.plan).
-    fitted_lengths: (shortest, longest) step, leg lengths, the fitted lines (clearance,
+    swing_ankle / swing_toe: empty: the paper's clearance bump over the step's progress;
+                  else the fitted swing (step/swing.py) of the ankle and of the toe point:
+                  its pulse's lead (s before lift-off), peak (fraction of the swing after
+                  lift-off) and settle (s after landing), then its amplitude's non-negative
+                  coefficients on swing.FEATURES, leg lengths.
+    fitted_lengths: (shortest, longest) step, leg lengths, the fitted lines (swing,
                   timing) saw; longer or shorter steps are read as these (no extrapolation).
-    timing_before / timing_after: coefficients on (1, ln(v + TIMING_SPEED_FLOOR),
-                  duration s, step length): the stance before lift-off from the
-                  stepping foot's speed v (leg lengths/s) at A's last frame, and the
-                  stance after landing from its speed at B's first; empty: swing_time
-                  and push_share split the transition.
+    fitted_swings: (shortest, longest) swing, seconds, the swing templates saw.
+    timing_before / timing_after: coefficients on step.timing.features (1, ln(v +
+                  TIMING_SPEED_FLOOR) at this seam and at the other, duration s, step
+                  length): the stance before lift-off from the stepping foot's speeds v
+                  (leg lengths/s) at A's last frame and B's first, and the stance after
+                  landing the same way round; empty: swing_time and push_share split
+                  the transition.
     provenance:   where the numbers come from.
     """
 
@@ -79,8 +82,10 @@ class Model:
     pivot: str = "ankle"
     timing_before: tuple = ()
     timing_after: tuple = ()
-    lift_peak: float | None = None
+    swing_ankle: tuple = ()
+    swing_toe: tuple = ()
     fitted_lengths: tuple = ()
+    fitted_swings: tuple = ()
 
     def with_foot_width(self, width: float | None) -> "Model":
         """The same model with both bell widths set to ``width`` (``--foot-width``)."""
@@ -96,6 +101,10 @@ class Model:
     def within_fit(self, length: float) -> float:
         """A step length (leg lengths) brought into the range the fitted lines saw."""
         return float(np.clip(length, *self.fitted_lengths)) if self.fitted_lengths else float(length)
+
+    def within_swings(self, swing: float) -> float:
+        """A swing time (seconds) brought into the range the swing templates saw."""
+        return float(np.clip(swing, *self.fitted_swings)) if self.fitted_swings else float(swing)
 
 
 PAPER = Model(
@@ -122,7 +131,8 @@ FITTED_FILE = "fitted_params.json"
 def from_dict(data: dict) -> Model:
     """A Model from its fields (as :meth:`Model.as_dict` or ``stepcli fit`` write them; other keys ignored)."""
     fields = {k: data[k] for k in Model.__dataclass_fields__ if k in data}
-    for name in ("clearance", "swing_time", "timing_before", "timing_after", "fitted_lengths"):
+    for name in ("clearance", "swing_time", "timing_before", "timing_after", "fitted_lengths", "fitted_swings",
+                 "swing_ankle", "swing_toe"):
         if name in fields:
             fields[name] = tuple(fields[name])
     return Model(**fields)

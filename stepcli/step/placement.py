@@ -144,12 +144,13 @@ def support_contact(a, frame_i, b, frame_j, body, support: str, model, floors, a
     return "ball" if score["ball"] < score["ankle"] else "ankle"
 
 
-def floor_of(motion, frame: int, body, side: str) -> float:
-    """The floor's height under the feet (file units along up): the grounded height of the toes
-    (:func:`stepcli.body.contacts.floor_heights`) over CONTACT_WINDOW_S of the clip before or after ``frame``."""
+def floor_of(motion, frame: int, body, side: str) -> np.ndarray:
+    """The floor's height under the feet (file units along up): the grounded heights (2,) of the
+    ankles and of the toes (:func:`stepcli.body.contacts.floor_heights`) over CONTACT_WINDOW_S of
+    the clip before or after ``frame``."""
     span = int(round(CONTACT_WINDOW_S / motion.frame_time))
     window = slice(max(frame - span, 0), frame + 1) if side == "before" else slice(frame, frame + span + 1)
-    return float(contacts.floor_heights(contacts.foot_points(motion.frames(window), body), body)[1])
+    return contacts.floor_heights(contacts.foot_points(motion.frames(window), body), body)
 
 
 def _candidate(a, b, body, request, frame_j, start: Pose, b_first: Pose, stepping, target, com_state):
@@ -248,7 +249,7 @@ def place_b(a, b, body, request, frame_i, frame_j, start: Pose, model) -> Placem
     # which frames each saw); others may stand on floors at other heights.
     floors = (0.0, 0.0)
     if model.pivot == "contact" and not shares_world(candidates, stepping, body.leg_length):
-        floors = (floor_of(a, frame_i, body, "before"), floor_of(b, frame_j, body, "after"))
+        floors = (float(floor_of(a, frame_i, body, "before")[1]), float(floor_of(b, frame_j, body, "after")[1]))
     # A B already turned about the support ankle (a planned sequence's) turns about it here too.
     contact = "ankle" if request.pivot else support_contact(a, frame_i, b, frame_j, body, support, model, floors,
                                                             a_vel)

@@ -13,7 +13,7 @@ Floor points are (2,) in the floor's two axes (x, z for Y-up), world frame,
 file units. Facings are radians, the angle of the body's forward floor
 vector from the first floor axis towards the second (``atan2(v, u)``: for
 Y-up, 0 faces +x and 90 degrees faces +z), the same sense in which
-:func:`stepcli.step.transition.place` turns a positive yaw.
+:func:`stepcli.step.stages.place` turns a positive yaw.
 """
 
 from dataclasses import dataclass

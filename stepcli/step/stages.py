@@ -111,8 +111,9 @@ def other(side: str) -> str:
 
 
 def foot_point(leg, offset):
-    """``fn(world_rot, world_pos) -> (3,)``: the point ``offset`` (3,) in ``leg``'s ankle frame, in the world."""
-    return lambda wr, wp: wp[leg.ankle] + quat.rotate(wr[leg.ankle], offset)
+    """``fn(world_rot, world_pos) -> (..., 3)``: the point ``offset`` (3,) in ``leg``'s ankle frame, in the
+    world, for poses (..., J, 4) and (..., J, 3)."""
+    return lambda wr, wp: wp[..., leg.ankle, :] + quat.rotate(wr[..., leg.ankle, :], offset)
 
 
 def root_heading(body, skeleton, world_rot, world_pos) -> np.ndarray:
@@ -124,6 +125,18 @@ def root_heading(body, skeleton, world_rot, world_pos) -> np.ndarray:
     face /= max(np.linalg.norm(face), 1e-12)
     toes = sum(foot_heading(body, world_rot, world_pos, side, skeleton) for side in body.legs)
     return -face if np.dot(face, toes) < 0 else face
+
+
+def forward_cosine(body, skeleton, side: str, world_rot, world_pos, target) -> float:
+    """How much a step goes forward: the cosine of the floor chord from the ``side`` ankle of
+    the pose (world_rot (J, 4), world_pos (J, 3)) to ``target`` (3,) with that foot's heading
+    (the body's facing for a foot with neither a toe joint nor an End Site); 1 straight ahead."""
+    leg = body.legs[side]
+    has_tip = leg.toe is not None or skeleton.end_sites[leg.ankle] is not None
+    heading = (foot_heading(body, world_rot, world_pos, side, skeleton) if has_tip
+               else root_heading(body, skeleton, world_rot, world_pos))
+    chord = body.ground(np.asarray(target, float) - world_pos[leg.ankle])
+    return float(chord @ heading) / max(float(np.linalg.norm(chord)), 1e-12)
 
 
 @dataclass(frozen=True)

@@ -12,7 +12,7 @@ from ..errors import UsageError
 from . import params
 from . import example as example_step
 from .placement import Placement, relative_velocity, support_points
-from .stages import Goal
+from .stages import Goal, foot_point, toe_point
 
 DEFAULT_DURATION = 0.8  # seconds, when neither the user nor an example gives one
 
@@ -24,7 +24,9 @@ class Timing:
     were obtained (``source``), the example frame each of our frames shows
     (``example_index`` (F,) or None), and the stepping ankle's speeds along the step,
     upwards and across it at the two seams (``foot_speeds``, ``foot_rises``, ``foot_drifts``,
-    units/s: A's at its last frame, B's at its first)."""
+    units/s: A's at its last frame, B's at its first), and its toe point's upwards
+    (``toe_rises``; zeros for a foot without one); the floor-plane ones relative to the support
+    foot's pivot (the transition pins it), the upward ones the world's."""
 
     duration: float
     times: np.ndarray
@@ -34,25 +36,38 @@ class Timing:
     foot_speeds: tuple
     foot_rises: tuple
     foot_drifts: tuple
+    toe_rises: tuple
 
 
-def estimate_timings(model, duration: float, distance: float, leg_length: float, foot_speeds=(0.0, 0.0)) -> tuple:
+def seam_speeds(seams, ankle: int, leg_length: float) -> tuple:
+    """The stepping ankle's speed (leg lengths/s) at A's last frame and B's first, from the
+    two seams' :func:`stepcli.step.seam.velocity` (a rigid placement of B leaves it as it is)."""
+    return tuple(float(np.linalg.norm(v.of(lambda wr, wp: wp[ankle]))) / leg_length for v in seams)
+
+
+def features(own: float, other: float, duration: float, length: float) -> np.ndarray:
+    """(5,) what the stance regression reads for one side of the swing: 1, the log of the
+    stepping ankle's speed at this seam and at the other one (leg lengths/s, plus
+    TIMING_SPEED_FLOOR: a foot at rest), the duration (s) and the step length (leg lengths)."""
+    floor = params.TIMING_SPEED_FLOOR
+    return np.array([1.0, np.log(max(own, 0.0) + floor), np.log(max(other, 0.0) + floor), duration, length])
+
+
+def estimate_timings(model, duration: float, distance: float, leg_length: float, speeds=(0.0, 0.0)) -> tuple:
     """(t0, t1, t2, t3) without an example.
 
     With fitted timing coefficients, the stance before lift-off and after landing
     come from how fast the stepping foot already moves at A's last frame and B's
-    first (``foot_speeds``, leg lengths/s: a foot already unloading lifts off soon,
-    one still settling has just landed), the duration and the step length; the
-    swing takes the rest, at least a fifth of the transition. Without them (the
-    paper), the swing lasts s0 + s1 * step length and the rest is split by the
-    push-off share.
+    first (``speeds``, leg lengths/s, :func:`seam_speeds`: a foot already unloading
+    lifts off soon, one still settling has just landed), the duration and the step
+    length (:func:`features`); the swing takes the rest, at least a fifth of the
+    transition. Without them (the paper), the swing lasts s0 + s1 * step length and
+    the rest is split by the push-off share.
     """
     if model.timing_before and model.timing_after:
-        stance = []
-        for coef, speed in zip((model.timing_before, model.timing_after), foot_speeds):
-            x = np.array([1.0, np.log(max(speed, 0.0) + params.TIMING_SPEED_FLOOR), duration,
-                          model.within_fit(distance / leg_length)])
-            stance.append(max(float(np.dot(coef, x)), 0.0))
+        length = model.within_fit(distance / leg_length)
+        stance = [max(float(np.dot(model.timing_before, features(speeds[0], speeds[1], duration, length))), 0.0),
+                  max(float(np.dot(model.timing_after, features(speeds[1], speeds[0], duration, length))), 0.0)]
         most = 0.8 * duration
         if sum(stance) > most:
             stance = [v * most / sum(stance) for v in stance]
@@ -82,13 +97,19 @@ def plan_timing(a, body, request, model, placement: Placement, goal: Goal) -> Ti
     duration = (frames - 1) * a.frame_time
     times = np.arange(frames) * a.frame_time
 
-    ankle = body.legs[placement.stepping].ankle
+    leg = body.legs[placement.stepping]
     chord = body.ground(goal.target - goal.start)
     along = chord / max(np.linalg.norm(chord), 1e-12)
-    velocities = [relative_velocity(v, lambda wr, wp: wp[ankle], point)
+    velocities = [relative_velocity(v, foot_point(leg, np.zeros(3)), point)
                   for v, point in zip(placement.seams, support_points(a, body, placement))]
     foot_speeds = tuple(float(max(body.ground(v) @ along, 0.0)) if model.seams else 0.0 for v in velocities)
-    foot_rises = tuple(float(v[body.up_axis]) if model.seams else 0.0 for v in velocities)
+    # Heights are the world's (above A's floor), so their speeds are too: a support foot rocking at a
+    # seam in the capture says nothing of how fast the stepping foot rises.
+    tip = toe_point(a.skeleton, leg, a.translations[-1])
+    rises = lambda offset: tuple(float(v.of(foot_point(leg, offset))[body.up_axis]) if model.seams else 0.0  # noqa: E731
+                                 for v in placement.seams)
+    foot_rises = rises(np.zeros(3))
+    toe_rises = (0.0, 0.0) if tip is None else rises(tip)
     left = body.ground(np.cross(body.up, body.from_ground(along, 0.0)))
     foot_drifts = tuple(float(body.ground(v) @ left) if model.seams else 0.0 for v in velocities)
     if request.timings:
@@ -97,9 +118,9 @@ def plan_timing(a, body, request, model, placement: Placement, goal: Goal) -> Ti
         timings = example_step.warp(example, duration, times)[0]
         source = f"example {example.info.get('name')}, time-warped to {duration:.4g} s"
     else:
-        speeds = tuple(float(np.linalg.norm(v)) / body.leg_length for v in velocities)
-        timings = estimate_timings(model, duration, goal.distance, body.leg_length, speeds)
+        timings = estimate_timings(model, duration, goal.distance, body.leg_length,
+                                   seam_speeds(placement.seams, leg.ankle, body.leg_length))
         source = "estimated"
     example_index = None if example is None else example_step.warp(example, duration, times, timings)[1]
     timings = tuple(float(t) for t in np.clip(timings, 0.0, duration))
-    return Timing(duration, times, timings, source, example_index, foot_speeds, foot_rises, foot_drifts)
+    return Timing(duration, times, timings, source, example_index, foot_speeds, foot_rises, foot_drifts, toe_rises)

@@ -30,10 +30,11 @@ from ..body import ik, kinematics, quat
 from ..body.motion import Motion
 from ..body.skeleton import find_body, joint_map_of
 from ..errors import StepcliError
-from . import blend, com_path, database, foot, params, solve
+from . import blend, com_path, database, foot, params, solve, swing
 from . import example as example_step
-from .placement import Placement, contact_offset, contact_points, place_b
-from .stages import Goal, Pose, Request, check_frame, frame_pose, mover_of, pose_of, root_heading, toe_point
+from .placement import Placement, contact_offset, contact_points, floor_of, place_b
+from .stages import (Goal, Pose, Request, check_frame, forward_cosine, frame_pose, mover_of, pose_of, root_heading,
+                     toe_point)
 from .timing import Timing, plan_timing
 
 REACH_LEGS = 1.3  # longest single step, support ankle to target, in leg lengths
@@ -42,6 +43,7 @@ REACH_MISS_M = 0.001  # a stepping foot landing farther than this from its targe
 PATH_MISS_M = 0.01  # ... and a foot farther than this from its path on any frame (held-out steps: under 3 mm)
 HINGE_WINDOW_S = 2.0  # seconds of A before I and of B after J searched for a bent knee
 HANDOVER_S = 0.2  # seconds after A and before B over which the foot and COM plans take over from the blend
+SWING_HANDOVER_S = 0.1  # ... and the swing model's heights (at most a quarter of the transition)
 
 
 # ---- stage 2: the target, the example and B's end pose ----------------------------------
@@ -117,7 +119,8 @@ class Paths:
     projected COM's (``BezierPlan`` or ``PendulumPlan``), the support foot's
     (:class:`~stepcli.step.blend.SupportPlan`), the starting blend rooted at the support
     foot (local ``rotations`` (F, J, 4) and ``translations`` (F, J, 3); its reference is
-    B's end pose held, or the example), and how many joints the example lends."""
+    B's end pose held, or the example), how many joints the example lends, and the stepping
+    foot's heights (:class:`~stepcli.step.swing.SwingPlan`, None for the paper's bump)."""
 
     foot: foot.FootPlan
     com: object
@@ -125,9 +128,10 @@ class Paths:
     rotations: np.ndarray
     translations: np.ndarray
     joints_from_example: int = 0
+    heights: swing.SwingPlan | None = None
 
 
-def plan_paths(a, body, model, start: Pose, placement: Placement, goal: Goal,
+def plan_paths(a, body, model, frame_i, frame_j, start: Pose, placement: Placement, goal: Goal,
                timing: Timing) -> Paths:
     """Stage 4: the stepping foot's path and speed, the support foot's pivot, the starting
     blend rooted at the support foot, and the projected COM's path and speed."""
@@ -138,9 +142,11 @@ def plan_paths(a, body, model, start: Pose, placement: Placement, goal: Goal,
     frames = len(times)
     vel_a, vel_b = placement.seams
 
+    swing_plan = (plan_swing(a, body, model, frame_i, frame_j, start, placement, goal, timing) if model.swing_ankle
+                  else None)
     foot_plan = foot.plan(goal.start, goal.target, times, model, duration, timing.timings, body.up_axis,
-                          body.leg_length, end_speeds=timing.foot_speeds, end_rises=timing.foot_rises,
-                          end_drifts=timing.foot_drifts)
+                          body.leg_length, end_speeds=timing.foot_speeds, end_drifts=timing.foot_drifts,
+                          height=None if swing_plan is None else swing_plan.ankle)
     if example is None:
         ref_rot = np.broadcast_to(end.rot, (frames,) + end.rot.shape)
         ref_trans = np.broadcast_to(end.trans, (frames,) + end.trans.shape)
@@ -186,24 +192,65 @@ def plan_paths(a, body, model, start: Pose, placement: Placement, goal: Goal,
                                  start.world_pos[ankle], body.up_axis, foot.DETOUR_LEGS * body.leg_length)
     foot_plan = replace(foot_plan, position=position, detour=bend)
     if model.seams:
-        foot_plan, com_plan = hand_over(a.skeleton, body, placement, rot, trans, foot_plan, com_plan, times, duration)
-    return Paths(foot_plan, com_plan, support, rot, trans, len(matched))
+        foot_plan, com_plan, swing_plan = hand_over(a.skeleton, body, placement, rot, trans, foot_plan, com_plan,
+                                                    swing_plan, times, duration)
+    return Paths(foot_plan, com_plan, support, rot, trans, len(matched), swing_plan)
 
 
-def hand_over(skeleton, body, placement, rot, trans, foot_plan, com_plan, times, duration):
+def plan_swing(a, body, model, frame_i, frame_j, start: Pose, placement: Placement, goal: Goal,
+               timing: Timing) -> swing.SwingPlan:
+    """The stepping foot's ankle and toe heights (:mod:`stepcli.step.swing`) from A's pose to
+    B's end pose, leaving and reaching their vertical speeds at the seams, clear of A's floor,
+    lifted as much as the actor's own steps in A before I and B after J lift (:func:`swing.style`)."""
+    leg, up = body.legs[placement.stepping], body.up_axis
+    tip = toe_point(a.skeleton, leg, start.trans)
+    ankle_ends = (start.world_pos[leg.ankle, up], goal.end.world_pos[leg.ankle, up])
+    toe_ends = None if tip is None else tuple(
+        (p.world_pos[leg.ankle] + quat.rotate(p.world_rot[leg.ankle], tip))[up] for p in (start, goal.end))
+    floor = floor_of(a, frame_i, body, "before")
+    forward = forward_cosine(body, a.skeleton, placement.stepping, start.world_rot, start.world_pos, goal.target)
+    span_a, span_b = (int(round(swing.STYLE_SPAN_S / m.frame_time)) for m in (a, placement.b))
+    scales, _ = swing.style(model, [(a, max(frame_i - span_a, 0), frame_i),
+                                    (placement.b, frame_j, min(frame_j + span_b, placement.b.num_frames - 1))], body)
+    return swing.plan(times=timing.times, duration=timing.duration, timings=timing.timings, model=model,
+                      distance_legs=goal.distance / body.leg_length, forward=forward, leg_length=body.leg_length,
+                      ankle_ends=ankle_ends, ankle_rises=timing.foot_rises, ankle_floor=floor[0],
+                      toe_ends=toe_ends, toe_rises=timing.toe_rises, toe_floor=floor[1], scales=scales)
+
+
+def hand_over(skeleton, body, placement, rot, trans, foot_plan, com_plan, heights, times, duration):
     """The stepping foot's and the COM's plans starting on the blend and handing over to the
     models within HANDOVER_S of each seam (smoothstep), so the legs' IK and the pelvis solve
     change nothing at the seams: the blend there continues A's and B's own motion, and a near
-    straight leg would turn a few millimetres of difference into a knee jump."""
+    straight leg would turn a few millimetres of difference into a knee jump. The swing
+    model's ``heights`` (a :class:`~stepcli.step.swing.SwingPlan`, or None) already leave A and
+    reach B at their own heights and vertical speeds, so the foot's and the toe's heights are
+    handed over within SWING_HANDOVER_S only (a short window's swing lies wholly within
+    HANDOVER_S of a seam), by a quintic ease: the blend's vertical accelerations at the seams,
+    which a knee would turn into a jump of its angular velocity, are kept too.
+    Returns (foot plan, COM plan, heights)."""
     world_rot, world_pos = kinematics.forward(skeleton.parents, rot, trans)
     cmodel = com_model.segment_model(skeleton, body)
     blend_com = body.ground(com_model.from_world(cmodel, world_pos, world_rot))
     h = blend.ease(times / HANDOVER_S) * blend.ease((duration - times) / HANDOVER_S)
-    blend_foot = world_pos[:, body.legs[placement.stepping].ankle]
+    leg = body.legs[placement.stepping]
+    blend_foot = world_pos[:, leg.ankle]
     position = blend_foot + h[:, None] * (foot_plan.position - blend_foot)
-    # The blend's foot may pass below the floor (it is a blend): no lower than both ends.
     up = body.up_axis
-    position[:, up] = np.maximum(position[:, up], min(position[0, up], position[-1, up]))
+    # The blend's foot may pass below the floor (it is a blend): no lower than both ends.
+    above_ends = lambda z: np.maximum(z, min(z[0], z[-1]))  # noqa: E731
+    if heights is None:
+        position[:, up] = above_ends(position[:, up])
+    else:
+        span = min(SWING_HANDOVER_S, 0.25 * duration)
+        k = swing.ease(times / span) * swing.ease((duration - times) / span)
+        position[:, up] = above_ends(blend_foot[:, up] + k * (heights.ankle - blend_foot[:, up]))
+        toe = heights.toe
+        if toe is not None:
+            tip = np.broadcast_to(toe_point(skeleton, leg, trans[0]), blend_foot.shape)
+            blend_toe = (blend_foot + quat.rotate(world_rot[:, leg.ankle], tip))[:, up]
+            toe = above_ends(blend_toe + k * (toe - blend_toe))
+        heights = replace(heights, ankle=position[:, up], toe=toe)
     com = blend_com + h[:, None] * (com_plan.position - blend_com)
 
     velocity = (lambda p: np.gradient(p, times, axis=0)) if len(times) > 1 else np.zeros_like
@@ -211,7 +258,7 @@ def hand_over(skeleton, body, placement, rot, trans, foot_plan, com_plan, times,
     along = chord / max(float(np.linalg.norm(chord)), 1e-12)
     # The foot's speed is its rate along the start -> target chord (the lift rides on it).
     return (replace(foot_plan, position=position, speed=velocity(position) @ along),
-            replace(com_plan, position=com, speed=np.linalg.norm(velocity(com), axis=-1)))
+            replace(com_plan, position=com, speed=np.linalg.norm(velocity(com), axis=-1)), heights)
 
 
 def plan_com(a, placement, body, model, start: Pose, goal: Goal, timing: Timing, vel_a, vel_b, blended):
@@ -272,19 +319,20 @@ class Synthesis:
     toe_pitch: dict = field(default_factory=dict)
 
 
-def keep_toes_up(skeleton, body, targets, orientations, translations, end_poses) -> dict:
-    """Pitch each planned ankle orientation (in ``orientations``, changed in place)
-    so its toe stays at or above the floor under it, the lower of its heights in
+def keep_toes_up(skeleton, body, targets, orientations, translations, end_poses, sides) -> dict:
+    """Pitch each planned ankle orientation of the feet ``sides`` (in ``orientations``, changed
+    in place) so its toe stays at or above the floor under it, the lower of its heights in
     the ``end_poses`` [Pose, ...]; returns {side: largest pitch, radians}."""
     pitch = {}
-    for side, leg in body.legs.items():
+    for side in sides:
+        leg = body.legs[side]
         tip = toe_point(skeleton, leg, translations)
         if tip is None:
             continue
         floor = min(p.world_pos[leg.ankle, body.up_axis] + quat.rotate(p.world_rot[leg.ankle], tip)[body.up_axis]
                     for p in end_poses)
-        orientations[side], pitch[side] = foot.toes_above(targets[side], orientations[side], tip, floor,
-                                                          body.up_axis)
+        orientations[side], pitch[side] = swing.toes_above(targets[side], orientations[side], tip, floor,
+                                                           body.up_axis)
     return pitch
 
 
@@ -301,7 +349,14 @@ def synthesise(a, body, model, frame_i, frame_j, start: Pose, placement: Placeme
     blend_wrot = base[0]
     targets = {placement.support: paths.support.position, placement.stepping: paths.foot.position}
     orientations = {placement.support: paths.support.orientation, placement.stepping: blend_wrot[:, f_leg.ankle]}
-    toe_pitch = keep_toes_up(skeleton, body, targets, orientations, start.trans, [start, end])
+    tip = toe_point(skeleton, f_leg, start.trans)
+    planned = paths.heights is not None and tip is not None
+    if planned:  # the stepping foot pitched so its toe is at the swing's height: heel-off, toe-off, heel-strike
+        orientations[placement.stepping] = swing.pitch_to(orientations[placement.stepping], tip,
+                                                          paths.heights.toe - paths.foot.position[:, body.up_axis],
+                                                          body.up_axis)
+    toe_pitch = keep_toes_up(skeleton, body, targets, orientations, start.trans, [start, end],
+                             [placement.support] if planned else list(body.legs))
     cmodel = com_model.segment_model(skeleton, body)
     solved = solve.solve(parents=parents, rotations=rot, translations=trans, body=body, mover=mover,
                          targets=targets, orientations=orientations, com_targets=paths.com.position,
@@ -383,7 +438,7 @@ def transition(a: Motion, b: Motion, body, request: Request) -> tuple:
     if request.method == "blend":
         paths, synthesis = None, naive(a, body, start, goal, timing)
     else:
-        paths = plan_paths(a, body, model, start, placement, goal, timing)
+        paths = plan_paths(a, body, model, frame_i, frame_j, start, placement, goal, timing)
         synthesis = synthesise(a, body, model, frame_i, frame_j, start, placement, goal, timing, paths)
         paths = replace(paths, foot=replace(paths.foot, toe_pitch_deg={
             side: float(np.degrees(angle)) for side, angle in synthesis.toe_pitch.items()}))
