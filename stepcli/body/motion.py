@@ -26,6 +26,10 @@ class Skeleton:
               ``("Xposition", "Yposition", "Zposition", "Zrotation", "Xrotation", "Yrotation")``.
     end_sites: per joint, the ``End Site`` offset (3,) in that joint's frame,
               file units, or None where the joint has no End Site.
+    relative_positions: whether the position channels of non-root joints
+              hold each joint's displacement from its OFFSET (MakeHuman's BVH
+              exporter) rather than its translation: the BVH reader adds the
+              OFFSET, the writer takes it off again (docs/bvh.md).
     """
 
     names: tuple
@@ -33,6 +37,7 @@ class Skeleton:
     offsets: np.ndarray
     channels: tuple
     end_sites: tuple = field(default=())
+    relative_positions: bool = False
 
     def __post_init__(self):
         if not self.end_sites:
@@ -86,6 +91,12 @@ class Motion:
                   the rotations must drop or slice it (see :meth:`frames`). A
                   NaN entry means no hint for that joint and frame: the writer
                   then keeps the curve continuous from the previous frame.
+    declared_metres_per_unit: metres per file unit as the file itself says
+                  (FBX GlobalSettings' UnitScaleFactor), None when the format
+                  says nothing (BVH); the skeleton search checks it against
+                  the legs (docs/skeletons.md).
+    declared_up:  the world axis (0, 1, 2) the file says points up (FBX
+                  UpAxis, which the reader turns to Y), None when it says nothing.
     """
 
     skeleton: Skeleton
@@ -93,6 +104,8 @@ class Motion:
     translations: np.ndarray
     frame_time: float
     euler_hint: np.ndarray | None = None
+    declared_metres_per_unit: float | None = None
+    declared_up: int | None = None
 
     @property
     def num_frames(self) -> int:
@@ -118,10 +131,12 @@ class Motion:
         )
 
     def edited(self, rotations=None, translations=None, frame_time=None) -> "Motion":
-        """A copy with new rotations and/or translations (the Euler hint is dropped)."""
-        return Motion(
-            skeleton=self.skeleton,
+        """A copy with new rotations and/or translations (the Euler hint is dropped,
+        what the file declares is kept)."""
+        return replace(
+            self,
             rotations=self.rotations if rotations is None else rotations,
             translations=self.translations if translations is None else translations,
             frame_time=self.frame_time if frame_time is None else frame_time,
+            euler_hint=None,
         )

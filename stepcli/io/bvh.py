@@ -13,6 +13,7 @@ joint names because the :class:`~stepcli.body.motion.Skeleton` carries them.
 
 import math
 import re
+from dataclasses import replace
 
 import numpy as np
 
@@ -40,6 +41,11 @@ FRAME_TIME_HEADER = ("Frame Time:", re.compile(r"Frame\s+Time:(.*)"))
 # Longer counts than this are refused before int() (which has its own digit
 # limit) and exceed any line count a file could have.
 MAX_COUNT_DIGITS = 15
+# Position channels of non-root joints are displacements from the OFFSETs when every
+# joint with a bone longer than LONG_BONE of the longest OFFSET stays within
+# RELATIVE_SHARE of its bone's length from its parent (:func:`_relative_positions`).
+LONG_BONE = 0.01
+RELATIVE_SHARE = 0.5
 # Tabs of indentation at most: deeper joints are written at this depth (the
 # reader ignores indentation), so a 5000-deep chain does not write 5000 tabs
 # per line (63 MB for a 469 KB file).
@@ -323,7 +329,35 @@ def _motion_from_channels(skeleton: Skeleton, values: np.ndarray, frame_time: fl
             angles = values[:, [cols[a + "rotation"] for a in order]]
             rotations[:, j] = quat.from_euler(order, angles)
             hint[:, j] = angles
+    moved = _moved_joints(skeleton)
+    if _relative_positions(skeleton, translations, moved):
+        skeleton = replace(skeleton, relative_positions=True)
+        translations[:, moved] += skeleton.offsets[moved]
     return Motion(skeleton, rotations, translations, frame_time, euler_hint=hint)
+
+
+def _moved_joints(skeleton: Skeleton) -> list:
+    """The non-root joints with position channels."""
+    return [j for j in range(skeleton.num_joints) if skeleton.parents[j] >= 0 and skeleton.has_position(j)]
+
+
+def _relative_positions(skeleton: Skeleton, translations: np.ndarray, moved: list) -> bool:
+    """Whether the file's non-root position channels are displacements from the OFFSETs.
+
+    Read as translations (the usual reading), position channels put a joint
+    about its bone's length from its parent, as the OFFSET does. MakeHuman's
+    exporter writes each joint's displacement from its OFFSET instead, zero at
+    rest, and the usual reading folds every such bone onto its parent. So the
+    channels are displacements when, on every frame, every such joint with a
+    bone of any length (above LONG_BONE of the skeleton's longest OFFSET) sits
+    within RELATIVE_SHARE of its OFFSET's length from its parent.
+    """
+    if not moved:
+        return False
+    lengths = np.linalg.norm(skeleton.offsets[moved], axis=-1)
+    long = lengths > LONG_BONE * np.linalg.norm(skeleton.offsets, axis=-1).max()
+    reach = np.linalg.norm(translations[:, moved], axis=-1).max(axis=0)
+    return bool(long.any() and np.all(reach[long] < RELATIVE_SHARE * lengths[long]))
 
 
 def channel_values(motion: Motion) -> np.ndarray:
@@ -336,12 +370,17 @@ def channel_values(motion: Motion) -> np.ndarray:
     skeleton = motion.skeleton
     num_frames = motion.num_frames
     eulers = _euler_angles(motion)
+    translations = motion.translations
+    if skeleton.relative_positions:  # written as the file had them: displacements from the OFFSETs
+        moved = _moved_joints(skeleton)
+        translations = translations.copy()
+        translations[:, moved] -= skeleton.offsets[moved]
     columns = []
     for j, chans in enumerate(skeleton.channels):
         order = skeleton.rotation_order(j)
         for name in chans:
             if name in POSITION_CHANNELS:
-                columns.append(motion.translations[:, j, POSITION_CHANNELS.index(name)])
+                columns.append(translations[:, j, POSITION_CHANNELS.index(name)])
             else:
                 columns.append(eulers[j][:, order.index(name[0])])
     if not columns:

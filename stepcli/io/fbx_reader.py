@@ -13,7 +13,9 @@ rotations. World joint positions are therefore exactly ufbx's.
 Conventions of the result: Y-up right-handed (a Z-up file is turned about X
 at the roots); translations in the FBX file's own unit (its UnitScaleFactor
 says how many centimetres that is, see :func:`settings`); frame time
-1 / the file's frame rate (TimeMode, or CustomFrameRate in custom mode).
+1 / the file's frame rate (TimeMode, or CustomFrameRate in custom mode). The
+Motion carries the declared unit and up axis (``declared_metres_per_unit``,
+``declared_up`` = Y) for the skeleton search, which checks them against the legs.
 
 pufbx does not expose GlobalSettings, so frame rate, unit and axes come from
 :mod:`stepcli.io.fbx_tree`'s own parse of the file, as does the
@@ -120,6 +122,9 @@ def read(path) -> Motion:
                      1.0 / info["fps"])
     if all(n in channels for n in motion.skeleton.names):
         motion.euler_hint = _euler_hint(tree, motion)
+    # What GlobalSettings say, for the skeleton search to check against the legs.
+    motion.declared_metres_per_unit = info["unit_scale"] / 100.0
+    motion.declared_up = 1
     _check_values(path, motion)
     return motion
 
