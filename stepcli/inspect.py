@@ -61,6 +61,8 @@ def inspect_motion(motion, found) -> dict:
         "leg_length": None if found.leg_length is None else round(found.leg_length, 6),
         "leg_length_m": metres(found.leg_length),
         "problems": list(found.problems),
+        "doubt": found.doubt,
+        "notes": list(found.notes),
         "body": {
             "pelvis": name(found.pelvis),
             "legs": {
@@ -246,7 +248,8 @@ def format_text(result: dict) -> str:
     if u["unit"] is None:
         lines.append("units      not known (give --units)")
     else:
-        how = {"unknown": ", inferred from a typical 0.85 m leg: give --units if wrong", "custom": ", as given"}
+        how = {"unknown": ", inferred from a typical 0.85 m leg: give --units if wrong",
+               "custom": ", as given or as the file declares"}
         lines.append(f"units      {u['unit']} ({scale:g} m per unit{how.get(u['unit'], '')}), "
                      f"leg length {result['leg_length']:.4g} units ({result['leg_length_m']:.3f} m)")
     if result["up_axis"] is not None:
@@ -274,6 +277,10 @@ def format_text(result: dict) -> str:
         lines.append(f"control    {len(b['control'])} control-rig joints set aside: {shown}")
     for problem in result["problems"]:
         lines.append(f"not found  {problem}")
+    if result["doubt"]:
+        lines.append(f"unsure     {result['doubt']}")
+    for note in result["notes"]:
+        lines.append(f"note       {note}")
     lines += _feet_lines(result)
     c = result["contacts"]
     if c is None:

@@ -13,6 +13,7 @@ from tests.test_skeleton import reoriented
 from stepcli import api, io
 from stepcli.body import kinematics, skeleton
 from stepcli.body.motion import Motion
+from stepcli.cli import main
 from stepcli.errors import StepcliError
 from tools import docblocks, skeletons as conventions
 
@@ -54,8 +55,10 @@ def test_each_convention_is_mapped_from_its_file(key):
     assert found.up_axis == "xyz".index(conv.up)
     assert found.unit == conv.unit
     assert found.metres_per_unit == pytest.approx(conv.metres_per_unit, rel=0.05)
-    assert found.leg_length * conv.metres_per_unit == pytest.approx(conventions.THIGH_M + conventions.SHIN_M, rel=1e-3)
-    assert set(found.arms) == {"left", "right"}
+    assert found.leg_length * conv.metres_per_unit == pytest.approx(
+        conv.size * (conventions.THIGH_M + conventions.SHIN_M), rel=1e-3)
+    assert set(found.arms) == {"left", "right"} or conv.key == "slimevr"  # SlimeVR's skeleton has no arms
+    assert found.doubt is None
 
 
 @pytest.mark.parametrize("key", sorted(CONVENTIONS))
@@ -160,3 +163,103 @@ def test_docs_table_shows_every_convention_mapped_and_stepping():
     assert len(rows) == len(conventions.CONVENTIONS)
     # Every convention found, mapped right, in the right unit, with a transition that lands.
     assert all(row.count("| yes") >= 4 and "final foot error 0.00 mm" in row for row in rows), block
+
+
+def _renamed(motion, swap: dict) -> Motion:
+    """The clip with the joints named as ``swap`` says (both ways)."""
+    swap = swap | {v: k for k, v in swap.items()}
+    sk = motion.skeleton
+    return replace(motion, skeleton=replace(sk, names=tuple(swap.get(n, n) for n in sk.names)))
+
+
+def test_legs_named_as_arms_are_a_doubt_and_every_command_refuses(tmp_path, capsys):
+    # The shape's legs end in joints named as hands, and the joints named as feet are on the arms:
+    # the survey says so in one line, find_body refuses with it, a joint map settles it.
+    motion = _renamed(conventions.motion_of(CONVENTIONS["unity_mecanim"]),
+                      {"LeftFoot": "LeftHand", "RightFoot": "RightHand"})
+    found = skeleton.survey(motion)
+    assert found.problems == () and found.doubt is not None and "\n" not in found.doubt
+    for words in ("'LeftFoot'", "'RightFoot'", "'Hips'", "--joint-map"):
+        assert words in found.doubt
+    with pytest.raises(StepcliError) as e:
+        skeleton.find_body(motion)
+    assert str(e.value) == found.doubt
+    given = {"left_ankle": "LeftHand", "right_ankle": "RightHand"}
+    assert skeleton.survey(motion, given).doubt is None
+    assert skeleton.find_body(motion, given).legs == found.legs
+    # On the command line: inspect shows it in one line; transition refuses, exit 1, nothing written.
+    path = tmp_path / "mislabelled.bvh"
+    io.save(motion, path)
+    assert main(["inspect", str(path)]) == 0
+    lines = [line for line in capsys.readouterr().out.splitlines() if line.startswith("unsure ")]
+    assert len(lines) == 1 and "--joint-map" in lines[0]
+    assert main(["transition", str(path), str(path), "-o", str(tmp_path / "out.bvh")]) == 1
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and "names and shape disagree on the legs" in err and "--joint-map" in err
+    assert not (tmp_path / "out.bvh").exists()
+
+
+def test_legs_no_frame_shows_are_found_in_the_rest_pose():
+    # As an exporter that got the rotations wrong (a SlimeVR recording): on every frame the left thigh
+    # points forward, so no two legs hang; the OFFSETs draw the body standing, and the names agree.
+    conv = CONVENTIONS["slimevr"]
+    motion = conventions.motion_of(conv)
+    sk = motion.skeleton
+    hip = sk.index(conv.part("hip.l"))
+    rotations = motion.rotations.copy()
+    rotations[:, hip] = Rotation.from_euler("x", -90, degrees=True).as_quat()
+    bent = motion.edited(rotations=rotations)
+    found = skeleton.survey(bent)
+    assert found.problems == () and found.doubt is None
+    assert names_of(bent, found) == names_of(motion, skeleton.survey(motion))
+    # Up comes from the frames (the pelvis above the ankles), not from the rest pose.
+    assert found.up_axis == 1 and found.unit == "cm"
+    assert found.notes == ("the legs were found in the rest pose: frame 0 shows no two legs hanging",)
+    turned = reoriented(bent, Rotation.from_euler("x", 90, degrees=True))  # every frame Z up, the rest pose Y up
+    assert skeleton.survey(turned).up_axis == 2
+
+
+def test_fingers_hanging_straighter_than_the_legs_are_not_legs():
+    # A T-pose's fingers hang along the arm, straighter than the legs: they are too short to be legs.
+    motion = conventions.motion_of(CONVENTIONS["ipi_studio"])
+    for clip in (motion, anonymous(motion), reoriented(motion, Rotation.from_euler("z", -90, degrees=True))):
+        found = skeleton.survey(clip)
+        assert found.problems == () and clip.skeleton.names[found.pelvis] in ("Hips", "J000")
+    assert skeleton.survey(reoriented(motion, Rotation.from_euler("z", -90, degrees=True))).up_axis == 0
+
+
+def test_the_unit_a_file_declares_is_checked_against_the_legs():
+    motion = conventions.motion_of(CONVENTIONS["fbx_child_cm"])  # legs of 45.24 units
+    assert skeleton.survey(motion).unit == "in"  # the legs alone: an adult in inches
+    for declared, unit in ((0.01, "cm"), (0.0254, "in"), (0.3048 / 30.0, "custom")):
+        found = skeleton.survey(replace(motion, declared_metres_per_unit=declared))
+        assert (found.unit, found.metres_per_unit, found.notes) == (unit, declared, ())
+    # A declaration that makes the legs 45 m long is not taken, and inspect says so.
+    found = skeleton.survey(replace(motion, declared_metres_per_unit=1.0))
+    assert found.unit == "in" and found.notes == (
+        "the file declares 1 m per unit, which makes the legs 45.2 m long: the unit is in (0.0254 m per unit), "
+        "from the legs",)
+    assert skeleton.survey(replace(motion, declared_metres_per_unit=1.0), units="cm").unit == "cm"
+
+
+def test_the_up_axis_a_file_declares_is_preferred_and_checked():
+    motion = conventions.motion_of(CONVENTIONS["ipi_studio"])
+    assert skeleton.survey(replace(motion, declared_up=1)).notes == ()
+    found = skeleton.survey(replace(motion, declared_up=2))  # the legs hang along Y, not Z
+    assert found.up_axis == 1 and found.notes == ("the file declares Z up, but the legs hang along Y: up is Y",)
+
+
+def test_makehuman_positions_are_read_and_written_as_displacements():
+    conv = CONVENTIONS["makehuman_export"]
+    motion = io.load(conv.path)
+    sk = motion.skeleton
+    assert sk.relative_positions and all(len(c) == 6 for c in sk.channels)
+    # Read as displacements, every bone keeps its length (read as translations each would fold onto its parent).
+    _, pos = kinematics.motion_forward(motion)
+    moved = [j for j in range(1, sk.num_joints)]
+    lengths = np.linalg.norm(pos[:, moved] - pos[:, sk.parents[moved]], axis=-1)
+    assert np.allclose(lengths, np.linalg.norm(sk.offsets[moved], axis=-1), atol=1e-5)
+    text = conv.path.read_text()
+    assert io.encode(motion, "x.bvh").decode() == text  # written back as the file has them
+    # Files whose position channels are translations stay as they are (Rokoko: six channels on every joint).
+    assert not io.load(CONVENTIONS["rokoko"].path).skeleton.relative_positions

@@ -19,7 +19,7 @@ from stepcli.cli import cli
 from stepcli.io import bvh, fbx_writer
 from stepcli.step import plan, transition
 from tests.conftest import ROOT
-from tools import docblocks, docfigures, fuzz_runs, skeletons as conventions
+from tools import corpus, docblocks, docfigures, fuzz_runs, skeletons as conventions
 
 BLOCKS = docblocks.all_blocks()
 QUICK = [pytest.param(b, id=f"{b.doc.name}:{b.name}") for b in BLOCKS
@@ -128,6 +128,9 @@ def _default(command: str, option: str):
     return next(p.default for p in params if p.name == option)
 
 
+_SHARES = {0.25: "a quarter", 0.5: "half"}  # shares the docs write in words
+
+
 def _quoted():
     """(doc, text) pairs: constants and defaults of the code as the docs must quote them."""
     t = com.table("male")
@@ -182,6 +185,12 @@ def _quoted():
         ("pipelines.md", f"the job's own time, {manifest.SECONDS_DECIMALS} decimals"),
         ("pipelines.md", f"`{cluster.INSTALL_HINT}`"),
         ("skeletons.md", f"is shorter than {skeleton.FOOT_SHARE:g}\n     of the leg above it"),
+        ("skeletons.md", f"frame 0; {skeleton.POSE_FRAMES} more frames spread over the clip"),
+        ("skeletons.md", f"lower than the pair's by more than {_SHARES[skeleton.BELOW_FEET]} of its chain"),
+        ("skeletons.md", f"A pair less than {_SHARES[skeleton.LEG_SHARE]} as long as one along another axis"),
+        ("skeletons.md", f"a unit that makes the legs {corpus.LEG_M[0]:g}-{corpus.LEG_M[1]:g} m"),
+        ("bvh.md", f"within {bvh.RELATIVE_SHARE:g} of its OFFSET's length"),
+        ("bvh.md", f"a bone longer than {100 * bvh.LONG_BONE:g} % of the longest OFFSET"),
         ("skeletons.md", f"plus shin) {skeleton.HUMAN_LEG_M[0]:g}-{skeleton.HUMAN_LEG_M[1]:g} m, the one nearest a "
                          f"typical {skeleton.TYPICAL_LEG_M:g} m leg"),
         ("viewing.md", f"[--frames {_default('sheet', 'frames')}]"),

@@ -24,8 +24,8 @@ def test_json_report_matches_the_library_and_is_stable(capsys):
     assert capsys.readouterr().out == first
     report = json.loads(first)
     assert list(report) == ["skeleton", "frames", "fps", "duration_s", "units", "up_axis", "floor_axes",
-                            "leg_length", "leg_length_m", "problems", "body", "feet", "contacts", "steps",
-                            "hierarchy"]
+                            "leg_length", "leg_length_m", "problems", "doubt", "notes", "body", "feet", "contacts",
+                            "steps", "hierarchy"]
     motion = io.load(path)
     body = skeleton.find_body(motion)
     assert report["frames"] == motion.num_frames == 140
@@ -106,7 +106,7 @@ def test_inspect_describes_every_test_file(path, capsys):
         pytest.importorskip("pufbx", reason="pufbx not installed (make fbx): FBX files cannot be read")
     assert main(["inspect", str(path)]) == 0
     out = capsys.readouterr().out
-    assert "left leg" in out and "hierarchy" in out and "not found" not in out
+    assert "left leg" in out and "hierarchy" in out and "not found  " not in out and "unsure" not in out
     assert main(["inspect", str(path), "--json"]) == 0
     report = json.loads(capsys.readouterr().out)
     motion = io.load(path)

@@ -4,7 +4,9 @@ Each convention (CONVENTIONS) is one humanoid with realistic proportions
 (1.75 m tall, 0.87 m legs) that stands, takes one step and stands again
 (2 s at 30 fps), written under that convention's joint names and hierarchy,
 its unit and up axis, with its extra joints (twist and roll bones, zero-length
-hip joints, several toes, IK and control-rig nodes). The files are written
+hip joints, several toes, fingers, a face rig, IK and control-rig nodes) and the
+quirks real files have (a T-pose, a clip that starts with a thigh raised, a
+child's size, positions written as displacements from the OFFSETs). The files are written
 with stepcli's own BVH and FBX writers into tests/data/skeletons/; each
 convention also says which joints are its pelvis, hips, knees, ankles and
 toes, so tests (tests/test_conventions.py) and the table in docs/skeletons.md
@@ -19,7 +21,9 @@ its rest pose is the first frame with all rotations identity, and each frame's
 world rotation is the shortest turn of the joint's rest bone (to its first
 child off its own position) onto the bone now. The feet stay flat and the
 pelvis does not turn, so every child moves rigidly with its parent and the
-tracks are reproduced exactly (checked on writing).
+tracks are reproduced exactly (checked on writing). A clip that starts with a
+thigh raised turns that hip on its first frames afterwards (RAISE_DEG, RAISE_S),
+so its rest pose still stands.
 """
 
 import importlib.util
@@ -37,6 +41,7 @@ FRAMES = 61
 LIFT_S, LAND_S = 0.8, 1.25  # the stepping foot leaves and lands
 SHIFT_S = (0.6, 1.45)  # the pelvis moves over this window
 STAND_BEFORE, STAND_AFTER = 18, 44  # last standing frame before the step, first after
+RAISE_DEG, RAISE_S = 85.0, 0.4  # a clip starting mid-kick: the thigh this far forward, down by then
 THIGH_M, SHIN_M = 0.44, 0.43
 ROOT_CHANNELS = ("Xposition", "Yposition", "Zposition")
 SIDE_SIGN = {"l": 1.0, "r": -1.0}  # canonical world: Y up, facing +Z, left = +X
@@ -65,7 +70,33 @@ def rest_landmarks(arms: str) -> dict:
             c[f"toe{n}base.{s}"] = ((0.08 + 0.013 * n) * x, 0.025, 0.125 - 0.006 * n)
             c[f"toe{n}mid.{s}"] = ((0.08 + 0.013 * n) * x, 0.018, 0.155 - 0.008 * n)
             c[f"toe{n}tip.{s}"] = ((0.08 + 0.013 * n) * x, 0.012, 0.195 - 0.01 * n)
+            c[f"metatarsal{n}.{s}"] = ((0.09 + 0.007 * n) * x, 0.05, 0.06 - 0.003 * n)
+        # The face: eyes, a jaw with a tongue, a cheek muscle chain (MakeHuman's levator02-05).
+        c |= {f"eye.{s}": (0.032 * x, 1.62, 0.08), f"breast.{s}": (0.09 * x, 1.30, 0.10)}
+        for k in range(2, 6):
+            c[f"levator{k}.{s}"] = (0.03 * x, 1.61 - 0.015 * k, 0.085)
+        c = _fingers(c, s)
+    c |= {"hmd": (0.0, 1.66, 0.11), "jaw": (0.0, 1.55, 0.05)}
+    for k in range(5):
+        c[f"tongue{k}"] = (0.0, 1.535, 0.05 + 0.012 * k)
     return {k: np.array(v, float) for k, v in c.items()}
+
+
+def _fingers(c: dict, s: str) -> dict:
+    """``c`` with the landmarks of five straight fingers on side ``s``: for finger n (1 the thumb,
+    5 the little finger), ``mc{n}`` its metacarpal's base, ``f{n}-1``..``f{n}-3`` its three
+    joints and ``f{n}-tip``, laid along the hand (wrist to ``hand``, the middle fingertip) and
+    spread across it; a T-pose's fingers point along the arm, straight."""
+    wrist, tip = np.array(c[f"wrist.{s}"], float), np.array(c[f"hand.{s}"], float)
+    along = tip - wrist
+    for n, (spread, reach, knuckle) in enumerate(((0.035, 0.75, 0.3), (0.02, 0.95, 0.5), (0.0, 1.0, 0.5),
+                                                  (-0.017, 0.95, 0.5), (-0.032, 0.82, 0.5)), 1):
+        side = np.array([0.0, 0.0, spread])
+        c[f"mc{n}.{s}"] = tuple(wrist + 0.1 * along + side)
+        for k, share in enumerate((0.0, 0.45, 0.75, 1.0)):
+            name = f"f{n}-tip.{s}" if k == 3 else f"f{n}-{k + 1}.{s}"
+            c[name] = tuple(wrist + (knuckle + (reach - knuckle) * share) * along + side)
+    return c
 
 
 def _smooth(u):
@@ -104,7 +135,7 @@ def tracks(arms: str, step: tuple) -> dict:
     out = {}
     for key, p in rest.items():
         s = key.rsplit(".", 1)[-1]
-        foot = key.split(".")[0] in ("ankle", "heel", "ball", "toe") or key.startswith("toe")
+        foot = key.split(".")[0] in ("ankle", "heel", "ball", "toe") or key.startswith(("toe", "metatarsal"))
         if key == "floor":
             out[key] = np.tile(p, (FRAMES, 1))
         elif foot and s == side:
@@ -150,6 +181,9 @@ class Convention:
     order: str = "ZXY"
     arms: str = "down"
     all_channels: bool = False
+    relative: bool = False  # position channels as displacements from the OFFSETs (MakeHuman's exporter)
+    raise_leg: str | None = None  # "l"/"r": the clip starts with that thigh raised forward (mid-kick)
+    size: float = 1.0  # the humanoid's size, as a share of the standard 1.75 m one
     notes: str = ""
     expected: dict = field(default_factory=dict)
 
@@ -190,6 +224,29 @@ def _convention(key, title, fmt, unit, mpu, up, centre, sided, **kw) -> Conventi
     visit(None)
     assert len(order) == len(joints), f"{key}: a joint's parent is missing"
     return Convention(key, title, fmt, unit, mpu, up, tuple(order), **kw)
+
+
+FINGERS = ("Thumb", "Index", "Middle", "Ring", "Pinky")
+
+
+def _finger_rows(hand, name, fingers=(1, 2, 3, 4, 5), joints=3, tip_joint=False, metacarpal=None) -> list:
+    """Rows (for :func:`_sided`) of straight fingers below the joint ``hand``: finger n's k-th
+    joint is ``name(n, k)`` at landmark ``f{n}-{k}``; its tip is an End Site, or with ``tip_joint``
+    a leaf joint ``name(n, joints + 1)``; ``metacarpal(n)``, when given, names a joint between the
+    hand and finger n (None: none on that finger)."""
+    rows = []
+    for n in fingers:
+        parent = metacarpal(n) if metacarpal else None
+        if parent:
+            rows.append((parent, hand, f"mc{n}.{{s}}"))
+        parent = parent or hand
+        for k in range(1, joints + 1):
+            end = f"f{n}-tip.{{s}}" if k == joints and not tip_joint else None
+            rows.append((name(n, k), parent, f"f{n}-{k}.{{s}}", end))
+            parent = name(n, k)
+        if tip_joint:
+            rows.append((name(n, joints + 1), parent, f"f{n}-tip.{{s}}"))
+    return rows
 
 
 LEG = "{s}"
@@ -438,6 +495,112 @@ CONVENTIONS = (
          ("{Side}Shoulder", "Neck", "shoulder.{s}"), ("{Side}Elbow", "{Side}Shoulder", "elbow.{s}"),
          ("{Side}Hand", "{Side}Elbow", "wrist.{s}", "hand.{s}")],
         step=("l", 0.0, 0.25), notes="millimetres; 15 joints, no toes; the legs hang from the torso"),
+    _convention(
+        "ipi_studio", "iPi Studio (T-pose, fingers)", "bvh", "cm", 0.01, "y",
+        [("Hips", None, "pelvis", None, True, "pelvis"), ("Spine", "Hips", "spine1"), ("Spine1", "Spine", "spine2"),
+         ("Spine2", "Spine1", "chest"), ("Neck", "Spine2", "neck"), ("Head", "Neck", "head", "top")],
+        [("{Side}UpLeg", "Hips", "hip.{s}", None, False, "hip.{s}"),
+         ("{Side}Leg", "{Side}UpLeg", "knee.{s}", None, False, "knee.{s}"),
+         ("{Side}Foot", "{Side}Leg", "ankle.{s}", None, False, "ankle.{s}"),
+         ("{Side}ToeBase", "{Side}Foot", "ball.{s}", "toe.{s}", False, "toe.{s}"),
+         ("{Side}Shoulder", "Spine2", "clav.{s}"), ("{Side}Arm", "{Side}Shoulder", "shoulder.{s}"),
+         ("{Side}ForeArm", "{Side}Arm", "elbow.{s}"), ("{Side}Hand", "{Side}ForeArm", "wrist.{s}"),
+         *_finger_rows("{Side}Hand", lambda n, k: f"{{Side}}Hand{FINGERS[n - 1]}{k}")],
+        arms="t", step=("l", 0.25, 0.08),
+        notes="a T-pose on every frame; five three-joint fingers a hand, straight along the arm"),
+    _convention(
+        "maya_humanik_tpose", "Maya HumanIK (T-pose, fingers)", "fbx", "cm", 0.01, "y",
+        [("Character1_Reference", None, "floor"), ("Character1_Hips", "Character1_Reference", "pelvis", None, True, "pelvis"),
+         ("Character1_Spine", "Character1_Hips", "spine1"), ("Character1_Spine1", "Character1_Spine", "spine2"),
+         ("Character1_Spine2", "Character1_Spine1", "chest"), ("Character1_Neck", "Character1_Spine2", "neck"),
+         ("Character1_Head", "Character1_Neck", "head", "top")],
+        [("Character1_{Side}UpLeg", "Character1_Hips", "hip.{s}", None, False, "hip.{s}"),
+         ("Character1_{Side}Leg", "Character1_{Side}UpLeg", "knee.{s}", None, False, "knee.{s}"),
+         ("Character1_{Side}Foot", "Character1_{Side}Leg", "ankle.{s}", None, False, "ankle.{s}"),
+         ("Character1_{Side}ToeBase", "Character1_{Side}Foot", "ball.{s}", "toe.{s}", False, "toe.{s}"),
+         ("Character1_{Side}Shoulder", "Character1_Spine2", "clav.{s}"),
+         ("Character1_{Side}Arm", "Character1_{Side}Shoulder", "shoulder.{s}"),
+         ("Character1_{Side}ForeArm", "Character1_{Side}Arm", "elbow.{s}"),
+         ("Character1_{Side}Hand", "Character1_{Side}ForeArm", "wrist.{s}"),
+         *_finger_rows("Character1_{Side}Hand", lambda n, k: f"Character1_{{Side}}Hand{FINGERS[n - 1]}{k}",
+                       tip_joint=True)],
+        arms="t", step=("r", 0.28, -0.06),
+        notes="FBX in cm; a T-pose on every frame; five fingers a hand of three joints and a leaf joint"),
+    _convention(
+        "slimevr", "SlimeVR (rooted at the headset)", "bvh", "cm", 0.01, "y",
+        [("HMD", None, "hmd", None, True), ("Head", "HMD", "head"), ("Neck", "Head", "neck"),
+         ("Chest", "Neck", "chest"), ("Waist", "Chest", "spine1"), ("Hip", "Waist", "pelvis", None, False, "pelvis")],
+        [("{Side}-Hip", "Hip", "hip.{s}", None, False, "hip.{s}"),
+         ("{Side}-Knee", "{Side}-Hip", "knee.{s}", None, False, "knee.{s}"),
+         ("{Side}-Ankle", "{Side}-Knee", "ankle.{s}", None, False, "ankle.{s}"),
+         ("{Side}-Foot", "{Side}-Ankle", "ball.{s}", "toe.{s}", False, "toe.{s}")],
+        raise_leg="l", step=("r", 0.30, 0.0),
+        notes="the root is the headset, the pelvis six joints down; no arms; it starts with the left "
+              "thigh raised"),
+    _convention(
+        "makehuman_export", "MakeHuman default rig (its BVH exporter)", "bvh", "dm", 0.1, "z",
+        [("root", None, "pelvis", None, True, "pelvis"), ("spine05", "root", "spine1"), ("spine04", "spine05", "spine2"),
+         ("spine03", "spine04", "chest"), ("spine02", "spine03", "chest2"), ("spine01", "spine02", ("chest2", "neck", 0.5)),
+         ("neck01", "spine01", "neck"), ("neck02", "neck01", ("neck", "head", 0.33)),
+         ("neck03", "neck02", ("neck", "head", 0.67)), ("head", "neck03", "head", "top"), ("jaw", "head", "jaw"),
+         ("tongue00", "jaw", "tongue0"), ("tongue01", "tongue00", "tongue1"), ("tongue02", "tongue01", "tongue2"),
+         ("tongue03", "tongue02", "tongue3"), ("tongue04", "tongue03", "tongue4")],
+        [("pelvis.{S}", "root", "pelvis"), ("upperleg01.{S}", "pelvis.{S}", "hip.{s}", None, False, "hip.{s}"),
+         ("upperleg02.{S}", "upperleg01.{S}", ("hip.{s}", "knee.{s}", 0.1)),
+         ("lowerleg01.{S}", "upperleg02.{S}", "knee.{s}", None, False, "knee.{s}"),
+         ("lowerleg02.{S}", "lowerleg01.{S}", ("knee.{s}", "ankle.{s}", 0.5)),
+         ("foot.{S}", "lowerleg02.{S}", "ankle.{s}", None, False, "ankle.{s}"),
+         *[row for n in range(1, 6) for row in (
+             (f"metatarsal{n}.{{S}}", "foot.{S}", f"metatarsal{n}.{{s}}", None, False, "toe.{s}" if n == 1 else None),
+             (f"toe{n}-1.{{S}}", f"metatarsal{n}.{{S}}", f"toe{n}base.{{s}}"),
+             (f"toe{n}-2.{{S}}", f"toe{n}-1.{{S}}", f"toe{n}mid.{{s}}", f"toe{n}tip.{{s}}"))],
+         ("clavicle.{S}", "spine01", "clav.{s}"), ("shoulder01.{S}", "clavicle.{S}", ("clav.{s}", "shoulder.{s}", 0.7)),
+         ("upperarm01.{S}", "shoulder01.{S}", "shoulder.{s}"),
+         ("upperarm02.{S}", "upperarm01.{S}", ("shoulder.{s}", "elbow.{s}", 0.5)),
+         ("lowerarm01.{S}", "upperarm02.{S}", "elbow.{s}"),
+         ("lowerarm02.{S}", "lowerarm01.{S}", ("elbow.{s}", "wrist.{s}", 0.5)),
+         ("wrist.{S}", "lowerarm02.{S}", "wrist.{s}"),
+         *_finger_rows("wrist.{S}", lambda n, k: f"finger{n}-{k}.{{S}}",
+                       metacarpal=lambda n: f"metacarpal{n - 1}.{{S}}" if n > 1 else None),
+         ("eye.{S}", "head", "eye.{s}"), ("breast.{S}", "spine02", "breast.{s}"),
+         ("levator02.{S}", "head", "levator2.{s}"), ("levator03.{S}", "levator02.{S}", "levator3.{s}"),
+         ("levator04.{S}", "levator03.{S}", "levator4.{s}"), ("levator05.{S}", "levator04.{S}", "levator5.{s}")],
+        arms="t", all_channels=True, relative=True, order="XYZ", step=("r", 0.22, -0.05),
+        notes="Z up, decimetres, T-pose; six channels on every joint, the positions written as displacements "
+              "from the OFFSETs (zero at rest); hands with metacarpals, five toes with metatarsals, a face rig"),
+    _convention(
+        "maya_control_roots", "Maya rig under IK control roots (HipsCtrl)", "fbx", "cm", 0.01, "y",
+        [("HipsCtrl", None, "spine1", None, True), ("Hips", "HipsCtrl", "pelvis", None, False, "pelvis"),
+         ("Spine", "Hips", "spine2"), ("Chest", "Spine", "chest"), ("UpperChest", "Chest", "chest2"),
+         ("Neck", "UpperChest", "neck"), ("Head", "Neck", "head", "top")],
+        [("{Side}UpLeg", "Hips", "hip.{s}", None, False, "hip.{s}"),
+         ("{Side}Leg", "{Side}UpLeg", "knee.{s}", None, False, "knee.{s}"),
+         ("{Side}Foot", "{Side}Leg", "ankle.{s}", None, False, "ankle.{s}"),
+         ("{Side}Toes", "{Side}Foot", "ball.{s}", "toe.{s}", False, "toe.{s}"),
+         ("{Side}Shoulder", "UpperChest", "clav.{s}"), ("{Side}Arm", "{Side}Shoulder", "shoulder.{s}"),
+         ("{Side}ForeArm", "{Side}Arm", "elbow.{s}"), ("{Side}Hand", "{Side}ForeArm", "wrist.{s}"),
+         *_finger_rows("{Side}Hand", lambda n, k: f"{{Side}}Hand{FINGERS[n - 1]}{k}", fingers=(2,)),
+         *_finger_rows("{Side}Hand", lambda n, k: f"{{Side}}Hand{FINGERS[n - 1]}{k}", fingers=(1,), joints=2),
+         ("{Side}FootCtrl", None, "ankle.{s}", None, True), ("{Side}HeelRoll", "{Side}FootCtrl", "heel.{s}"),
+         ("{Side}ToeRoll", "{Side}HeelRoll", "toe.{s}"), ("{Side}FootIK", "{Side}ToeRoll", "ankle.{s}", "ball.{s}"),
+         ("{Side}FootRollCtrl", "{Side}FootCtrl", "ankle.{s}"),
+         ("{Side}KneeCtrl", "{Side}FootCtrl", "knee.{s}", None, True)],
+        raise_leg="l", step=("r", 0.30, 0.05),
+        notes="FBX in cm; three roots: the body under HipsCtrl, each foot's HeelRoll > ToeRoll > FootIK under "
+              "its FootCtrl; it starts with the left thigh raised"),
+    _convention(
+        "fbx_child_cm", "FBX unit scale: a child in cm", "fbx", "cm", 0.01, "y",
+        [("Hips", None, "pelvis", None, True, "pelvis"), ("Spine", "Hips", "spine1"), ("Spine1", "Spine", "chest"),
+         ("Neck", "Spine1", "neck"), ("Head", "Neck", "head", "top")],
+        [("{Side}UpLeg", "Hips", "hip.{s}", None, False, "hip.{s}"),
+         ("{Side}Leg", "{Side}UpLeg", "knee.{s}", None, False, "knee.{s}"),
+         ("{Side}Foot", "{Side}Leg", "ankle.{s}", None, False, "ankle.{s}"),
+         ("{Side}ToeBase", "{Side}Foot", "ball.{s}", "toe.{s}", False, "toe.{s}"),
+         ("{Side}Shoulder", "Spine1", "clav.{s}"), ("{Side}Arm", "{Side}Shoulder", "shoulder.{s}"),
+         ("{Side}ForeArm", "{Side}Arm", "elbow.{s}"), ("{Side}Hand", "{Side}ForeArm", "wrist.{s}", "hand.{s}")],
+        size=0.52, step=("l", 0.30, 0.0),
+        notes="FBX in cm (UnitScaleFactor 1) of a 0.91 m child: legs of 45 units, which the legs alone "
+              "would read as inches"),
 )
 
 
@@ -462,7 +625,7 @@ def _world_tracks(conv: Convention) -> dict:
             p = (1.0 - f) * marks[a] + f * marks[b]
         else:
             p = marks[anchor]
-        return p @ turn.T / conv.metres_per_unit
+        return conv.size * p @ turn.T / conv.metres_per_unit
 
     joints = {j.name: at(j.at) for j in conv.joints}
     ends = {j.name: at(j.end) for j in conv.joints if j.end is not None}
@@ -499,12 +662,29 @@ def motion_of(conv: Convention):
         (ROOT_CHANNELS if (j.moves or j.parent is None or conv.all_channels) else ())
         + tuple(f"{a}rotation" for a in order) for j in conv.joints)
     end_sites = tuple(None if j.end is None else ends[j.name][0] - first[j.name] for j in conv.joints)
-    skeleton = Skeleton(tuple(names), parents, offsets, channels, end_sites)
+    skeleton = Skeleton(tuple(names), parents, offsets, channels, end_sites, relative_positions=conv.relative)
     motion = Motion(skeleton, quat.normalize(rotations), translations, 1.0 / FPS)
     _, pos = kinematics.motion_forward(motion)
     error = max(float(np.abs(pos[:, k] - joints[n]).max()) for k, n in enumerate(names))
     assert error < 1e-9 / conv.metres_per_unit, f"{conv.key}: forward kinematics misses the tracks by {error}"
-    return motion
+    return motion if conv.raise_leg is None else _raised_start(conv, motion)
+
+
+def _raised_start(conv: Convention, motion):
+    """``motion`` starting mid-kick: the ``raise_leg`` thigh turned forward by RAISE_DEG on
+    frame 0, back down (to the tracks) by RAISE_S; the rest pose stays standing."""
+    from stepcli.body import kinematics, quat
+
+    sk = motion.skeleton
+    hip = sk.index(conv.part(f"hip.{conv.raise_leg}"))
+    t = np.arange(FRAMES) / FPS
+    # About the body's left-right axis (X in every convention), the knee coming forward.
+    lift = quat.from_scaled_angle_axis(-np.radians(RAISE_DEG) * (1.0 - _smooth(t / RAISE_S))[:, None] * [1.0, 0, 0])
+    world_rot, _ = kinematics.motion_forward(motion)
+    parent = world_rot[:, sk.parents[hip]]
+    rotations = motion.rotations.copy()
+    rotations[:, hip] = quat.normalize(quat.mul(quat.inv(parent), quat.mul(lift, world_rot[:, hip])))
+    return motion.edited(rotations=rotations)
 
 
 def write_files(folder=OUT) -> list:

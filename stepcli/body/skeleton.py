@@ -1,17 +1,29 @@
 """Finding the body parts stepping needs (pelvis, legs, feet, and the spine,
 arms and head the centre-of-mass model weighs) on any humanoid skeleton.
 
-Legs come from the skeleton's shape; joint names only break ties
+Legs come from the skeleton's shape; joint names break ties and check it
 (docs/skeletons.md shows the conventions this is tested on):
 
 1. Control-rig nodes (names with ``ctrl``, ``control``, ``ik``, ``effector``,
-   ``pole`` ...) and everything below them are set aside.
-2. In the first frame, along each candidate up axis (Y, then Z, then X), the
-   two lowest joint tips (a leaf joint, or its End Site) whose nearest common
-   ancestor has at least three joints down to each and stands above each by
-   half the chain's length are the feet: that ancestor is the pelvis, the two
-   chains from it to the tips are the legs, and the up axis is the one along
-   which they hang straightest (arms in a T-pose, or a body lying down, do not).
+   ``pole`` ...) and everything below them are set aside (if that leaves no
+   legs, only the nodes themselves: a ``HipsCtrl`` may hold the whole body;
+   then none).
+2. In a pose, along each candidate up axis (Y, then Z, then X), the two lowest
+   joint tips (a leaf joint, or its End Site) whose nearest common ancestor has
+   at least three joints down to each and stands above each by half the
+   chain's length are the feet, unless another tip is lower still by a
+   quarter of the chain (arms hanging beside a raised leg): that ancestor is
+   the pelvis, the two chains from it to the tips are the legs. Chains less
+   than half as long as those along another axis are fingers (a T-pose's hang
+   along the arms, straighter than legs); of the rest, the axis the file
+   declares up (FBX) or else the one along which they hang straightest is up.
+   Where the names say which joints are the feet (``Left...Foot``,
+   ``ankle.R`` ...), the legs must run down to them. The poses are frame 0,
+   POSE_FRAMES more spread over the clip (it may start mid-kick), and the rest
+   pose (the OFFSETs: the skeleton as drawn, whatever the frames' rotations;
+   up is then where the frames put the pelvis above the ankles). When the
+   shape shows legs in some pose but never the named ones, the survey says so
+   (``doubt``) and :meth:`Survey.body` refuses: a hand is never a foot.
 3. On each chain, by lengths along it (so a clip that starts mid-step or
    kneeling maps as one standing): the ankle is the first joint below which the
    chain (the foot) is shorter than FOOT_SHARE of the leg above it (a joint
@@ -28,10 +40,12 @@ Legs come from the skeleton's shape; joint names only break ties
 
 Arms and head are found by name (wrist, elbow, shoulder words) with twist
 bones passed over the same way. A JSON joint map overrides any part
-(docs/joint-map.md). The file's unit is the one (m, dm, cm, mm, in) that puts
-the leg (hip to ankle) within human bounds, HUMAN_LEG_M; when none does, the
-unit is "unknown" and inferred from a typical leg if that gives a unit between
-a millimetre and a metre (CMU's 5.644 cm), else it must be given (--units).
+(docs/joint-map.md). The file's unit is the one it declares (FBX
+UnitScaleFactor) when the legs are human in it, else the one (m, dm, cm, mm,
+in) that puts the leg (hip to ankle) within human bounds, HUMAN_LEG_M; when
+none does, the unit is "unknown" and inferred from a typical leg if that
+gives a unit between a millimetre and a metre (CMU's 5.644 cm), else it must
+be given (--units).
 """
 
 import re
@@ -68,6 +82,9 @@ UNITS = {"m": 1.0, "dm": 0.1, "cm": 0.01, "mm": 0.001, "in": 0.0254}
 UP_ORDER = (1, 2, 0)  # candidate up axes, most common first
 LOWEST_TIPS = 64  # tips looked at as feet, lowest first (bounds the work on skeletons with many leaves)
 HANGING = 0.5  # a leg hangs down: the pelvis stands above the foot's tip by this fraction of the leg's length
+LEG_SHARE = 0.5  # legs are at least this share of the longest limbs hanging along another axis (not fingers)
+BELOW_FEET = 0.25  # no tip is lower than the feet by more than this share of the leg (else a foot is elsewhere)
+POSE_FRAMES = 8  # frames beyond the first, spread over the clip, that the legs are also looked for on
 ON_LINE = 0.02  # a twist bone lies within this fraction of its bone's length from the bone's line
 FOOT_SHARE = 0.45  # unnamed ankle: the chain below it is shorter than this share of the leg above it
 JOINT_MAP_PARTS = ("hip", "knee", "ankle", "toe", "shoulder", "elbow", "wrist")
@@ -194,6 +211,11 @@ class Survey:
     None when the unit could not be told. control: joints set aside as
     control-rig nodes. sides_from: "names", "geometry" or "joint map".
     problems: one line each, what could not be found (empty when complete).
+    doubt: one line when the legs found and the joints named as feet disagree
+    (the parts are those the shape gives, but no command uses them), else None.
+    notes: one line each, what ``inspect`` should say about how the parts, up
+    axis or unit were found (a pose other than frame 0, a declaration of the
+    file the legs contradict).
     """
 
     pelvis: int | None
@@ -208,11 +230,16 @@ class Survey:
     control: tuple
     sides_from: str | None
     problems: tuple
+    doubt: str | None = None
+    notes: tuple = ()
 
     def body(self) -> Body:
-        """The :class:`Body`; StepcliError with the problems when something is missing."""
+        """The :class:`Body`; StepcliError with the problems (or the doubt) when something is missing
+        (or unsure)."""
         if self.problems:
             raise StepcliError("; ".join(self.problems))
+        if self.doubt:
+            raise StepcliError(self.doubt)
         return Body(self.pelvis, self.legs, self.up_axis, self.metres_per_unit, self.unit, self.leg_length,
                     self.arms, self.spine, self.head)
 
@@ -265,7 +292,7 @@ def find_body(motion, joint_map: dict | None = None, up: str | None = None, unit
     joint_map: optional {part: joint name} overriding the search; parts are
                JOINT_MAP_KEYS ("pelvis", "left_ankle", "right_knee", "head" ...),
                a null value means "find it".
-    up:        "x", "y" or "z" to force the up axis; default: inferred from frame 0.
+    up:        "x", "y" or "z" to force the up axis; default: inferred from the legs.
     units:     "m", "dm", "cm", "mm", "in" or metres-per-unit as a number;
                default: inferred from the leg length.
     Raises StepcliError naming the parts (or the unit) it could not find.
@@ -276,24 +303,23 @@ def find_body(motion, joint_map: dict | None = None, up: str | None = None, unit
 def survey(motion, joint_map: dict | None = None, up: str | None = None, units=None) -> Survey:
     """Search a skeleton for its body parts (arguments as :func:`find_body`);
     raises only for a bad request (an unknown joint-map key, a bad --units),
-    never for a skeleton it cannot map: that is in ``problems``."""
+    never for a skeleton it cannot map: that is in ``problems`` (or ``doubt``)."""
     sk = motion.skeleton
     joint_map = check_joint_map(joint_map or {}, sk)
     forced = None if up is None else _axis(up)
     given_unit = parse_units(units)
-    world_rot, pos = kinematics.forward(sk.parents, motion.rotations[0], motion.translations[0])
-    control = _control_joints(sk)
-    found = None
-    for skip in (control, frozenset()) if control else (control,):
-        # Without the nodes set aside as a last resort: the whole skeleton may hang under a "control" node.
-        control, tips = skip, _tips(sk, world_rot, pos, skip)
-        # A forced up axis is used for the search when the legs hang along it, else only reported.
-        found = (forced is not None and _feet(sk, pos, tips, (forced,))) or _feet(sk, pos, tips, UP_ORDER)
-        if found:
-            break
-    up_axis, pelvis, ends = found if found else (None, None, ())
+    poses = _Poses(motion)
+    # A forced up axis, else the one the file declares, is taken when the legs hang along it.
+    prefer = tuple(a for a in (forced, motion.declared_up) if a is not None)
+    # The names are checked against the shape unless a joint map says where the legs are.
+    named = None if set(joint_map) & _LEG_KEYS else _named_feet(sk)
+    search = _search(sk, poses, prefer, named)
+    control, pose, notes = search.control, search.pose, list(search.notes)
+    up_axis, pelvis, ends = search.feet if search.feet else (None, None, ())
     if "pelvis" in joint_map:
         pelvis = sk.index(joint_map["pelvis"])
+    world_rot, pos = pose.world_rot, pose.pos
+    tips = _tips(sk, world_rot, pos, control)
     given = [sk.index(joint_map[f"{side}_ankle"]) for side in SIDES if f"{side}_ankle" in joint_map]
     if len(given) == 2:
         pelvis = _common_ancestor(sk, *given) if pelvis is None else pelvis
@@ -303,9 +329,16 @@ def survey(motion, joint_map: dict | None = None, up: str | None = None, units=N
     legs, sides_from, problems = _legs(sk, pos, world_rot, tips, up_axis, pelvis, ends, joint_map)
     if not legs and not problems:
         problems.append(f"cannot find the legs: no two joint chains hang down from one joint to the lowest "
-                        f"joints, up along X, Y or Z; {MAP_HINT}")
+                        f"joints, up along X, Y or Z, on frame 0, {POSE_FRAMES} more frames or the rest pose; "
+                        f"{MAP_HINT}")
+    if search.feet and not pose.in_motion and len(legs) == 2:
+        # The rest pose's axes need not be the clip's: up is where the clip's frames put the pelvis over the ankles.
+        up_axis = _up_from_frames(poses, pelvis, legs, up_axis)
     if forced is not None:
         up_axis = forced
+    elif motion.declared_up is not None and up_axis is not None and up_axis != motion.declared_up:
+        notes.append(f"the file declares {'XYZ'[motion.declared_up]} up, but the legs hang along "
+                     f"{'XYZ'[up_axis]}: up is {'XYZ'[up_axis]}")
     leg_length = unit = scale = None
     if len(legs) == 2 and not problems:
         leg_length = float(np.mean([leg.length(motion.translations[0]) for leg in legs.values()]))
@@ -315,7 +348,8 @@ def survey(motion, joint_map: dict | None = None, up: str | None = None, units=N
             unit, scale = given_unit
         else:
             try:
-                unit, scale = _infer_units(leg_length, legs, sk)
+                unit, scale, note = _unit_of(leg_length, legs, sk, motion.declared_metres_per_unit)
+                notes += [note] if note else []
             except StepcliError as e:
                 problems.append(str(e))
     arms = {side: _find_arm(sk, side, joint_map, pos, control) for side in SIDES}
@@ -323,7 +357,145 @@ def survey(motion, joint_map: dict | None = None, up: str | None = None, units=N
     head = _find_head(sk, joint_map, control)
     spine = _spine(sk, pelvis, arms, head) if pelvis is not None else ()
     return Survey(pelvis, legs, up_axis, leg_length, unit, scale, arms, spine, head,
-                  tuple(sorted(control)), sides_from, tuple(problems))
+                  tuple(sorted(control)), sides_from, tuple(problems), search.doubt, tuple(notes))
+
+
+_LEG_KEYS = {"pelvis"} | {f"{side}_{part}" for side in SIDES for part in ("hip", "knee", "ankle", "toe")}
+
+
+@dataclass(frozen=True)
+class _Pose:
+    """One pose the search looks at: world rotations (J, 4) and positions (J, 3),
+    file units; ``in_motion`` when it is a frame of the clip (its world axes are
+    the clip's), not the rest pose."""
+
+    label: str
+    world_rot: np.ndarray
+    pos: np.ndarray
+    in_motion: bool
+
+
+class _Poses:
+    """The poses the legs are looked for in, in order: frame 0; POSE_FRAMES more
+    frames spread over the clip (a clip may start mid-kick, or in a pose its
+    exporter got wrong); the rest pose (every joint at its OFFSET, no rotation:
+    the skeleton as the file draws it). Each is computed when first asked for."""
+
+    def __init__(self, motion):
+        self.motion = motion
+        spread = np.linspace(0, motion.num_frames - 1, POSE_FRAMES + 1).round().astype(int).tolist()
+        self._frames = {frame: None for frame in sorted(set(spread))}
+        self.first = self._frame(0)
+        self._rest = None
+
+    def _frame(self, frame) -> _Pose:
+        if self._frames[frame] is None:
+            sk, m = self.motion.skeleton, self.motion
+            world_rot, pos = kinematics.forward(sk.parents, m.rotations[frame], m.translations[frame])
+            self._frames[frame] = _Pose(f"on frame {frame}", world_rot, pos, True)
+        return self._frames[frame]
+
+    def frames(self):
+        """Frame 0, then the frames spread over the clip."""
+        for frame in self._frames:
+            yield self._frame(frame)
+
+    def rest(self) -> _Pose:
+        if self._rest is None:
+            sk = self.motion.skeleton
+            world_rot, pos = kinematics.forward(sk.parents, np.tile(quat.IDENTITY, (sk.num_joints, 1)), sk.offsets)
+            self._rest = _Pose("in the rest pose", world_rot, pos, False)
+        return self._rest
+
+    def __iter__(self):
+        yield from self.frames()
+        yield self.rest()
+
+
+@dataclass(frozen=True)
+class _Search:
+    """What :func:`_search` found: the joints set aside, the pose the legs were
+    found in (frame 0 when none), (up axis, pelvis, (tip, tip)) or None, the
+    doubt (names and shape disagree) or None, and notes for ``inspect``."""
+
+    control: frozenset
+    pose: _Pose
+    feet: tuple | None
+    doubt: str | None
+    notes: tuple
+
+
+def _search(sk, poses, prefer, named) -> _Search:
+    """Where the legs are (see :class:`_Search`).
+
+    Control-rig nodes are set aside with everything below them, else only the
+    nodes themselves (a ``HipsCtrl`` above the whole body), else none; at
+    each, the poses are searched in order. Where the names say which joints
+    the feet are (``named``), the legs found must run down to them: the first
+    pose whose legs do is taken; if none does but some pose shows legs, those
+    are reported with a doubt naming both, and the commands refuse them."""
+    other, first_disagrees = None, False
+    levels = _control_levels(sk)
+    for control in levels:
+        for pose in poses:
+            feet = _feet(sk, pose.pos, _tips(sk, pose.world_rot, pose.pos, control), prefer)
+            if not feet:
+                continue
+            if named is None or _agrees(sk, feet, named):
+                notes = () if pose is poses.first else (
+                    f"the legs were found {pose.label}: frame 0 shows "
+                    + ("other limbs hanging than the names say" if first_disagrees else "no two legs hanging"),)
+                return _Search(control, pose, feet, None, notes)
+            first_disagrees |= pose is poses.first
+            other = other or _Search(control, pose, feet, _doubt(sk, feet, named), ())
+    return other or _Search(levels[-1], poses.first, None, None, ())
+
+
+def _control_levels(sk) -> list:
+    """The sets of joints to set aside, most first (see :func:`_search`)."""
+    nodes = frozenset(j for j, n in enumerate(sk.names) if set(tokens(n)) & CONTROL_WORDS)
+    levels = []
+    for level in (_control_joints(sk), nodes, frozenset()):
+        if level not in levels:
+            levels.append(level)
+    return levels
+
+
+def _named_feet(sk) -> dict | None:
+    """{side: the joints named as that side's ankle or foot}, outside control-rig
+    nodes and toes; None unless both sides have some (then the names say nothing)."""
+    out = {side: frozenset(j for j, n in enumerate(sk.names)
+                           if side_of(n) == side and _has(n, ANKLE_WORDS | FOOT_WORDS)
+                           and not _has(n, TOE_WORDS | CONTROL_WORDS)) for side in SIDES}
+    return out if all(out.values()) else None
+
+
+def _agrees(sk, found, named) -> bool:
+    """Whether the two chains of ``found`` run down through a left and a right named foot joint."""
+    _, pelvis, ends = found
+    chains = [set(_path(sk, pelvis, tip)[1:]) for tip in ends]
+    on = [[bool(chain & named[side]) for chain in chains] for side in SIDES]
+    return (on[0][0] and on[1][1]) or (on[0][1] and on[1][0])
+
+
+def _doubt(sk, found, named) -> str:
+    """The one line saying where the shape and the names put the feet."""
+    axis, pelvis, ends = found
+    said = [min(named[side], key=lambda j: (_depth(sk, j), j)) for side in SIDES]
+    return (f"names and shape disagree on the legs: the shape puts the feet at {quoted(sk.names[ends[0]])} and "
+            f"{quoted(sk.names[ends[1]])}, hanging along {'XYZ'[axis]} from {quoted(sk.names[pelvis])}, but "
+            f"the names put them at {quoted(sk.names[said[0]])} and {quoted(sk.names[said[1]])}; {MAP_HINT}")
+
+
+def _up_from_frames(poses, pelvis, legs, fallback) -> int:
+    """The axis along which the clip's frames put the pelvis highest above the ankles
+    (on average over frame 0 and the frames spread over the clip), ``fallback``
+    when along none it is above them by HANGING / 2 of a leg."""
+    ankles = [leg.ankle for leg in legs.values()]
+    down = np.mean([p.pos[pelvis] - np.mean(p.pos[ankles], axis=0) for p in poses.frames()], axis=0)
+    axis = int(np.argmax(down))
+    leg = np.mean([leg.length(poses.motion.skeleton.offsets) for leg in legs.values()])
+    return axis if down[axis] > 0.5 * HANGING * leg else fallback
 
 
 def _axis(up) -> int:
@@ -364,14 +536,20 @@ def _tip_point(tip, axis) -> np.ndarray:
     return joint if end is None or joint[axis] <= end[axis] else end
 
 
-def _feet(sk, pos, tips, axes):
+def _feet(sk, pos, tips, prefer=()):
     """(up axis, pelvis, (tip joint, tip joint)) of the best way up, or None.
 
     Along each axis: the pair of tips whose higher one is lowest, among pairs
     whose common ancestor has at least three joints (hip, knee, ankle) on each
     chain down to them and stands above each by HANGING of that chain's length
-    (legs hang down; arms in a T-pose or a skeleton lying down do not). The
-    axis along which the chains hang straightest wins."""
+    (legs hang down; arms in a T-pose or a skeleton lying down do not). Pairs
+    shorter than LEG_SHARE of the longest pair found along another axis are
+    fingers or toes, not legs (a T-pose's fingers hang along the arms,
+    straighter than any leg), and a pair with another tip lower than its own
+    by more than BELOW_FEET of its chain is not the legs either (the arms
+    hanging while a leg is raised: the other foot is lower). Of the rest, the
+    first axis of ``prefer`` that has one wins, else the axis along which the
+    chains hang straightest."""
     # Distance from the root along the hierarchy, so a path's length is a difference.
     along = np.zeros(sk.num_joints)
     for j, p in enumerate(sk.parents):
@@ -379,10 +557,11 @@ def _feet(sk, pos, tips, axes):
             along[j] = along[p] + np.linalg.norm(pos[j] - pos[p])
     ancestors = {j: _ancestors(sk, j) for j in tips}
     above = {j: set(a) for j, a in ancestors.items()}
-    best = None
-    for axis in axes:
+    found = []
+    for axis in UP_ORDER:
         point = {j: _tip_point(t, axis) for j, t in tips.items()}
         height = {j: float(point[j][axis]) for j in tips}
+        lowest = min(height.values(), default=0.0)
         reach = {j: along[j] + float(np.linalg.norm(point[j] - pos[j])) for j in tips}
         order = sorted(tips, key=lambda j: (height[j], j))[:LOWEST_TIPS]
 
@@ -404,10 +583,17 @@ def _feet(sk, pos, tips, axes):
         if pair is None:
             continue
         top, low, high = pair
-        score = 0.5 * (hang(top, low) + hang(top, high))
-        if best is None or score > best[0] + 1e-9:
-            best = (score, axis, top, (low, high))
-    return None if best is None else best[1:]
+        if height[low] - lowest > BELOW_FEET * (reach[low] - along[top]):
+            continue  # something else stands lower: arms hanging beside a raised leg, not the legs
+        found.append((0.5 * (hang(top, low) + hang(top, high)), 0.5 * (reach[low] + reach[high]) - along[top],
+                      axis, top, (low, high)))
+    longest = max((f[1] for f in found), default=0.0)
+    found = [f for f in found if f[1] >= LEG_SHARE * longest]
+    best = next((f for a in prefer for f in found if f[2] == a), None)
+    for f in found if best is None else ():
+        if best is None or f[0] > best[0] + 1e-9:
+            best = f
+    return None if best is None else best[2:]
 
 
 def _legs(sk, pos, world_rot, tips, up_axis, pelvis, ends, joint_map) -> tuple:
@@ -640,6 +826,21 @@ def parse_units(units) -> tuple | None:
     if not 0 < scale < float("inf"):
         raise StepcliError("--units must be a positive number of metres per unit", 2)
     return "custom", scale
+
+
+def _unit_of(leg_length, legs, sk, declared) -> tuple:
+    """(unit name, metres per unit, note or None): the unit the file declares
+    (``declared`` metres per unit, or None) when the legs are human in it, else
+    the one the legs give (:func:`_infer_units`), with a note saying so."""
+    if declared is None:
+        return *_infer_units(leg_length, legs, sk), None
+    metres = leg_length * declared
+    if HUMAN_LEG_M[0] <= metres <= HUMAN_LEG_M[1]:
+        name = next((n for n, s in UNITS.items() if abs(declared / s - 1.0) < 1e-6), "custom")
+        return name, declared, None
+    name, scale = _infer_units(leg_length, legs, sk)
+    return name, scale, (f"the file declares {declared:g} m per unit, which makes the legs {metres:.3g} m long: "
+                         f"the unit is {name} ({scale:g} m per unit), from the legs")
 
 
 def _infer_units(leg_length, legs, sk) -> tuple:
