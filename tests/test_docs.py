@@ -17,7 +17,7 @@ from stepcli import cluster, convert, diff, limits, manifest, report, sheet
 from stepcli.body import com, contacts, skeleton
 from stepcli.cli import cli
 from stepcli.io import bvh, fbx_writer
-from stepcli.step import plan, transition
+from stepcli.step import plan, timing, transition
 from tests.conftest import ROOT
 from tools import corpus, docblocks, docfigures, fuzz_runs, skeletons as conventions
 
@@ -174,7 +174,7 @@ def _quoted():
         ("multistep.md", f"lands within {transition.REACH_LEGS:g} leg lengths of the support ankle"),
         ("multistep.md", f"support foot at most {plan.TURN_DEG:g} degrees"),
         ("multistep.md", f"`--max-steps N` (default {_default('transition', 'max_steps')})"),
-        ("multistep.md", f"Each step lasts `--duration` (default {transition.DEFAULT_DURATION:g} s)"),
+        ("multistep.md", f"Each step lasts `--duration` (default {timing.DEFAULT_DURATION:g} s)"),
         ("report.md", f"the {transition.COM_TOLERANCE_M * 1000:g} mm COM tolerance"),
         ("report.md", f"| `schema_version` | {report.SCHEMA_VERSION} |"),
         ("report.md", f"the pelvis was lowered more than {report.LOWERED_NOTE_M * 100:g} cm"),
