@@ -249,6 +249,19 @@ def _finger_rows(hand, name, fingers=(1, 2, 3, 4, 5), joints=3, tip_joint=False,
     return rows
 
 
+def _limb_rows(prefix, pelvis, chest, toe="ToeBase", hand_end=None) -> list:
+    """Rows (for :func:`_sided`) of MotionBuilder-named legs and arms (``{prefix}LeftUpLeg`` >
+    ``Leg`` > ``Foot`` > ``{toe}``, ``LeftShoulder`` > ``Arm`` > ``ForeArm`` > ``Hand``) below the
+    joints ``pelvis`` and ``chest``; ``hand_end`` the hand's End Site landmark, if any."""
+    side = prefix + "{Side}"
+    return [(f"{side}UpLeg", pelvis, "hip.{s}", None, False, "hip.{s}"),
+            (f"{side}Leg", f"{side}UpLeg", "knee.{s}", None, False, "knee.{s}"),
+            (f"{side}Foot", f"{side}Leg", "ankle.{s}", None, False, "ankle.{s}"),
+            (f"{side}{toe}", f"{side}Foot", "ball.{s}", "toe.{s}", False, "toe.{s}"),
+            (f"{side}Shoulder", chest, "clav.{s}"), (f"{side}Arm", f"{side}Shoulder", "shoulder.{s}"),
+            (f"{side}ForeArm", f"{side}Arm", "elbow.{s}"), (f"{side}Hand", f"{side}ForeArm", "wrist.{s}", hand_end)]
+
+
 LEG = "{s}"
 CONVENTIONS = (
     _convention(
@@ -499,12 +512,7 @@ CONVENTIONS = (
         "ipi_studio", "iPi Studio (T-pose, fingers)", "bvh", "cm", 0.01, "y",
         [("Hips", None, "pelvis", None, True, "pelvis"), ("Spine", "Hips", "spine1"), ("Spine1", "Spine", "spine2"),
          ("Spine2", "Spine1", "chest"), ("Neck", "Spine2", "neck"), ("Head", "Neck", "head", "top")],
-        [("{Side}UpLeg", "Hips", "hip.{s}", None, False, "hip.{s}"),
-         ("{Side}Leg", "{Side}UpLeg", "knee.{s}", None, False, "knee.{s}"),
-         ("{Side}Foot", "{Side}Leg", "ankle.{s}", None, False, "ankle.{s}"),
-         ("{Side}ToeBase", "{Side}Foot", "ball.{s}", "toe.{s}", False, "toe.{s}"),
-         ("{Side}Shoulder", "Spine2", "clav.{s}"), ("{Side}Arm", "{Side}Shoulder", "shoulder.{s}"),
-         ("{Side}ForeArm", "{Side}Arm", "elbow.{s}"), ("{Side}Hand", "{Side}ForeArm", "wrist.{s}"),
+        [*_limb_rows("", "Hips", "Spine2"),
          *_finger_rows("{Side}Hand", lambda n, k: f"{{Side}}Hand{FINGERS[n - 1]}{k}")],
         arms="t", step=("l", 0.25, 0.08),
         notes="a T-pose on every frame; five three-joint fingers a hand, straight along the arm"),
@@ -514,14 +522,7 @@ CONVENTIONS = (
          ("Character1_Spine", "Character1_Hips", "spine1"), ("Character1_Spine1", "Character1_Spine", "spine2"),
          ("Character1_Spine2", "Character1_Spine1", "chest"), ("Character1_Neck", "Character1_Spine2", "neck"),
          ("Character1_Head", "Character1_Neck", "head", "top")],
-        [("Character1_{Side}UpLeg", "Character1_Hips", "hip.{s}", None, False, "hip.{s}"),
-         ("Character1_{Side}Leg", "Character1_{Side}UpLeg", "knee.{s}", None, False, "knee.{s}"),
-         ("Character1_{Side}Foot", "Character1_{Side}Leg", "ankle.{s}", None, False, "ankle.{s}"),
-         ("Character1_{Side}ToeBase", "Character1_{Side}Foot", "ball.{s}", "toe.{s}", False, "toe.{s}"),
-         ("Character1_{Side}Shoulder", "Character1_Spine2", "clav.{s}"),
-         ("Character1_{Side}Arm", "Character1_{Side}Shoulder", "shoulder.{s}"),
-         ("Character1_{Side}ForeArm", "Character1_{Side}Arm", "elbow.{s}"),
-         ("Character1_{Side}Hand", "Character1_{Side}ForeArm", "wrist.{s}"),
+        [*_limb_rows("Character1_", "Character1_Hips", "Character1_Spine2"),
          *_finger_rows("Character1_{Side}Hand", lambda n, k: f"Character1_{{Side}}Hand{FINGERS[n - 1]}{k}",
                        tip_joint=True)],
         arms="t", step=("r", 0.28, -0.06),
@@ -573,12 +574,7 @@ CONVENTIONS = (
         [("HipsCtrl", None, "spine1", None, True), ("Hips", "HipsCtrl", "pelvis", None, False, "pelvis"),
          ("Spine", "Hips", "spine2"), ("Chest", "Spine", "chest"), ("UpperChest", "Chest", "chest2"),
          ("Neck", "UpperChest", "neck"), ("Head", "Neck", "head", "top")],
-        [("{Side}UpLeg", "Hips", "hip.{s}", None, False, "hip.{s}"),
-         ("{Side}Leg", "{Side}UpLeg", "knee.{s}", None, False, "knee.{s}"),
-         ("{Side}Foot", "{Side}Leg", "ankle.{s}", None, False, "ankle.{s}"),
-         ("{Side}Toes", "{Side}Foot", "ball.{s}", "toe.{s}", False, "toe.{s}"),
-         ("{Side}Shoulder", "UpperChest", "clav.{s}"), ("{Side}Arm", "{Side}Shoulder", "shoulder.{s}"),
-         ("{Side}ForeArm", "{Side}Arm", "elbow.{s}"), ("{Side}Hand", "{Side}ForeArm", "wrist.{s}"),
+        [*_limb_rows("", "Hips", "UpperChest", toe="Toes"),
          *_finger_rows("{Side}Hand", lambda n, k: f"{{Side}}Hand{FINGERS[n - 1]}{k}", fingers=(2,)),
          *_finger_rows("{Side}Hand", lambda n, k: f"{{Side}}Hand{FINGERS[n - 1]}{k}", fingers=(1,), joints=2),
          ("{Side}FootCtrl", None, "ankle.{s}", None, True), ("{Side}HeelRoll", "{Side}FootCtrl", "heel.{s}"),
@@ -592,12 +588,7 @@ CONVENTIONS = (
         "fbx_child_cm", "FBX unit scale: a child in cm", "fbx", "cm", 0.01, "y",
         [("Hips", None, "pelvis", None, True, "pelvis"), ("Spine", "Hips", "spine1"), ("Spine1", "Spine", "chest"),
          ("Neck", "Spine1", "neck"), ("Head", "Neck", "head", "top")],
-        [("{Side}UpLeg", "Hips", "hip.{s}", None, False, "hip.{s}"),
-         ("{Side}Leg", "{Side}UpLeg", "knee.{s}", None, False, "knee.{s}"),
-         ("{Side}Foot", "{Side}Leg", "ankle.{s}", None, False, "ankle.{s}"),
-         ("{Side}ToeBase", "{Side}Foot", "ball.{s}", "toe.{s}", False, "toe.{s}"),
-         ("{Side}Shoulder", "Spine1", "clav.{s}"), ("{Side}Arm", "{Side}Shoulder", "shoulder.{s}"),
-         ("{Side}ForeArm", "{Side}Arm", "elbow.{s}"), ("{Side}Hand", "{Side}ForeArm", "wrist.{s}", "hand.{s}")],
+        _limb_rows("", "Hips", "Spine1", hand_end="hand.{s}"),
         size=0.52, step=("l", 0.30, 0.0),
         notes="FBX in cm (UnitScaleFactor 1) of a 0.91 m child: legs of 45 units, which the legs alone "
               "would read as inches"),
