@@ -188,14 +188,7 @@ def transition(a, b, options: TransitionOptions = TransitionOptions(), *, body=N
     warnings = stance_warnings(a, body, result.frame_i, "A") + stance_warnings(b, body, result.frame_j, "B")
     if result.placement.ambiguous:
         warnings.append(f"the stepping foot is a guess: {result.placement.choice} (give --stepping-foot)")
-    timing_source = result.timing.source
-    if timing_source == "estimated":
-        timing_source = (
-            f"estimated from step length and duration: swing = {chosen_model.swing_time[0]} s + "
-            f"{chosen_model.swing_time[1]} s per leg length of step, push-off share {chosen_model.push_share}"
-            + (", shortened where the stepping foot already moves at a seam" if chosen_model.seams else "")
-        )
-    rep = report.build(result, body, inputs or {}, warnings=warnings, timing_source=timing_source,
+    rep = report.build(result, body, inputs or {}, warnings=warnings,
                        model_parameters=chosen_model.as_dict() if options.method == "step" else None,
                        include_timing=options.include_timing)
     describe_example(rep["chosen"], db)
@@ -213,6 +206,11 @@ def check_request(a, body, options: TransitionOptions) -> None:
     limits.check_steps(options.max_steps, "--max-steps")
     if options.duration is not None:
         limits.check_duration(options.duration, a.frame_time)
+    if options.timings is not None:
+        t1, t2 = (float(v) for v in options.timings)
+        if not 0.0 <= t1 < t2 or (options.duration is not None and t2 > options.duration):
+            raise UsageError(f"--timings {t1:g}:{t2:g}: lift-off and landing must satisfy 0 <= T1 < T2 <= the "
+                             f"duration{'' if options.duration is None else f' ({options.duration:g} s)'}")
     for option, point, scale, origin in (("--foot", options.target, body.metres_per_unit, "the origin"),
                                          ("--step", options.step, 1.0, "the support foot")):
         if point is None:

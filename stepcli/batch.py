@@ -104,6 +104,14 @@ def _floor_point(value, name):
     return tuple(_number(p, name) for p in parts)
 
 
+def _timings(value, name):
+    """``"t1:t2"`` (as ``--timings``) or a JSON pair [t1, t2]: lift-off and landing, seconds."""
+    parts = value.split(":") if isinstance(value, str) else value
+    if not isinstance(parts, list | tuple) or len(parts) != 2:
+        raise ValueError(f"{name} must be two numbers 'T1:T2', not {_shown(value)}")
+    return tuple(_number(p, name) for p in parts)
+
+
 def _flag(value, name):
     words = {"true": True, "yes": True, "1": True, "false": False, "no": False, "0": False}
     if isinstance(value, bool):
@@ -129,6 +137,7 @@ FIELDS = {
     "joint_map": (_text, None), "up": (_choice("x", "y", "z"), None), "units": (_units, None),
     "from_frame": (_integer, "from_frame"), "to_frame": (_integer, "to_frame"),
     "foot": (_floor_point, "target"), "step": (_floor_point, "step"), "duration": (_number, "duration"),
+    "timings": (_timings, "timings"),
     "stepping_foot": (_choice("auto", "left", "right"), "stepping_foot"),
     "method": (_choice("step", "blend"), "method"), "model": (_choice("fitted", "paper"), "model"),
     "foot_width": (_number, "foot_width"), "concat": (_flag, "concat"),
@@ -137,7 +146,7 @@ FIELDS = {
 }
 # The api.transition keywords `stepcli transition` passes, in its order, with
 # the api's defaults (which are the command line's).
-OPTION_ORDER = ("from_frame", "to_frame", "target", "step", "duration", "stepping_foot", "method", "model",
+OPTION_ORDER = ("from_frame", "to_frame", "target", "step", "duration", "timings", "stepping_foot", "method", "model",
                 "foot_width", "concat", "db", "facing", "max_steps")
 OPTION_DEFAULTS = {f.name: f.default for f in fields(api.TransitionOptions) if f.name in OPTION_ORDER}
 OPTION_DEFAULTS = {name: OPTION_DEFAULTS[name] for name in OPTION_ORDER}

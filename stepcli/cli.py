@@ -167,7 +167,10 @@ class FloorPoint(click.ParamType):
               help="JSON part -> joint name map (docs/joint-map.md; stepcli inspect --joint-map-template writes one).")
 @click.option("--up", type=click.Choice(["x", "y", "z"]), help="Up axis [default: detected].")
 @click.option("--units", help="File unit: m, dm, cm, mm, in or metres per unit [default: from the leg length].")
-@click.option("--timings", "include_timing", is_flag=True, help="Add wall-clock times to the report (not deterministic).")
+@click.option("--timings", "step_timings", metavar="T1:T2",
+              help="Lift-off and landing, seconds from the transition's start [default: read from the clips].")
+@click.option("--wall-clock", "include_timing", is_flag=True,
+              help="Add wall-clock times to the report (not deterministic).")
 @click.option("--concat", is_flag=True, help="Write A up to I, the transition, then B after J, as one clip.")
 @click.option("--plot", "plot_path", type=click.Path(dir_okay=False),
               help="Also draw the report as a PNG here (as stepcli plot; needs the plot extra).")
@@ -184,12 +187,15 @@ class FloorPoint(click.ParamType):
               help="Most steps to plan for a target beyond one step's reach, or a --facing turn.")
 @quiet_option
 def transition_command(a, b, output, report_path, foot, step, duration, stepping_foot, from_frame, to_frame,
-                       method, model, foot_width, joint_map, up, units, include_timing, concat, plot_path,
-                       view_path, db, no_db, facing, max_steps, quiet):
+                       method, model, foot_width, joint_map, up, units, step_timings, include_timing, concat,
+                       plot_path, view_path, db, no_db, facing, max_steps, quiet):
     """Step from clip A (at --from-frame) into clip B (at --to-frame) and write the transition."""
+    from .step import plan
+
+    timings = None if step_timings is None else plan.parse_timings(step_timings, 1)[0]
     rep = api.transition_files(
         a, b, output, report_path, plot_path=plot_path, joint_map=joint_map, up=up, units=units,
-        from_frame=from_frame, to_frame=to_frame, target=foot, step=step, duration=duration,
+        from_frame=from_frame, to_frame=to_frame, target=foot, step=step, duration=duration, timings=timings,
         stepping_foot=stepping_foot, method=method, model=model, foot_width=foot_width,
         include_timing=include_timing, concat=concat, view=view_path,
         db=None if no_db else db, facing=facing, max_steps=max_steps,
@@ -412,29 +418,33 @@ def fit_command(sources, output, quiet):
               help="Markdown file whose generated region (between the results markers) is replaced.")
 @click.option("--work", default=os.path.join("out", "evaluate"), show_default=True, type=click.Path(file_okay=False),
               help="Folder for the step database built from SRC (derived from them: keep it out of the package).")
+@click.option("--database-doc", type=click.Path(dir_okay=False),
+              help="Also the Markdown file whose database region (with and without each database) is replaced.")
 @click.option("--check", is_flag=True,
               help="Write nothing: exit 1, listing the lines that differ, if OUTPUT's generated region is not what "
                    "this evaluation gives (for CI).")
 @quiet_option
-def evaluate_command(sources, output, work, check, quiet):
+def evaluate_command(sources, output, work, database_doc, check, quiet):
     """Score the transition on the captured steps in SRC..., each subject or source held out in turn
     (docs/results.md), against the naive blend and the industry method; write or check the tables."""
     from .research import evaluate
 
+    documents = [(output, "results")] + ([(database_doc, "database")] if database_doc else [])
     if not check:
-        api.check_writes({}, {"-o": output})
+        api.check_writes({}, {"-o": output, "--database-doc": database_doc})
     result = api.evaluate(sources, work, say=None if quiet else lambda text: click.echo(text, err=True))
-    if not check:
-        evaluate.write(result, output)
-        _say(quiet, f"{output}: tables written")
-        return
-    with open(output, encoding="utf-8") as f:
-        stale = evaluate.stale_lines(f.read(), result)
-    if stale:
-        click.echo("\n".join(stale), err=True)
-        raise StepcliError(f"{output}: its generated tables are not what this evaluation gives "
-                           f"({len(stale)} lines differ): run make results")
-    _say(quiet, f"{output}: up to date")
+    for path, name in documents:
+        if not check:
+            evaluate.write(result, path, name)
+            _say(quiet, f"{path}: tables written")
+            continue
+        with open(path, encoding="utf-8") as f:
+            stale = evaluate.stale_lines(f.read(), result, name)
+        if stale:
+            click.echo("\n".join(stale), err=True)
+            raise StepcliError(f"{path}: its generated tables are not what this evaluation gives "
+                               f"({len(stale)} lines differ): run make results")
+        _say(quiet, f"{path}: up to date")
 
 
 @cli.command("steps")

@@ -131,12 +131,11 @@ def _placement(result, body) -> dict:
                            for c in p.candidates]}
 
 
-def build(result, body, inputs: dict, *, warnings=(), model_parameters=None, timing_source=None,
-          example=None, include_timing: bool = False) -> dict:
+def build(result, body, inputs: dict, *, warnings=(), model_parameters=None, example=None,
+          include_timing: bool = False) -> dict:
     """The report dict of one transition (:class:`stepcli.step.transition.Result`; docs/report.md).
 
     warnings: lines for the report; model_parameters: the calibration's fields;
-    timing_source: how the timings were obtained (default the pipeline's word);
     example: what to say of the example used (default the pipeline's record).
     """
     timing, goal, paths, syn = result.timing, result.goal, result.paths, result.synthesis
@@ -156,18 +155,20 @@ def build(result, body, inputs: dict, *, warnings=(), model_parameters=None, tim
         "duration": timing.duration,
         "frames": {"a": result.frame_i, "b": result.frame_j, "count": result.frames},
         "timings": {"t0": t[0], "t1": t[1], "t2": t[2], "t3": t[3],
-                    "source": timing.source if timing_source is None else timing_source},
+                    "source": timing.source},
         "placement": _placement(result, body),
         "end_pose_adjustment": {"pelvis_shift": goal.shift, "lowering": goal.lowering},
         "example": example if example is not None else (None if goal.example is None else {
-            **goal.example.info, "joints_from_example": 0 if paths is None else paths.joints_from_example,
-            "profiles_from_example": result.model.name != "paper"}),
+            **goal.example.info, "profiles_from_example": result.model.name != "paper"}),
     }
     if paths is not None:
         f = paths.foot
         chosen["foot_model"] = {"amplitude": f.amplitude, "window": f.window, "clearance": f.clearance,
                                 "distance": f.distance, "end_speeds": f.end_speeds, "detour": f.detour,
-                                "toe_pitch_deg": f.toe_pitch_deg, "source": f.source}
+                                "toe_pitch_deg": f.toe_pitch_deg, "source": f.source,
+                                "swing": None if paths.heights is None else {
+                                    "scales": {"ankle": paths.heights.scales[0], "toe": paths.heights.scales[1]},
+                                    "steps_seen": paths.heights.steps_seen, "source": paths.heights.source}}
         chosen["com_model"] = _com_model(paths.com)
         support_plan = paths.support
         rolls = len(support_plan.phases) > 1
@@ -299,12 +300,10 @@ def notes(rep: dict, duration_given: bool) -> list:
     example = chosen.get("example") or {}
     name = example.get("name")
     if name and example.get("same_skeleton") is False:
-        used = (f"{example['joints_from_example']} joints' angles" if example.get("joints_from_example")
-                else "none of its joint angles")
         source = f" ({example['source']})" if example.get("source") else ""
         out.append(Note("example from another skeleton",
-                        f"the step example {name}{source} is from another skeleton: its timing and foot and COM "
-                        f"profiles are used, {used}"))
+                        f"the step example {name}{source} is from another skeleton: its timing and its foot, swing "
+                        f"and COM profiles are used, in leg lengths"))
     licence = example.get("licence") or {}
     if licence.get("restricted"):
         out.append(Note(f"example under {licence['name']}",

@@ -216,3 +216,21 @@ def test_batch_jobs_take_step_as_the_command_line_does(tmp_path, capsys):
     batch_report = json.loads((tmp_path / "out" / "o.json").read_text())
     assert batch_report["inputs"]["step"] == [0.25, 0.0]
     assert batch_report["chosen"]["target"] == json.loads((tmp_path / "c.json").read_text())["chosen"]["target"]
+
+
+def test_transition_takes_the_timing_from_the_user(tmp_path, capsys):
+    # Issue 20: --timings T1:T2 on transition, as steps has; the report says where it came from.
+    out, rep = tmp_path / "o.bvh", tmp_path / "o.json"
+    assert main(["transition", str(A), str(B), "-o", str(out), "--report", str(rep), "--duration", "0.8",
+                 "--timings", "0.2:0.55", "-q"]) == 0
+    timings = json.loads(rep.read_text())["chosen"]["timings"]
+    assert (timings["t1"], timings["t2"], timings["source"]) == (pytest.approx(0.2), pytest.approx(0.55), "given")
+    assert main(["transition", str(A), str(B), "-o", str(out), "--report", str(rep), "-q"]) == 0
+    assert json.loads(rep.read_text())["chosen"]["timings"]["source"].startswith("read from the clips")
+    for bad in ("0.5:0.2", "0.2:0.9", "x:0.3", "0.2"):
+        capsys.readouterr()
+        assert main(["transition", str(A), str(B), "-o", str(tmp_path / "bad.bvh"), "--duration", "0.8",
+                     "--timings", bad]) == 2
+        err = capsys.readouterr().err
+        assert "--timings" in err and len(err.strip().splitlines()) == 1
+        assert not (tmp_path / "bad.bvh").exists()

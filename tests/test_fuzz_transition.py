@@ -357,8 +357,8 @@ def test_mirrored_bandai_example_keeps_the_body_upright():
     guide_giant_001-00126-right, and the output's pelvis sinks from 93 cm to
     -66 cm (below the floor) while the right hip turns 151 degrees in one frame.
     Every Bandai left step with the bundled database picks a mirrored Bandai
-    example and did this. Fixed: example.matched_joints copies a joint's
-    rotation only where its local frame agrees with ours."""
+    example and did this. Fixed then by lending a joint's rotation only where its local frame
+    agreed with ours; examples now lend no joint angles at all (docs/database.md)."""
     a, body, _ = clip("bandai", "dataset-1_guide_active_001.bvh")
     motion, rep = api.transition(a, a, body=body, from_frame=0, to_frame=0, stepping_foot="left",
                                  db=api.default_database())

@@ -27,7 +27,7 @@ def test_a_borrowed_example_and_an_inferred_unit_are_said(cmu):
     warnings = rep["warnings"]
     example = rep["chosen"]["example"]
     assert example["same_skeleton"] is False and not example.get("joints_from_example")
-    assert any("is from another skeleton" in w and "none of its joint angles" in w for w in warnings)
+    assert any("is from another skeleton" in w and "in leg lengths" in w for w in warnings)
     assert example["licence"]["restricted"] is False  # the bundled database is ReActIdle's, MIT
     assert not any("under " in w and "--no-db" in w for w in warnings)
     assert rep["inputs"]["duration"] is None

@@ -52,8 +52,9 @@ def _heights(ends, rises, floor, forward=1.0, duration=1.0, timings=TIMINGS):
     model = _fitted()
     t = np.linspace(0.0, duration, 1001)
     x = swing.features(0.3, timings[2] - timings[1], forward)
-    z = swing.heights(times=t, duration=duration, timings=timings, ends=ends, rises=rises,
-                      params=model.swing_ankle, x=x, forward=forward, leg_length=90.0, floor=floor)
+    lift = swing.model_lift(t, duration, timings, model.swing_ankle, x, forward)
+    z = swing.heights(times=t, duration=duration, timings=timings, seams=swing.PointSeams(ends, rises, floor),
+                      lift=lift, leg_length=90.0)
     return t, z
 
 

@@ -110,31 +110,39 @@ def swing_window(times, timings) -> np.ndarray:
 @dataclass(frozen=True)
 class SwingPlan:
     """The stepping foot's two heights over the transition (F,), along up in A's world, file
-    units: ``ankle`` and ``toe`` (None for a foot without a toe point); ``source``: "model" or "example"."""
+    units: ``ankle`` and ``toe`` (None for a foot without a toe point); ``scales``: the
+    amplitudes' scale (ankle, toe) from the actor's own ``steps_seen`` (:func:`style`);
+    ``source``: "model" or "example"."""
 
     ankle: np.ndarray
     toe: np.ndarray | None
+    scales: tuple = (1.0, 1.0)
+    steps_seen: int = 0
     source: str = "model"
 
 
-def heights(*, times, duration, timings, ends, rises, params, x, forward, leg_length, floor, scale=1.0) -> np.ndarray:
-    """(F,) the height of one foot point, file units along up.
+@dataclass(frozen=True)
+class PointSeams:
+    """One foot point at the seams: its heights at the transition's first and last frame
+    (``ends``), its vertical speeds there (``rises``, units/s: A's at its last frame, B's at its
+    first) and its height standing on A's floor (``floor``); file units along up."""
 
-    ends: its heights at the transition's first and last frame; rises: its vertical speeds
-    there (units/s, A's at its last frame, B's at its first); params: the model's (the
-    pulse's shapes back, sideways and forward, then a coefficient per FEATURE); x: the
-    step's :func:`features`; forward: the cosine of its floor chord with the stepping
-    foot's heading; floor: the point's height standing on A's floor (file units along up);
-    scale: the actor's own lift against the model's (:func:`style`)."""
-    z0, z1 = (float(v) for v in ends)
-    base = hermite(z0, z1, float(rises[0]), float(rises[1]), times, duration)
-    amplitude = scale * amplitude_of(params, x)
-    lift = amplitude * leg_length * regressor(times, duration, timings, shape_at(params[:len(DIRECTIONS)], forward))
+    ends: tuple
+    rises: tuple
+    floor: float
+
+
+def heights(*, times, duration, timings, seams: PointSeams, lift, leg_length) -> np.ndarray:
+    """(F,) the height of one foot point, file units along up: the seams' cubic plus ``lift``
+    (F,) leg lengths (:func:`model_lift` or :func:`example_lift`, zero with zero slope at the seams)."""
+    z0, z1 = (float(v) for v in seams.ends)
+    base = hermite(z0, z1, float(seams.rises[0]), float(seams.rises[1]), times, duration)
     # Neither the cubic (a foot coming down fast) nor a cut pulse takes a point below the lower
     # of its ends, and mid-swing it clears the floor by MIN_CLEARANCE_LEGS.
     low = min(z0, z1)
-    clear = low + (max(float(floor) - low, 0.0) + MIN_CLEARANCE_LEGS * leg_length) * swing_window(times, timings)
-    return np.maximum(np.maximum(base + lift, low), clear)
+    clear = low + (max(float(seams.floor) - low, 0.0) + MIN_CLEARANCE_LEGS * leg_length) * swing_window(times,
+                                                                                                       timings)
+    return np.maximum(np.maximum(base + np.asarray(lift) * leg_length, low), clear)
 
 
 def amplitude_of(params, x) -> float:
@@ -142,21 +150,52 @@ def amplitude_of(params, x) -> float:
     return max(float(np.dot(params[len(DIRECTIONS)], x)), 0.0)
 
 
-def plan(*, times, duration, timings, model, distance_legs, forward, leg_length, ankle_ends, ankle_rises,
-         ankle_floor, toe_ends=None, toe_rises=None, toe_floor=None, scales=(1.0, 1.0)) -> SwingPlan:
-    """The stepping foot's :class:`SwingPlan` at ``times`` (F,) seconds: the model's pulses
-    for a step of ``distance_legs`` whose chord has cosine ``forward`` with the stepping
-    foot's heading, with the swing ``timings`` (t0..t3), give the ankle's and the toe's
-    heights leaving A's (``*_ends[0]``, ``*_rises[0]``: height, vertical speed) and reaching
-    B's (``[1]``), above their heights standing on A's floor (``*_floor``), their amplitudes
-    times ``scales`` (ankle, toe: :func:`style`); file units, seconds."""
+def model_lift(times, duration, timings, params, x, forward: float) -> np.ndarray:
+    """(F,) the model's lift (leg lengths above the seams' cubic) at ``times`` for a step of
+    :func:`features` ``x`` and ``forward`` cosine: its amplitude times its pulse's :func:`regressor`."""
+    shape = shape_at(params[:len(DIRECTIONS)], forward)
+    return amplitude_of(params, x) * regressor(times, duration, timings, shape)
+
+
+def example_lift(times, duration, index, lift) -> np.ndarray:
+    """(F,) a recorded step's ``lift`` (leg lengths above its own seams' cubic, at each of its
+    frames) at its frames ``index`` (F,) (our frames' time warp onto it), less the cubic with
+    its values and rates at our two ends, so it too leaves A and reaches B as they are."""
+    warped = np.interp(index, np.arange(len(lift)), lift)
+    if len(times) < 2:
+        return np.zeros_like(warped)
+    rate = np.gradient(warped, times)
+    return warped - hermite(warped[0], warped[-1], rate[0], rate[-1], times, duration)
+
+
+def plan(*, times, duration, timings, model, distance_legs, forward, leg_length, ankle: PointSeams,
+         toe: PointSeams | None = None, scales=(1.0, 1.0), steps_seen=0, example=None) -> SwingPlan:
+    """The stepping foot's :class:`SwingPlan` at ``times`` (F,) seconds for a step of
+    ``distance_legs`` whose chord has cosine ``forward`` with the stepping foot's heading,
+    with the swing ``timings`` (t0..t3): the ankle's and the toe's heights from their seams
+    (``ankle``, ``toe``), lifted by the model's pulses, their amplitudes times ``scales``
+    (ankle, toe: :func:`style`, from ``steps_seen`` steps), or by a recorded step's lifts:
+    ``example`` = (its :class:`Observed`, our frames' index into it), scaled to the requested
+    step as the model scales them (section 7: the example's swing, not an idealised one); file
+    units, seconds."""
     x = features(model.within_fit(distance_legs), model.within_swings(timings[2] - timings[1]), forward)
-    common = dict(times=times, duration=duration, timings=timings, x=x, forward=forward, leg_length=leg_length)
-    ankle = heights(ends=ankle_ends, rises=ankle_rises, params=model.swing_ankle, floor=ankle_floor,
-                    scale=scales[0], **common)
-    toe = None if toe_ends is None else heights(ends=toe_ends, rises=toe_rises, params=model.swing_toe,
-                                                floor=toe_floor, scale=scales[1], **common)
-    return SwingPlan(ankle, toe)
+    out = []
+    for seams, params, scale, name in ((ankle, model.swing_ankle, scales[0], "ankle"),
+                                       (toe, model.swing_toe, scales[1], "toe")):
+        if seams is None:
+            out.append(None)
+            continue
+        seen, index = example if example is not None else (None, None)
+        if seen is None or getattr(seen, name) is None:  # an example without toes lends the ankle's only
+            lift = scale * model_lift(times, duration, timings, params, x, forward)
+        else:
+            recorded = amplitude_of(params, seen.x)
+            ratio = amplitude_of(params, x) / recorded if recorded > 0.0 else 1.0
+            lift = ratio * example_lift(times, duration, index, getattr(seen, name))
+        out.append(heights(times=times, duration=duration, timings=timings, seams=seams, lift=lift,
+                           leg_length=leg_length))
+    return SwingPlan(out[0], out[1], tuple(float(v) for v in scales), steps_seen,
+                     "model" if example is None else "example")
 
 
 @dataclass(frozen=True)
@@ -203,10 +242,17 @@ def observe(motion, body, side: str, first: int, last: int, lift_off: int, landi
                     features(distance / body.leg_length, timings[2] - timings[1], forward), forward, *lifts)
 
 
+def observe_example(example) -> Observed:
+    """A database example's step (an :class:`stepcli.step.example.ExampleUse`) as :func:`observe`
+    sees it: its ankle's and toe's lifts over its whole clip, lift-off and landing from its timings."""
+    motion, t = example.motion, example.timings
+    frame = lambda seconds: int(round((seconds - t[0]) / motion.frame_time))  # noqa: E731
+    return observe(motion, example.body, example.side, 0, motion.num_frames - 1, frame(t[1]), frame(t[2]))
+
+
 def predicted(observed: Observed, params) -> np.ndarray:
     """(F,) the lift (leg lengths, above the seams' cubic) the model ``params`` gives the step ``observed``."""
-    return amplitude_of(params, observed.x) * regressor(observed.times, observed.duration, observed.timings,
-                                                        shape_at(params[:len(DIRECTIONS)], observed.forward))
+    return model_lift(observed.times, observed.duration, observed.timings, params, observed.x, observed.forward)
 
 
 def peak_ratio(observed: Observed, lift, params) -> float:
@@ -219,8 +265,9 @@ def peak_ratio(observed: Observed, lift, params) -> float:
 
 STYLE_SPAN_S = 30.0  # seconds of A before I and of B after J searched for the actor's own steps
 STYLE_PAD_S = 0.2  # ... each seen in a window this far into its stances
-STYLE_LENGTHS = (0.1, 1.0)  # ... of these lengths (leg lengths), with a swing of STYLE_SWING_FRAMES to 1 s
+STYLE_LENGTHS = (0.1, 1.0)  # ... of these lengths (leg lengths), with a swing of STYLE_SWING_FRAMES to 1 s,
 STYLE_SWING_FRAMES = 3
+STYLE_STANCE_S = 0.25  # ... between double stances this long at least: steps between stances, as the model's are
 STYLE_PRIOR = 2.0  # n steps move the scale n / (n + STYLE_PRIOR) of the way (in log) from the model's 1
 STYLE_RANGE = (0.25, 4.0)  # the scale stays within this (a step with almost no lift says little)
 
@@ -238,8 +285,11 @@ def style(model, clips, body) -> tuple:
         pad = int(round(STYLE_PAD_S / part.frame_time))
         for step in contacts.find_steps(part, body):
             swing_frames = step.landing - step.lift_off
+            stances = [(end - start) * part.frame_time for start, end in (step.stance_before, step.stance_after)]
+            # A walking step lifts higher than a step between stances of its length: not this actor's style.
             if not (STYLE_LENGTHS[0] <= step.distance / body.leg_length <= STYLE_LENGTHS[1]
-                    and STYLE_SWING_FRAMES <= swing_frames and swing_frames * part.frame_time <= 1.0):
+                    and STYLE_SWING_FRAMES <= swing_frames and swing_frames * part.frame_time <= 1.0
+                    and min(stances) >= STYLE_STANCE_S):
                 continue
             i = max(step.stance_before[0], step.lift_off - 1 - pad)
             j = min(step.stance_after[1] - 1, step.landing + pad)

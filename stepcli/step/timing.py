@@ -113,14 +113,21 @@ def plan_timing(a, body, request, model, placement: Placement, goal: Goal) -> Ti
     left = body.ground(np.cross(body.up, body.from_ground(along, 0.0)))
     foot_drifts = tuple(float(body.ground(v) @ left) if model.seams else 0.0 for v in velocities)
     if request.timings:
+        if not 0.0 <= request.timings[0] < request.timings[1] <= duration + 1e-9:
+            raise UsageError(f"--timings {request.timings[0]:g}:{request.timings[1]:g}: lift-off and landing must "
+                             f"satisfy 0 <= T1 < T2 <= the duration ({duration:.4g} s)")
         timings, source = (0.0, *request.timings, duration), "given"
     elif example is not None:
         timings = example_step.warp(example, duration, times)[0]
         source = f"example {example.info.get('name')}, time-warped to {duration:.4g} s"
     else:
-        timings = estimate_timings(model, duration, goal.distance, body.leg_length,
-                                   seam_speeds(placement.seams, leg.ankle, body.leg_length))
-        source = "estimated"
+        speeds = seam_speeds(placement.seams, leg.ankle, body.leg_length)
+        timings = estimate_timings(model, duration, goal.distance, body.leg_length, speeds)
+        source = (f"read from the clips: the stances before lift-off and after landing regressed on the stepping "
+                  f"foot's speed at A's end ({speeds[0]:.3g} leg lengths/s) and B's start ({speeds[1]:.3g}), the "
+                  f"duration and the step length" if model.timing_before else
+                  f"estimated from step length and duration: swing = {model.swing_time[0]} s + "
+                  f"{model.swing_time[1]} s per leg length of step, push-off share {model.push_share}")
     example_index = None if example is None else example_step.warp(example, duration, times, timings)[1]
     timings = tuple(float(t) for t in np.clip(timings, 0.0, duration))
     return Timing(duration, times, timings, source, example_index, foot_speeds, foot_rises, foot_drifts, toe_rises)

@@ -119,15 +119,14 @@ class Paths:
     projected COM's (``BezierPlan`` or ``PendulumPlan``), the support foot's
     (:class:`~stepcli.step.blend.SupportPlan`), the starting blend rooted at the support
     foot (local ``rotations`` (F, J, 4) and ``translations`` (F, J, 3); its reference is
-    B's end pose held, or the example), how many joints the example lends, and the stepping
-    foot's heights (:class:`~stepcli.step.swing.SwingPlan`, None for the paper's bump)."""
+    B's end pose held), and the stepping foot's heights (:class:`~stepcli.step.swing.SwingPlan`,
+    None for the paper's bump)."""
 
     foot: foot.FootPlan
     com: object
     support: blend.SupportPlan
     rotations: np.ndarray
     translations: np.ndarray
-    joints_from_example: int = 0
     heights: swing.SwingPlan | None = None
 
 
@@ -147,13 +146,9 @@ def plan_paths(a, body, model, frame_i, frame_j, start: Pose, placement: Placeme
     foot_plan = foot.plan(goal.start, goal.target, times, model, duration, timing.timings, body.up_axis,
                           body.leg_length, end_speeds=timing.foot_speeds, end_drifts=timing.foot_drifts,
                           height=None if swing_plan is None else swing_plan.ankle)
-    if example is None:
-        ref_rot = np.broadcast_to(end.rot, (frames,) + end.rot.shape)
-        ref_trans = np.broadcast_to(end.trans, (frames,) + end.trans.shape)
-        matched = []
-    else:
-        ref_rot, ref_trans, matched = example_step.reference(example, skeleton, end.rot, end.trans,
-                                                             timing.example_index, start_rot=start.rot)
+    # The blend's reference: B's end pose held (an example's joint angles measured worse: example.py).
+    ref_rot = np.broadcast_to(end.rot, (frames,) + end.rot.shape)
+    ref_trans = np.broadcast_to(end.trans, (frames,) + end.trans.shape)
 
     # The support ankle's world orientation, blended over its errors like a joint.
     ref_world_rot, _ = kinematics.forward(parents, ref_rot, ref_trans)
@@ -186,7 +181,7 @@ def plan_paths(a, body, model, frame_i, frame_j, start: Pose, placement: Placeme
     com_plan = plan_com(a, placement, body, model, start, goal, timing, vel_a, vel_b, (rot, trans))
     if example is not None and model.name != "paper":  # the paper keeps its idealised models with examples too
         foot_plan = example_step.follow_foot(foot_plan, example, timing.example_index, goal.start, goal.target,
-                                             body.up_axis, body.leg_length, times)
+                                             body.up_axis, times)
         com_plan = example_step.follow_com(com_plan, example, timing.example_index, times)
     position, bend = foot.detour(foot_plan.position, foot_plan.progress, goal.start, goal.target,
                                  start.world_pos[ankle], body.up_axis, foot.DETOUR_LEGS * body.leg_length)
@@ -194,28 +189,35 @@ def plan_paths(a, body, model, frame_i, frame_j, start: Pose, placement: Placeme
     if model.seams:
         foot_plan, com_plan, swing_plan = hand_over(a.skeleton, body, placement, rot, trans, foot_plan, com_plan,
                                                     swing_plan, times, duration)
-    return Paths(foot_plan, com_plan, support, rot, trans, len(matched), swing_plan)
+    return Paths(foot_plan, com_plan, support, rot, trans, swing_plan)
 
 
 def plan_swing(a, body, model, frame_i, frame_j, start: Pose, placement: Placement, goal: Goal,
                timing: Timing) -> swing.SwingPlan:
     """The stepping foot's ankle and toe heights (:mod:`stepcli.step.swing`) from A's pose to
-    B's end pose, leaving and reaching their vertical speeds at the seams, clear of A's floor,
-    lifted as much as the actor's own steps in A before I and B after J lift (:func:`swing.style`)."""
+    B's end pose, leaving and reaching their vertical speeds at the seams, clear of A's floor:
+    the database example's own lifts where there is one, else the model's, lifted as much as
+    the actor's own steps in A before I and B after J lift (:func:`swing.style`)."""
     leg, up = body.legs[placement.stepping], body.up_axis
     tip = toe_point(a.skeleton, leg, start.trans)
-    ankle_ends = (start.world_pos[leg.ankle, up], goal.end.world_pos[leg.ankle, up])
-    toe_ends = None if tip is None else tuple(
-        (p.world_pos[leg.ankle] + quat.rotate(p.world_rot[leg.ankle], tip))[up] for p in (start, goal.end))
     floor = floor_of(a, frame_i, body, "before")
+    ankle = swing.PointSeams((start.world_pos[leg.ankle, up], goal.end.world_pos[leg.ankle, up]), timing.foot_rises,
+                             float(floor[0]))
+    toe = None if tip is None else swing.PointSeams(
+        tuple((p.world_pos[leg.ankle] + quat.rotate(p.world_rot[leg.ankle], tip))[up] for p in (start, goal.end)),
+        timing.toe_rises, float(floor[1]))
     forward = forward_cosine(body, a.skeleton, placement.stepping, start.world_rot, start.world_pos, goal.target)
+    common = dict(times=timing.times, duration=timing.duration, timings=timing.timings, model=model,
+                  distance_legs=goal.distance / body.leg_length, forward=forward, leg_length=body.leg_length,
+                  ankle=ankle, toe=toe)
+    example = goal.example
+    if example is not None:
+        return swing.plan(example=(swing.observe_example(example), timing.example_index), **common)
     span_a, span_b = (int(round(swing.STYLE_SPAN_S / m.frame_time)) for m in (a, placement.b))
-    scales, _ = swing.style(model, [(a, max(frame_i - span_a, 0), frame_i),
-                                    (placement.b, frame_j, min(frame_j + span_b, placement.b.num_frames - 1))], body)
-    return swing.plan(times=timing.times, duration=timing.duration, timings=timing.timings, model=model,
-                      distance_legs=goal.distance / body.leg_length, forward=forward, leg_length=body.leg_length,
-                      ankle_ends=ankle_ends, ankle_rises=timing.foot_rises, ankle_floor=floor[0],
-                      toe_ends=toe_ends, toe_rises=timing.toe_rises, toe_floor=floor[1], scales=scales)
+    scales, seen = swing.style(model, [(a, max(frame_i - span_a, 0), frame_i),
+                                       (placement.b, frame_j, min(frame_j + span_b, placement.b.num_frames - 1))],
+                               body)
+    return swing.plan(scales=scales, steps_seen=seen, **common)
 
 
 def hand_over(skeleton, body, placement, rot, trans, foot_plan, com_plan, heights, times, duration):
