@@ -7,20 +7,19 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from . import io, limits, report
+from . import concat, io, limits, report
 from .body import contacts, kinematics
 from .body.skeleton import find_body, load_joint_map
-from .concat import concatenate
 from .db import store
 from .errors import StepcliError, UsageError
 from .io import atomic
-from .step import database, params, plan, sequence
+from .step import database, params, plan, sequence, solve
 from .step import transition as step_transition
 
 __all__ = [
     "TransitionOptions", "transition", "transition_files", "steps", "steps_files", "view_files", "sheet_files",
     "body_of", "load_database", "default_database", "build_database", "fit", "evaluate", "stance_warnings",
-    "one_line_summary", "check_writes", "check_outputs", "save_outputs", "target_of_step",
+    "one_line_summary", "check_writes", "check_outputs", "save_outputs", "target_of_step", "carried_b",
 ]
 
 BUNDLED = "bundled"  # how reports name the bundled step database
@@ -45,7 +44,8 @@ class TransitionOptions:
     example-free mode. facing: the body's final facing, degrees in A's world;
     with it, or with a target beyond one step's reach, several steps (at most
     ``max_steps``) are planned (docs/multistep.md). concat: return A's frames
-    before I, the transition and B's frames after J as one clip.
+    before I, the transition and B's frames after J (carried on from the
+    transition, :func:`carried_b`) as one clip.
     include_timing: add wall-clock times to the report (not deterministic).
     """
 
@@ -198,11 +198,9 @@ def transition(a, b, options: TransitionOptions = TransitionOptions(), *, body=N
                        model_parameters=chosen_model.as_dict() if options.method == "step" else None,
                        include_timing=options.include_timing)
     describe_example(rep["chosen"], db)
-    rep["warnings"] += [label + n.text for label, n in report.labelled_notes(rep, options.duration is not None)]
     if options.concat:
-        motion = concatenate(a, result.frame_i, motion, result.placement.b, result.frame_j)
-        rep["concat"] = {"transition_first_frame": result.frame_i, "transition_frames": result.frames,
-                         "total_frames": motion.num_frames}
+        motion = joined(a, b, motion, rep, body)
+    rep["warnings"] += [label + n.text for label, n in report.labelled_notes(rep, options.duration is not None)]
     return motion, rep
 
 
@@ -232,10 +230,73 @@ def _transition_far(a, b, body, request, options, inputs) -> tuple:
         end_frame=request.to_frame, model=request.model, body=body, inputs=inputs,
         include_timing=options.include_timing, database=request.database, source=source)
     if options.concat:
-        frame_i = results[0].frame_i
-        motion = concatenate(a, frame_i, motion, results[-1].placement.b, results[-1].frame_j)
-        rep["concat"] = {"transition_first_frame": frame_i, "total_frames": motion.num_frames}
+        motion = joined(a, b, motion, rep, body)
     return motion, rep
+
+
+def carried_b(a, b, motion, rep: dict, *, body=None):
+    """B's frames after J placed in A's world and carried on from the transition, as the
+    ``--concat`` clip has them (:func:`stepcli.concat.carry`): A's frames before I, the
+    transition and these are that clip, frame for frame.
+
+    a, b: the clips the transition was made from (Motions); motion: the transition as
+    :func:`transition` returned it (with or without ``concat``), rep: its report (the
+    placement, the frames and the stepping foot are read from it, so a transition
+    written to files can be carried later). body: A's Body (found when None). Returns a
+    Motion (no frames when J is B's last).
+    """
+    return _carry(a, b, motion, rep, body_of(a) if body is None else body).motion
+
+
+def _carry(a, b, motion, rep: dict, body):
+    """The :class:`stepcli.concat.Carry` of a transition (arguments as :func:`carried_b`)."""
+    sections = report.steps_of(rep)
+    try:
+        chosen, frame_i = sections[-1]["chosen"], int(sections[0]["chosen"]["frames"]["a"])
+        frame_j, placement = int(chosen["frames"]["b"]), chosen["placement"]
+        yaw, pivot, destination = (np.asarray(placement[k], float) for k in ("yaw_deg", "pivot", "destination"))
+        stepping = chosen["stepping_foot"]
+    except (KeyError, TypeError, ValueError, IndexError):
+        raise StepcliError("the report names no transition to carry B on from (chosen.frames, chosen.placement)") \
+            from None
+    if b.skeleton.names != a.skeleton.names or not (0 <= frame_i < a.num_frames and 0 <= frame_j < b.num_frames):
+        raise StepcliError(f"the report's frames (A {frame_i}, B {frame_j}) are not of these clips")
+    info = rep.get("concat")
+    last = motion.num_frames - 1 if info is None else info["transition_first_frame"] + info["transition_frames"] - 1
+    start = step_transition.frame_pose(a, frame_i)
+    forward = body.from_ground(step_transition.root_heading(body, a.skeleton, start.world_rot, start.world_pos), 0.0)
+    hinges = step_transition.knee_hinges(a, b, frame_i, frame_j, body, forward)
+    placed = step_transition.place(b, body, float(np.radians(yaw)), pivot, destination)
+    end = step_transition.frame_pose(placed, frame_j)
+    max_len = solve.max_leg_lengths(a.skeleton.parents, [(start.rot, start.trans), (end.rot, end.trans)], body)
+    return concat.carry(placed, frame_j, motion.rotations[last], motion.translations[last], body,
+                        stepping=stepping, hinges=hinges, max_len=max_len)
+
+
+def joined(a, b, motion, rep: dict, body):
+    """The ``--concat`` clip of a transition ``motion`` and its report ``rep``: A's frames
+    before I, the transition, B's frames after J carried on (:func:`carried_b`); adds the
+    report's ``concat`` (docs/report.md): where the parts are, how B was carried, and the
+    seam checks where B starts and at its end."""
+    carried = _carry(a, b, motion, rep, body)
+    frame_i = int(report.steps_of(rep)[0]["chosen"]["frames"]["a"])
+    clip = concat.concatenate(a, frame_i, motion, carried.motion)
+    after = carried.motion.num_frames
+    frame_j = int(report.steps_of(rep)[-1]["chosen"]["frames"]["b"])
+    window = min(int(round(concat.SEAM_WINDOW_S / b.frame_time)), after)
+    names = a.skeleton.names
+    seams = {}
+    if window:
+        last = frame_i + motion.num_frames - 1
+        ends = [(last, frame_j), (clip.num_frames - 1 - window, b.num_frames - 1 - window)]
+        for key, (first, own_first) in zip(("b_start", "b_end"), ends):
+            _, pos = kinematics.forward(a.skeleton.parents, clip.rotations[first:first + window + 1],
+                                        clip.translations[first:first + window + 1])
+            _, own = kinematics.forward(a.skeleton.parents, b.rotations[own_first:own_first + window + 1],
+                                        b.translations[own_first:own_first + window + 1])
+            seams[key] = concat.seam_check(pos, own, 0, 0, window, names, body.metres_per_unit)
+    rep["concat"] = report.concat_section(frame_i, motion.num_frames, clip.num_frames, carried, seams)
+    return clip
 
 
 def steps(a, prints, *, durations=None, timings=None, from_frame=None, end=None, end_frame=None,

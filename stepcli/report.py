@@ -254,6 +254,19 @@ def build_steps(a, motion, body, prints, durations, results, seams, inputs: dict
     return _clean(out)
 
 
+def concat_section(frame_i: int, transition_frames: int, total_frames: int, carry, seams: dict) -> dict:
+    """A report's ``concat`` (docs/report.md): where A, the transition and B lie in the joined
+    clip, how B was carried (:class:`stepcli.concat.Carry`) and the seam checks ``seams``
+    ({"b_start", "b_end"}: :func:`stepcli.concat.seam_check`)."""
+    return _clean({
+        "transition_first_frame": frame_i, "transition_frames": transition_frames, "total_frames": total_frames,
+        "b_first_frame": frame_i + transition_frames, "b_frames": carry.motion.num_frames,
+        "carry": {"foot_offsets": {side: float(np.linalg.norm(v)) for side, v in carry.offsets.items()},
+                  "stepping_foot_held_frames": carry.held, "b_own_frames": carry.own},
+        "seams": seams,
+    })
+
+
 def _start_foot(a, body, first, side):
     """The ``side`` ankle's floor point at A's frame I."""
     return body.ground(first.start.world_pos[body.legs[side].ankle])
@@ -329,13 +342,32 @@ def notes(rep: dict, duration_given: bool) -> list:
     return out
 
 
+SEAMS = {"b_start": "where B starts", "b_end": "at B's end"}
+
+
+def concat_notes(rep: dict) -> list:
+    """What a ``--concat`` report's seam checks (``concat.seams``, :func:`stepcli.concat.seam_check`)
+    must say: a seam where a joint moves more per frame than B's own motion allows."""
+    scale = rep["units"]["metres_per_unit"] * 1000.0
+    out = []
+    for key, where in SEAMS.items():
+        check = (rep.get("concat") or {}).get("seams", {}).get(key)
+        if check and not check["within"]:
+            out.append(Note(f"--concat jumps {where}",
+                            f"the joined clip jumps {where}: {check['joint']} moves {check['largest_move'] * scale:.0f} "
+                            f"mm in a frame, where B's own motion moves it at most "
+                            f"{check['own_largest_move'] * scale:.0f} mm (the check allows {check['allowed'] * scale:.0f})"))
+    return out
+
+
 def labelled_notes(rep: dict, duration_given: bool) -> list:
     """[(label, Note)] of a transition report, or of each step of a ``steps``
-    report (label "step k: "; each step's duration is always given)."""
+    report (label "step k: "; each step's duration is always given), then those of
+    its ``--concat`` seams (:func:`concat_notes`)."""
     if rep.get("kind") == "steps":
         return [(f"step {k}: ", n) for k, section in enumerate(rep["steps"], 1)
-                for n in notes(section, duration_given=True)]
-    return [("", n) for n in notes(rep, duration_given)]
+                for n in notes(section, duration_given=True)] + [("", n) for n in concat_notes(rep)]
+    return [("", n) for n in notes(rep, duration_given)] + [("", n) for n in concat_notes(rep)]
 
 
 def dumps(report: dict) -> str:

@@ -13,8 +13,8 @@ and ReActIdle steps, or none; with and without --concat.
 A success must be finite everywhere (the clip, the BVH text written and read
 back, the JSON report); no joint's local rotation may turn by more than 90
 degrees from one frame to the next inside the transition or across its
-junctions with A and B (B's only without --foot: concat documents that the
-foot moves back to B's own spot there), unless the transition has too few
+junctions with A and B (with --concat B is carried on from the transition,
+stepcli/concat.py, so with a --foot target too), unless the transition has too few
 frames to go from its first pose to its last at all (then the limit is what
 that pose change needs); with method=step the support ankle (each step's, for
 a multi-step plan) stays within 1 mm of where it started in the floor plane,
@@ -186,11 +186,9 @@ def check_success(motion, rep, a, b, body, options):
 
     first = rep["concat"]["transition_first_frame"] if "concat" in rep else 0
     count = rep["chosen"]["frames"]["count"]
-    # The transition plus one frame either side where the clip goes on into A
-    # or B; not B's side with a --foot target, where concat documents that the
-    # foot moves back to where B has it (stepcli/concat.py).
+    # The transition plus one frame either side where the clip goes on into A or B.
     lo = max(first - 1, 0)
-    hi = min(first + count + (1 if options["target"] is None else 0), written.num_frames)
+    hi = min(first + count + 1, written.num_frames)
     q = written.rotations[lo:hi]
     turns = turn_deg(q)
     # A transition of n frames must still turn each joint from its first pose

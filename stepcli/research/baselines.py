@@ -28,7 +28,7 @@ from ..step import transition as step
 def _clip(a, step_motion, placed_b) -> tuple:
     """(A up to I + transition + B after J, (first, last) transition frames in it)."""
     frame_i = a.num_frames - 1
-    motion = concatenate(a, frame_i, step_motion, placed_b, 0)
+    motion = concatenate(a, frame_i, step_motion, placed_b.frames(slice(1, None)))
     return motion, (frame_i, frame_i + step_motion.num_frames - 1)
 
 

@@ -155,7 +155,7 @@ def _frames(parents, rotations, translations, body, mover, targets, orientations
     sides = list(body.legs)
     targets = np.stack([targets[side] for side in sides], axis=1)
     orientations = np.stack([orientations[side] for side in sides], axis=1)
-    max_reach = np.array([max_len[side] for side in sides])
+    max_reach = np.stack([np.broadcast_to(np.asarray(max_len[side], float), targets.shape[:1]) for side in sides], axis=-1)
     # The limit is also each frame's own thigh + shin: the blend interpolates
     # translations, so between A and B of different proportions (ReActIdle's
     # actors share one joint layout) a leg may be shorter than max_len.
@@ -265,7 +265,7 @@ def pose_with_offset(*, parents, rotations, translations, offset, body, mover, t
     rotations (F, J, 4), translations (F, J, 3): the blend, local. offset: (F, 2)
     floor-plane shift of the mover, file units. targets: {side: (F, 3)} ankle
     positions; orientations: {side: (F, 4)} ankle world rotations; max_len:
-    {side: float}; hinges: {side: (3,)} knee hinge axes in the hip frames
+    {side: float or (F,) per frame}; hinges: {side: (3,)} knee hinge axes in the hip frames
     (:func:`stepcli.body.ik.hinge_axis`). base: the blend's (world_rot,
     world_pos), when the caller has them already. The pelvis is first lowered
     where a leg would be longer than its max_len (or the frame's own thigh + shin).
