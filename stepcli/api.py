@@ -8,7 +8,9 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from . import concat, io, limits, report
-from .body import contacts, kinematics
+from .body import com as com_model
+from .body import contacts, kinematics, quat
+from .body.motion import Motion
 from .body.skeleton import find_body, load_joint_map
 from .db import store
 from .errors import StepcliError, UsageError
@@ -20,6 +22,7 @@ __all__ = [
     "TransitionOptions", "transition", "transition_files", "steps", "steps_files", "view_files", "sheet_files",
     "body_of", "load_database", "default_database", "build_database", "fit", "evaluate", "stance_warnings",
     "one_line_summary", "check_writes", "check_outputs", "save_outputs", "target_of_step", "carried_b",
+    "naive_beside",
 ]
 
 BUNDLED = "bundled"  # how reports name the bundled step database
@@ -155,7 +158,12 @@ def transition(a, b, options: TransitionOptions = TransitionOptions(), *, body=N
     None). inputs: what the report records as its inputs.
     Returns (Motion, report dict); see docs/report.md for the report.
     """
-    options = replace(options, **changes)
+    return _transition(a, b, replace(options, **changes), body, inputs)[:2]
+
+
+def _transition(a, b, options: TransitionOptions, body, inputs) -> tuple:
+    """:func:`transition`, returning also the pipeline's :class:`stepcli.step.transition.Result`
+    (None for several steps)."""
     if options.stepping_foot not in ("auto", "left", "right"):
         raise UsageError(f"--stepping-foot must be left, right or auto, not '{options.stepping_foot}'")
     body = body_of(a) if body is None else body
@@ -182,7 +190,7 @@ def transition(a, b, options: TransitionOptions = TransitionOptions(), *, body=N
         for section in rep["steps"]:
             describe_example(section["chosen"], db)
         rep["warnings"] += [label + n.text for label, n in report.labelled_notes(rep, options.duration is not None)]
-        return motion, rep
+        return motion, rep, None
     motion, result = _in_metres(body, targeted, lambda: step_transition.transition(a, b, body, request))
     warnings = stance_warnings(a, body, result.frame_i, "A") + stance_warnings(b, body, result.frame_j, "B")
     if result.placement.ambiguous:
@@ -201,7 +209,7 @@ def transition(a, b, options: TransitionOptions = TransitionOptions(), *, body=N
     if options.concat:
         motion = joined(a, b, motion, rep, body)
     rep["warnings"] += [label + n.text for label, n in report.labelled_notes(rep, options.duration is not None)]
-    return motion, rep
+    return motion, rep, result
 
 
 def check_request(a, body, options: TransitionOptions) -> None:
@@ -386,11 +394,12 @@ def transition_files(a_path, b_path, output, report_path=None, *, plot_path=None
     b = a if _same_file(a_path, b_path) else io.load(b_path)  # a step within one take: read it once
     body = body_of(a, joint_map, up, units, source=a_path)
     try:
-        motion, rep = transition(a, b, body=body, inputs=recorded_inputs(a_path, b_path, options), **options)
+        motion, rep, result = _transition(a, b, replace(TransitionOptions(), **options), body,
+                                          recorded_inputs(a_path, b_path, options))
     except StepcliError as e:
         named = str(a_path) in str(e) or str(b_path) in str(e)
         raise e.naming(None if named else f"{a_path} -> {b_path}") from None
-    page = None if view is None else transition_page(a, b, motion, rep, body, output, options)
+    page = None if view is None else transition_page(a, b, motion, rep, body, output, result)
     save_outputs(motion, rep, body, output, report_path, plot_path=plot_path, view=view, page=page)
     return rep
 
@@ -403,26 +412,46 @@ def check_outputs(output, plot_path=None) -> None:
         _plot().check_output(plot_path)
 
 
-def transition_page(a, b, motion, rep: dict, body, output, options: dict) -> str:
-    """The viewer page of a transition: it, with its report, beside the naive blend between the same frames."""
+def transition_page(a, b, motion, rep: dict, body, output, result) -> str:
+    """The viewer page of a transition: it, with its report, beside the naive blend between the
+    same frames (:func:`naive_beside`; for several steps, between the seam poses); ``result``: the
+    transition's :class:`stepcli.step.transition.Result` (None for several steps)."""
     name = "transition" if str(output) == "-" else os.path.basename(str(output))
     if rep["chosen"]["method"] != "step":
         return _view().comparison_page(motion, rep, body, name)
     if rep.get("kind") == "steps":
         return _view().comparison_page(motion, rep, body, name, _naive_of(motion, rep))
-    blend, blend_rep = transition(a, b, body=body, **{**options, "method": "blend"})
+    blend, blend_rep = naive_beside(a, b, rep, result, body)
     return _view().comparison_page(motion, rep, body, name, blend, blend_rep)
 
 
+def naive_beside(a, b, rep: dict, result, body) -> tuple:
+    """(Motion, report) of the naive blend a step is compared with: from the same frame of A
+    into the same placed B with the same target, the step's end pose (its ``result``, a
+    :class:`stepcli.step.transition.Result`; ``rep`` its report), over the same frames;
+    with ``--concat`` joined as the step is, B carried on from the blend's last frame."""
+    naive = step_transition.naive(a, body, result.start, result.goal, result.timing)
+    cmodel = com_model.segment_model(a.skeleton, body)
+    com = body.ground(com_model.from_world(cmodel, naive.world_pos, naive.world_rot))
+    blend_result = replace(result, method="blend", paths=None, synthesis=naive, achieved_com=com)
+    blend_rep = report.build(blend_result, body, rep["inputs"])
+    motion = Motion(a.skeleton, quat.normalize(naive.rotations), naive.translations, a.frame_time)
+    if "concat" in rep:
+        motion = joined(a, b, motion, blend_rep, body)
+    return motion, blend_rep
+
+
 def view_files(clips, output, reports=(), *, joint_map=None, up=None, units=None, layout=None, title=None,
-               autoplay: bool = True) -> dict:
+               autoplay: bool = True, frames=None) -> dict:
     """`stepcli view`: one self-contained HTML page that plays the clip files ``clips``
     on one timeline, the k-th of ``reports`` (transition or steps reports) drawn over
     the k-th clip (docs/viewing.md). layout: "overlay", "side" or None (by distance).
+    frames: (start, stop) of every clip to show, Python slice style (None: all, but of a
+    ``--concat`` report's clip its transition and a second either side).
     Returns {"clips", "frames", "bytes"}."""
     _check_picture_writes(clips, reports, joint_map, output)
     return _view().view_files(clips, output, reports, joint_map=joint_map, up=up, units=units, layout=layout,
-                               title=title, autoplay=autoplay)
+                               title=title, autoplay=autoplay, frames=frames)
 
 
 def sheet_files(clips, output, reports=(), *, frames: int | None = None, joint_map=None, up=None,

@@ -503,11 +503,17 @@ def _view_command():
                   help="overlay: the clips in one world; side: side by side [default: overlay when they start "
                        "within 2 m of each other].")
     @click.option("--paused", is_flag=True, help="Open at frame 0, paused, instead of playing.")
+    @click.option("--frames", "frame_range", metavar="I:J",
+                  help="Show frames I:J of every clip (Python slice; ':' for all) [default: all; a --concat "
+                       "report's transition with 1 s either side].")
     @quiet_option
-    def view_command(clips, reports, title, joint_map, up, units, output, layout, paused, quiet):
+    def view_command(clips, reports, title, joint_map, up, units, output, layout, paused, frame_range, quiet):
         """Write one self-contained HTML page that plays CLIP... in 3-D on one timeline (docs/viewing.md)."""
+        from .convert import parse_frame_range
+
         result = api.view_files(clips, output, reports, joint_map=joint_map, up=up, units=units, layout=layout,
-                                title=title, autoplay=not paused)
+                                title=title, autoplay=not paused,
+                                frames=None if frame_range is None else parse_frame_range(frame_range))
         if output != "-":
             _say(quiet, f"{output}: {result['clips']} clip{'s' if result['clips'] > 1 else ''}, {result['frames']} "
                         f"frames, {result['bytes'] / 1024:.0f} KB; open it in a web browser")

@@ -35,6 +35,13 @@ from .errors import StepcliError
 # Clip colours (one per clip, in order) and overlay colours, shared by the page and the sheet.
 CLIP_COLOURS = ("#f28e2b", "#76b7b2", "#b07aa1", "#edc948", "#9c755f", "#ff9da7", "#bab0ac")
 OVERLAY_COLOURS = {"foot": "#e15759", "com": "#4e79a7", "support": "#59a14f"}
+# The page overlays clips in one world, so each clip's overlays get their own colours (in order):
+# the sheet's first, then lighter and other hues (Tableau 20).
+OVERLAY_PALETTES = (OVERLAY_COLOURS,
+                    {"foot": "#ff9da7", "com": "#a0cbe8", "support": "#8cd17d"},
+                    {"foot": "#b07aa1", "com": "#9c755f", "support": "#edc948"},
+                    {"foot": "#d4a6c8", "com": "#d7b5a6", "support": "#f1ce63"})
+VIEW_MARGIN_S = 1.0  # a --concat clip's picture shows its transition and this long either side
 TYPICAL_HEIGHT_M = 1.7  # a bones-only skeleton whose unit fits no standing height is scaled to this
 HEIGHT_RANGE_M = (1.0, 2.3)  # standing heights a named unit must give to be taken
 FOOTPRINT_WIDTH_M = 0.09
@@ -103,7 +110,8 @@ class Footprint:
 class ReportPart:
     """One transition of a report, placed in its clip's frames (view frame, metres).
 
-    first: the clip frame of the transition's frame 0; label: ``""`` or ``step k``;
+    first: the clip frame of the transition's frame 0 (before frame 0 when the picture
+    shows only part of the clip from inside the transition); label: ``""`` or ``step k``;
     target, start_foot, support: ankle points (3,); desired_foot / achieved_foot
     (n, 3); desired_com / achieved_com (n, 3) on the floor. desired_* are None
     for the naive blend (it plans nothing).
@@ -136,7 +144,8 @@ class SceneClip:
     floor, or None without a body; footprints: foot contacts; parts: the
     report's transitions (empty without a report); facing: (2,) floor unit
     vector the body faces at frame 0, or None; note: what could not be shown
-    and why (empty when all could).
+    and why (empty when all could). first_frame: the file's frame this clip's frame 0 is
+    (a picture of part of the file, :func:`frame_window`).
     """
 
     name: str
@@ -152,6 +161,7 @@ class SceneClip:
     parts: tuple
     facing: np.ndarray | None
     note: str
+    first_frame: int = 0
 
     @property
     def num_frames(self) -> int:
@@ -162,8 +172,9 @@ class SceneClip:
         return int(min(max(math.floor(time / self.frame_time + 1e-3), 0), self.num_frames - 1))
 
 
-def load_clips(paths, report_paths=(), *, joint_map=None, up=None, units=None) -> list:
-    """SceneClips of the clip files ``paths``, the k-th report (if any) going with the k-th clip."""
+def load_clips(paths, report_paths=(), *, joint_map=None, up=None, units=None, frames=None) -> list:
+    """SceneClips of the clip files ``paths``, the k-th report (if any) going with the k-th clip;
+    ``frames``: (start, stop) of every clip, Python slice style, or None for :func:`frame_window`'s."""
     paths, report_paths = list(paths), list(report_paths or ())
     if not paths:
         raise StepcliError("give at least one clip", 2)
@@ -178,8 +189,10 @@ def load_clips(paths, report_paths=(), *, joint_map=None, up=None, units=None) -
     for k, path in enumerate(paths):
         rep = report_file.read(report_paths[k]) if k < len(report_paths) else None
         motion = io.load(path)
+        if k == 0 and frames is None:
+            frames = frame_window(rep, motion.frame_time, motion.num_frames)
         options = {"report": rep, "report_name": report_paths[k] if rep else None, "joint_map": mapping,
-                   "up": up, "units": units, "source": path}
+                   "up": up, "units": units, "source": path, "frames": frames}
         clip = scene_clip(motion, names[k], **options)
         # Clips of one up axis and unit are taken to share a world, and so a floor: the first one's.
         key = (clip.frame.up_axis, clip.frame.metres_per_unit)
@@ -190,6 +203,29 @@ def load_clips(paths, report_paths=(), *, joint_map=None, up=None, units=None) -
     return out
 
 
+def frame_window(report, frame_time: float, frames: int):
+    """(start, stop) of a ``--concat`` report's clip to show: its transition and VIEW_MARGIN_S
+    either side (a joined clip may run for minutes, where the step would be lost); None for
+    the whole clip (no report, or not ``--concat``)."""
+    concat = (report or {}).get("concat")
+    if not isinstance(concat, dict):
+        return None
+    first = _integer(concat.get("transition_first_frame", 0), "report", "concat")
+    count = _integer(concat.get("transition_frames", 1), "report", "concat")
+    margin = int(round(VIEW_MARGIN_S / frame_time))
+    return max(first - margin, 0), min(first + count + margin, frames)
+
+
+def cut_range(frames, count: int, where) -> tuple:
+    """(start, stop) of ``frames`` ((start, stop), Python slice style, negative counting from
+    the end) in a clip of ``count`` frames; StepcliError naming ``where`` when it holds none."""
+    start, stop, _ = slice(*frames).indices(count)
+    if stop <= start:
+        raise StepcliError(f"{where}: --frames {frames[0] if frames[0] is not None else ''}:"
+                           f"{frames[1] if frames[1] is not None else ''} holds none of its {count} frames", 2)
+    return start, stop
+
+
 def clip_names(paths) -> list:
     """Short names for clip files: the file name, or the path as given where two share a name."""
     base = [os.path.basename(str(p)) for p in paths]
@@ -197,7 +233,7 @@ def clip_names(paths) -> list:
 
 
 def scene_clip(motion, name: str, *, body=None, report=None, report_name=None, joint_map=None, up=None,
-               units=None, source=None, floor=None) -> SceneClip:
+               units=None, source=None, floor=None, frames=None) -> SceneClip:
     """The SceneClip of a Motion.
 
     body: its Body if known; otherwise found here (explicit ``up``/``units``
@@ -206,7 +242,8 @@ def scene_clip(motion, name: str, *, body=None, report=None, report_name=None, j
     given: then that failure is the user's to fix, and raised).
     report: a report dict whose positions are in this clip's world and frames
     (``report_name`` names it in errors). floor: the floor height (file units
-    along up) to use instead of the one estimated from this clip's feet.
+    along up) to use instead of the one estimated from this clip's feet. frames: (start, stop),
+    Python slice style, to show only those frames (the report's are placed among them).
     """
     where = report_name or "report"
     hint_up, hint_units, unit_name = up, units, None
@@ -223,6 +260,11 @@ def scene_clip(motion, name: str, *, body=None, report=None, report_name=None, j
             if joint_map:
                 raise StepcliError(f"{source or name}: {e}", getattr(e, "exit_code", 1)) from None
             note = f"bones only: {e}".replace(" (give them with --joint-map FILE.json)", "")
+    whole = motion
+    start = 0
+    if frames is not None:
+        start, stop = cut_range(frames, motion.num_frames, source or name)
+        motion = motion.frames(slice(start, stop))
     world_rot, world_pos = kinematics.motion_forward(motion)
     sites = kinematics.end_site_positions(motion, world_rot, world_pos)
     site_joints = sorted(sites)
@@ -230,7 +272,9 @@ def scene_clip(motion, name: str, *, body=None, report=None, report_name=None, j
     parents = np.concatenate([motion.skeleton.parents, site_joints]).astype(int)
     if body is not None:
         feet = contacts.foot_points(motion, body)
-        estimate = float(contacts.floor_heights(feet, body).min()) if floor is None else floor
+        # The floor of the whole file: a picture of part of it stands on the same floor.
+        estimate = (float(contacts.floor_heights(contacts.foot_points(whole, body) if frames else feet, body).min())
+                    if floor is None else floor)
         frame = ViewFrame(body.up_axis, body.metres_per_unit, estimate, unit_name or body.unit)
     else:
         frame = _guess_frame(points, hint_up, hint_units, unit_name)
@@ -242,11 +286,12 @@ def scene_clip(motion, name: str, *, body=None, report=None, report_name=None, j
         head=None if body is None else body.head,
         com=None if body is None else _floor_com(motion, body, frame, world_pos, world_rot),
         footprints=() if body is None else footprints(motion, body, frame, feet),
-        parts=(), facing=None if body is None else _facing(view_points[0], body), note=note,
+        parts=(), facing=None if body is None else _facing(view_points[0], body), note=note, first_frame=start,
     )
     if report is None:
         return clip
-    return replace(clip, parts=report_parts(report, frame, motion.num_frames, where))
+    parts = report_parts(report, frame, whole.num_frames, where)
+    return replace(clip, parts=tuple(replace(p, first=p.first - start) for p in parts))
 
 
 def rigid_bones(points: np.ndarray, parents: np.ndarray) -> tuple:

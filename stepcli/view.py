@@ -25,7 +25,7 @@ from .errors import StepcliError
 from .io.atomic import atomic_write_text
 
 LAYOUTS = ("overlay", "side")
-STYLE = {"background": "#1d2126", "gridMinor": "#30363d", "gridMajor": "#4a525b", **scene.OVERLAY_COLOURS}
+STYLE = {"background": "#1d2126", "gridMinor": "#30363d", "gridMajor": "#4a525b"}
 CORE, MODULE, CONTROLS = "three.core.min.js", "three.module.min.js", "OrbitControls.js"
 # three.module.min.js imports "./three.core.min.js"; a relative import cannot be resolved from a
 # data: URL, so the page maps this bare name to the core instead (the one edit made to three.js).
@@ -65,10 +65,11 @@ def _rounded(values) -> list:
     return [round(float(v), 6) + 0.0 for v in values]
 
 
-def clip_data(clip: scene.SceneClip, colour: str, side_offset) -> dict:
-    """The JSON the page gets for one clip."""
+def clip_data(clip: scene.SceneClip, colour: str, side_offset, overlays: dict) -> dict:
+    """The JSON the page gets for one clip (``overlays``: its overlays' colours, scene.OVERLAY_PALETTES)."""
     return {
-        "name": clip.name, "colour": colour, "frameTime": clip.frame_time, "frames": clip.num_frames,
+        "name": clip.name, "colour": colour, "overlays": overlays, "firstFrame": clip.first_frame,
+        "frameTime": clip.frame_time, "frames": clip.num_frames,
         "units": clip.frame.describe(), "note": clip.note,
         "points": packed(clip.points),
         "bones": [list(b) for b in clip.bones], "root": clip.root, "head": clip.head,
@@ -97,8 +98,8 @@ def page(clips: list, *, title: str | None = None, layout: str | None = None, au
     offsets = scene.layout_offsets(clips)
     data = {
         "version": 1, "title": title, "layout": layout, "autoplay": bool(autoplay), "style": STYLE,
-        "clips": [clip_data(c, scene.CLIP_COLOURS[k % len(scene.CLIP_COLOURS)], offsets[k])
-                  for k, c in enumerate(clips)],
+        "clips": [clip_data(c, scene.CLIP_COLOURS[k % len(scene.CLIP_COLOURS)], offsets[k],
+                            scene.OVERLAY_PALETTES[k % len(scene.OVERLAY_PALETTES)]) for k, c in enumerate(clips)],
     }
     viewer = _asset("viewer.js")
     if "</script" in viewer.lower():
@@ -126,14 +127,16 @@ def write_page(path, clips: list, **options) -> int:
 
 
 def view_files(paths, output, report_paths=(), *, joint_map=None, up=None, units=None, layout=None,
-               title=None, autoplay=True) -> dict:
+               title=None, autoplay=True, frames=None) -> dict:
     """`stepcli view`: read the clips (and their reports, the k-th with the k-th clip), write the page.
+    frames: (start, stop) of every clip to show, Python slice style; None: the whole clips, or
+    for a ``--concat`` report's the transition with a margin (:func:`stepcli.scene.frame_window`).
 
     Returns {"clips", "frames", "bytes"} for the command's summary line.
     """
     if str(output) != "-" and not str(output).lower().endswith((".html", ".htm")):
         raise StepcliError(f"{output}: the page is written as .html", 2)
-    clips = scene.load_clips(paths, report_paths, joint_map=joint_map, up=up, units=units)
+    clips = scene.load_clips(paths, report_paths, joint_map=joint_map, up=up, units=units, frames=frames)
     size = write_page(output, clips, title=title, layout=layout, autoplay=autoplay)
     return {"clips": len(clips), "frames": max(c.num_frames for c in clips), "bytes": size}
 
@@ -141,9 +144,11 @@ def view_files(paths, output, report_paths=(), *, joint_map=None, up=None, units
 def comparison_page(motion, rep: dict, body, name: str, blend=None, blend_report=None) -> str:
     """The page `transition --view` and `steps --view` write: the result with its report's
     overlays and, when given, the naive blend between the same frames (``blend``, a Motion
-    in the same world, with its own report if it has one) overlaid in another colour."""
-    clips = [scene.scene_clip(motion, name, body=body, report=rep)]
+    in the same world, with its own report if it has one) overlaid in other colours; of a
+    ``--concat`` clip, its transition with a margin (:func:`stepcli.scene.frame_window`)."""
+    frames = scene.frame_window(rep, motion.frame_time, motion.num_frames)
+    clips = [scene.scene_clip(motion, name, body=body, report=rep, frames=frames)]
     if blend is not None:
         clips.append(scene.scene_clip(blend, "naive blend (not written; for comparison)", body=body,
-                                      report=blend_report, floor=clips[0].frame.floor))
+                                      report=blend_report, floor=clips[0].frame.floor, frames=frames))
     return page(clips, layout="overlay")

@@ -227,3 +227,48 @@ def test_bundled_three_is_the_pinned_version():
     assert bundled == ["three", pinned] and lock["version"] == pinned and "integrity" in lock
     assert "resolved" not in lock  # no download address in the lock file
     assert (ROOT / "stepcli" / "viewer" / "three" / "LICENSE").read_text().startswith("The MIT License")
+
+
+def demo_command(marker: str, out) -> list:
+    """The argv of `make demo`'s stepcli command whose line holds ``marker``, writing into ``out``
+    (the Makefile's variables DEMO_A and DEMO_B put in, paths from the repository root)."""
+    lines = (ROOT / "Makefile").read_text().splitlines()
+    names = dict(re.fullmatch(r"(DEMO_\w+) := (.*)", line).groups() for line in lines if line.startswith("DEMO_"))
+    line = next(line for line in lines if "$(BIN)/stepcli" in line and marker in line)
+    words = [word.replace("$(OUT)", str(out)) for word in line.split()[1:]]
+    return [str(ROOT / names[w[2:-1]]) if w[2:-1] in names else w for w in words]
+
+
+def test_demo_pages_naive_blend_ends_where_the_step_ends(tmp_path):
+    """`make demo`'s page compares the step with the naive blend between the same frame of A and
+    the same placed B, to the same target: both end with the stepping ankle in one place."""
+    assert main(demo_command("--view", tmp_path)) == 0
+    page = next(tmp_path.glob("*.html"))
+    step, blend = page_data(page.read_text(encoding="utf-8"))["clips"]
+    rep = json.loads(next(tmp_path.glob("*.json")).read_text())
+    body = api.body_of(bvh.read(next(tmp_path.glob("*.bvh"))))
+    ankle = body.legs[rep["chosen"]["stepping_foot"]].ankle
+    ends = [unpack(clip["points"])[-1, ankle] for clip in (step, blend)]
+    assert np.linalg.norm(ends[0] - ends[1]) < 0.01  # metres, the page's unit
+    assert step["report"][0]["target"] == blend["report"][0]["target"]
+
+
+def test_a_concat_clip_is_shown_around_its_transition_unless_asked_for_more(tmp_path, capsys):
+    clip, rep_path = tmp_path / "cc.bvh", tmp_path / "cc.json"
+    assert main(["transition", str(CMU_A), str(CMU_B), "--concat", "-o", str(clip), "--report", str(rep_path)]) == 0
+    concat = json.loads(rep_path.read_text())["concat"]
+    first, count, total = concat["transition_first_frame"], concat["transition_frames"], concat["total_frames"]
+
+    def shown(*extra):
+        assert main(["view", str(clip), "--report", str(rep_path), "-o", str(tmp_path / "p.html"), *extra]) == 0
+        data = page_data((tmp_path / "p.html").read_text(encoding="utf-8"))["clips"][0]
+        return data["firstFrame"], data["frames"], data["report"][0]["first"]
+
+    # 1 s at 120 fps either side of the transition (the sample's A is shorter than that).
+    assert shown() == (0, min(first + count + 120, total), first)
+    assert shown("--frames", ":") == (0, total, first)
+    assert shown("--frames", f"{first + 10}:{first + 40}") == (first + 10, 30, -10)
+    capsys.readouterr()
+    assert main(["view", str(clip), "-o", str(tmp_path / "q.html"), "--frames", f"{total}:"]) == 2
+    assert "holds none of its" in capsys.readouterr().err
+    assert main(["view", str(clip), "-o", str(tmp_path / "q.html"), "--frames", "x"]) == 2

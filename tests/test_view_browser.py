@@ -328,3 +328,57 @@ def test_any_up_axis_and_a_skeleton_without_feet(browser, tmp_path):
     assert_skeletons_drawn(page, 2)
     assert "bones only" in page.text("clips")
     assert page.console_errors() == []
+
+
+def test_each_clips_overlays_have_their_own_colours_and_the_legend_says_which(browser, pages):
+    """The step and the naive blend share a target (the blend runs into the same placed B):
+    their overlays are drawn in different colours, rings of one place both show, and the
+    legend has a row per clip with the colours its overlays are drawn in."""
+    from selenium.webdriver.common.by import By
+
+    page = Page(browser, pages / "transition.html", "#frame=96")
+    step, blend = page.hook("overlayColours")
+    assert all(step[kind] != blend[kind] for kind in ("foot", "com", "support")), (step, blend)
+    rows = browser.find_elements(By.CSS_SELECTOR, "#legend-clips .legend-clip")
+    assert [r.text.split(":")[0] for r in rows] == ["step.bvh", "naive blend (not written; for comparison)"]
+
+    def swatch(row, kind):
+        rgb = row.find_element(By.CSS_SELECTOR, f".key[data-kind='{kind}']").value_of_css_property("background-color")
+        return "#" + "".join(f"{int(v):02x}" for v in rgb[rgb.index("(") + 1:rgb.index(")")].split(",")[:3])
+
+    for row, drawn in zip(rows, (step, blend)):
+        assert {kind: swatch(row, kind) for kind in ("foot", "com", "support")} == drawn
+    # On screen: each clip's target ring is drawn nearer its own colour than the other's.
+    shown = page.with_skeletons(False)
+    colours = [np.array([int(c[i:i + 2], 16) for i in (1, 3, 5)], float) for c in (step["foot"], blend["foot"])]
+    for c in (0, 1):
+        ring = page.js(f"return window.stepcliViewer.targetPixel({c}, 0, true);")
+        assert ring["visible"]
+        seen = patch(shown, ring, 1).reshape(-1, 3).mean(axis=0)
+        own, other = (np.linalg.norm(seen - colours[k]) for k in (c, 1 - c))
+        assert own < other, f"clip {c}'s target ring at {ring} looks {seen}, not {colours[c]}"
+    page.with_skeletons(True)
+    assert page.console_errors() == []
+
+
+def test_a_concat_page_shows_the_transition_with_a_margin(browser, tmp_path):
+    """A --concat clip runs A, the step and B whole; its page shows the transition and a second
+    either side, counting the file's frames, and `view --frames :` shows all of it."""
+    out = tmp_path / "cc.bvh"
+    assert main(["transition", str(CMU_A), str(CMU_B), "--concat", "-o", str(out), "--report",
+                 str(tmp_path / "cc.json"), "--view", str(tmp_path / "cc.html")]) == 0
+    rep = json.loads((tmp_path / "cc.json").read_text())["concat"]
+    first, count, total = rep["transition_first_frame"], rep["transition_frames"], rep["total_frames"]
+    shown = max(first - 120, 0), min(first + count + 120, total)  # 1 s at 120 fps either side
+    assert shown[1] < total  # the sample's B runs on for more than a second
+    page = Page(browser, tmp_path / "cc.html", f"#frame={first}")
+    assert page.hook("firstFrame") == shown[0] and page.frames == shown[1] - shown[0]
+    assert page.hook("frame") == first - shown[0]
+    assert page.text("frame-counter") == f"frame {first} / {shown[1] - 1}"
+    assert_skeletons_drawn(page, 2)
+    assert page.console_errors() == []
+    assert main(["view", str(out), "--report", str(tmp_path / "cc.json"), "-o", str(tmp_path / "all.html"),
+                 "--frames", ":"]) == 0
+    whole = Page(browser, tmp_path / "all.html")
+    assert whole.hook("firstFrame") == 0 and whole.frames == rep["total_frames"]
+    assert whole.console_errors() == []

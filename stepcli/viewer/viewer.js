@@ -41,6 +41,9 @@ const dt = clipsData[0].frameTime;
 const endTime = Math.max(...clipsData.map((c) => (c.frames - 1) * c.frameTime));
 const lastFrame = Math.round(endTime / dt);
 const state = { time: 0, frame: 0, playing: true, speed: 1, loop: true, layout: DATA.layout };
+// Frame numbers shown (and in #frame=N) are the first clip's file's: a page of part of a clip
+// (a --concat clip's transition) starts at its frame firstFrame.
+const offset = clipsData[0].firstFrame;
 
 function clipFrame(clip, time) {
   return Math.min(Math.max(Math.floor(time / clip.frameTime + 1e-3), 0), clip.frames - 1);
@@ -172,10 +175,14 @@ function buildClip(data) {
     footprints.add(mesh);
   }
 
+  // This clip's overlays in its own colours (clips overlaid in one world would mix up otherwise);
+  // its rings a little wider than the clip's before, so rings in one place all show.
+  const colours = data.overlays;
+  const wider = 0.022 * clipsData.indexOf(data);
   const com = new THREE.Group();
   group.add(com);
   const comPoints = floats(data.com);
-  const comDisc = onFloor(new THREE.Mesh(new THREE.CircleGeometry(0.035, 24), flat(DATA.style.com, 0.95)), 0, 0);
+  const comDisc = onFloor(new THREE.Mesh(new THREE.CircleGeometry(0.035, 24), flat(colours.com, 0.95)), 0, 0);
   comDisc.position.y = 2 * LIFT;
   if (comPoints) com.add(comDisc);
 
@@ -186,20 +193,20 @@ function buildClip(data) {
     const desiredFoot = floats(part.desiredFoot), achievedFoot = floats(part.achievedFoot);
     const lift = (array) => { const out = array.slice(); for (let i = 1; i < out.length; i += 3) out[i] += LIFT; return out; };
     const add = (object) => { if (object) report.add(object); return object; };
-    add(path(lift(achievedCom), DATA.style.com, 0.006));
-    if (desiredCom) add(dots(lift(desiredCom), DATA.style.com, 0.009));
-    add(path(achievedFoot, DATA.style.foot, 0.006));
-    if (desiredFoot) add(dots(desiredFoot, DATA.style.foot, 0.009));
-    const target = add(onFloor(ring(DATA.style.foot, 0.055, 0.075), part.target[0], part.target[2]));
+    add(path(lift(achievedCom), colours.com, 0.006));
+    if (desiredCom) add(dots(lift(desiredCom), colours.com, 0.009));
+    add(path(achievedFoot, colours.foot, 0.006));
+    if (desiredFoot) add(dots(desiredFoot, colours.foot, 0.009));
+    const target = add(onFloor(ring(colours.foot, 0.055 + wider, 0.075 + wider), part.target[0], part.target[2]));
     for (const diagonal of [[1, 1], [1, -1]]) {
-      add(onFloor(new THREE.Mesh(new THREE.PlaneGeometry(0.11, 0.012), flat(DATA.style.foot, 0.9)),
+      add(onFloor(new THREE.Mesh(new THREE.PlaneGeometry(0.11, 0.012), flat(colours.foot, 0.9)),
                   part.target[0], part.target[2], diagonal));
     }
-    add(onFloor(ring(DATA.style.foot, 0.045, 0.055, 0.5), part.startFoot[0], part.startFoot[2]));
-    add(onFloor(ring(DATA.style.support, 0.055, 0.075), part.support[0], part.support[2]));
-    const desiredNow = add(onFloor(ring(DATA.style.com, 0.04, 0.052, 1.0), 0, 0));
+    add(onFloor(ring(colours.foot, 0.045 + wider, 0.055 + wider, 0.5), part.startFoot[0], part.startFoot[2]));
+    const support = add(onFloor(ring(colours.support, 0.055 + wider, 0.075 + wider), part.support[0], part.support[2]));
+    const desiredNow = add(onFloor(ring(colours.com, 0.04 + wider, 0.052 + wider, 1.0), 0, 0));
     desiredNow.position.y = 3 * LIFT;
-    return { ...part, desiredCom, achievedCom, target, desiredNow, frames: achievedCom.length / 3 };
+    return { ...part, desiredCom, achievedCom, target, support, desiredNow, frames: achievedCom.length / 3 };
   });
 
   return { data, group, points, count, bones, joints, footprints, com, comPoints, comDisc, report, parts,
@@ -304,9 +311,10 @@ function showFrame() {
   state.frame = Math.min(Math.floor(state.time / dt + 1e-3), lastFrame);
   clips.forEach((clip) => {
     const f = poseClip(clip, state.time);
-    clip.counter.textContent = `frame ${f} / ${clip.data.frames - 1}`;
+    const first = clip.data.firstFrame;
+    clip.counter.textContent = `frame ${f + first} / ${clip.data.frames - 1 + first}`;
   });
-  $('frame-counter').textContent = `frame ${state.frame} / ${lastFrame}`;
+  $('frame-counter').textContent = `frame ${state.frame + offset} / ${lastFrame + offset}`;
   $('time').textContent = `${state.time.toFixed(3)} s`;
   scrubber.value = String(state.frame);
   $('play').textContent = state.playing ? 'pause' : 'play';
@@ -324,7 +332,7 @@ function rememberFrame() {
   // The URL of a paused page names its frame, so a review comment can link to it.
   try {
     const layout = clips.length > 1 && state.layout !== DATA.layout ? `&layout=${state.layout}` : '';
-    history.replaceState(null, '', `#frame=${state.frame}${layout}`);
+    history.replaceState(null, '', `#frame=${state.frame + offset}${layout}`);
   } catch (error) { /* some browsers refuse history edits on file:// pages; the page works without */ }
 }
 
@@ -363,7 +371,7 @@ function fromHash() {
     applyLayout();
   }
   const match = /(?:^#|&)frame=(\d+)/.exec(location.hash);
-  if (match) setFrame(Number(match[1]));
+  if (match) setFrame(Number(match[1]) - offset);
 }
 
 function buildHud() {
@@ -388,8 +396,22 @@ function buildHud() {
   const anyReport = clips.some((c) => c.parts.length > 0);
   $('legend-report').hidden = !anyReport;
   $('show-report').parentElement.hidden = !anyReport;
-  for (const [id, colour] of [['key-foot', DATA.style.foot], ['key-com', DATA.style.com], ['key-support', DATA.style.support]]) {
-    for (const el of document.querySelectorAll(`.${id}`)) el.style.background = colour;
+  // Which colours are whose: a row per clip, its report's kinds only where it has a report.
+  for (const clip of clips) {
+    const row = document.createElement('div');
+    row.className = 'what legend-clip';
+    const key = (colour, text, kind) => {
+      const swatch = document.createElement('span');
+      swatch.className = 'key';
+      swatch.dataset.kind = kind;
+      swatch.style.background = colour;
+      row.append(swatch, text, ' ');
+    };
+    key(clip.data.colour, `${clip.data.name}:`, 'clip');
+    if (clip.parts.length > 0) key(clip.data.overlays.foot, 'stepping foot', 'foot');
+    key(clip.data.overlays.com, 'COM', 'com');
+    if (clip.parts.length > 0) key(clip.data.overlays.support, 'support', 'support');
+    $('legend-clips').appendChild(row);
   }
   for (const s of SPEEDS) {
     const option = document.createElement('option');
@@ -479,6 +501,14 @@ Object.assign(hook, {
   softwareWebGL: software,
   frames: lastFrame + 1,
   frame: () => state.frame,
+  firstFrame: offset,
+  // The colours each clip's overlays are drawn in (from the materials): [{foot, com, support}].
+  overlayColours: () => clips.map((clip) => {
+    const part = clip.parts[0];
+    return { com: `#${clip.comDisc.material.color.getHexString()}`,
+             foot: part ? `#${part.target.material.color.getHexString()}` : null,
+             support: part ? `#${part.support.material.color.getHexString()}` : null };
+  }),
   time: () => state.time,
   playing: () => state.playing,
   speed: () => state.speed,
@@ -492,8 +522,13 @@ Object.assign(hook, {
     const f = clipFrame(clip.data, state.time);
     return pixel(vec(clip.points, f * clip.count + (point ?? clip.data.root)).add(clip.group.position));
   },
-  // Where clip c's report part k puts the stepping foot's target.
-  targetPixel: (c, k = 0) => pixel(clips[c].parts[k].target.getWorldPosition(new THREE.Vector3())),
+  // Where clip c's report part k puts the stepping foot's target; ring: a point on its ring instead.
+  targetPixel: (c, k = 0, ring = false) => {
+    const target = clips[c].parts[k].target;
+    const at = target.getWorldPosition(new THREE.Vector3());
+    if (ring) at.x += (target.geometry.parameters.innerRadius + target.geometry.parameters.outerRadius) / 2;
+    return pixel(at);
+  },
   reportObjects: () => clips.map((clip) => clip.report.children.length),
   footprints: () => clips.map((clip) => clip.footprints.children.length),
   // For tests: hide the skeletons, so the background behind them can be compared.
