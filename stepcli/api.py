@@ -1,6 +1,7 @@
 """The library face of stepcli: what the command line calls, and what users and
 tests can call directly on in-memory Motions or on files (docs/api.md)."""
 
+import contextlib
 import os
 import re
 from dataclasses import dataclass, replace
@@ -156,9 +157,11 @@ def transition(a, b, options: TransitionOptions = TransitionOptions(), *, body=N
     options: a :class:`TransitionOptions`; keyword arguments replace its
     fields (``transition(a, b, duration=0.6)``). body: A's Body (found when
     None). inputs: what the report records as its inputs.
-    Returns (Motion, report dict); see docs/report.md for the report.
+    Returns (Motion, report dict); see docs/report.md for the report. Errors name
+    these parameters (``from_frame``, not the command line's ``--from-frame``).
     """
-    return _transition(a, b, replace(options, **changes), body, inputs)[:2]
+    with in_parameters():
+        return _transition(a, b, replace(options, **changes), body, inputs)[:2]
 
 
 def _transition(a, b, options: TransitionOptions, body, inputs) -> tuple:
@@ -212,6 +215,29 @@ def _transition(a, b, options: TransitionOptions, body, inputs) -> tuple:
     return motion, rep, result
 
 
+# The library's names for what the command line calls its options (errors from the pipeline name
+# the options; :func:`in_parameters` renames them for a caller of the library).
+PARAMETERS = {"--foot": "target", "--step": "step", "--duration": "duration", "--stepping-foot": "stepping_foot",
+              "--from-frame": "from_frame", "--to-frame": "to_frame", "--method": "method", "--model": "model",
+              "--foot-width": "foot_width", "--timings": "timings", "--db": "db", "--facing": "facing",
+              "--max-steps": "max_steps", "--footprints": "prints", "--durations": "durations",
+              "--end-frame": "end_frame", "--joint-map": "joint_map", "--up": "up", "--units": "units"}
+_OPTION = re.compile(r"(?<![\w-])--[a-z][a-z-]*(?![\w-])")
+
+
+@contextlib.contextmanager
+def in_parameters():
+    """Re-raise a StepcliError whose message names command-line options (``--from-frame``) with
+    the library's parameter names instead (``from_frame``)."""
+    try:
+        yield
+    except StepcliError as e:
+        text = _OPTION.sub(lambda m: PARAMETERS.get(m.group(0), m.group(0)), str(e))
+        if text == str(e):
+            raise
+        raise e.reworded(text) from None
+
+
 def check_request(a, body, options: TransitionOptions) -> None:
     """UsageError, before any work, for a request beyond :mod:`stepcli.limits`: more
     steps, a longer duration or more frames than allowed, a target (or a step) no floor holds."""
@@ -233,7 +259,7 @@ def _transition_far(a, b, body, request, options, inputs) -> tuple:
     ``request.duration`` (default 0.8 s), the last into B's stance."""
     prints, source = sequence.plan_far(a, body, request, facing=options.facing, max_steps=options.max_steps)
     duration = step_transition.DEFAULT_DURATION if request.duration is None else request.duration
-    motion, rep, results = steps(
+    motion, rep, results = _steps(
         a, prints, durations=[duration] * len(prints), from_frame=request.from_frame, end=b,
         end_frame=request.to_frame, model=request.model, body=body, inputs=inputs,
         include_timing=options.include_timing, database=request.database, source=source)
@@ -307,19 +333,29 @@ def joined(a, b, motion, rep: dict, body):
     return clip
 
 
-def steps(a, prints, *, durations=None, timings=None, from_frame=None, end=None, end_frame=None,
-          model="fitted", body=None, inputs=None, include_timing=False, source="given", database=None) -> tuple:
+def steps(a, prints, **options) -> tuple:
     """A series of steps from Motion ``a`` onto footprints (``stepcli steps``, docs/multistep.md).
 
     prints: [:class:`stepcli.step.plan.Footprint`] or the ``--footprints`` text
-    ("L:X,Z;R:X,Z@DEG;..."). durations: seconds per step (default 0.8 each);
-    timings: optional [(t1, t2)] per step. end: a Motion whose frame
-    ``end_frame`` the last step goes into. model: "fitted", "paper" or a
-    params.Model. database: a step database (path or Database) or None.
-    Returns (Motion, report, [transition result per step]).
+    ("L:X,Z;R:X,Z@DEG;..."). Keywords: durations: seconds per step (default 0.8
+    each); timings: optional [(t1, t2)] per step; from_frame: A's frame I; end: a
+    Motion whose frame ``end_frame`` the last step goes into; model: "fitted",
+    "paper" or a params.Model; body: A's Body; inputs: what the report records;
+    include_timing; source: how the footprints were chosen; database: a step
+    database (path or Database) or None.
+    Returns (Motion, report, [transition result per step]). Errors name these parameters.
     """
+    with in_parameters():
+        return _steps(a, prints, **options)
+
+
+def _steps(a, prints, *, durations=None, timings=None, from_frame=None, end=None, end_frame=None,
+           model="fitted", body=None, inputs=None, include_timing=False, source="given", database=None) -> tuple:
+    """:func:`steps`, its errors naming the command line's options."""
     if isinstance(prints, str):
         prints = plan.parse_footprints(prints)
+    if not prints:
+        raise UsageError("--footprints is empty")
     body = find_body(a) if body is None else body
     durations = [step_transition.DEFAULT_DURATION] * len(prints) if durations is None else list(durations)
     if len(durations) != len(prints) or (timings is not None and len(timings) != len(prints)):
@@ -355,7 +391,7 @@ def steps_files(a_path, output, report_path, footprints: str, *, durations=None,
     inputs = {"a": str(a_path), "end": None if end_path is None else str(end_path), "footprints": footprints,
               "durations": durations, "timings": timings, **options}
     try:
-        motion, rep, _ = steps(
+        motion, rep, _ = _steps(
             a, prints, durations=plan.parse_numbers(durations, len(prints), "--durations",
                                                     step_transition.DEFAULT_DURATION),
             timings=plan.parse_timings(timings, len(prints)), end=end, end_frame=end_frame, body=body,

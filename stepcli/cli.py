@@ -211,16 +211,19 @@ def transition_command(a, b, output, report_path, foot, step, duration, stepping
               help="JSON part -> joint name map (docs/joint-map.md).")
 @click.option("--up", type=click.Choice(["x", "y", "z"]), help="Up axis [default: detected].")
 @click.option("--units", help="File unit: m, dm, cm, mm, in or metres per unit [default: from the leg length].")
+@click.option("--frame", "frames", metavar="N|N,M,...|I:J",
+              help="Give the feet at these frames (from 0; a range I:J excludes J, negative counts from the end) "
+                   "[default: the first and the last].")
 @quiet_option
-def inspect_command(clip, as_json, template, joint_map, up, units, quiet):
+def inspect_command(clip, as_json, template, joint_map, up, units, frames, quiet):
     """Describe CLIP, any BVH or FBX: skeleton and hierarchy, the legs, feet and arms found (or what could
-    not be), where the ankles and toes are at the first and last frame, foot contacts and steps."""
+    not be), where the ankles and toes are at the first and last frame (or --frame's), foot contacts and steps."""
     from . import inspect as inspect_mod
 
     if template:
         click.echo(inspect_mod.joint_map_template(clip, joint_map, up=up, units=units), nl=False)
         return
-    result = inspect_mod.inspect_file(clip, joint_map, up=up, units=units)
+    result = inspect_mod.inspect_file(clip, joint_map, up=up, units=units, frames=frames)
     click.echo(inspect_mod.to_json(result) if as_json else inspect_mod.format_text(result), nl=False)
 
 

@@ -17,7 +17,7 @@ from . import io
 from .body import contacts as contacts_mod
 from .body import kinematics, skeleton
 from .body.skeleton import Body
-from .errors import StepcliError
+from .errors import StepcliError, UsageError, one_line
 from .step import database
 
 TIMELINE_WIDTH = 100
@@ -26,9 +26,10 @@ STATE_CHARS = "-LRB"
 MAX_INDENT = 24  # hierarchy levels indented in the text; deeper ones show their depth instead
 
 
-def inspect_motion(motion, found) -> dict:
+def inspect_motion(motion, found, frames=None) -> dict:
     """Summary of ``motion`` with its parts as ``found`` (a
-    :class:`~stepcli.body.skeleton.Survey`, or a Body), as a dict.
+    :class:`~stepcli.body.skeleton.Survey`, or a Body), as a dict; ``frames``: the
+    frames whose feet it gives (:func:`feet`; None: the first and the last).
 
     Lengths are in file units (``*_m`` keys in metres, null when the unit is
     not known), times in seconds, frames counted from 0.
@@ -80,7 +81,7 @@ def inspect_motion(motion, found) -> dict:
             "head": name(found.head),
             "control": [name(j) for j in found.control],
         },
-        "feet": feet(motion, found),
+        "feet": feet(motion, found, frames),
         "contacts": None,
         "steps": None,
         "hierarchy": hierarchy(sk, found),
@@ -126,18 +127,21 @@ def _working_body(found) -> Body | None:
                 found.unit or "not known", found.leg_length, found.arms, found.spine, found.head)
 
 
-def feet(motion, found) -> list:
-    """World positions (file units) of both ankles and toes at the first and the
-    last frame: [{"frame", "left_ankle", "left_toe", "right_ankle", "right_toe",
-    "left_from_right", "right_from_left"}, ...]; a toe is the toe joint, else the
-    ankle's End Site, else null. ``left_from_right`` is the left ankle in the
-    right foot's frame, (forward, left) metres, as ``--step`` takes it (null
-    without the unit or a foot direction)."""
+MAX_FEET_FRAMES = 1000  # frames `inspect --frame` gives the feet of at most
+
+
+def feet(motion, found, frames=None) -> list:
+    """World positions (file units) of both ankles and toes at the ``frames`` (indices
+    from 0; None: the first and the last frame): [{"frame", "left_ankle", "left_toe",
+    "right_ankle", "right_toe", "left_from_right", "right_from_left"}, ...]; a toe
+    is the toe joint, else the ankle's End Site, else null. ``left_from_right`` is
+    the left ankle in the right foot's frame, (forward, left) metres, as ``--step``
+    takes it (null without the unit or a foot direction)."""
     if not found.legs:
         return []
     body = _working_body(found)
     out = []
-    for frame in sorted({0, motion.num_frames - 1}):
+    for frame in sorted({0, motion.num_frames - 1}) if frames is None else frames:
         rot, pos = kinematics.forward(motion.skeleton.parents, motion.rotations[frame], motion.translations[frame])
         row = {"frame": frame}
         for side in skeleton.SIDES:
@@ -187,11 +191,44 @@ def hierarchy(sk, found) -> list:
             for j, (n, p, d) in enumerate(zip(sk.names, sk.parents, depth))]
 
 
-def inspect_file(path, joint_map=None, up=None, units=None) -> dict:
+def inspect_file(path, joint_map=None, up=None, units=None, frames=None) -> dict:
     """Load the clip at ``path``, search its body parts (``joint_map`` a JSON file
-    path, ``up`` and ``units`` as in :func:`stepcli.body.skeleton.find_body`) and inspect it."""
+    path, ``up`` and ``units`` as in :func:`stepcli.body.skeleton.find_body`) and inspect it;
+    ``frames``: the ``--frame`` text whose feet to give (:func:`parse_frames`), or None."""
     motion = io.load(path)
-    return inspect_motion(motion, survey_file(motion, path, joint_map, up, units))
+    chosen = None if frames is None else parse_frames(frames, motion.num_frames, path)
+    return inspect_motion(motion, survey_file(motion, path, joint_map, up, units), chosen)
+
+
+def parse_frames(text: str, count: int, where) -> list:
+    """The frames ``--frame`` names in a clip of ``count`` frames: ``N``, a list ``N,M,...``
+    or a range ``I:J`` (Python slice, J excluded; negative counts from the end), sorted and
+    each once; UsageError naming ``where`` for anything else, a frame outside the clip or more
+    than MAX_FEET_FRAMES."""
+    text = str(text).strip()
+    try:
+        if ":" in text:
+            start, stop = (int(v) if v.strip() else None for v in text.split(":"))
+            if not all(v is None or -count <= v <= count for v in (start, stop)):
+                raise IndexError
+            frames = list(range(*slice(start, stop).indices(count)))
+        else:
+            frames = [int(v) for v in text.split(",")]
+            if not all(-count <= f < count for f in frames):
+                raise IndexError
+            frames = [f % count for f in frames]
+    except ValueError:
+        raise UsageError(f"{where}: --frame must be a frame, a list N,M,... or a range I:J, not '{one_line(text)}'") \
+            from None
+    except IndexError:
+        raise UsageError(f"{where}: --frame {one_line(text)} is outside the clip's {count} frames "
+                         f"(0..{count - 1}, or negative from the end)") from None
+    frames = sorted(set(frames))
+    if not frames:
+        raise UsageError(f"{where}: --frame {one_line(text)} names no frame of {count}")
+    if len(frames) > MAX_FEET_FRAMES:
+        raise UsageError(f"{where}: --frame {one_line(text)} names {len(frames)} frames; at most {MAX_FEET_FRAMES}")
+    return frames
 
 
 def survey_file(motion, path, joint_map=None, up=None, units=None):
@@ -301,7 +338,8 @@ def format_text(result: dict) -> str:
 
 
 def _feet_lines(result) -> list:
-    """Ankles and toes at the first and last frame: floor point (the --foot form), height, metres."""
+    """Ankles and toes at the frames reported (the first and last, or --frame's): floor point (the
+    --foot form), height, metres."""
     if not result["feet"]:
         return []
     up = "xyz".index(result["up_axis"])

@@ -1,12 +1,28 @@
 """The ``stepcli`` console script and ``python -m stepcli``.
 
-Kept apart from :mod:`stepcli.cli` so that Ctrl-C while numpy, scipy and the
+Kept apart from :mod:`stepcli.cli` so that Ctrl-C while numpy, click and the
 package are still being imported (the first half second) ends with the same
-one line and exit status 130 as an interrupt later on, not a traceback.
+one line and exit status 130 as an interrupt later on, not a traceback: from
+the moment this module runs, Ctrl-C and SIGTERM are only noted until the
+command line is imported, and acted on then. (Raised in the middle of an
+import, a KeyboardInterrupt can surface as anything: numpy's C extensions
+turn an exception during their ``import_array`` into an ImportError.) What
+happens before this module runs is Python's own start-up, a few tens of
+milliseconds: an interrupt there ends the way Python ends it.
 """
 
 import signal
 import sys
+
+SIGNALS = (signal.SIGINT, signal.SIGTERM)
+_noted = []
+
+
+def _note(signum, frame):
+    _noted.append(signum)
+
+
+_previous = {s: signal.signal(s, _note) for s in SIGNALS}
 
 
 def entry():
@@ -19,7 +35,10 @@ def entry():
     """
     try:
         from .cli import main
-    except KeyboardInterrupt:
+    finally:
+        for s, handler in _previous.items():
+            signal.signal(s, handler)
+    if _noted:
         sys.stderr.write("stepcli: interrupted\n")
         sys.exit(130)
     try:

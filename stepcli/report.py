@@ -79,7 +79,8 @@ def summary(result, body) -> dict:
         "final_foot_error": float(final),
         "max_com_error": None if com is None else _max_norm(result.achieved_com, com.position),
         "support_foot_slide": float(slide.max()),
-        "max_pelvis_lowering": None if solved is None else float(solved["lowering"].max()),
+        # The end pose's own lowering (B's pose adjusted for the target) is the transition's too.
+        "max_pelvis_lowering": max(result.goal.lowering, 0.0 if solved is None else float(solved["lowering"].max())),
         "max_leg_reach_error": None if solved is None else float(solved["reach_error"].max()),
         "com_clamped": getattr(com, "clamped", None),
         "solver_evaluations": None if solved is None else solved["evaluations"],

@@ -45,10 +45,13 @@ def test_a_lowered_pelvis_is_said(tmp_path):
     assert main(["transition", str(SAMPLES / "reactidle_000_a.bvh"), str(SAMPLES / "reactidle_000_b.bvh"),
                  "--foot", "0.1,0.45", "-o", str(out), "--report", str(rep_path)]) == 0
     rep = json.loads(rep_path.read_text())
-    lowered = max(rep["summary_mm"]["max_pelvis_lowering"], rep["chosen"]["end_pose_adjustment"]["lowering"] * 1000)
+    lowered = rep["summary_mm"]["max_pelvis_lowering"]
     assert lowered > 10  # a far foot: the pelvis comes down for the leg to reach it
-    assert any(w.startswith("the pelvis was lowered by up to") for w in rep["warnings"])
-    assert "pelvis lowered" in api.one_line_summary(rep)
+    # The report agrees with itself: the summary, the warning and the one-line summary say one figure
+    # (issue 21: the summary said 0 while the warning said the end pose's 27 mm).
+    assert lowered >= rep["chosen"]["end_pose_adjustment"]["lowering"] * 1000 - 1e-3  # 6-decimal report
+    assert any(w.startswith(f"the pelvis was lowered by up to {lowered:.0f} mm") for w in rep["warnings"]), rep["warnings"]
+    assert f"pelvis lowered {lowered:.0f} mm" in api.one_line_summary(rep)
 
 
 def test_an_example_under_a_restricted_licence_is_said(tmp_path):

@@ -176,3 +176,25 @@ def test_joint_map_errors_name_the_problem_and_the_file(mapping, words, tmp_path
     assert main(["inspect", str(path), "--joint-map", str(map_path)]) == 1
     err = capsys.readouterr().err
     assert words in err and err.count("\n") == 1 and str(map_path) in err
+
+
+def test_feet_at_the_frames_asked_for(capsys):
+    """`--frame` gives the feet at a frame, a list or a range (not only the first and last),
+    as forward kinematics puts them, so a target can be picked in the middle of a clip."""
+    path = mocap_file("bandai/dataset-1_guide_active_001.bvh")
+    motion = io.load(path)
+    body = skeleton.find_body(motion)
+    _, pos = kinematics.motion_forward(motion)
+    for asked, frames in (("70", [70]), ("70,10,-1", [10, 70, 139]), ("20:24", [20, 21, 22, 23]), ("-2:", [138, 139])):
+        assert main(["inspect", str(path), "--json", "--frame", asked]) == 0
+        rows = json.loads(capsys.readouterr().out)["feet"]
+        assert [r["frame"] for r in rows] == frames
+        for row in rows:
+            assert np.allclose(row["left_ankle"], pos[row["frame"], body.legs["left"].ankle], atol=1e-5)
+    assert main(["inspect", str(path), "--frame", "70"]) == 0
+    assert "frame 70     left ankle" in capsys.readouterr().out
+    for bad, words in (("140", "outside the clip's 140 frames"), ("x", "--frame must be"), ("5:5", "names no frame"),
+                       ("0:2000", "outside the clip's 140 frames")):
+        assert main(["inspect", str(path), "--frame", bad]) == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and words in err and str(path) in err, err

@@ -88,7 +88,7 @@ def test_far_target_becomes_a_planned_sequence():
     _check_seams(motion, body, rep, prints)
     travel = [np.linalg.norm(b.position - a_.position) for a_, b in zip(prints, prints[2:])]
     assert max(travel) <= plan.TRAVEL_LEGS * body.leg_length + 1e-6
-    with pytest.raises(StepcliError, match="--max-steps 3"):
+    with pytest.raises(StepcliError, match="max_steps 3"):
         api.transition(a, a, to_frame=-1, target=target, stepping_foot="left", body=body, db=None, max_steps=3)
 
 

@@ -534,6 +534,39 @@ def test_ctrl_c_while_the_command_line_is_imported_is_one_line(tmp_path):
     assert files(out) == []
 
 
+# Ctrl-C landing inside an import that turns exceptions into an ImportError, as numpy's C extensions
+# do in their import_array() (PyErr_Print, then "numpy._core.multiarray failed to import"): the
+# import of numpy sends the process SIGINT and, should that raise there, answers with an ImportError.
+CONVERTING_IMPORT = """
+import os, signal, sys
+class Converting:
+    def find_spec(self, name, path=None, target=None):
+        if name == "numpy":
+            sys.meta_path.remove(self)
+            try:
+                os.kill(os.getpid(), signal.SIGINT)
+                sum(range(100000))  # Python runs a signal's handler between bytecodes: here
+            except KeyboardInterrupt:
+                raise ImportError("numpy._core.multiarray failed to import") from None
+        return None
+sys.meta_path.insert(0, Converting())
+sys.argv[0] = "stepcli"
+from stepcli.launch import entry
+entry()
+"""
+
+
+def test_ctrl_c_inside_an_import_that_converts_it_is_still_one_line(tmp_path):
+    """Issue 21: Ctrl-C while numpy was importing ended in an ImportError traceback, exit 1."""
+    out = tmp_path / "out"
+    out.mkdir()
+    done = subprocess.run([sys.executable, "-c", CONVERTING_IMPORT, *transition(out)], capture_output=True,
+                          timeout=HANG_GUARD_S)
+    assert done.returncode == 130, done.stderr.decode()
+    assert done.stderr.decode().strip().splitlines() == ["stepcli: interrupted"]
+    assert files(out) == []
+
+
 # An exit handler that signals the test and sleeps: a signal arriving once the command is done.
 SLOW_EXIT = """
 import atexit, sys, time

@@ -19,6 +19,7 @@ import hashlib
 import json
 import os
 import random
+import re
 import signal
 import subprocess
 import sys
@@ -28,6 +29,7 @@ from pathlib import Path
 
 import pytest
 
+import stepcli
 from stepcli.cli import main
 
 from .conftest import ROOT
@@ -98,14 +100,41 @@ def check_only_complete(folder: Path, expected: dict) -> int:
     return len(names)
 
 
-def startup_interrupt(err: str) -> bool:
-    """Whether stderr is Python's own report of a Ctrl-C during Python's start-up,
-    before the console script has imported ``stepcli.launch`` (nothing is written
-    then). From there on ``launch.entry`` turns it into the one line, the import of
-    the command line included (tests/test_output_faults.py)."""
-    lines = err.strip().splitlines()
-    return (bool(lines) and lines[0] == "Traceback (most recent call last):" and lines[-1] == "KeyboardInterrupt"
-            and not any(f", in {name}" in err for name in ("main", "_run", "entry")))
+# A frame of the package's own code (not the console script in bin/, nor an editable install's finder).
+PACKAGE_FRAME = re.compile(r'File "' + re.escape(os.path.dirname(os.path.abspath(stepcli.__file__)) + os.sep))
+
+
+def startup_interrupt(done) -> bool:
+    """Whether a run ended in Python's own start-up, before ``stepcli.launch`` ran
+    (nothing is written then): killed by the signal before Python handles it, or
+    Python's report of a KeyboardInterrupt with no frame of the package's code, as a
+    traceback or a "Fatal Python error" while ``site`` imports. From ``stepcli.launch``
+    on, an interrupt is the one line and exit 130, the imports of the command line
+    included (tests/test_output_faults.py)."""
+    lines = done.stderr.decode().strip().splitlines()
+    if done.returncode == -signal.SIGINT and not lines:
+        return True
+    return (bool(lines) and lines[-1] == "KeyboardInterrupt" and not PACKAGE_FRAME.search("\n".join(lines))
+            and (lines[0] == "Traceback (most recent call last):" or lines[0].startswith("Fatal Python error: init")))
+
+
+def test_pythons_own_start_up_is_told_from_stepcli_code():
+    """What Python prints when Ctrl-C lands in its own start-up (seen in random kills: the
+    flaky batch kill test of issue 21 met the "Fatal Python error" form) is not stepcli's;
+    a KeyboardInterrupt out of the package's code, or an ImportError, is."""
+    def run(code, err):
+        return subprocess.CompletedProcess([], code, b"", err.encode())
+    site = ("Fatal Python error: init_import_site: Failed to import the site module\nPython runtime state: "
+            "initialized\nTraceback (most recent call last):\n  File \"<frozen site>\", line 616, in <module>\n"
+            "  File \"/venv/lib/python3.11/site-packages/__editable___stepcli_0_1_0_finder.py\", line 7\n"
+            "KeyboardInterrupt\n")
+    streams = "Fatal Python error: init_sys_streams: can't initialize sys standard streams\nKeyboardInterrupt\n"
+    ours = f"Traceback (most recent call last):\n  File \"{Path(stepcli.__file__).parent / 'cli.py'}\", " \
+           "line 5, in main\nKeyboardInterrupt\n"
+    numpy = "Traceback (most recent call last):\nImportError: numpy._core.multiarray failed to import\n"
+    assert startup_interrupt(run(1, site)) and startup_interrupt(run(1, streams))
+    assert startup_interrupt(run(-signal.SIGINT, ""))
+    assert not startup_interrupt(run(1, ours)) and not startup_interrupt(run(1, numpy))
 
 
 def check_exit(done, how, counts) -> None:
@@ -117,7 +146,7 @@ def check_exit(done, how, counts) -> None:
     elif done.returncode == 130 and err.strip().splitlines()[-1:] == ["stepcli: interrupted"]:
         assert "internal error" not in err and "Traceback" not in err, err
         counts["interrupted"] += 1
-    elif how == signal.SIGINT and startup_interrupt(err) or how == signal.SIGTERM and done.returncode == -how:
+    elif how == signal.SIGINT and startup_interrupt(done) or how == signal.SIGTERM and done.returncode == -how:
         counts["killed while starting"] += 1
     else:
         raise AssertionError(f"exit {done.returncode}: {err}")

@@ -8,7 +8,9 @@ import sys
 import numpy as np
 import pytest
 
-from stepcli import api
+from stepcli import api, io
+from stepcli.cli import main
+from stepcli.errors import StepcliError
 from stepcli.body import contacts, ik, kinematics, quat
 from stepcli.io import bvh
 from tests.conftest import SAMPLES, mocap_file
@@ -227,3 +229,24 @@ def test_cli_rejects_mixed_skeletons_and_overwriting_inputs(tmp_path):
     r = _cli("transition", str(copy), str(copy), "-o", str(copy))
     assert r.returncode == 2 and "overwrite" in r.stderr
     assert copy.read_bytes() == a.read_bytes()
+
+
+def test_api_errors_name_the_apis_parameters_and_the_cli_its_options(capsys):
+    """Issue 21: the library said `--stepping-foot` and `--from-frame`, which a Python caller never typed."""
+    a, b = io.load(SAMPLES / "cmu_131_01_start.bvh"), io.load(SAMPLES / "cmu_131_01_end.bvh")
+    for options, name in (({"from_frame": 999}, "from_frame 999"), ({"to_frame": -999}, "to_frame -999"),
+                          ({"stepping_foot": "both"}, "stepping_foot"), ({"duration": 0.0}, "duration"),
+                          ({"step": (0.3, 0.0)}, "stepping_foot"), ({"method": "x"}, "method"),
+                          ({"step": (0.3, 0.1), "target": (1.0, 2.0)}, "as target or as step")):
+        with pytest.raises(StepcliError) as caught:
+            api.transition(a, b, db=None, **options)
+        assert name in str(caught.value) and "--" not in str(caught.value), str(caught.value)
+    with pytest.raises(StepcliError) as caught:
+        api.steps(a, "L:0,0", durations=[0.8, 0.8])
+    assert "--" not in str(caught.value)
+    with pytest.raises(StepcliError, match="prints"):
+        api.steps(a, [], durations=[])
+    # The command line still names its options.
+    assert main(["transition", str(SAMPLES / "cmu_131_01_start.bvh"), str(SAMPLES / "cmu_131_01_end.bvh"),
+                 "--no-db", "--from-frame", "999", "-o", "-"]) == 2
+    assert "--from-frame 999" in capsys.readouterr().err
