@@ -146,8 +146,11 @@ OPTION_DEFAULTS = {name: OPTION_DEFAULTS[name] for name in OPTION_ORDER}
 @dataclass(frozen=True)
 class Job:
     """One transition. Paths resolved (inputs against the jobs file's folder,
-    outputs against the output folder); ``options`` are api.transition
-    keywords as (name, value) pairs in the command line's order."""
+    outputs against the output folder) and normalised, as the reports and the
+    manifest record them; ``options`` are api.transition keywords as (name,
+    value) pairs in the command line's order. ``folder``: the folder relative
+    paths are relative to, for a process elsewhere (a Dask worker); None: this
+    process's working folder."""
 
     number: int
     label: str
@@ -159,6 +162,11 @@ class Job:
     up: str | None
     units: str | None
     options: tuple
+    folder: str | None = None
+
+    def at(self, path):
+        """Where this process finds ``path`` (None stays None)."""
+        return path if path is None or self.folder is None else os.path.join(self.folder, path)
 
 
 @dataclass
@@ -255,7 +263,8 @@ def _job(number, label, row, base, outdir) -> Job:
     for name in ("output", "report"):
         if values.get(name) == "-":
             raise UsageError(f"{label}: {name} '-' (standard output) makes no sense for a batch")
-    inside = lambda folder, name: None if values.get(name) is None else os.path.join(folder, values[name])
+    inside = lambda folder, name: None if values.get(name) is None else os.path.normpath(
+        os.path.join(folder, values[name]))
     options = dict(OPTION_DEFAULTS)
     options.update({FIELDS[k][1]: v for k, v in values.items() if FIELDS[k][1] is not None})
     # As `stepcli transition`: no database unless --db DIR (or "bundled").
@@ -425,11 +434,13 @@ def run_job(job: Job) -> Outcome:
     start = time.perf_counter()
     error = None
     try:
-        body = _body(job.a, job.joint_map, job.up, job.units)
+        body = _body(job.at(job.a), job.at(job.joint_map), job.up, job.units)
         options = dict(job.options)
-        motion, rep = api.transition(_clip(job.a), _clip(job.b), body=body,
-                                     inputs=api.recorded_inputs(job.a, job.b, options), **options)
-        api.save_outputs(motion, rep, body, job.output, job.report)
+        found = {**options, "db": job.at(options["db"]) if options.get("db") not in (None, api.BUNDLED) else
+                 options.get("db")}
+        motion, rep = api.transition(_clip(job.at(job.a)), _clip(job.at(job.b)), body=body,
+                                     inputs=api.recorded_inputs(job.a, job.b, options), **found)
+        api.save_outputs(motion, rep, body, job.at(job.output), job.at(job.report))
     except StepcliError as e:
         error = str(e)
     except Exception as e:  # noqa: BLE001 -- one bad job must not stop the batch

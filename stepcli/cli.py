@@ -277,8 +277,6 @@ def batch_command(ctx, jobs_file, outdir, workers, quiet, scheduler, resume):
 
     if scheduler and workers is not None:
         raise click.UsageError("-j is the number of local processes: a Dask cluster has its own workers")
-    if scheduler:  # a worker has its own working folder: it is given absolute paths
-        jobs_file, outdir = (os.path.join(os.getcwd(), p) for p in (jobs_file, outdir))
     result = batch.run(batch.read_jobs(jobs_file, outdir), workers=workers, quiet=quiet,
                        manifest_path=manifest.path_in(outdir), resume=resume, scheduler=scheduler or None)
     _say(quiet and not result.failed, batch.format_summary(result))

@@ -164,8 +164,10 @@ def _with_db(job, db):
 
 
 def _portable(job, bundled):
-    """The job as sent to a worker: the bundled step database (at ``bundled`` here) named, not
-    located (a worker finds its own installed copy)."""
+    """The job as sent to a worker: relative paths relative to this process's working folder
+    (a worker has its own; the reports still record them as given), the bundled step database
+    (at ``bundled`` here) named, not located (a worker finds its own installed copy)."""
+    job = dataclasses.replace(job, folder=os.getcwd())
     return _with_db(job, api.BUNDLED) if bundled is not None and dict(job.options).get("db") == bundled else job
 
 

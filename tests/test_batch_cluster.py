@@ -114,6 +114,28 @@ def test_a_cluster_writes_the_bytes_a_local_run_writes(cluster, tmp_path, jobs):
 
 
 @needs_dask
+def test_relative_paths_are_recorded_as_a_local_run_records_them(cluster, tmp_path):
+    """Issue 21: a report written through --scheduler recorded its clips as ABSOLUTE/jobs/../clip.bvh;
+    it records them as the local engine does (normalised, relative to where the batch was started)."""
+    (tmp_path / "clips").mkdir()
+    (tmp_path / "jobs").mkdir()
+    for name in ("131_01_end.bvh", "131_02_start.bvh"):
+        shutil.copy(CLIPS / name, tmp_path / "clips" / name)
+    write_jobs(tmp_path / "jobs" / "jobs.csv", [
+        {"a": "../clips/131_01_end.bvh", "b": "../clips/131_02_start.bvh", "output": "t.bvh", "report": "t.json",
+         "no_db": "true"}])
+    local = stepcli("batch", "jobs/jobs.csv", "-o", "local", "-j", "1", cwd=tmp_path)
+    dask = stepcli("batch", "jobs/jobs.csv", "-o", "dask", "--scheduler", cluster.address, cwd=tmp_path)
+    assert local.returncode == dask.returncode == 0, (local.stderr, dask.stderr)
+    recorded = [json.loads((tmp_path / run / "t.json").read_text())["inputs"] for run in ("local", "dask")]
+    assert recorded[0] == recorded[1]
+    assert (recorded[0]["a"], recorded[0]["b"]) == ("clips/131_01_end.bvh", "clips/131_02_start.bvh")
+    manifests = [json.loads((tmp_path / run / "manifest.jsonl").read_text())["inputs"] for run in ("local", "dask")]
+    assert manifests[0] == manifests[1]
+    assert (tmp_path / "dask" / "t.bvh").read_bytes() == (tmp_path / "local" / "t.bvh").read_bytes()
+
+
+@needs_dask
 def test_a_lost_worker_and_ctrl_c_lose_no_finished_job_and_resume_finishes(cluster, tmp_path):
     pairs = [("131_01_end.bvh", "131_02_start.bvh"), ("131_02_end.bvh", "131_03_start.bvh")] * 20
     rows = [{"a": CLIPS / a, "b": CLIPS / b, "output": f"slow{i:02d}.bvh", "report": f"slow{i:02d}.json"}
