@@ -161,7 +161,7 @@ def _top_view(ax, drawn) -> None:
         elif com_model.get("model") == "pendulum":
             cop = np.asarray(com_model["cop"], float) * scale
             ax.plot(*cop.T, color=COM_COLOUR, linestyle=":", linewidth=0.8,
-                    label=named("centre of pressure (pendulum)"))
+                    label=named("centre of pressure the pendulum needs"))
     axes = drawn[0][1]["ground_axes"]
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel(f"{axes[0]} (m)")
@@ -192,6 +192,7 @@ def _foot_speed(ax, drawn) -> None:
         if window is not None and not example:
             ax.axvspan(*(data["start"] + np.asarray(window, float)), color=FOOT_COLOUR, alpha=0.06,
                        label=named("bell window"))
+    ax.set_xlabel("time (s)")
     ax.set_ylabel("foot speed (m/s)")
     ax.set_title("stepping foot speed", fontsize=10)
     ax.legend(fontsize=7, loc="upper right")
@@ -218,9 +219,10 @@ def _com_speed(ax, drawn) -> None:
         labels += list(names) if len(drawn) == 1 else [f"{k + 1}", "", "", ""]
     marks = ax.secondary_xaxis("top")
     marks.set_xticks(ticks, labels=labels, fontsize=8)
+    # No title above this panel: t0..t3 are marked there, and a title between the two speed
+    # panels read as the upper one's axis label (issue 21). The y label says what it is.
     ax.set_xlabel("time (s)")
-    ax.set_ylabel("COM speed (m/s)")
-    ax.set_title("centre of mass speed (floor plane)", fontsize=10, pad=14)
+    ax.set_ylabel("centre of mass speed,\nfloor plane (m/s)")
     ax.legend(fontsize=7, loc="upper left")
     ax.grid(True, linewidth=0.3)
 

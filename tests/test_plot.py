@@ -124,3 +124,25 @@ def test_a_blend_report_without_planned_speeds_still_plots(tmp_path):
     assert data["ground_axes"] == "xy" and data["foot_speed"] is None
     plot.plot_report(rep, tmp_path / "blend.png")
     assert (tmp_path / "blend.png").read_bytes().startswith(PNG_SIGNATURE)
+
+
+def test_every_title_sits_by_its_own_panel(real_report):
+    """Issue 21: the COM panel's title sat between the two speed panels, where it read as the
+    foot-speed panel's axis label. Each axes title must be nearer its own panel than any other,
+    and each speed panel says its time axis."""
+    fig = plot.figure(report.read(real_report))
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    panels = [ax for ax in fig.axes if ax.get_subplotspec() is not None]
+    frames = [ax.get_window_extent(renderer) for ax in panels]
+
+    def gap(box, frame):  # vertical distance between a text box and an axes frame, pixels
+        return max(frame.y0 - box.y1, box.y0 - frame.y1, 0.0)
+
+    titled = [(k, ax.title.get_window_extent(renderer)) for k, ax in enumerate(panels) if ax.title.get_text()]
+    assert len(titled) >= 2
+    for k, box in titled:
+        others = [gap(box, f) for j, f in enumerate(frames)
+                  if j != k and f.x0 < box.x1 and box.x0 < f.x1]  # panels in the same column
+        assert all(gap(box, frames[k]) < g for g in others), panels[k].title.get_text()
+    assert [ax.get_xlabel() for ax in panels[1:]] == ["time (s)", "time (s)"]

@@ -201,6 +201,34 @@ def com_standing() -> str:
                             "COM height / (2.02 leg lengths)"), rows))
 
 
+# The sample transitions of `make demo` (CMU: a long step out of a walk, also given more time;
+# ReActIdle: a small weight-shift step), with --duration (None: the default).
+DEMO_STEPS = (("CMU sample", CMU_A, CMU_B, None), ("CMU sample", CMU_A, CMU_B, 1.2),
+              ("CMU sample", CMU_A, CMU_B, 1.6), ("CMU sample", CMU_A, CMU_B, 2.0),
+              ("ReActIdle sample", SAMPLES / "reactidle_000_a.bvh", SAMPLES / "reactidle_000_b.bvh", None))
+
+
+@figure("pendulum-cop")
+def pendulum_cop() -> str:
+    rows = []
+    for name, a_path, b_path, duration in DEMO_STEPS:
+        _, rep = api.transition(io.load(a_path), io.load(b_path), db=None, duration=duration)
+        chosen, scale = rep["chosen"], rep["units"]["metres_per_unit"]
+        up = "xyz".index(rep["units"]["up_axis"])
+        support = np.delete(np.asarray(chosen["support_position"], float), up)
+        time = np.asarray(rep["per_frame"]["time"])
+        swing = (time >= chosen["timings"]["t1"]) & (time <= chosen["timings"]["t2"])
+        model = chosen["com_model"]
+        far = [float(np.linalg.norm(np.asarray(model[key], float)[swing] - support, axis=-1).max()) * scale
+               for key in ("cop", "cop_plan")]
+        com = np.asarray(rep["per_frame"]["desired_com"], float) * scale
+        rows.append((name, f"{chosen['foot_model']['distance'] * scale:.2f} m", f"{chosen['duration']:.2f} s",
+                     f"{chosen['timings']['t2'] - chosen['timings']['t1']:.2f} s",
+                     f"{np.linalg.norm(com[-1] - com[0]):.2f} m", f"{far[1]:.2f} m", f"{far[0]:.2f} m"))
+    return "\n".join(table(("transition", "step", "duration", "swing", "COM travel",
+                            "schedule's CoP from the support ankle, swing", "CoP the path needs, swing"), rows))
+
+
 # ---- docs/contacts.md ---------------------------------------------------------------------------
 
 @figure("contacts-steps")
