@@ -14,14 +14,17 @@ $(STAMP): pyproject.toml
 
 DEMO_A := sample_bvh/cmu_131_01_start.bvh
 DEMO_B := sample_bvh/cmu_131_01_end.bvh
+# The CMU sample's unit, 1/0.45 inch (CMU's ASF length unit, kept by the cgspeed BVH conversion):
+# no unit a BVH can name, so without --units it is inferred from the leg length, with a warning (README).
+DEMO_UNITS := 0.05644
 
 demo: $(STAMP)
 	@mkdir -p $(OUT)
-	$(BIN)/stepcli inspect $(DEMO_A)
-	$(BIN)/stepcli transition $(DEMO_A) $(DEMO_B) -o $(OUT)/demo_step.bvh --report $(OUT)/demo_step.json --plot $(OUT)/demo_step.png --view $(OUT)/demo_step.html
+	$(BIN)/stepcli inspect $(DEMO_A) --units $(DEMO_UNITS)
+	$(BIN)/stepcli transition $(DEMO_A) $(DEMO_B) --units $(DEMO_UNITS) -o $(OUT)/demo_step.bvh --report $(OUT)/demo_step.json --plot $(OUT)/demo_step.png --view $(OUT)/demo_step.html
 	$(BIN)/stepcli sheet $(OUT)/demo_step.bvh --report $(OUT)/demo_step.json -o $(OUT)/demo_step_sheet.png
-	$(BIN)/stepcli transition $(DEMO_A) $(DEMO_B) --concat -o $(OUT)/demo_step_concat.bvh
-	$(BIN)/stepcli transition $(DEMO_A) $(DEMO_B) --method blend -o $(OUT)/demo_blend.bvh --report $(OUT)/demo_blend.json
+	$(BIN)/stepcli transition $(DEMO_A) $(DEMO_B) --units $(DEMO_UNITS) --concat -o $(OUT)/demo_step_concat.bvh
+	$(BIN)/stepcli transition $(DEMO_A) $(DEMO_B) --units $(DEMO_UNITS) --method blend -o $(OUT)/demo_blend.bvh --report $(OUT)/demo_blend.json
 	$(BIN)/stepcli transition sample_bvh/reactidle_000_a.bvh sample_bvh/reactidle_000_b.bvh -o $(OUT)/demo_reactidle.bvh --report $(OUT)/demo_reactidle.json --plot $(OUT)/demo_reactidle.png
 	@echo
 	@echo "demo: wrote $(OUT)/demo_step.bvh (the stepping transition, CMU 131: A's stance into B's),"

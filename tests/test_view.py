@@ -18,6 +18,7 @@ from stepcli.cli import main
 from stepcli.io import bvh
 
 from .conftest import ROOT, SAMPLES, mocap_file
+from .test_demo import demo_command
 
 CMU_A, CMU_B = SAMPLES / "cmu_131_01_start.bvh", SAMPLES / "cmu_131_01_end.bvh"
 REACT = SAMPLES / "reactidle_000_a.bvh"
@@ -227,16 +228,6 @@ def test_bundled_three_is_the_pinned_version():
     assert bundled == ["three", pinned] and lock["version"] == pinned and "integrity" in lock
     assert "resolved" not in lock  # no download address in the lock file
     assert (ROOT / "stepcli" / "viewer" / "three" / "LICENSE").read_text().startswith("The MIT License")
-
-
-def demo_command(marker: str, out) -> list:
-    """The argv of `make demo`'s stepcli command whose line holds ``marker``, writing into ``out``
-    (the Makefile's variables DEMO_A and DEMO_B put in, paths from the repository root)."""
-    lines = (ROOT / "Makefile").read_text().splitlines()
-    names = dict(re.fullmatch(r"(DEMO_\w+) := (.*)", line).groups() for line in lines if line.startswith("DEMO_"))
-    line = next(line for line in lines if "$(BIN)/stepcli" in line and marker in line)
-    words = [word.replace("$(OUT)", str(out)) for word in line.split()[1:]]
-    return [str(ROOT / names[w[2:-1]]) if w[2:-1] in names else w for w in words]
 
 
 def test_demo_pages_naive_blend_ends_where_the_step_ends(tmp_path):
