@@ -3,7 +3,11 @@
 The expected frames below were read off printed ankle/toe heights and
 speeds around each event (not produced by this code): lift-off is the
 first frame the foot is clearly moving off the floor, landing the first
-frame it is down and nearly still again.
+frame it is on the floor again: on its heel (the ankle down at the floor
+and slowing, the toe still coming down, as a walk lands) or on its whole
+foot. (Before issue 21 a landing was the first frame the foot was also
+nearly still, two or three frames later at 30 fps, and walks showed no
+double stance at all.)
 """
 
 import numpy as np
@@ -11,28 +15,32 @@ import pytest
 from scipy import ndimage
 from scipy.spatial.transform import Rotation
 
-from tests.conftest import mocap_file
+from tests.conftest import MOCAP, mocap_file
 from stepcli import io
 from stepcli.body import contacts, kinematics, skeleton
 from tests.test_skeleton import reoriented
 
 # clip -> (frames of tolerance, [(side, lift_off, landing), ...] every step of the clip)
 HAND_CHECKED = {
-    # Walking with short steps: 3-frame double stances, none from rest.
+    # Walking with short steps: double stances of a few frames, from a left heel strike at 33 on
+    # (the first right step pushes off from it), none from rest.
     "lafan1/obstacles4_subject4_smallSteps.bvh": (2, [
-        ("left", 56, 72), ("right", 75, 90), ("left", 93, 109), ("right", 111, 123),
+        ("right", 35, 49), ("left", 56, 69), ("right", 75, 87), ("left", 93, 106), ("right", 111, 123),
     ]),
-    # Stand, get pushed sideways, stumble, recover with a shuffle, walk on.
+    # Stand, get pushed sideways, stumble, recover with a shuffle (its right step lands on the
+    # heel at 146 as the left lifts), walk on.
     "lafan1/pushAndStumble1_subject5_side.bvh": (2, [
-        ("left", 31, 41), ("right", 45, 57), ("left", 59, 78), ("right", 79, 93), ("left", 97, 106),
-        ("left", 185, 192), ("right", 200, 217), ("left", 220, 239), ("right", 242, 260), ("left", 262, 276),
+        ("left", 31, 41), ("right", 45, 57), ("left", 60, 77), ("right", 79, 92), ("left", 97, 106),
+        ("right", 132, 146), ("left", 185, 192), ("right", 200, 215), ("left", 220, 237), ("right", 242, 257),
+        ("left", 262, 276),
     ]),
     # Running side steps: the flight phases before frame 47 are no steps.
     "lafan1/fallAndGetUp1_subject5_sidesteps.bvh": (2, [("right", 51, 66), ("left", 68, 84)]),
     # Two small repositioning steps from and to quiet standing.
     "bandai/dataset-1_guide_active_001.bvh": (2, [("right", 23, 33), ("right", 111, 121)]),
-    # 120 fps: start, one clean step; the stylised walk after slides the stance foot.
-    "cmu/131_01.bvh": (8, [("left", 92, 125)]),
+    # 120 fps: start, one clean step; in the stylised walk after it, most steps slide the stance
+    # foot, but two land on the heel and stay on it, the toe up, while the other foot swings.
+    "cmu/131_01.bvh": (8, [("left", 92, 125), ("right", 563, 632), ("left", 634, 697)]),
 }
 
 
@@ -130,3 +138,37 @@ def test_double_stance_and_runs():
     c = {"left": np.array([1, 1, 0, 1], dtype=bool), "right": np.array([0, 1, 1, 1], dtype=bool)}
     assert contacts.double_stance(c).tolist() == [False, True, False, True]
     assert contacts.runs(np.array([1, 1, 0, 1], dtype=bool)) == [(0, 2), (3, 4)]
+
+
+CORPUS = MOCAP.parent / "corpus" / "bvh"  # real files from other tools (test data only, never copied)
+WALKS = [("mocap", "bandai/dataset-2_walk_normal_001.bvh", 10), ("corpus", "pymo_AV_8Walk_Meredith_xyz.bvh", 7)]
+
+
+@pytest.mark.parametrize("where,relative,steps", WALKS, ids=[w[1] for w in WALKS])
+def test_a_walk_lands_each_step_before_the_other_foot_leaves(where, relative, steps):
+    """Issue 21: walks read L, R, L with flights between (0 % double stance, no steps): the landing
+    foot comes down on its heel, still rolling forward, while the other foot pushes off its toe.
+    From the first step to the last a walk always has a foot down, and every step is found."""
+    path = mocap_file(relative) if where == "mocap" else CORPUS / relative
+    if not path.exists():
+        pytest.skip(f"{path} not found (the shared corpus)")
+    motion = io.load(path)
+    body = skeleton.find_body(motion)
+    feet = contacts.foot_contacts(motion, body)
+    found = contacts.find_steps(motion, body, feet)
+    assert len(found) >= steps
+    walking = slice(found[0].stance_before[0], found[-1].stance_after[1])
+    assert (feet["left"] | feet["right"])[walking].all()  # no flight in a walk
+    assert contacts.double_stance(feet)[walking].mean() > 0.02
+
+
+def test_a_run_still_has_its_flights():
+    path = CORPUS / "beeveeh_0005_Jogging001_crlf.bvh"
+    if not path.exists():
+        pytest.skip(f"{path} not found (the shared corpus)")
+    motion = io.load(path)
+    body = skeleton.find_body(motion)
+    feet = contacts.foot_contacts(motion, body)
+    neither = ~(feet["left"] | feet["right"])
+    assert len(contacts.runs(neither)) > 20 and not contacts.double_stance(feet).any()
+    assert contacts.find_steps(motion, body, feet) == []  # a stride from flight to flight is no step

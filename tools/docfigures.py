@@ -245,6 +245,29 @@ def contacts_steps() -> str:
     return "\n".join(table(("clip", "fps", "steps", "foot, lift-off-landing frames (distance)"), rows))
 
 
+CORPUS = MOCAP.parent / "corpus" / "bvh"  # real files from other tools (read only; tests/test_contacts.py)
+# Walks and a run: the shared captures' and two of the corpus's (PyMO's, Blender-exported jogging).
+WALKS = (MOCAP / "bandai/dataset-2_walk_normal_001.bvh", MOCAP / "lafan1/push1_subject2_walk.bvh",
+         MOCAP / "cmu/131_02.bvh", CORPUS / "pymo_AV_8Walk_Meredith_xyz.bvh", CORPUS / "beeveeh_0005_Jogging001_crlf.bvh")
+
+
+@figure("contacts-walks")
+def contacts_walks() -> str:
+    rows = []
+    for path in WALKS:
+        if not path.exists():
+            unavailable(f"{path} not found; set STEPCLI_MOCAP or add ../shared")
+        motion = io.load(path)
+        body = api.body_of(motion)
+        feet = contacts.foot_contacts(motion, body)
+        steps = contacts.find_steps(motion, body, feet)
+        span = slice(steps[0].stance_before[0], steps[-1].stance_after[1]) if steps else slice(0, motion.num_frames)
+        flights = len(contacts.runs(~(feet["left"] | feet["right"])[span]))
+        rows.append((f"{path.parent.name}/{path.name}", f"{motion.fps:.0f}",
+                     f"{100 * np.mean(contacts.double_stance(feet)):.0f} %", len(steps), flights))
+    return "\n".join(table(("clip", "fps", "double stance", "steps", "flights"), rows))
+
+
 @figure("contacts-from-rest")
 def contacts_from_rest() -> str:
     counts = {}

@@ -30,6 +30,12 @@ SMOOTH_S = 0.10      # speeds are median-filtered over this window against captu
 MIN_CONTACT_S = 0.10
 MIN_GAP_S = 0.10
 REST_S = 0.20        # double stance this long around a step makes it "from rest"
+# A heel strike: the ankle within HEEL_FLOOR of its grounded height, the toe higher than the ankle
+# (each above its own grounded height) by HEEL_PITCH, the ankle slower than HEEL_SPEED L/s: the foot
+# is down on its heel, rolling forward onto its sole. (The ankle then still moves, about the heel.)
+HEEL_FLOOR = 0.03
+HEEL_PITCH = 0.015
+HEEL_SPEED = 1.5
 STANDING_PELVIS = 0.5  # pelvis at least this far above the lower ankle: standing, not kneeling or lying
 
 
@@ -169,7 +175,13 @@ def clean(mask: np.ndarray, min_run: int, min_gap: int) -> np.ndarray:
 
 
 def foot_contacts(motion, body, points: dict | None = None) -> dict:
-    """Per-frame contact of each foot: side -> (F,) bool."""
+    """Per-frame contact of each foot: side -> (F,) bool.
+
+    A foot is down where its ankle or toe is low and slow (entering and leaving through
+    separate thresholds), or where it has struck the floor heel first (HEEL_FLOOR,
+    HEEL_PITCH, HEEL_SPEED): in a walk the landing foot's ankle still rolls forward over
+    the heel while the trailing foot's toe pushes off, and without that the two feet
+    were never down together."""
     points = foot_points(motion, body) if points is None else points
     floor = floor_heights(points, body)
     L = body.leg_length
@@ -179,8 +191,10 @@ def foot_contacts(motion, body, points: dict | None = None) -> dict:
     for side, p in points.items():
         height = p[..., body.up_axis] - floor
         speed = speeds(p, motion.frame_time)
-        on = np.any((height < HEIGHT_ON * L) & (speed < SPEED_ON * L), axis=1)
-        stay = np.any((height < HEIGHT_OFF * L) & (speed < SPEED_OFF * L), axis=1)
+        heel = (height[:, 0] < HEEL_FLOOR * L) & (height[:, 1] - height[:, 0] > HEEL_PITCH * L) \
+            & (speed[:, 0] < HEEL_SPEED * L)
+        on = np.any((height < HEIGHT_ON * L) & (speed < SPEED_ON * L), axis=1) | heel
+        stay = np.any((height < HEIGHT_OFF * L) & (speed < SPEED_OFF * L), axis=1) | heel
         out[side] = clean(hysteresis(on, stay), min_run, min_gap)
     return out
 
