@@ -18,7 +18,7 @@ adjustment and lets it go the way inertialization pipelines lock feet:
   decays by smoothstep over RESIDUAL_S, longer where the speed bound needs it;
 - both legs are re-solved by IK (:func:`stepcli.step.solve.pose_with_offset`) onto
   the carried feet, lowering the pelvis only where a leg would stretch further than
-  B's own legs do.
+  B's own legs do, after that foot has lifted its heel a little (:func:`soft_reach`).
 
 Frames where everything has decayed are B's own, exactly. Positions are A's world,
 file units; weights are 1 at B's frame J (the transition's last frame) and 0 for
@@ -43,6 +43,7 @@ SEAM_FACTOR = 1.5  # a joint moving more than this times its own largest move in
 SEAM_MARGIN_M = 0.005  # ... plus this, per frame, fails the check
 GONE = 1e-9  # a weight below this has decayed
 SMALL_M, SMALL_RAD = 0.001, np.radians(1.0)  # a foot offset smaller than both decays with the rest, down or not
+SOFT_HEEL_M = 0.005  # a carried foot out of its leg's reach lifts its heel by less than this first
 
 
 @dataclass(frozen=True)
@@ -155,9 +156,15 @@ def carry(placed_b: Motion, frame_j: int, last_rot, last_trans, body, *, steppin
         targets = {s: world_pos[k, leg.ankle] + feet[s][k, None] * offsets[s] for s, leg in body.legs.items()}
         orientations = {s: quat.mul(quat.from_scaled_angle_axis(feet[s][k, None] * turns[s]),
                                     world_rot[k, leg.ankle]) for s, leg in body.legs.items()}
-        # B's own legs are never shortened: only a carried foot farther than they reach lowers the pelvis.
+        # B's own legs are never shortened: only a carried foot farther than they reach lowers the pelvis,
+        # and first it lifts its heel, a little and smoothly (:func:`soft_reach`).
         reach = {s: np.maximum(max_len[s], np.linalg.norm(world_pos[k, leg.hip] - world_pos[k, leg.ankle], axis=-1))
                  for s, leg in body.legs.items()}
+        _, hips = kinematics.forward(parents, rot[k], trans[k], [leg.hip for leg in body.legs.values()])
+        for s, leg in body.legs.items():
+            targets[s], orientations[s] = soft_reach(
+                targets[s], orientations[s], hips[:, leg.hip], np.minimum(reach[s], leg.length(trans[k])),
+                step_transition.toe_point(skeleton, leg, b.translations[0]), body)
         posed = solve.pose_with_offset(parents=parents, rotations=rot[k], translations=trans[k],
                                        offset=np.zeros((carried - 1, 2)), body=body, mover=mover, targets=targets,
                                        orientations=orientations, max_len=reach, hinges=hinges)
@@ -166,6 +173,32 @@ def carry(placed_b: Motion, frame_j: int, last_rot, last_trans, body, *, steppin
     held_frames = int(np.argmin(held)) - 1 if not held.all() else frames - 1
     motion = Motion(skeleton, rot[1:], trans[1:], dt)
     return Carry(motion, feet, rest, offsets, max(held_frames, 0), frames - max(carried, 1))
+
+
+def soft_reach(ankle, orientation, hip, limit, toe, body) -> tuple:
+    """A carried foot's ankle target (F, 3) and world orientation (F, 4), its heel lifted (the foot
+    turned about its toe point ``toe`` (3,), in the ankle's frame; lifted whole without one) by
+    SOFT_HEEL_M (1 - exp(-e / SOFT_HEEL_M)), e being how far the pelvis would otherwise come down
+    for the leg to reach it from ``hip`` (F, 3) at most ``limit`` (F,) long.
+
+    The pelvis then comes down by e less that, which starts from nothing and no faster than e
+    grows. Lowered as soon as a leg is out of reach, the pelvis would bend the other leg's knee,
+    near straight when B's own leg is, from one frame to the next (a knee's angle goes as the
+    square root of a near-straight leg's shortening): a person whose foot is far lifts the heel."""
+    up = body.up_axis
+    to_ankle = ankle - hip
+    flat = np.delete(to_ankle, up, axis=-1)
+    allowed = np.sqrt(np.maximum(limit**2 - np.einsum("fi,fi->f", flat, flat), 0.0))
+    soft = SOFT_HEEL_M / body.metres_per_unit
+    rise = soft * -np.expm1(-np.maximum(-to_ankle[:, up] - allowed, 0.0) / soft)
+    if toe is None:
+        return ankle + rise[:, None] * body.up, orientation
+    toes = ankle + quat.rotate(orientation, toe)
+    heel = ankle - toes
+    lever = np.maximum(np.linalg.norm(np.delete(heel, up, axis=-1), axis=-1), 1e-12)
+    along = body.from_ground(-body.ground(heel), 0.0) / lever[:, None]
+    turn = quat.from_scaled_angle_axis(np.cross(body.up, along) * np.arcsin(np.minimum(rise / lever, 1.0))[:, None])
+    return toes + quat.rotate(turn, heel), quat.mul(turn, orientation)
 
 
 def _rest_size(parents, b: Motion, turn, shift, body, world_pos) -> float:

@@ -25,3 +25,17 @@ def test_the_api_example_runs(tmp_path, capsys):
     assert (tmp_path / "step2.json").stat().st_size > 0
     a, b = (io.load(ROOT / "sample_bvh" / f"cmu_131_01_{end}.bvh") for end in ("start", "end"))
     assert printed[2] == f"{a.num_frames + b.num_frames - 2 + 73} frames: A, the step and B"
+
+
+def test_the_concat_example_runs(tmp_path):
+    """docs/concat.md's example: B placed and carried, written on its own."""
+    code = re.search(r"```python\n(.*?)```", (ROOT / "docs" / "concat.md").read_text(), re.S).group(1)
+    (tmp_path / "sample_bvh").symlink_to(ROOT / "sample_bvh")
+    cwd = os.getcwd()
+    os.chdir(tmp_path)
+    try:
+        exec(compile(code, "docs/concat.md", "exec"), {})
+    finally:
+        os.chdir(cwd)
+    b = io.load(ROOT / "sample_bvh" / "cmu_131_01_end.bvh")
+    assert io.load(tmp_path / "b_carried.bvh").num_frames == b.num_frames - 1

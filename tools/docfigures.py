@@ -229,6 +229,85 @@ def pendulum_cop() -> str:
                             "schedule's CoP from the support ankle, swing", "CoP the path needs, swing"), rows))
 
 
+# ---- docs/concat.md -----------------------------------------------------------------------------
+
+SIDEWAYS_M = 0.12  # the target moved this far across the support foot, out and in (tests/test_concat.py)
+
+
+def _joined_seam(a, b, body, side, target, model) -> tuple:
+    """(largest excess of a joint's move in a frame over 1.5 x B's own + 5 mm, metres; the stepping
+    ankle's largest stray from the target beyond B's own drift while B keeps it down, metres), for the
+    --concat clip and for B joined as placed (the join before issue 21): two pairs."""
+    from stepcli import concat
+    from stepcli.step import transition as step_transition
+
+    motion, rep = api.transition(a, b, body=body, stepping_foot=side, target=tuple(target), model=model, db=None)
+    joined = api.joined(a, b, motion, rep, body)
+    p = rep["chosen"]["placement"]
+    placed = step_transition.place(b, body, np.radians(p["yaw_deg"]), np.asarray(p["pivot"]),
+                                   np.asarray(p["destination"]))
+    old = concat.concatenate(a, a.num_frames - 1, motion, placed.frames(slice(1, None)))
+    last, second = a.num_frames - 1 + motion.num_frames - 1, int(round(1.0 / b.frame_time))
+    _, own = kinematics.motion_forward(b)
+    moves = lambda pos: np.linalg.norm(np.diff(pos[:second + 1], axis=0), axis=-1).max(axis=0)  # noqa: E731
+    allowed = 1.5 * moves(own) + 0.005 / body.metres_per_unit
+    down = contacts.foot_contacts(b, body)[side]
+    held = int(np.argmin(down)) if not down.all() else len(down)
+    ankle = body.legs[side].ankle
+    drift = np.linalg.norm(own[:held, ankle] - own[0, ankle], axis=-1)
+    out = []
+    for clip in (joined, old):
+        _, pos = kinematics.forward(a.skeleton.parents, clip.rotations[last:], clip.translations[last:])
+        away = np.linalg.norm(pos[:held, ankle] - pos[0, ankle], axis=-1)
+        out.append((float((moves(pos) - allowed).max()) * body.metres_per_unit,
+                    float((away - drift).max(initial=0.0)) * body.metres_per_unit))
+    return out
+
+
+@figure("concat-carry")
+def concat_carry() -> str:
+    from dataclasses import replace
+
+    from stepcli.errors import StepcliError
+    from stepcli.research import cases as case_set
+    from stepcli.research import fit
+    from stepcli.step import database
+
+    clips = case_set.load(p for p in captures() if p.parent.name in ("lafan1", "reactidle", "cmu"))
+    steps = case_set.all_cases(clips)
+    models = {"lafan1": "fitted",  # the shipped parameters: fitted on CMU and ReActIdle
+              "reactidle": replace(fit.model_of(fit.fit([c for c in steps if c.clip.group != "reactidle"])),
+                                   name="fitted")}  # fitted on every other source
+    rows = []
+    groups = [("lafan1", [c for c in clips if c.source.startswith("lafan1/")])] + [
+        (c.source, [c]) for c in clips if c.source.startswith("reactidle/") and case_set.cases_of(c)]
+    for name, members in groups:
+        model = models[name.split("/")[0]]
+        results = []
+        for clip in members:
+            for case in case_set.cases_of(clip):
+                i, j = case_set.window(case, "b")
+                a, b = clip.motion.frames(slice(0, i + 1)), clip.motion.frames(slice(j, None))
+                _, rep = api.transition(a, b, body=clip.body, stepping_foot=case.side, model=model, db=None)
+                wrot, wpos = kinematics.forward(a.skeleton.parents, a.rotations[-1], a.translations[-1])
+                _, _, left = database.support_frame(clip.body, wrot, wpos, case.support, a.skeleton)
+                out = 1.0 if case.side == "left" else -1.0
+                for way in (1.0, -1.0):
+                    target = clip.body.ground(np.asarray(rep["chosen"]["target"], float)
+                                              + way * out * SIDEWAYS_M / clip.body.metres_per_unit * left)
+                    try:
+                        results.append((clip.source, *_joined_seam(a, b, clip.body, case.side, target, model)))
+                    except StepcliError:  # the moved target lies beyond one step: several are planned
+                        continue
+        for label, k in (("carried (--concat)", 1), ("joined as placed (before)", 2)):
+            within = [r for r in results if r[k][0] <= 0.0]
+            rows.append((name, label, len(results), f"{len(within)} ({100 * len(within) / len(results):.0f} %)",
+                         f"{100 * max(r[k][0] for r in results):.1f} cm",
+                         f"{100 * max(r[k][1] for r in results):.1f} cm"))
+    return "\n".join(table(("held-out steps", "B", "transitions", "no joint beyond 1.5 x B's own + 5 mm",
+                            "worst excess", "stepping foot's worst stray beyond B's drift"), rows))
+
+
 # ---- docs/contacts.md ---------------------------------------------------------------------------
 
 @figure("contacts-steps")
