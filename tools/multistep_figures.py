@@ -173,9 +173,10 @@ def figure_far(png: bool = False) -> str:
     try:
         api.transition(clip, clip, from_frame=frame, to_frame=frame, body=body, db=None, target=target,
                        stepping_foot="left", max_steps=len(results[0][2]) - 1)
-        fewer = f"`--max-steps {len(results[0][2]) - 1}` succeeds too"
+        fewer = f"`max_steps={len(results[0][2]) - 1}` (`--max-steps {len(results[0][2]) - 1}`) succeeds too"
     except StepcliError as e:
-        fewer = f"`--max-steps {len(results[0][2]) - 1}` fails with the one-line error `{e}`"
+        fewer = (f"`max_steps={len(results[0][2]) - 1}` (`--max-steps {len(results[0][2]) - 1}`) fails with the "
+                 f"one-line error `{e}`")
     turned = results[1][2]
     mid_before = 0.5 * (feet["left"] + feet["right"])
     last = {fp.side: fp.position for fp in turned}
