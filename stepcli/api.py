@@ -17,6 +17,7 @@ from .db import store
 from .errors import StepcliError, UsageError
 from .io import atomic
 from .step import database, params, plan, sequence, solve
+from .step import stages, timing
 from .step import transition as step_transition
 
 __all__ = [
@@ -179,7 +180,7 @@ def _transition(a, b, options: TransitionOptions, body, inputs) -> tuple:
     db = load_database(options.db)
     chosen_model = (options.model if isinstance(options.model, params.Model)
                     else params.model(options.model)).with_foot_width(options.foot_width)
-    request = step_transition.Request(
+    request = stages.Request(
         from_frame=options.from_frame, to_frame=options.to_frame,
         target=None if options.target is None else tuple(float(v) for v in options.target),
         duration=options.duration, stepping_foot=options.stepping_foot, method=options.method,
@@ -258,7 +259,7 @@ def _transition_far(a, b, body, request, options, inputs) -> tuple:
     """A transition beyond one step or with a turn: planned footprints, each step
     ``request.duration`` (default 0.8 s), the last into B's stance."""
     prints, source = sequence.plan_far(a, body, request, facing=options.facing, max_steps=options.max_steps)
-    duration = step_transition.DEFAULT_DURATION if request.duration is None else request.duration
+    duration = timing.DEFAULT_DURATION if request.duration is None else request.duration
     motion, rep, results = _steps(
         a, prints, durations=[duration] * len(prints), from_frame=request.from_frame, end=b,
         end_frame=request.to_frame, model=request.model, body=body, inputs=inputs,
@@ -297,11 +298,11 @@ def _carry(a, b, motion, rep: dict, body):
         raise StepcliError(f"the report's frames (A {frame_i}, B {frame_j}) are not of these clips")
     info = rep.get("concat")
     last = motion.num_frames - 1 if info is None else info["transition_first_frame"] + info["transition_frames"] - 1
-    start = step_transition.frame_pose(a, frame_i)
-    forward = body.from_ground(step_transition.root_heading(body, a.skeleton, start.world_rot, start.world_pos), 0.0)
+    start = stages.frame_pose(a, frame_i)
+    forward = body.from_ground(stages.root_heading(body, a.skeleton, start.world_rot, start.world_pos), 0.0)
     hinges = step_transition.knee_hinges(a, b, frame_i, frame_j, body, forward)
-    placed = step_transition.place(b, body, float(np.radians(yaw)), pivot, destination)
-    end = step_transition.frame_pose(placed, frame_j)
+    placed = stages.place(b, body, float(np.radians(yaw)), pivot, destination)
+    end = stages.frame_pose(placed, frame_j)
     max_len = solve.max_leg_lengths(a.skeleton.parents, [(start.rot, start.trans), (end.rot, end.trans)], body)
     return concat.carry(placed, frame_j, motion.rotations[last], motion.translations[last], body,
                         stepping=stepping, hinges=hinges, max_len=max_len)
@@ -357,7 +358,7 @@ def _steps(a, prints, *, durations=None, timings=None, from_frame=None, end=None
     if not prints:
         raise UsageError("--footprints is empty")
     body = find_body(a) if body is None else body
-    durations = [step_transition.DEFAULT_DURATION] * len(prints) if durations is None else list(durations)
+    durations = [timing.DEFAULT_DURATION] * len(prints) if durations is None else list(durations)
     if len(durations) != len(prints) or (timings is not None and len(timings) != len(prints)):
         raise UsageError(f"give one duration (and timing) per footprint ({len(prints)})")
     limits.check_steps(len(prints), "--footprints")
@@ -393,7 +394,7 @@ def steps_files(a_path, output, report_path, footprints: str, *, durations=None,
     try:
         motion, rep, _ = _steps(
             a, prints, durations=plan.parse_numbers(durations, len(prints), "--durations",
-                                                    step_transition.DEFAULT_DURATION),
+                                                    timing.DEFAULT_DURATION),
             timings=plan.parse_timings(timings, len(prints)), end=end, end_frame=end_frame, body=body,
             inputs=inputs, **options)
     except StepcliError as e:
@@ -491,16 +492,16 @@ def view_files(clips, output, reports=(), *, joint_map=None, up=None, units=None
 
 
 def sheet_files(clips, output, reports=(), *, frames: int | None = None, joint_map=None, up=None,
-                units=None, title=None) -> dict:
+                units=None, title=None, view: str = "body") -> dict:
     """`stepcli sheet`: a contact sheet (PNG) of the clip files ``clips``, side and top
     views of ``frames`` evenly spaced frames, a row pair per clip, the k-th of
-    ``reports`` over the k-th clip (the plot extra; docs/viewing.md).
-    Returns {"clips", "frames", "bytes"}."""
+    ``reports`` over the k-th clip (the plot extra; docs/viewing.md); ``view`` "legs":
+    the side view of the feet and shins only, magnified. Returns {"clips", "frames", "bytes"}."""
     _check_picture_writes(clips, reports, joint_map, output)
     from . import sheet
 
-    return sheet.sheet_files(clips, output, reports, frames=sheet.DEFAULT_FRAMES if frames is None else frames, joint_map=joint_map, up=up, units=units,
-                             title=title)
+    return sheet.sheet_files(clips, output, reports, frames=sheet.DEFAULT_FRAMES if frames is None else frames,
+                             joint_map=joint_map, up=up, units=units, title=title, view=view)
 
 
 def _view():
@@ -550,7 +551,7 @@ def target_of_step(a, body, step, stepping_foot: str, from_frame=None) -> tuple:
                              f"could take it: give --stepping-foot left or right")
         stepping_foot = "left" if left_m > 0 else "right"
     support = "right" if stepping_foot == "left" else "left"
-    frame = step_transition.check_frame(a, from_frame, a.num_frames - 1, "--from-frame", "A")
+    frame = stages.check_frame(a, from_frame, a.num_frames - 1, "--from-frame", "A")
     wrot, wpos = kinematics.forward(a.skeleton.parents, a.rotations[frame], a.translations[frame])
     origin, forward, left = database.support_frame(body, wrot, wpos, support, a.skeleton)
     point = origin + (forward_m * forward + left_m * left) / body.metres_per_unit

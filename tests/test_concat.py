@@ -27,7 +27,7 @@ from stepcli.io import bvh
 from stepcli.research import cases as case_set
 from stepcli.research import fit
 from stepcli.step import database
-from stepcli.step import transition as step_transition
+from stepcli.step import stages
 
 from .conftest import MOCAP, ROOT, SAMPLES, mocap_files
 
@@ -134,7 +134,7 @@ def test_the_old_join_jumps_and_the_check_says_so():
     a, b = io.load(SAMPLES / "cmu_131_01_start.bvh"), io.load(SAMPLES / "cmu_131_01_end.bvh")
     body = api.body_of(a)
     motion, rep = api.transition(a, b, body=body, target=(-2.0, -26.0), db=None)
-    placed = step_transition.place(b, body, np.radians(rep["chosen"]["placement"]["yaw_deg"]),
+    placed = stages.place(b, body, np.radians(rep["chosen"]["placement"]["yaw_deg"]),
                                        np.asarray(rep["chosen"]["placement"]["pivot"]),
                                        np.asarray(rep["chosen"]["placement"]["destination"]))
     old = concat.concatenate(a, a.num_frames - 1, motion, placed.frames(slice(1, None)))

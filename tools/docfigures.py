@@ -239,12 +239,12 @@ def _joined_seam(a, b, body, side, target, model) -> tuple:
     ankle's largest stray from the target beyond B's own drift while B keeps it down, metres), for the
     --concat clip and for B joined as placed (the join before issue 21): two pairs."""
     from stepcli import concat
-    from stepcli.step import transition as step_transition
+    from stepcli.step import stages
 
     motion, rep = api.transition(a, b, body=body, stepping_foot=side, target=tuple(target), model=model, db=None)
     joined = api.joined(a, b, motion, rep, body)
     p = rep["chosen"]["placement"]
-    placed = step_transition.place(b, body, np.radians(p["yaw_deg"]), np.asarray(p["pivot"]),
+    placed = stages.place(b, body, np.radians(p["yaw_deg"]), np.asarray(p["pivot"]),
                                    np.asarray(p["destination"]))
     old = concat.concatenate(a, a.num_frames - 1, motion, placed.frames(slice(1, None)))
     last, second = a.num_frames - 1 + motion.num_frames - 1, int(round(1.0 / b.frame_time))
