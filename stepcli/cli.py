@@ -168,7 +168,9 @@ class FloorPoint(click.ParamType):
 @click.option("--up", type=click.Choice(["x", "y", "z"]), help="Up axis [default: detected].")
 @click.option("--units", help="File unit: m, dm, cm, mm, in or metres per unit [default: from the leg length].")
 @click.option("--timings", "include_timing", is_flag=True, help="Add wall-clock times to the report (not deterministic).")
-@click.option("--concat", is_flag=True, help="Write A up to I, the transition, then B after J, as one clip.")
+@click.option("--concat", is_flag=True,
+              help="Write A up to I, the transition, then B after J, as one clip: B carried on from the transition, "
+                   "a foot on a moved target held there while B keeps it down (docs/concat.md).")
 @click.option("--plot", "plot_path", type=click.Path(dir_okay=False),
               help="Also draw the report as a PNG here (as stepcli plot; needs the plot extra).")
 @click.option("--view", "view_path", type=click.Path(dir_okay=False),

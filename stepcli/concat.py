@@ -115,7 +115,7 @@ def carry(placed_b: Motion, frame_j: int, last_rot, last_trans, body, *, steppin
     frames, dt, legs = b.num_frames, b.frame_time, body.leg_length
     world_rot, world_pos = kinematics.motion_forward(b)
     last_wrot, last_wpos = kinematics.forward(parents, last_rot, last_trans)
-    down = contacts.foot_contacts(b, body)
+    down = contacts.foot_contacts(b, body, heel_strikes=True)
 
     feet, offsets, turns = {}, {}, {}
     for side, leg in body.legs.items():

@@ -89,7 +89,7 @@ def inspect_motion(motion, found, frames=None) -> dict:
         "hierarchy": hierarchy(sk, found),
     }
     if body is not None:
-        contacts = contacts_mod.foot_contacts(motion, body)
+        contacts = contacts_mod.foot_contacts(motion, body, heel_strikes=True)
         steps = contacts_mod.find_steps(motion, body, contacts)
         per_char, text = timeline(contacts)
         out["contacts"] = {

@@ -362,7 +362,7 @@ def footprints(motion, body, frame: ViewFrame, feet: dict | None = None) -> tupl
     points over the contact), from a heel behind the ankle to past the toe.
     """
     feet = contacts.foot_points(motion, body) if feet is None else feet
-    on = contacts.foot_contacts(motion, body, feet)
+    on = contacts.foot_contacts(motion, body, feet, heel_strikes=True)
     out = []
     for side in contacts.SIDES:
         has_toe = body.legs[side].toe is not None or motion.skeleton.end_sites[body.legs[side].ankle] is not None

@@ -60,7 +60,7 @@ def measure(a, b, body, side: str, target, model) -> tuple:
     moves = lambda pos: np.linalg.norm(np.diff(pos[:second + 1], axis=0), axis=-1).max(axis=0)  # noqa: E731
     allowed = FACTOR * moves(own) + MARGIN_M / body.metres_per_unit
     over = float((moves(ours) - allowed).max()) * body.metres_per_unit
-    down = contacts.foot_contacts(b, body)[side]
+    down = contacts.foot_contacts(b, body, heel_strikes=True)[side]
     held = int(np.argmin(down)) if not down.all() else len(down)
     ankle = body.legs[side].ankle
     drift = np.linalg.norm(own[:held, ankle] - own[0, ankle], axis=-1)

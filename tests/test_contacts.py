@@ -5,9 +5,10 @@ speeds around each event (not produced by this code): lift-off is the
 first frame the foot is clearly moving off the floor, landing the first
 frame it is on the floor again: on its heel (the ankle down at the floor
 and slowing, the toe still coming down, as a walk lands) or on its whole
-foot. (Before issue 21 a landing was the first frame the foot was also
-nearly still, two or three frames later at 30 fps, and walks showed no
-double stance at all.)
+foot (``heel_strikes=True``, as inspect and the viewer count contacts). The
+pipeline's contacts (the default) land where the foot is also nearly still,
+two or three frames later at 30 fps; those frames were read before issue 21,
+when walks showed no double stance at all.
 """
 
 import numpy as np
@@ -20,7 +21,8 @@ from stepcli import io
 from stepcli.body import contacts, kinematics, skeleton
 from tests.test_skeleton import reoriented
 
-# clip -> (frames of tolerance, [(side, lift_off, landing), ...] every step of the clip)
+# clip -> (frames of tolerance, [(side, lift_off, landing), ...] every step of the clip), with heel strikes
+# (contacts.foot_contacts(heel_strikes=True), as inspect and the viewer count them)
 HAND_CHECKED = {
     # Walking with short steps: double stances of a few frames, from a left heel strike at 33 on
     # (the first right step pushes off from it), none from rest.
@@ -44,12 +46,30 @@ HAND_CHECKED = {
 }
 
 
+# The same clips' steps as the pipeline's contacts (without heel strikes) find them, landings where
+# the foot is also nearly still (read before issue 21): the shipped parameters, the step databases
+# and the stepping foot's style were measured with these.
+SETTLED = {
+    "lafan1/obstacles4_subject4_smallSteps.bvh": (2, [
+        ("left", 56, 72), ("right", 75, 90), ("left", 93, 109), ("right", 111, 123),
+    ]),
+    "lafan1/pushAndStumble1_subject5_side.bvh": (2, [
+        ("left", 31, 41), ("right", 45, 57), ("left", 59, 78), ("right", 79, 93), ("left", 97, 106),
+        ("left", 185, 192), ("right", 200, 217), ("left", 220, 239), ("right", 242, 260), ("left", 262, 276),
+    ]),
+    "lafan1/fallAndGetUp1_subject5_sidesteps.bvh": (2, [("right", 51, 66), ("left", 68, 84)]),
+    "bandai/dataset-1_guide_active_001.bvh": (2, [("right", 23, 33), ("right", 111, 121)]),
+    "cmu/131_01.bvh": (8, [("left", 92, 125)]),
+}
+
+
+@pytest.mark.parametrize("heel_strikes", [True, False], ids=["heel strikes", "settled"])
 @pytest.mark.parametrize("relative", sorted(HAND_CHECKED))
-def test_steps_match_hand_checked_frames(relative):
+def test_steps_match_hand_checked_frames(relative, heel_strikes):
     motion = io.load(mocap_file(relative))
     body = skeleton.find_body(motion)
-    steps = contacts.find_steps(motion, body)
-    tolerance, expected = HAND_CHECKED[relative]
+    steps = contacts.find_steps(motion, body, heel_strikes=heel_strikes)
+    tolerance, expected = (HAND_CHECKED if heel_strikes else SETTLED)[relative]
     assert len(steps) == len(expected)
     for step, (side, lift, land) in zip(steps, expected):
         assert step.side == side
@@ -154,7 +174,7 @@ def test_a_walk_lands_each_step_before_the_other_foot_leaves(where, relative, st
         pytest.skip(f"{path} not found (the shared corpus)")
     motion = io.load(path)
     body = skeleton.find_body(motion)
-    feet = contacts.foot_contacts(motion, body)
+    feet = contacts.foot_contacts(motion, body, heel_strikes=True)
     found = contacts.find_steps(motion, body, feet)
     assert len(found) >= steps
     walking = slice(found[0].stance_before[0], found[-1].stance_after[1])
@@ -168,7 +188,7 @@ def test_a_run_still_has_its_flights():
         pytest.skip(f"{path} not found (the shared corpus)")
     motion = io.load(path)
     body = skeleton.find_body(motion)
-    feet = contacts.foot_contacts(motion, body)
+    feet = contacts.foot_contacts(motion, body, heel_strikes=True)
     neither = ~(feet["left"] | feet["right"])
     assert len(contacts.runs(neither)) > 20 and not contacts.double_stance(feet).any()
     assert contacts.find_steps(motion, body, feet) == []  # a stride from flight to flight is no step

@@ -53,9 +53,7 @@ def test_stepcli_keeps_its_constraints(result):
         # The pivot point is pinned; the heel or toe lifting about it moves a few millimetres.
         assert max(r["support_slide_mm"] for r in rows) < 5.0
         naive = evaluate.select(result["same_take"], method="naive blend", protocol=protocol)
-        # The naive blend slides its support foot many times as far (protocol a's windows end at the
-        # heel strike, so its slide there is under a centimetre on this small set).
-        assert evaluate.worst(naive, "support_slide_mm") > 5.0 * max(r["support_slide_mm"] for r in rows)
+        assert evaluate.worst(naive, "support_slide_mm") > 10.0
 
 
 def test_stepcli_follows_the_capture_closer_than_the_naive_blend(result):

@@ -251,7 +251,7 @@ def _joined_seam(a, b, body, side, target, model) -> tuple:
     _, own = kinematics.motion_forward(b)
     moves = lambda pos: np.linalg.norm(np.diff(pos[:second + 1], axis=0), axis=-1).max(axis=0)  # noqa: E731
     allowed = 1.5 * moves(own) + 0.005 / body.metres_per_unit
-    down = contacts.foot_contacts(b, body)[side]
+    down = contacts.foot_contacts(b, body, heel_strikes=True)[side]
     held = int(np.argmin(down)) if not down.all() else len(down)
     ankle = body.legs[side].ankle
     drift = np.linalg.norm(own[:held, ankle] - own[0, ankle], axis=-1)
@@ -316,12 +316,13 @@ def contacts_steps() -> str:
     for relative in HAND_CHECKED:
         motion = io.load(capture(relative))
         body = api.body_of(motion)
-        steps = contacts.find_steps(motion, body)
         cm = 100 * body.metres_per_unit
-        rows.append((relative, f"{motion.fps:.0f}", len(steps), ", ".join(
-            f"{s.side[0].upper()} {s.lift_off}-{s.landing} ({s.distance * cm:.0f} cm{', from rest' if s.from_rest else ''})"
-            for s in steps)))
-    return "\n".join(table(("clip", "fps", "steps", "foot, lift-off-landing frames (distance)"), rows))
+        for heel, kind in ((True, "heel strikes"), (False, "settled")):
+            steps = contacts.find_steps(motion, body, heel_strikes=heel)
+            rows.append((relative, f"{motion.fps:.0f}", kind, len(steps), ", ".join(
+                f"{s.side[0].upper()} {s.lift_off}-{s.landing} ({s.distance * cm:.0f} cm"
+                f"{', from rest' if s.from_rest else ''})" for s in steps)))
+    return "\n".join(table(("clip", "fps", "landings", "steps", "foot, lift-off-landing frames (distance)"), rows))
 
 
 CORPUS = MOCAP.parent / "corpus" / "bvh"  # real files from other tools (read only; tests/test_contacts.py)
@@ -338,7 +339,7 @@ def contacts_walks() -> str:
             unavailable(f"{path} not found; set STEPCLI_MOCAP or add ../shared")
         motion = io.load(path)
         body = api.body_of(motion)
-        feet = contacts.foot_contacts(motion, body)
+        feet = contacts.foot_contacts(motion, body, heel_strikes=True)
         steps = contacts.find_steps(motion, body, feet)
         span = slice(steps[0].stance_before[0], steps[-1].stance_after[1]) if steps else slice(0, motion.num_frames)
         flights = len(contacts.runs(~(feet["left"] | feet["right"])[span]))

@@ -174,14 +174,17 @@ def clean(mask: np.ndarray, min_run: int, min_gap: int) -> np.ndarray:
     return out
 
 
-def foot_contacts(motion, body, points: dict | None = None) -> dict:
+def foot_contacts(motion, body, points: dict | None = None, heel_strikes: bool = False) -> dict:
     """Per-frame contact of each foot: side -> (F,) bool.
 
     A foot is down where its ankle or toe is low and slow (entering and leaving through
-    separate thresholds), or where it has struck the floor heel first (HEEL_FLOOR,
-    HEEL_PITCH, HEEL_SPEED): in a walk the landing foot's ankle still rolls forward over
-    the heel while the trailing foot's toe pushes off, and without that the two feet
-    were never down together."""
+    separate thresholds). With ``heel_strikes``, also where it has struck the floor heel first
+    (HEEL_FLOOR, HEEL_PITCH, HEEL_SPEED): in a walk the landing foot's ankle still rolls
+    forward over the heel while the trailing foot's toe pushes off, and without that the
+    two feet are never down together (what ``inspect`` and the viewer show, and what a
+    ``--concat`` B holds its feet by). Without it, a landing is where the foot is also
+    nearly still: what the shipped parameters, the step databases and the stepping foot's
+    style were measured with (docs/contacts.md)."""
     points = foot_points(motion, body) if points is None else points
     floor = floor_heights(points, body)
     L = body.leg_length
@@ -191,10 +194,12 @@ def foot_contacts(motion, body, points: dict | None = None) -> dict:
     for side, p in points.items():
         height = p[..., body.up_axis] - floor
         speed = speeds(p, motion.frame_time)
-        heel = (height[:, 0] < HEEL_FLOOR * L) & (height[:, 1] - height[:, 0] > HEEL_PITCH * L) \
-            & (speed[:, 0] < HEEL_SPEED * L)
-        on = np.any((height < HEIGHT_ON * L) & (speed < SPEED_ON * L), axis=1) | heel
-        stay = np.any((height < HEIGHT_OFF * L) & (speed < SPEED_OFF * L), axis=1) | heel
+        on = np.any((height < HEIGHT_ON * L) & (speed < SPEED_ON * L), axis=1)
+        stay = np.any((height < HEIGHT_OFF * L) & (speed < SPEED_OFF * L), axis=1)
+        if heel_strikes:
+            heel = (height[:, 0] < HEEL_FLOOR * L) & (height[:, 1] - height[:, 0] > HEEL_PITCH * L) \
+                & (speed[:, 0] < HEEL_SPEED * L)
+            on, stay = on | heel, stay | heel
         out[side] = clean(hysteresis(on, stay), min_run, min_gap)
     return out
 
@@ -212,12 +217,12 @@ def double_stance(contacts: dict) -> np.ndarray:
     return contacts["left"] & contacts["right"]
 
 
-def find_steps(motion, body, contacts: dict | None = None) -> list:
+def find_steps(motion, body, contacts: dict | None = None, heel_strikes: bool = False) -> list:
     """The steps of a clip, in time order: gaps in one foot's contact during
     which the other foot stays down, from double stance to double stance."""
     world = feet_forward(motion, body)
     points = foot_points(motion, body, world)
-    contacts = foot_contacts(motion, body, points) if contacts is None else contacts
+    contacts = foot_contacts(motion, body, points, heel_strikes) if contacts is None else contacts
     both = double_stance(contacts)
     stance = runs(both)
     rest = max(1, int(round(REST_S / motion.frame_time)))
