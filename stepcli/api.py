@@ -1,27 +1,30 @@
 """The library face of stepcli: what the command line calls, and what users and
 tests can call directly on in-memory Motions or on files (docs/api.md)."""
 
+import contextlib
 import os
 import re
 from dataclasses import dataclass, replace
 
 import numpy as np
 
-from . import io, limits, report
-from .body import contacts, kinematics
+from . import concat, io, limits, report
+from .body import com as com_model
+from .body import contacts, kinematics, quat
+from .body.motion import Motion
 from .body.skeleton import find_body, load_joint_map
-from .concat import concatenate
 from .db import store
 from .errors import StepcliError, UsageError
 from .io import atomic
-from .step import database, params, plan, sequence
+from .step import database, params, plan, sequence, solve
 from .step import stages, timing
 from .step import transition as step_transition
 
 __all__ = [
     "TransitionOptions", "transition", "transition_files", "steps", "steps_files", "view_files", "sheet_files",
     "body_of", "load_database", "default_database", "build_database", "fit", "evaluate", "stance_warnings",
-    "one_line_summary", "check_writes", "check_outputs", "save_outputs", "target_of_step",
+    "one_line_summary", "check_writes", "check_outputs", "save_outputs", "target_of_step", "carried_b",
+    "naive_beside",
 ]
 
 BUNDLED = "bundled"  # how reports name the bundled step database
@@ -46,7 +49,8 @@ class TransitionOptions:
     example-free mode. facing: the body's final facing, degrees in A's world;
     with it, or with a target beyond one step's reach, several steps (at most
     ``max_steps``) are planned (docs/multistep.md). concat: return A's frames
-    before I, the transition and B's frames after J as one clip.
+    before I, the transition and B's frames after J (carried on from the
+    transition, :func:`carried_b`) as one clip.
     include_timing: add wall-clock times to the report (not deterministic).
     """
 
@@ -154,9 +158,16 @@ def transition(a, b, options: TransitionOptions = TransitionOptions(), *, body=N
     options: a :class:`TransitionOptions`; keyword arguments replace its
     fields (``transition(a, b, duration=0.6)``). body: A's Body (found when
     None). inputs: what the report records as its inputs.
-    Returns (Motion, report dict); see docs/report.md for the report.
+    Returns (Motion, report dict); see docs/report.md for the report. Errors name
+    these parameters (``from_frame``, not the command line's ``--from-frame``).
     """
-    options = replace(options, **changes)
+    with in_parameters():
+        return _transition(a, b, replace(options, **changes), body, inputs)[:2]
+
+
+def _transition(a, b, options: TransitionOptions, body, inputs) -> tuple:
+    """:func:`transition`, returning also the pipeline's :class:`stepcli.step.transition.Result`
+    (None for several steps)."""
     if options.stepping_foot not in ("auto", "left", "right"):
         raise UsageError(f"--stepping-foot must be left, right or auto, not '{options.stepping_foot}'")
     body = body_of(a) if body is None else body
@@ -183,7 +194,7 @@ def transition(a, b, options: TransitionOptions = TransitionOptions(), *, body=N
         for section in rep["steps"]:
             describe_example(section["chosen"], db)
         rep["warnings"] += [label + n.text for label, n in report.labelled_notes(rep, options.duration is not None)]
-        return motion, rep
+        return motion, rep, None
     motion, result = _in_metres(body, targeted, lambda: step_transition.transition(a, b, body, request))
     warnings = stance_warnings(a, body, result.frame_i, "A") + stance_warnings(b, body, result.frame_j, "B")
     if result.placement.ambiguous:
@@ -192,12 +203,33 @@ def transition(a, b, options: TransitionOptions = TransitionOptions(), *, body=N
                        model_parameters=chosen_model.as_dict() if options.method == "step" else None,
                        include_timing=options.include_timing)
     describe_example(rep["chosen"], db)
-    rep["warnings"] += [label + n.text for label, n in report.labelled_notes(rep, options.duration is not None)]
     if options.concat:
-        motion = concatenate(a, result.frame_i, motion, result.placement.b, result.frame_j)
-        rep["concat"] = {"transition_first_frame": result.frame_i, "transition_frames": result.frames,
-                         "total_frames": motion.num_frames}
-    return motion, rep
+        motion = joined(a, b, motion, rep, body)
+    rep["warnings"] += [label + n.text for label, n in report.labelled_notes(rep, options.duration is not None)]
+    return motion, rep, result
+
+
+# The library's names for what the command line calls its options (errors from the pipeline name
+# the options; :func:`in_parameters` renames them for a caller of the library).
+PARAMETERS = {"--foot": "target", "--step": "step", "--duration": "duration", "--stepping-foot": "stepping_foot",
+              "--from-frame": "from_frame", "--to-frame": "to_frame", "--method": "method", "--model": "model",
+              "--foot-width": "foot_width", "--timings": "timings", "--db": "db", "--facing": "facing",
+              "--max-steps": "max_steps", "--footprints": "prints", "--durations": "durations",
+              "--end-frame": "end_frame", "--joint-map": "joint_map", "--up": "up", "--units": "units"}
+_OPTION = re.compile(r"(?<![\w-])--[a-z][a-z-]*(?![\w-])")
+
+
+@contextlib.contextmanager
+def in_parameters():
+    """Re-raise a StepcliError whose message names command-line options (``--from-frame``) with
+    the library's parameter names instead (``from_frame``)."""
+    try:
+        yield
+    except StepcliError as e:
+        text = _OPTION.sub(lambda m: PARAMETERS.get(m.group(0), m.group(0)), str(e))
+        if text == str(e):
+            raise
+        raise e.reworded(text) from None
 
 
 def check_request(a, body, options: TransitionOptions) -> None:
@@ -226,30 +258,103 @@ def _transition_far(a, b, body, request, options, inputs) -> tuple:
     ``request.duration`` (default 0.8 s), the last into B's stance."""
     prints, source = sequence.plan_far(a, body, request, facing=options.facing, max_steps=options.max_steps)
     duration = timing.DEFAULT_DURATION if request.duration is None else request.duration
-    motion, rep, results = steps(
+    motion, rep, results = _steps(
         a, prints, durations=[duration] * len(prints), from_frame=request.from_frame, end=b,
         end_frame=request.to_frame, model=request.model, body=body, inputs=inputs,
         include_timing=options.include_timing, database=request.database, source=source)
     if options.concat:
-        frame_i = results[0].frame_i
-        motion = concatenate(a, frame_i, motion, results[-1].placement.b, results[-1].frame_j)
-        rep["concat"] = {"transition_first_frame": frame_i, "total_frames": motion.num_frames}
+        motion = joined(a, b, motion, rep, body)
     return motion, rep
 
 
-def steps(a, prints, *, durations=None, timings=None, from_frame=None, end=None, end_frame=None,
-          model="fitted", body=None, inputs=None, include_timing=False, source="given", database=None) -> tuple:
+def carried_b(a, b, motion, rep: dict, *, body=None):
+    """B's frames after J placed in A's world and carried on from the transition, as the
+    ``--concat`` clip has them (:func:`stepcli.concat.carry`): A's frames before I, the
+    transition and these are that clip, frame for frame.
+
+    a, b: the clips the transition was made from (Motions); motion: the transition as
+    :func:`transition` returned it (with or without ``concat``), rep: its report (the
+    placement, the frames and the stepping foot are read from it, so a transition
+    written to files can be carried later). body: A's Body (found when None). Returns a
+    Motion (no frames when J is B's last).
+    """
+    return _carry(a, b, motion, rep, body_of(a) if body is None else body).motion
+
+
+def _carry(a, b, motion, rep: dict, body):
+    """The :class:`stepcli.concat.Carry` of a transition (arguments as :func:`carried_b`)."""
+    sections = report.steps_of(rep)
+    try:
+        chosen, frame_i = sections[-1]["chosen"], int(sections[0]["chosen"]["frames"]["a"])
+        frame_j, placement = int(chosen["frames"]["b"]), chosen["placement"]
+        yaw, pivot, destination = (np.asarray(placement[k], float) for k in ("yaw_deg", "pivot", "destination"))
+        stepping = chosen["stepping_foot"]
+    except (KeyError, TypeError, ValueError, IndexError):
+        raise StepcliError("the report names no transition to carry B on from (chosen.frames, chosen.placement)") \
+            from None
+    if b.skeleton.names != a.skeleton.names or not (0 <= frame_i < a.num_frames and 0 <= frame_j < b.num_frames):
+        raise StepcliError(f"the report's frames (A {frame_i}, B {frame_j}) are not of these clips")
+    info = rep.get("concat")
+    last = motion.num_frames - 1 if info is None else info["transition_first_frame"] + info["transition_frames"] - 1
+    start = stages.frame_pose(a, frame_i)
+    forward = body.from_ground(stages.root_heading(body, a.skeleton, start.world_rot, start.world_pos), 0.0)
+    hinges = step_transition.knee_hinges(a, b, frame_i, frame_j, body, forward)
+    placed = stages.place(b, body, float(np.radians(yaw)), pivot, destination)
+    end = stages.frame_pose(placed, frame_j)
+    max_len = solve.max_leg_lengths(a.skeleton.parents, [(start.rot, start.trans), (end.rot, end.trans)], body)
+    return concat.carry(placed, frame_j, motion.rotations[last], motion.translations[last], body,
+                        stepping=stepping, hinges=hinges, max_len=max_len)
+
+
+def joined(a, b, motion, rep: dict, body):
+    """The ``--concat`` clip of a transition ``motion`` and its report ``rep``: A's frames
+    before I, the transition, B's frames after J carried on (:func:`carried_b`); adds the
+    report's ``concat`` (docs/report.md): where the parts are, how B was carried, and the
+    seam checks where B starts and at its end."""
+    carried = _carry(a, b, motion, rep, body)
+    frame_i = int(report.steps_of(rep)[0]["chosen"]["frames"]["a"])
+    clip = concat.concatenate(a, frame_i, motion, carried.motion)
+    after = carried.motion.num_frames
+    frame_j = int(report.steps_of(rep)[-1]["chosen"]["frames"]["b"])
+    window = min(int(round(concat.SEAM_WINDOW_S / b.frame_time)), after)
+    names = a.skeleton.names
+    seams = {}
+    if window:
+        last = frame_i + motion.num_frames - 1
+        ends = [(last, frame_j), (clip.num_frames - 1 - window, b.num_frames - 1 - window)]
+        for key, (first, own_first) in zip(("b_start", "b_end"), ends):
+            _, pos = kinematics.forward(a.skeleton.parents, clip.rotations[first:first + window + 1],
+                                        clip.translations[first:first + window + 1])
+            _, own = kinematics.forward(a.skeleton.parents, b.rotations[own_first:own_first + window + 1],
+                                        b.translations[own_first:own_first + window + 1])
+            seams[key] = concat.seam_check(pos, own, 0, 0, window, names, body.metres_per_unit)
+    rep["concat"] = report.concat_section(frame_i, motion.num_frames, clip.num_frames, carried, seams)
+    return clip
+
+
+def steps(a, prints, **options) -> tuple:
     """A series of steps from Motion ``a`` onto footprints (``stepcli steps``, docs/multistep.md).
 
     prints: [:class:`stepcli.step.plan.Footprint`] or the ``--footprints`` text
-    ("L:X,Z;R:X,Z@DEG;..."). durations: seconds per step (default 0.8 each);
-    timings: optional [(t1, t2)] per step. end: a Motion whose frame
-    ``end_frame`` the last step goes into. model: "fitted", "paper" or a
-    params.Model. database: a step database (path or Database) or None.
-    Returns (Motion, report, [transition result per step]).
+    ("L:X,Z;R:X,Z@DEG;..."). Keywords: durations: seconds per step (default 0.8
+    each); timings: optional [(t1, t2)] per step; from_frame: A's frame I; end: a
+    Motion whose frame ``end_frame`` the last step goes into; model: "fitted",
+    "paper" or a params.Model; body: A's Body; inputs: what the report records;
+    include_timing; source: how the footprints were chosen; database: a step
+    database (path or Database) or None.
+    Returns (Motion, report, [transition result per step]). Errors name these parameters.
     """
+    with in_parameters():
+        return _steps(a, prints, **options)
+
+
+def _steps(a, prints, *, durations=None, timings=None, from_frame=None, end=None, end_frame=None,
+           model="fitted", body=None, inputs=None, include_timing=False, source="given", database=None) -> tuple:
+    """:func:`steps`, its errors naming the command line's options."""
     if isinstance(prints, str):
         prints = plan.parse_footprints(prints)
+    if not prints:
+        raise UsageError("--footprints is empty")
     body = find_body(a) if body is None else body
     durations = [timing.DEFAULT_DURATION] * len(prints) if durations is None else list(durations)
     if len(durations) != len(prints) or (timings is not None and len(timings) != len(prints)):
@@ -285,7 +390,7 @@ def steps_files(a_path, output, report_path, footprints: str, *, durations=None,
     inputs = {"a": str(a_path), "end": None if end_path is None else str(end_path), "footprints": footprints,
               "durations": durations, "timings": timings, **options}
     try:
-        motion, rep, _ = steps(
+        motion, rep, _ = _steps(
             a, prints, durations=plan.parse_numbers(durations, len(prints), "--durations",
                                                     timing.DEFAULT_DURATION),
             timings=plan.parse_timings(timings, len(prints)), end=end, end_frame=end_frame, body=body,
@@ -324,11 +429,12 @@ def transition_files(a_path, b_path, output, report_path=None, *, plot_path=None
     b = a if _same_file(a_path, b_path) else io.load(b_path)  # a step within one take: read it once
     body = body_of(a, joint_map, up, units, source=a_path)
     try:
-        motion, rep = transition(a, b, body=body, inputs=recorded_inputs(a_path, b_path, options), **options)
+        motion, rep, result = _transition(a, b, replace(TransitionOptions(), **options), body,
+                                          recorded_inputs(a_path, b_path, options))
     except StepcliError as e:
         named = str(a_path) in str(e) or str(b_path) in str(e)
         raise e.naming(None if named else f"{a_path} -> {b_path}") from None
-    page = None if view is None else transition_page(a, b, motion, rep, body, output, options)
+    page = None if view is None else transition_page(a, b, motion, rep, body, output, result)
     save_outputs(motion, rep, body, output, report_path, plot_path=plot_path, view=view, page=page)
     return rep
 
@@ -341,26 +447,46 @@ def check_outputs(output, plot_path=None) -> None:
         _plot().check_output(plot_path)
 
 
-def transition_page(a, b, motion, rep: dict, body, output, options: dict) -> str:
-    """The viewer page of a transition: it, with its report, beside the naive blend between the same frames."""
+def transition_page(a, b, motion, rep: dict, body, output, result) -> str:
+    """The viewer page of a transition: it, with its report, beside the naive blend between the
+    same frames (:func:`naive_beside`; for several steps, between the seam poses); ``result``: the
+    transition's :class:`stepcli.step.transition.Result` (None for several steps)."""
     name = "transition" if str(output) == "-" else os.path.basename(str(output))
     if rep["chosen"]["method"] != "step":
         return _view().comparison_page(motion, rep, body, name)
     if rep.get("kind") == "steps":
         return _view().comparison_page(motion, rep, body, name, _naive_of(motion, rep))
-    blend, blend_rep = transition(a, b, body=body, **{**options, "method": "blend"})
+    blend, blend_rep = naive_beside(a, b, rep, result, body)
     return _view().comparison_page(motion, rep, body, name, blend, blend_rep)
 
 
+def naive_beside(a, b, rep: dict, result, body) -> tuple:
+    """(Motion, report) of the naive blend a step is compared with: from the same frame of A
+    into the same placed B with the same target, the step's end pose (its ``result``, a
+    :class:`stepcli.step.transition.Result`; ``rep`` its report), over the same frames;
+    with ``--concat`` joined as the step is, B carried on from the blend's last frame."""
+    naive = step_transition.naive(a, body, result.start, result.goal, result.timing)
+    cmodel = com_model.segment_model(a.skeleton, body)
+    com = body.ground(com_model.from_world(cmodel, naive.world_pos, naive.world_rot))
+    blend_result = replace(result, method="blend", paths=None, synthesis=naive, achieved_com=com)
+    blend_rep = report.build(blend_result, body, rep["inputs"])
+    motion = Motion(a.skeleton, quat.normalize(naive.rotations), naive.translations, a.frame_time)
+    if "concat" in rep:
+        motion = joined(a, b, motion, blend_rep, body)
+    return motion, blend_rep
+
+
 def view_files(clips, output, reports=(), *, joint_map=None, up=None, units=None, layout=None, title=None,
-               autoplay: bool = True) -> dict:
+               autoplay: bool = True, frames=None) -> dict:
     """`stepcli view`: one self-contained HTML page that plays the clip files ``clips``
     on one timeline, the k-th of ``reports`` (transition or steps reports) drawn over
     the k-th clip (docs/viewing.md). layout: "overlay", "side" or None (by distance).
+    frames: (start, stop) of every clip to show, Python slice style (None: all, but of a
+    ``--concat`` report's clip its transition and a second either side).
     Returns {"clips", "frames", "bytes"}."""
     _check_picture_writes(clips, reports, joint_map, output)
     return _view().view_files(clips, output, reports, joint_map=joint_map, up=up, units=units, layout=layout,
-                               title=title, autoplay=autoplay)
+                               title=title, autoplay=autoplay, frames=frames)
 
 
 def sheet_files(clips, output, reports=(), *, frames: int | None = None, joint_map=None, up=None,

@@ -171,7 +171,9 @@ class FloorPoint(click.ParamType):
               help="Lift-off and landing, seconds from the transition's start [default: read from the clips].")
 @click.option("--wall-clock", "include_timing", is_flag=True,
               help="Add wall-clock times to the report (not deterministic).")
-@click.option("--concat", is_flag=True, help="Write A up to I, the transition, then B after J, as one clip.")
+@click.option("--concat", is_flag=True,
+              help="Write A up to I, the transition, then B after J, as one clip: B carried on from the transition, "
+                   "a foot on a moved target held there while B keeps it down (docs/concat.md).")
 @click.option("--plot", "plot_path", type=click.Path(dir_okay=False),
               help="Also draw the report as a PNG here (as stepcli plot; needs the plot extra).")
 @click.option("--view", "view_path", type=click.Path(dir_okay=False),
@@ -217,16 +219,19 @@ def transition_command(a, b, output, report_path, foot, step, duration, stepping
               help="JSON part -> joint name map (docs/joint-map.md).")
 @click.option("--up", type=click.Choice(["x", "y", "z"]), help="Up axis [default: detected].")
 @click.option("--units", help="File unit: m, dm, cm, mm, in or metres per unit [default: from the leg length].")
+@click.option("--frame", "frames", metavar="N|N,M,...|I:J",
+              help="Give the feet at these frames (from 0; a range I:J excludes J, negative counts from the end) "
+                   "[default: the first and the last].")
 @quiet_option
-def inspect_command(clip, as_json, template, joint_map, up, units, quiet):
+def inspect_command(clip, as_json, template, joint_map, up, units, frames, quiet):
     """Describe CLIP, any BVH or FBX: skeleton and hierarchy, the legs, feet and arms found (or what could
-    not be), where the ankles and toes are at the first and last frame, foot contacts and steps."""
+    not be), where the ankles and toes are at the first and last frame (or --frame's), foot contacts and steps."""
     from . import inspect as inspect_mod
 
     if template:
         click.echo(inspect_mod.joint_map_template(clip, joint_map, up=up, units=units), nl=False)
         return
-    result = inspect_mod.inspect_file(clip, joint_map, up=up, units=units)
+    result = inspect_mod.inspect_file(clip, joint_map, up=up, units=units, frames=frames)
     click.echo(inspect_mod.to_json(result) if as_json else inspect_mod.format_text(result), nl=False)
 
 
@@ -280,8 +285,6 @@ def batch_command(ctx, jobs_file, outdir, workers, quiet, scheduler, resume):
 
     if scheduler and workers is not None:
         raise click.UsageError("-j is the number of local processes: a Dask cluster has its own workers")
-    if scheduler:  # a worker has its own working folder: it is given absolute paths
-        jobs_file, outdir = (os.path.join(os.getcwd(), p) for p in (jobs_file, outdir))
     result = batch.run(batch.read_jobs(jobs_file, outdir), workers=workers, quiet=quiet,
                        manifest_path=manifest.path_in(outdir), resume=resume, scheduler=scheduler or None)
     _say(quiet and not result.failed, batch.format_summary(result))
@@ -513,11 +516,17 @@ def _view_command():
                   help="overlay: the clips in one world; side: side by side [default: overlay when they start "
                        "within 2 m of each other].")
     @click.option("--paused", is_flag=True, help="Open at frame 0, paused, instead of playing.")
+    @click.option("--frames", "frame_range", metavar="I:J",
+                  help="Show frames I:J of every clip (Python slice; ':' for all) [default: all; a --concat "
+                       "report's transition with 1 s either side].")
     @quiet_option
-    def view_command(clips, reports, title, joint_map, up, units, output, layout, paused, quiet):
+    def view_command(clips, reports, title, joint_map, up, units, output, layout, paused, frame_range, quiet):
         """Write one self-contained HTML page that plays CLIP... in 3-D on one timeline (docs/viewing.md)."""
+        from .convert import parse_frame_range
+
         result = api.view_files(clips, output, reports, joint_map=joint_map, up=up, units=units, layout=layout,
-                                title=title, autoplay=not paused)
+                                title=title, autoplay=not paused,
+                                frames=None if frame_range is None else parse_frame_range(frame_range))
         if output != "-":
             _say(quiet, f"{output}: {result['clips']} clip{'s' if result['clips'] > 1 else ''}, {result['frames']} "
                         f"frames, {result['bytes'] / 1024:.0f} KB; open it in a web browser")

@@ -64,8 +64,8 @@ def test_fit_on_real_steps_writes_a_model_the_pipeline_reads(real_cases, tmp_pat
     model = fit.model_of(result)
     assert model.com_model == "pendulum" and model.seams and model.pivot == "contact"
     assert model.seam_decay_s in fit.DECAYS
-    for params in (model.swing_ankle, model.swing_toe):
-        assert np.shape(params[:3]) == (3, len(swing.SHAPE)) and min(params[3]) >= 0.0  # amplitudes: never negative
+    for point in (model.swing_ankle, model.swing_toe):
+        assert np.shape(point[:3]) == (3, len(swing.SHAPE)) and min(point[3]) >= 0.0  # amplitudes: never negative
     assert len(model.timing_before) == len(model.timing_after) == 5
     assert result["measured"]["steps"] == len(real_cases)
     path = tmp_path / "params.json"

@@ -126,7 +126,7 @@ def test_a_captured_forward_step_peels_lifts_and_clears_the_floor():
     motion, rep = api.transition(a, b, duration=(j - i) * clip.motion.frame_time, body=body, model=model)
     tr = metrics.trajectories(motion, body)
     side, up = case.side, body.up_axis
-    ankle, toe = tr.points[f"{side}_ankle"][:, up], tr.points[f"{side}_toe"][:, up]
+    toe = tr.points[f"{side}_toe"][:, up]
     measures = metrics.swing(tr, (0, motion.num_frames - 1), body, side, min(toe[0], toe[-1]))
     assert measures["ankle_lift_cm"] > 2.0 and measures["toe_lift_cm"] > 1.0 and measures["knee_flex_deg"] > 5.0
     assert measures["toe_clearance_cm"] > 0.0

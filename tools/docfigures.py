@@ -201,6 +201,113 @@ def com_standing() -> str:
                             "COM height / (2.02 leg lengths)"), rows))
 
 
+# The sample transitions of `make demo` (CMU: a long step out of a walk, also given more time;
+# ReActIdle: a small weight-shift step), with --duration (None: the default).
+DEMO_STEPS = (("CMU sample", CMU_A, CMU_B, None), ("CMU sample", CMU_A, CMU_B, 1.2),
+              ("CMU sample", CMU_A, CMU_B, 1.6), ("CMU sample", CMU_A, CMU_B, 2.0),
+              ("ReActIdle sample", SAMPLES / "reactidle_000_a.bvh", SAMPLES / "reactidle_000_b.bvh", None))
+
+
+@figure("pendulum-cop")
+def pendulum_cop() -> str:
+    rows = []
+    for name, a_path, b_path, duration in DEMO_STEPS:
+        _, rep = api.transition(io.load(a_path), io.load(b_path), db=None, duration=duration)
+        chosen, scale = rep["chosen"], rep["units"]["metres_per_unit"]
+        up = "xyz".index(rep["units"]["up_axis"])
+        support = np.delete(np.asarray(chosen["support_position"], float), up)
+        time = np.asarray(rep["per_frame"]["time"])
+        swing = (time >= chosen["timings"]["t1"]) & (time <= chosen["timings"]["t2"])
+        model = chosen["com_model"]
+        far = [float(np.linalg.norm(np.asarray(model[key], float)[swing] - support, axis=-1).max()) * scale
+               for key in ("cop", "cop_plan")]
+        com = np.asarray(rep["per_frame"]["desired_com"], float) * scale
+        rows.append((name, f"{chosen['foot_model']['distance'] * scale:.2f} m", f"{chosen['duration']:.2f} s",
+                     f"{chosen['timings']['t2'] - chosen['timings']['t1']:.2f} s",
+                     f"{np.linalg.norm(com[-1] - com[0]):.2f} m", f"{far[1]:.2f} m", f"{far[0]:.2f} m"))
+    return "\n".join(table(("transition", "step", "duration", "swing", "COM travel",
+                            "schedule's CoP from the support ankle, swing", "CoP the path needs, swing"), rows))
+
+
+# ---- docs/concat.md -----------------------------------------------------------------------------
+
+SIDEWAYS_M = 0.12  # the target moved this far across the support foot, out and in (tests/test_concat.py)
+
+
+def _joined_seam(a, b, body, side, target, model) -> tuple:
+    """(largest excess of a joint's move in a frame over 1.5 x B's own + 5 mm, metres; the stepping
+    ankle's largest stray from the target beyond B's own drift while B keeps it down, metres), for the
+    --concat clip and for B joined as placed (the join before issue 21): two pairs."""
+    from stepcli import concat
+    from stepcli.step import stages
+
+    motion, rep = api.transition(a, b, body=body, stepping_foot=side, target=tuple(target), model=model, db=None)
+    joined = api.joined(a, b, motion, rep, body)
+    p = rep["chosen"]["placement"]
+    placed = stages.place(b, body, np.radians(p["yaw_deg"]), np.asarray(p["pivot"]),
+                                   np.asarray(p["destination"]))
+    old = concat.concatenate(a, a.num_frames - 1, motion, placed.frames(slice(1, None)))
+    last, second = a.num_frames - 1 + motion.num_frames - 1, int(round(1.0 / b.frame_time))
+    _, own = kinematics.motion_forward(b)
+    moves = lambda pos: np.linalg.norm(np.diff(pos[:second + 1], axis=0), axis=-1).max(axis=0)  # noqa: E731
+    allowed = 1.5 * moves(own) + 0.005 / body.metres_per_unit
+    down = contacts.foot_contacts(b, body, heel_strikes=True)[side]
+    held = int(np.argmin(down)) if not down.all() else len(down)
+    ankle = body.legs[side].ankle
+    drift = np.linalg.norm(own[:held, ankle] - own[0, ankle], axis=-1)
+    out = []
+    for clip in (joined, old):
+        _, pos = kinematics.forward(a.skeleton.parents, clip.rotations[last:], clip.translations[last:])
+        away = np.linalg.norm(pos[:held, ankle] - pos[0, ankle], axis=-1)
+        out.append((float((moves(pos) - allowed).max()) * body.metres_per_unit,
+                    float((away - drift).max(initial=0.0)) * body.metres_per_unit))
+    return out
+
+
+@figure("concat-carry")
+def concat_carry() -> str:
+    from dataclasses import replace
+
+    from stepcli.errors import StepcliError
+    from stepcli.research import cases as case_set
+    from stepcli.research import fit
+    from stepcli.step import database
+
+    clips = case_set.load(p for p in captures() if p.parent.name in ("lafan1", "reactidle", "cmu"))
+    steps = case_set.all_cases(clips)
+    models = {"lafan1": "fitted",  # the shipped parameters: fitted on CMU and ReActIdle
+              "reactidle": replace(fit.model_of(fit.fit([c for c in steps if c.clip.group != "reactidle"])),
+                                   name="fitted")}  # fitted on every other source
+    rows = []
+    groups = [("lafan1", [c for c in clips if c.source.startswith("lafan1/")])] + [
+        (c.source, [c]) for c in clips if c.source.startswith("reactidle/") and case_set.cases_of(c)]
+    for name, members in groups:
+        model = models[name.split("/")[0]]
+        results = []
+        for clip in members:
+            for case in case_set.cases_of(clip):
+                i, j = case_set.window(case, "b")
+                a, b = clip.motion.frames(slice(0, i + 1)), clip.motion.frames(slice(j, None))
+                _, rep = api.transition(a, b, body=clip.body, stepping_foot=case.side, model=model, db=None)
+                wrot, wpos = kinematics.forward(a.skeleton.parents, a.rotations[-1], a.translations[-1])
+                _, _, left = database.support_frame(clip.body, wrot, wpos, case.support, a.skeleton)
+                out = 1.0 if case.side == "left" else -1.0
+                for way in (1.0, -1.0):
+                    target = clip.body.ground(np.asarray(rep["chosen"]["target"], float)
+                                              + way * out * SIDEWAYS_M / clip.body.metres_per_unit * left)
+                    try:
+                        results.append((clip.source, *_joined_seam(a, b, clip.body, case.side, target, model)))
+                    except StepcliError:  # the moved target lies beyond one step: several are planned
+                        continue
+        for label, k in (("carried (--concat)", 1), ("joined as placed (before)", 2)):
+            within = [r for r in results if r[k][0] <= 0.0]
+            rows.append((name, label, len(results), f"{len(within)} ({100 * len(within) / len(results):.0f} %)",
+                         f"{100 * max(r[k][0] for r in results):.1f} cm",
+                         f"{100 * max(r[k][1] for r in results):.1f} cm"))
+    return "\n".join(table(("held-out steps", "B", "transitions", "no joint beyond 1.5 x B's own + 5 mm",
+                            "worst excess", "stepping foot's worst stray beyond B's drift"), rows))
+
+
 # ---- docs/contacts.md ---------------------------------------------------------------------------
 
 @figure("contacts-steps")
@@ -209,12 +316,36 @@ def contacts_steps() -> str:
     for relative in HAND_CHECKED:
         motion = io.load(capture(relative))
         body = api.body_of(motion)
-        steps = contacts.find_steps(motion, body)
         cm = 100 * body.metres_per_unit
-        rows.append((relative, f"{motion.fps:.0f}", len(steps), ", ".join(
-            f"{s.side[0].upper()} {s.lift_off}-{s.landing} ({s.distance * cm:.0f} cm{', from rest' if s.from_rest else ''})"
-            for s in steps)))
-    return "\n".join(table(("clip", "fps", "steps", "foot, lift-off-landing frames (distance)"), rows))
+        for heel, kind in ((True, "heel strikes"), (False, "settled")):
+            steps = contacts.find_steps(motion, body, heel_strikes=heel)
+            rows.append((relative, f"{motion.fps:.0f}", kind, len(steps), ", ".join(
+                f"{s.side[0].upper()} {s.lift_off}-{s.landing} ({s.distance * cm:.0f} cm"
+                f"{', from rest' if s.from_rest else ''})" for s in steps)))
+    return "\n".join(table(("clip", "fps", "landings", "steps", "foot, lift-off-landing frames (distance)"), rows))
+
+
+CORPUS = MOCAP.parent / "corpus" / "bvh"  # real files from other tools (read only; tests/test_contacts.py)
+# Walks and a run: the shared captures' and two of the corpus's (PyMO's, Blender-exported jogging).
+WALKS = (MOCAP / "bandai/dataset-2_walk_normal_001.bvh", MOCAP / "lafan1/push1_subject2_walk.bvh",
+         MOCAP / "cmu/131_02.bvh", CORPUS / "pymo_AV_8Walk_Meredith_xyz.bvh", CORPUS / "beeveeh_0005_Jogging001_crlf.bvh")
+
+
+@figure("contacts-walks")
+def contacts_walks() -> str:
+    rows = []
+    for path in WALKS:
+        if not path.exists():
+            unavailable(f"{path} not found; set STEPCLI_MOCAP or add ../shared")
+        motion = io.load(path)
+        body = api.body_of(motion)
+        feet = contacts.foot_contacts(motion, body, heel_strikes=True)
+        steps = contacts.find_steps(motion, body, feet)
+        span = slice(steps[0].stance_before[0], steps[-1].stance_after[1]) if steps else slice(0, motion.num_frames)
+        flights = len(contacts.runs(~(feet["left"] | feet["right"])[span]))
+        rows.append((f"{path.parent.name}/{path.name}", f"{motion.fps:.0f}",
+                     f"{100 * np.mean(contacts.double_stance(feet)):.0f} %", len(steps), flights))
+    return "\n".join(table(("clip", "fps", "double stance", "steps", "flights"), rows))
 
 
 @figure("contacts-from-rest")
