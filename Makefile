@@ -92,11 +92,12 @@ check-results: $(STAMP)
 	$(BIN)/stepcli evaluate $(RESULTS_SOURCES) -o docs/results.md --database-doc docs/database.md --work $(OUT)/evaluate --check
 
 # docs/*.md: every quick generated block run again and rewritten (tools/docblocks.py; tests/test_docs.py
-# checks them), and docs/multistep.md's plots. Hash-checked blocks (stored runs of slow commands):
+# checks them), docs/multistep.md's plots and docs/results.md's contact sheets of held-out steps. Hash-checked blocks (stored runs of slow commands):
 # $(BIN)/python tools/docblocks.py write NAME.
 docs: $(STAMP)
 	$(BIN)/python tools/docblocks.py write
 	$(BIN)/python tools/multistep_figures.py png || test $$? = 75
+	$(BIN)/python tools/swing_sheets.py || test $$? = 75
 
 # The bundled step database: only captures whose licences allow shipping (CMU, ReActIdle).
 db: $(STAMP)

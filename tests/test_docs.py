@@ -17,7 +17,8 @@ from stepcli import cluster, convert, diff, limits, manifest, report, sheet
 from stepcli.body import com, contacts, skeleton
 from stepcli.cli import cli
 from stepcli.io import bvh, fbx_writer
-from stepcli.step import plan, timing, transition
+from stepcli.research import evaluate
+from stepcli.step import plan, swing, timing, transition
 from tests.conftest import ROOT
 from tools import corpus, docblocks, docfigures, fuzz_runs, skeletons as conventions
 
@@ -176,6 +177,9 @@ def _quoted():
         ("multistep.md", f"`--max-steps N` (default {_default('transition', 'max_steps')})"),
         ("multistep.md", f"Each step lasts `--duration` (default {timing.DEFAULT_DURATION:g} s)"),
         ("report.md", f"the {transition.COM_TOLERANCE_M * 1000:g} mm COM tolerance"),
+        ("report.md", f"complete steps of the actor in A's last and B's first {swing.STYLE_SPAN_S:g} s"),
+        ("results.md", f"second (\"{evaluate.SHORT_CLIPS_S:g} s clips\")"),
+        ("results.md", f"found in A's last\n  and B's first {'half minute' if swing.STYLE_SPAN_S == 30 else '?'}"),
         ("report.md", f"| `schema_version` | {report.SCHEMA_VERSION} |"),
         ("report.md", f"the pelvis was lowered more than {report.LOWERED_NOTE_M * 100:g} cm"),
         ("report.md", f"the stepping foot moves less than {report.SHORT_STEP_M * 100:g} cm"),

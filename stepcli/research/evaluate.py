@@ -472,13 +472,14 @@ def floors(result: dict, label: str = DEFAULT) -> list:
         p = f"same take ({protocol})"
         add = lambda name, figure, met, key, worst=False: out.append(  # noqa: E731
             Floor(name, figure, met, "same_take", protocol, key, worst))
-        add(f"{p}: stepping-foot path RMSE <= 0.85 x naive", ratio("foot_path_cm"), ratio("foot_path_cm") <= 0.85,
+        add(f"{p}: stepping-foot path RMSE <= 0.8 x naive", ratio("foot_path_cm"), ratio("foot_path_cm") <= 0.8,
             "foot_path_cm")
         add(f"{p}: COM ground-path RMSE <= 0.8 x naive", ratio("com_path_cm"), ratio("com_path_cm") <= 0.8,
             "com_path_cm")
         add(f"{p}: joint position error <= 1.0 x naive", ratio("joint_cm"), ratio("joint_cm") <= 1.0, "joint_cm")
-        add(f"{p}: foot-speed correlation >= 0.75", mean(ours, "foot_speed_corr"),
-            mean(ours, "foot_speed_corr") >= 0.75, "foot_speed_corr")
+        add(f"{p}: foot-speed correlation >= 0.8 and above naive's", mean(ours, "foot_speed_corr"),
+            mean(ours, "foot_speed_corr") >= 0.8 and mean(ours, "foot_speed_corr") > mean(naive, "foot_speed_corr"),
+            "foot_speed_corr")
         add(f"{p}: peak COM acceleration <= 2 x the capture's", mean(ours, "com_accel_ratio"),
             mean(ours, "com_accel_ratio") <= 2.0, "com_accel_ratio")
         for seam_name, end in (("start", "A"), ("end", "B")):
@@ -488,6 +489,7 @@ def floors(result: dict, label: str = DEFAULT) -> list:
                     mean(ours, k) <= mean(naive, k), k)
         add(f"{p}: support contact slide <= 1 mm (max)", worst(ours, "support_slide_mm"),
             worst(ours, "support_slide_mm") <= 1.0, "support_slide_mm", True)
+        _swing_floors(ours, p, add)
         pairs = select(across, method=label, protocol=protocol)
         if not pairs:
             continue
@@ -505,14 +507,37 @@ def floors(result: dict, label: str = DEFAULT) -> list:
             add(f"{q}: {name} (max)", worst(pairs, key), worst(pairs, key) <= bound, key, True)
         add(f"{q}: peak COM acceleration <= 2 x the captured steps' (mean)", mean(pairs, "com_accel_ratio"),
             mean(pairs, "com_accel_ratio") <= 2.0, "com_accel_ratio")
+        _swing_floors(pairs, q, add)
     return out
 
 
+SWING_BAND = (0.8, 1.25)  # issue 20: each swing measure's mean within this of the capture's
+
+
+def _swing_floors(rows, prefix: str, add) -> None:
+    """The stepping leg's floors (issue 20) of ``rows`` through ``add``: each swing measure's mean
+    within SWING_BAND of the capture's, and no toe below the floor mid-swing."""
+    for key, title in SWING_MEASURES:
+        figure = mean(rows, "swing_" + key) / max(mean(rows, "capture_swing_" + key), 1e-12)
+        add(f"{prefix}: {title.split(',')[0]} {SWING_BAND[0]:g}-{SWING_BAND[1]:g} x the capture's (ratio of means)",
+            figure, SWING_BAND[0] <= figure <= SWING_BAND[1], "swing_" + key)
+    lowest = float(np.min(_values(rows, "swing_toe_clearance_cm")))
+    add(f"{prefix}: no toe below the floor mid-swing (lowest, cm)", lowest, lowest >= 0.0, "swing_toe_clearance_cm",
+        True)
+
+
 def _worst_cases(result, floor: Floor, label: str, count: int = 3) -> str:
-    """The cases behind a floor's figure, largest first: "case (value), ..."."""
+    """The cases behind a floor's figure, largest first: "case (value), ..."; for a swing measure's
+    ratio of means, each group's ratio, farthest from 1 first."""
     rows = select(result[floor.table], method=label, protocol=floor.protocol)
+    if floor.key.startswith("swing_") and not floor.worst:
+        capture = "capture_" + floor.key
+        ratios = {g: mean(select(rows, group=g), floor.key) / max(mean(select(rows, group=g), capture), 1e-12)
+                  for g in sorted({r["group"] for r in rows})}
+        far = sorted(ratios, key=lambda g: -abs(np.log(max(ratios[g], 1e-12))))
+        return ", ".join(f"{g} ({ratios[g]:.3g}x)" for g in far)
     rows = [r for r in rows if r.get(floor.key) is not None]
-    low = floor.key in ("foot_speed_corr", "side_ok")
+    low = floor.key in ("foot_speed_corr", "side_ok", "swing_toe_clearance_cm")
     rows = sorted(rows, key=lambda r: float(r[floor.key]), reverse=not low)[:count]
     return ", ".join(f"{r['case']} ({float(r[floor.key]):.3g})" for r in rows)
 
@@ -551,6 +576,17 @@ def _slide(rows, protocol: str, label: str = DEFAULT, capture: bool = True) -> s
     return (line + f"{rolls} roll between heel and ball and {len(both)} slide more than 1 mm in the capture too. "
             f"The capture's own support foot, over the same frames: contact slide mean "
             f"{mean(rows, 'capture_slide_mm'):.3g} mm (max {worst(rows, 'capture_slide_mm'):.3g}).")
+
+
+def _knee_ends(rows, protocol: str, label: str = DEFAULT) -> str:
+    """A line on where the swing knee's extra flexion counts from across takes: the larger of its
+    flexions at the window's two ends, A's stance and B's, against the captured step's own."""
+    rows = select(rows, method=label, protocol=protocol)
+    ends, captured = mean(rows, "swing_knee_ends_deg"), mean(rows, "capture_swing_knee_ends_deg")
+    peak, captured_peak = ends + mean(rows, "swing_knee_flex_deg"), captured + mean(rows, "capture_swing_knee_flex_deg")
+    return (f"The swing knee's extra flexion counts from the larger of its two ends: across takes A's stance at I "
+            f"or B's at J, {ends:.3g} deg on average for `{label}`, against {captured:.3g} deg at the ends of the "
+            f"captured step B comes from; its peak flexion is {peak:.3g} deg against the capture's {captured_peak:.3g}.")
 
 
 def _penetration(rows, protocol: str, label: str = DEFAULT) -> str:
@@ -611,7 +647,7 @@ def markdown(result: dict) -> str:
         lines += ["", f"### Across takes, protocol ({protocol}), {n} pairs, held out", ""]
         lines += table(result["across"], ACROSS_MEASURES, methods, protocol)
         lines += ["", "What the stepping leg does (the capture: the captured step B comes from):", ""]
-        lines += swing_table(result["across"], methods, protocol)
+        lines += swing_table(result["across"], methods, protocol) + ["", _knee_ends(result["across"], protocol)]
         lines += ["", _slide(result["across"], protocol, capture=False), "", _penetration(result["across"], protocol),
                   "", _angular(result["across"], protocol),
                   "", _demand(result["across"], protocol)]
@@ -621,8 +657,8 @@ def markdown(result: dict) -> str:
         for protocol in result["protocols"]:
             lines += [f"Protocol ({protocol}):", ""]
             compared = ["naive blend", "stepcli", "stepcli, as shipped"]
-            lines += table(shipped, SAME_MEASURES[:5], compared, protocol) + swing_table(shipped, compared, protocol)[2:]
-            lines.append("")
+            lines += table(shipped, SAME_MEASURES[:5], compared, protocol) + [""]
+            lines += swing_table(shipped, compared, protocol) + [""]
     lines += ["", f"### Floors for `{DEFAULT}` (what a user gets with no options), pooled held-out", "",
               "| floor | figure | met | largest cases (value) where not met |", "|---|---|---|---|"]
     for floor in floors(result, DEFAULT):
@@ -646,7 +682,7 @@ def database_markdown(result: dict) -> str:
             if not ours:
                 continue
             lines += [f"{name}, protocol ({protocol}):", ""] + table(rows, measures, labels, protocol)
-            lines += swing_table(rows, labels, protocol)[2:] + [""]
+            lines += [""] + swing_table(rows, labels, protocol) + [""]
             for label in labels[1:]:
                 theirs = select(rows, method=label, protocol=protocol)
                 for key, _ in measures:

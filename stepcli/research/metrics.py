@@ -147,7 +147,7 @@ def contact_rolls(tr: Trajectories, window, body, side: str, clearance_legs: flo
     return any(bool(down[0] != down[-1]) for _, down in _down(tr, window, body, side, clearance_legs).values())
 
 
-SWING_PROGRESS = (0.1, 0.9)  # "during the swing": the stepping ankle between these fractions of its floor chord
+SWING_PROGRESS = (0.25, 0.75)  # "during the swing": the middle half of the stepping ankle's travel along its chord
 
 
 def pitch_deg(ankle, toe, body) -> np.ndarray:
@@ -175,10 +175,12 @@ def swing(tr: Trajectories, window, body, side: str, toe_floor: float) -> dict:
     - ankle_lift_cm / toe_lift_cm: the point's peak height above the higher of its two ends;
     - pitch_change_deg: the range (largest less smallest) of the foot's pitch (:func:`pitch_deg`):
       heel-off and toe-off pitch it down, heel-strike up;
-    - knee_flex_deg: the knee's peak flexion (:func:`knee_flexion_deg`) less the larger of its two ends';
-    - toe_clearance_cm: the toe's lowest height above ``toe_floor`` (its grounded height, file
-      units along up) during the swing, the frames where the ankle has covered SWING_PROGRESS
-      of its floor chord (None without a toe point).
+    - knee_flex_deg: the knee's peak flexion (:func:`knee_flexion_deg`) less the larger of its two
+      ends', ``knee_ends_deg``;
+    - toe_clearance_cm: the toe's lowest height during the swing, the frames where the ankle has
+      covered SWING_PROGRESS of its floor chord (the heel-off before and the landing after keep
+      it on the floor), above ``toe_floor`` (its grounded height, file units along up) or where
+      the window's last frame puts it if that is lower (B's own pose); None without a toe point.
     """
     first, last = window
     frames = slice(first, last + 1)
@@ -192,6 +194,7 @@ def swing(tr: Trajectories, window, body, side: str, toe_floor: float) -> dict:
 
     flex = knee_flexion_deg(tr.world_pos[frames], body.legs[side])
     out = {"ankle_lift_cm": lift(ankle[:, up]), "knee_flex_deg": float(flex.max() - max(flex[0], flex[-1])),
+           "knee_ends_deg": float(max(flex[0], flex[-1])),
            "toe_lift_cm": None, "pitch_change_deg": None, "toe_clearance_cm": None}
     if toe is None:
         return out
@@ -201,5 +204,5 @@ def swing(tr: Trajectories, window, body, side: str, toe_floor: float) -> dict:
     progress = (ground - ground[0]) @ chord / max(float(chord @ chord), 1e-12)
     during = (progress >= SWING_PROGRESS[0]) & (progress <= SWING_PROGRESS[1])
     out.update(toe_lift_cm=lift(toe[:, up]), pitch_change_deg=float(pitch.max() - pitch.min()),
-               toe_clearance_cm=cm(toe[during, up].min() - toe_floor, body) if during.any() else None)
+               toe_clearance_cm=cm(toe[during, up].min() - min(toe_floor, toe[-1, up]), body) if during.any() else None)
     return out
