@@ -78,6 +78,12 @@ $(BLENDER_STAMP):
 
 blender: $(BLENDER_STAMP)
 
+# The Blender extension (docs/blender.md): blender_addon/ and the stepcli wheel, one zip in out/.
+.PHONY: blender-extension
+blender-extension: $(STAMP)
+	@mkdir -p $(OUT)
+	$(BIN)/python tools/blender_extension.py $(OUT)
+
 # The shipped parameters: fitted on the captures whose licences allow it (CMU, ReActIdle) only.
 fit: $(STAMP)
 	$(BIN)/stepcli fit $${STEPCLI_MOCAP:-../shared/mocap}/cmu/*.bvh $${STEPCLI_MOCAP:-../shared/mocap}/reactidle/*.bvh -o stepcli/data/fitted_params.json

@@ -69,8 +69,8 @@ class Rig:
 
 def rig_of(obj) -> Rig:
     """The :class:`Rig` of an armature object; StepcliError naming a bone whose pose the Motion
-    cannot hold (one that does not inherit its parent's rotation and scale, or whose location is
-    not in its own frame)."""
+    cannot hold (one that does not inherit its parent's rotation, or whose location is not in its
+    own frame). How a bone inherits scale does not matter: every scale is 1 (:func:`motion_of`)."""
     bones = obj.data.bones
     if not len(bones):
         raise StepcliError(f"armature {quoted(obj.name)} has no bones")
@@ -90,8 +90,6 @@ def rig_of(obj) -> Rig:
         if bone.parent is not None and not bone.use_inherit_rotation:
             raise StepcliError(f"bone {quoted(bone.name)} does not inherit its parent's rotation: a BVH-style "
                                f"skeleton cannot hold it")
-        if bone.parent is not None and bone.inherit_scale != "FULL":
-            raise StepcliError(f"bone {quoted(bone.name)} inherits scale as {bone.inherit_scale}, not FULL")
         if not bone.use_local_location:
             raise StepcliError(f"bone {quoted(bone.name)} has its location in the parent's frame "
                                f"(Local Location off)")
@@ -208,23 +206,15 @@ def slot_for(action, obj):
 
 
 def write_action(action, obj, keys: dict, first: int) -> None:
-    """Fill ``action`` (emptied first) with ``keys`` (:func:`basis_keys`), a linear key on every
-    frame from ``first``; grouped by bone, as Blender's own tools group them."""
+    """Fill the new, empty ``action`` with ``keys`` (:func:`basis_keys`), a linear key on every
+    frame from ``first``, grouped by bone as Blender's own tools group them (since Blender 4.4 in
+    a slot for ``obj``)."""
     if hasattr(action, "slots"):
         from bpy_extras import anim_utils
 
-        for layer in list(action.layers):
-            action.layers.remove(layer)
-        for slot in list(action.slots):
-            action.slots.remove(slot)
         slot = action.slots.new(id_type="OBJECT", name=obj.name)
-        curves = anim_utils.action_ensure_channelbag_for_slot(action, slot).fcurves
-        group = "group_name"
+        curves, group = anim_utils.action_ensure_channelbag_for_slot(action, slot).fcurves, "group_name"
     else:
-        for fc in list(action.fcurves):
-            action.fcurves.remove(fc)
-        for group in list(action.groups):
-            action.groups.remove(group)
         curves, group = action.fcurves, "action_group"
     for (name, prop), values in keys.items():
         path = f'pose.bones["{_escaped(name)}"].{prop}'

@@ -91,7 +91,8 @@ class ANIM_OT_stepcli_step(bpy.types.Operator):
                        frame_i=self.frame_i if given("frame_i") else None,
                        frame_j=self.frame_j if given("frame_j") else None,
                        target=self.target, target_object=self.target_object, duration=self.duration,
-                       stepping_foot=self.stepping_foot, joint_map=bpy.path.abspath(self.joint_map),
+                       stepping_foot=self.stepping_foot,
+                       joint_map=bpy.path.abspath(self.joint_map) if self.joint_map else "",
                        units=self.units)
 
     def execute(self, context):

@@ -74,6 +74,8 @@ def plan(context, obj, request: Request) -> Plan:
     cannot be made."""
     if obj is None or obj.type != "ARMATURE":
         raise UsageError("select an armature (the active object is not one)")
+    if obj.animation_data is not None and obj.animation_data.use_tweak_mode:
+        raise UsageError(f"armature {quoted(obj.name)} is in NLA tweak mode: leave it first (Tab in the NLA editor)")
     if request.target not in TARGETS or request.units not in UNITS:
         raise UsageError(f"target must be one of {', '.join(TARGETS)} and units one of {', '.join(UNITS)}")
     action_a, action_b = (_action(context, name, label) for name, label in
@@ -93,7 +95,8 @@ def plan(context, obj, request: Request) -> Plan:
     rep["inputs"] = {"armature": obj.name, "a": action_a.name, "b": action_b.name, "frame_i": a_first + i,
                      "frame_j": b_first + j, "target": request.target, "duration": request.duration,
                      "stepping_foot": request.stepping_foot, "joint_map": request.joint_map or None,
-                     "units": None if units is None else units}
+                     "units": units}
+    rep["warnings"] += list(_constrained(obj))
     joined = rep["concat"]
     first, count = joined["transition_first_frame"], joined["transition_frames"]
     step_first = a_first + i
@@ -105,6 +108,15 @@ def plan(context, obj, request: Request) -> Plan:
         a_strip=(a_first, step_first) if i > 0 else None,
         report=rep, summary=api.one_line_summary(rep), warnings=tuple(rep["warnings"]),
     )
+
+
+def _constrained(obj) -> tuple:
+    """A warning when bones have constraints: what they add to the pose is not in the actions read."""
+    bones = [b.name for b in obj.pose.bones if any(c.enabled and c.influence > 0 for c in b.constraints)]
+    if not bones:
+        return ()
+    return (f"{len(bones)} bone(s) have constraints ({', '.join(bones[:3])}{', ...' if len(bones) > 3 else ''}): "
+            f"the step is made from the actions' keys, without what the constraints add",)
 
 
 def report_text(rep: dict) -> str:

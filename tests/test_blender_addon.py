@@ -17,8 +17,6 @@ tools/blender/addon_session.py):
 Without Blender (``make blender``: bpy in .venv-blender) these skip, saying so; CI installs it.
 """
 
-import json
-import os
 import subprocess
 import tomllib
 import zipfile
@@ -72,9 +70,7 @@ def test_extension_zip_holds_the_addon_and_the_stepcli_wheel_and_builds_the_same
 
 def test_conversion_between_pose_bones_and_motion_is_exact(extension, tmp_path):
     _needs_blender()
-    blender_addon.blender("conversion", extension.resolve(), tmp_path / "conversion.json",
-                          env=_user_folder(tmp_path))
-    got = json.loads((tmp_path / "conversion.json").read_text())
+    got = blender_addon.conversion(extension, tmp_path)
     # Rolls up to 170 degrees, quaternion, Euler and axis-angle bones, location keys on a bone that
     # is not connected: a conversion that dropped any of them would be off by centimetres to metres.
     assert got["read_m"] < FLOAT32_M and got["write_m"] < FLOAT32_M
@@ -89,6 +85,8 @@ def test_step_action_is_the_command_lines_transition(case):
     frames, cli_frames = measured["step_frames"]
     assert frames == cli_frames
     assert measured["step_m"] < TOLERANCE_M, measured
+    # On the Motions the extension read, stepcli.api gives the step action to float32: the rest is the BVH's rounding.
+    assert measured["memory_m"] < FLOAT32_M, measured
 
 
 def test_nla_track_lays_out_a_the_step_and_b_and_plays_the_concat_clip_without_a_jump(case):
@@ -115,6 +113,8 @@ def test_nla_track_lays_out_a_the_step_and_b_and_plays_the_concat_clip_without_a
 def test_summary_and_warnings_go_to_blenders_report_area(case):
     result, _ = case
     got = result["blender"]
+    for name, drawn in got["menus"].items():  # Dope Sheet > Key and NLA editor > Add offer the operator
+        assert "bl_ext.user_default.stepcli_step.operator.menu" in drawn, name
     assert got["summary"] == stepcli.api.one_line_summary(got["report"])
     assert f"Info: {got['summary']}" in result["stdout"].splitlines()
     for warning in got["report"]["warnings"]:
@@ -144,13 +144,6 @@ def test_addon_code_stays_out_of_stepcli():
     for path in (ROOT / "stepcli").rglob("*.py"):
         text = path.read_text()
         assert "import bpy" not in text and "from bpy" not in text, path
-
-
-def _user_folder(tmp_path) -> dict:
-    """The environment for a Blender with a fresh user folder (the extension is installed there)."""
-    user = tmp_path / "blender-user"
-    user.mkdir()
-    return dict(os.environ, BLENDER_USER_RESOURCES=str(user))
 
 
 def test_blender_python_has_no_stepcli_of_its_own():

@@ -28,6 +28,7 @@ sys.path.insert(0, str(ROOT))
 
 from stepcli import api, concat, io  # noqa: E402
 from stepcli.body import kinematics  # noqa: E402
+from stepcli.body.motion import Motion, Skeleton  # noqa: E402
 from stepcli.cli import main as cli_main  # noqa: E402
 from stepcli.step import database  # noqa: E402
 from tools import blender_extension  # noqa: E402
@@ -76,7 +77,7 @@ def session(case: Case, work: Path, extension: Path | None = None) -> dict:
     """Everything a case gives: {"cuts", "cli" (the --concat clip's Motion, report and body),
     "target", "blender" (addon_session.py run's dump), "stdout" (what Blender printed)}."""
     work.mkdir(parents=True, exist_ok=True)
-    extension = extension or blender_extension.build(work)
+    extension = Path(extension or blender_extension.build(work)).resolve()
     setup = {"a": str(case.a), "a_frames": case.a_frames, "b": str(case.b), "b_frames": case.b_frames,
              "scale": case.scale}
     (work / "setup.json").write_text(json.dumps(setup))
@@ -119,8 +120,8 @@ def sideways_target(a_path, b_path, sideways_m: float) -> tuple:
 
 def measure(result: dict) -> dict:
     """The case's measures: the largest distance between Blender's and the command line's bone
-    heads (metres) in the step action and on the NLA track, the frame counts, and the seam check
-    where B starts on what the track plays."""
+    heads (metres): B as Blender plays it and as its BVH export reads, the step action, the NLA
+    track; the frame counts, and the seam check where B starts on what the track plays."""
     cli, got = result["cli"], result["blender"]
     clip, rep, body = cli["clip"], cli["report"], cli["body"]
     order = [got["names"].index(n) for n in clip.skeleton.names]
@@ -133,12 +134,35 @@ def measure(result: dict) -> dict:
     own = np.asarray(got["b"]["heads"])[:, order]
     j = result["request"]["frame_j"] - got["b"]["first"]
     seam = concat.seam_check(nla, own, first + count - 1, j, window, clip.skeleton.names, metres)
+    _, exported = kinematics.motion_forward(cli["b"])
+    same = _in_memory(result)
     return {
+        "export_m": _largest(own, exported) * metres,
+        "memory_m": _largest(step, same[first:first + count]) * metres,
         "step_frames": (len(step), count), "nla_frames": (len(nla), clip.num_frames),
         "step_m": _largest(step, reference[first:first + count]) * metres,
         "nla_m": _largest(nla, reference) * metres,
         "seam": seam, "cli_seam": rep["concat"]["seams"]["b_start"],
     }
+
+
+def _in_memory(result: dict) -> np.ndarray:
+    """(F, J, 3) joints of the ``--concat`` clip stepcli.api makes from the very Motions the extension
+    read from the actions (the command line's skeleton order), with the same request."""
+    got, cli = result["blender"], result["cli"]
+    motions = []
+    for key in ("motion_a", "motion_b"):
+        m = got[key]
+        skeleton = Skeleton(tuple(m["names"]), np.array(m["parents"]), np.array(m["offsets"]),
+                            tuple(tuple(c) for c in m["channels"]))
+        motions.append(Motion(skeleton, np.array(m["rotations"]), np.array(m["translations"]), m["frame_time"]))
+    a, b = motions
+    request = result["request"]
+    clip, _ = api.transition(a, b, from_frame=request["frame_i"] - result["cuts"]["a"][0],
+                             to_frame=request["frame_j"] - result["cuts"]["b"][0], target=result["target"],
+                             duration=DURATION, stepping_foot=request["stepping_foot"], concat=True, db=None)
+    _, joints = kinematics.motion_forward(clip)
+    return joints[:, [a.skeleton.names.index(n) for n in cli["clip"].skeleton.names]]
 
 
 def _largest(ours, theirs) -> float:
@@ -148,64 +172,63 @@ def _largest(ours, theirs) -> float:
 
 
 def table(rows) -> str:
-    lines = ["| case | step frames | step action vs `stepcli transition` | NLA track vs `--concat` clip | "
+    lines = ["| case | B exported as BVH vs B in Blender | step frames | step action vs `stepcli transition` | "
+             "step action vs stepcli.api on the Motions read | NLA track vs `--concat` clip | "
              "where B starts: largest move in a frame (B's own) |",
-             "|---|---|---|---|---|"]
+             "|---|---|---|---|---|---|---|"]
     for name, m in rows:
         seam = m["seam"]
-        lines.append(f"| {name} | {m['step_frames'][0]} | {m['step_m']:.1e} m | {m['nla_m']:.1e} m | "
+        lines.append(f"| {name} | {m['export_m']:.1e} m | {m['step_frames'][0]} | {m['step_m']:.1e} m | "
+                     f"{m['memory_m']:.1e} m | {m['nla_m']:.1e} m | "
                      f"{seam['joint']} {seam['largest_move'] * 100:.2f} cm ({seam['own_largest_move'] * 100:.2f} cm)"
                      f"{'' if seam['within'] else ', beyond the check'} |")
     return "\n".join(lines)
 
 
 def figure(result: dict, path) -> None:
-    """The NLA track drawn from the data (strips over scene frames, as Blender's NLA editor lays
-    them out) above the stepping and support ankles' heights and the largest bone move per frame
-    on what the track plays."""
+    """The NLA track drawn from the data (its strips over scene frames, as Blender's NLA editor lays
+    them out) above the largest bone move in each frame of what the track plays, beside B's own
+    action's from its frame J on (the carried strip starts on B's frame J)."""
     from matplotlib.figure import Figure
 
-    got, cli = result["blender"], result["cli"]
-    body = cli["body"]
+    got = result["blender"]
     track = got["tracks"][0]
-    frames = got["nla"]["first"] + np.arange(len(got["nla"]["heads"]))
     heads = np.asarray(got["nla"]["heads"])
-    names = cli["clip"].skeleton.names
-    fig = Figure(figsize=(9.6, 4.8), dpi=100, facecolor="#303030")
-    grid = fig.add_gridspec(2, 1, height_ratios=(1, 2.2), hspace=0.08, left=0.08, right=0.98, top=0.9, bottom=0.1)
+    frames = got["nla"]["first"] + np.arange(len(heads))
+    moves = np.linalg.norm(np.diff(heads, axis=0), axis=-1).max(axis=1) * 100
+    own = np.asarray(got["b"]["heads"])[result["request"]["frame_j"] - got["b"]["first"]:]
+    own_moves = np.linalg.norm(np.diff(own, axis=0), axis=-1).max(axis=1) * 100
+    b_start = track["strips"][-1]["frame_start"]
+    text, back, panel = "#e0e0e0", "#303030", "#3d3d3d"
+    fig = Figure(figsize=(9.6, 4.4), dpi=100, facecolor=back)
+    grid = fig.add_gridspec(2, 1, height_ratios=(1, 2), hspace=0.1, left=0.1, right=0.98, top=0.9, bottom=0.11)
     top, bottom = fig.add_subplot(grid[0]), fig.add_subplot(grid[1])
-    colours = ("#4d7aa6", "#c98f2e", "#4d9a6a")
     for k, strip in enumerate(track["strips"]):
         top.barh(0, strip["frame_end"] - strip["frame_start"], left=strip["frame_start"], height=0.6,
-                 color=colours[k % 3], edgecolor="#e0e0e0", linewidth=0.8)
-        top.text((strip["frame_start"] + strip["frame_end"]) / 2, 0, f"{strip['name']}\n"
-                 f"{strip['frame_start']:g}-{strip['frame_end']:g}", ha="center", va="center", color="white",
-                 fontsize=8)
-    top.set_yticks([0], [track["name"]], color="#e0e0e0", fontsize=9)
-    top.set_title(f"NLA track \"{track['name']}\" on the armature (headless Blender {got.get('blender', '')}), "
-                  f"drawn from its strips", color="#e0e0e0", fontsize=10)
-    foot = result["request"]["stepping_foot"]
-    support = "right" if foot == "left" else "left"
-    up = body.up_axis
-    for side, colour in ((foot, "#e06060"), (support, "#a0a0ff")):
-        ankle = names.index(cli["clip"].skeleton.names[body.legs[side].ankle])
-        bottom.plot(frames, heads[:, got["names"].index(names[ankle]), up] * 100, color=colour, lw=1.2,
-                    label=f"{side} ankle height (cm){' (stepping)' if side == foot else ''}")
-    moves = np.linalg.norm(np.diff(heads, axis=0), axis=-1).max(axis=1) * 100
-    bottom.plot(frames[1:], moves, color="#e0e0e0", lw=1.0, label="largest bone move in a frame (cm)")
+                 color=("#4d7aa6", "#c98f2e", "#4d9a6a")[k % 3], edgecolor=text, linewidth=0.8)
+        top.text((strip["frame_start"] + strip["frame_end"]) / 2, 0,
+                 f"{strip['name']}\nframes {strip['frame_start']:g}-{strip['frame_end']:g}",
+                 ha="center", va="center", color="white", fontsize=8)
+    top.set_yticks([0], [track["name"]], color=text, fontsize=9)
+    top.set_title(f"NLA track of the armature after the operator (Blender {got['blender']}, headless), drawn from "
+                  f"its strips", color=text, fontsize=10)
+    bottom.plot(frames[1:], moves, color=text, lw=1.1, label="the track as Blender plays it")
+    bottom.plot(b_start + np.arange(1, len(own)), own_moves, color="#e06060", lw=1.0, ls="--",
+                label="B's own action, from its frame J")
+    bottom.set_ylabel("largest bone move\nin a frame (cm)", color=text, fontsize=9)
     for strip in track["strips"][1:]:
         for ax in (top, bottom):
-            ax.axvline(strip["frame_start"], color="#ffffff", lw=0.6, ls=":")
+            ax.axvline(strip["frame_start"], color="white", lw=0.6, ls=":")
     for ax in (top, bottom):
-        ax.set_facecolor("#3d3d3d")
-        ax.tick_params(colors="#e0e0e0", labelsize=8)
+        ax.set_facecolor(panel)
+        ax.tick_params(colors=text, labelsize=8)
         ax.set_xlim(frames[0], frames[-1])
         for spine in ax.spines.values():
             spine.set_color("#808080")
     top.set_xticks([])
-    bottom.set_xlabel("scene frame", color="#e0e0e0", fontsize=9)
-    bottom.legend(loc="upper right", fontsize=8, facecolor="#3d3d3d", labelcolor="#e0e0e0", edgecolor="#808080")
-    fig.savefig(path, format="png", facecolor=fig.get_facecolor(), metadata={"Software": None})
+    bottom.set_xlabel("scene frame", color=text, fontsize=9)
+    bottom.legend(loc="upper right", fontsize=8, facecolor=panel, labelcolor=text, edgecolor="#808080")
+    fig.savefig(path, format="png", facecolor=back, metadata={"Software": None})
 
 
 def main(argv) -> int:
@@ -222,8 +245,23 @@ def main(argv) -> int:
             rows.append((case.name, measure(result)))
             if k == 0 and figure_path is not None:
                 figure(result, figure_path)
+        exact = conversion(extension, Path(tmp) / "conversion")
     print(table(rows))
+    print()
+    print(f"Pose bones to Motion and back (addon_session.py conversion: bone rolls up to 170 degrees, a "
+          f"quaternion, Euler and axis-angle bone, location keys on the root and on a loose bone): the Motion's "
+          f"joints {exact['read_m']:.1e} m from Blender's bone heads, and Blender's heads playing the action "
+          f"written from a changed Motion {exact['write_m']:.1e} m from its joints (Blender keeps key values in "
+          f"float32).")
     return 0
+
+
+def conversion(extension: Path, work: Path) -> dict:
+    """addon_session.py conversion's measures, the extension installed in a fresh user folder under ``work``."""
+    (work / "blender-user").mkdir(parents=True)
+    blender("conversion", Path(extension).resolve(), work / "conversion.json",
+            env=dict(os.environ, BLENDER_USER_RESOURCES=str(work / "blender-user")))
+    return json.loads((work / "conversion.json").read_text())
 
 
 if __name__ == "__main__":

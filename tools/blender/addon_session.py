@@ -18,7 +18,8 @@ a fresh one), opens the scene and runs the operator (REQUEST: {"frame_i", "frame
 leave the scene as it was), then once with undo (one undo must restore the scene), then twice (the
 second run must give the first's action), then with the target on a selected empty at the cursor.
 OUT.json: the step action's and the NLA track's bone heads per frame (Blender's world; the
-armature object stands at the origin unscaled), B's own, the track's strips, the report.
+armature object stands at the origin unscaled), B's own, the track's strips, the report, and
+the Motions the extension reads from A and B.
 """
 
 import hashlib
@@ -105,8 +106,22 @@ def run(blend, extension, request_path, out_path):
     asked = {"action_a": "A", "action_b": "B", "frame_i": request["frame_i"], "frame_j": request["frame_j"],
              "target": "B" if request["cursor"] is None else "CURSOR", "duration": request["duration"],
              "stepping_foot": request["stepping_foot"]}
-    out = {"failures": [], "names": [b.name for b in obj.pose.bones], "blender": bpy.app.version_string}
+    out = {"failures": [], "names": [b.name for b in obj.pose.bones], "blender": bpy.app.version_string,
+           "menus": {name: [f"{f.__module__}.{f.__name__}" for f in getattr(bpy.types, name).draw._draw_funcs]
+                     for name in ("DOPESHEET_MT_key", "NLA_MT_add")}}
 
+    from bl_ext.user_default.stepcli_step import armature
+
+    rig = armature.rig_of(obj)
+    skeleton = rig.skeleton(armature.moving_bones(obj, [bpy.data.actions["A"], bpy.data.actions["B"]]))
+    for label in ("A", "B"):
+        motion, _ = armature.motion_of(obj, bpy.data.actions[label], rig, skeleton, armature.frame_time(scene))
+        out[f"motion_{label.lower()}"] = {"names": list(skeleton.names), "parents": skeleton.parents.tolist(),
+                                          "offsets": skeleton.offsets.tolist(),
+                                          "channels": [list(c) for c in skeleton.channels],
+                                          "rotations": motion.rotations.tolist(),
+                                          "translations": motion.translations.tolist(),
+                                          "frame_time": motion.frame_time}
     before = digest(obj)
     for change in ({"frame_i": 100000}, {"target": "EMPTY"}, {"joint_map": "/nonexistent/map.json"},
                    {"action_b": "no such action"}):
