@@ -32,7 +32,7 @@ import numpy as np
 from .body import contacts, kinematics, quat
 from .body.motion import Motion
 from .step import blend, solve
-from .step import transition as step_transition
+from .step import stages
 
 CARRY_SPEED_LEGS = 0.15  # leg lengths/s: an offset let go adds no more speed than this where B holds still ...
 SWING_SHARE = 0.5  # ... and, in B's swing, no more than this share of the foot's own peak speed there
@@ -115,7 +115,7 @@ def carry(placed_b: Motion, frame_j: int, last_rot, last_trans, body, *, steppin
     frames, dt, legs = b.num_frames, b.frame_time, body.leg_length
     world_rot, world_pos = kinematics.motion_forward(b)
     last_wrot, last_wpos = kinematics.forward(parents, last_rot, last_trans)
-    down = contacts.foot_contacts(b, body)
+    down = contacts.foot_contacts(b, body, heel_strikes=True)
 
     feet, offsets, turns = {}, {}, {}
     for side, leg in body.legs.items():
@@ -126,7 +126,7 @@ def carry(placed_b: Motion, frame_j: int, last_rot, last_trans, body, *, steppin
 
     # The pelvis (the mover) carries its share of the feet's offsets, and the rest of its own
     # offset (the solve's, the lowering) as long as either foot is held; the rest: every joint's local offset.
-    mover = step_transition.mover_of(skeleton, body)
+    mover = stages.mover_of(skeleton, body)
     parent = parents[mover]
     pelvis_rest = last_wpos[mover] - world_pos[0, mover] - body.from_ground(
         PELVIS_SHARE * sum(body.ground(v) for v in offsets.values()), 0.0)
@@ -164,7 +164,7 @@ def carry(placed_b: Motion, frame_j: int, last_rot, last_trans, body, *, steppin
         for s, leg in body.legs.items():
             targets[s], orientations[s] = soft_reach(
                 targets[s], orientations[s], hips[:, leg.hip], np.minimum(reach[s], leg.length(trans[k])),
-                step_transition.toe_point(skeleton, leg, b.translations[0]), body)
+                stages.toe_point(skeleton, leg, b.translations[0]), body)
         posed = solve.pose_with_offset(parents=parents, rotations=rot[k], translations=trans[k],
                                        offset=np.zeros((carried - 1, 2)), body=body, mover=mover, targets=targets,
                                        orientations=orientations, max_len=reach, hinges=hinges)

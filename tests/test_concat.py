@@ -27,7 +27,7 @@ from stepcli.io import bvh
 from stepcli.research import cases as case_set
 from stepcli.research import fit
 from stepcli.step import database
-from stepcli.step import transition as step_transition
+from stepcli.step import stages
 
 from .conftest import MOCAP, ROOT, SAMPLES, mocap_files
 
@@ -60,7 +60,7 @@ def measure(a, b, body, side: str, target, model) -> tuple:
     moves = lambda pos: np.linalg.norm(np.diff(pos[:second + 1], axis=0), axis=-1).max(axis=0)  # noqa: E731
     allowed = FACTOR * moves(own) + MARGIN_M / body.metres_per_unit
     over = float((moves(ours) - allowed).max()) * body.metres_per_unit
-    down = contacts.foot_contacts(b, body)[side]
+    down = contacts.foot_contacts(b, body, heel_strikes=True)[side]
     held = int(np.argmin(down)) if not down.all() else len(down)
     ankle = body.legs[side].ankle
     drift = np.linalg.norm(own[:held, ankle] - own[0, ankle], axis=-1)
@@ -134,7 +134,7 @@ def test_the_old_join_jumps_and_the_check_says_so():
     a, b = io.load(SAMPLES / "cmu_131_01_start.bvh"), io.load(SAMPLES / "cmu_131_01_end.bvh")
     body = api.body_of(a)
     motion, rep = api.transition(a, b, body=body, target=(-2.0, -26.0), db=None)
-    placed = step_transition.place(b, body, np.radians(rep["chosen"]["placement"]["yaw_deg"]),
+    placed = stages.place(b, body, np.radians(rep["chosen"]["placement"]["yaw_deg"]),
                                        np.asarray(rep["chosen"]["placement"]["pivot"]),
                                        np.asarray(rep["chosen"]["placement"]["destination"]))
     old = concat.concatenate(a, a.num_frames - 1, motion, placed.frames(slice(1, None)))
