@@ -132,11 +132,13 @@ def channels_of(action, obj) -> dict:
 
 def motion_of(obj, action, rig: Rig, skeleton: Skeleton, seconds: float) -> tuple:
     """(Motion, first frame) of ``action`` played on ``obj``: every whole frame of its range,
-    joints as ``rig`` orders them; StepcliError naming the bone and frame of a scale the Motion
-    cannot hold."""
+    joints as ``rig`` orders them; StepcliError when it animates none of the bones, or naming the
+    bone and frame of a scale the Motion cannot hold."""
+    channels = channels_of(action, obj)
+    if not any(name in rig.bones for name, _ in channels):
+        raise StepcliError(f"action {quoted(action.name)} animates no bone of armature {quoted(obj.name)}")
     first, last = frames_of(action)
     frames = np.arange(first, last + 1, dtype=float)
-    channels = channels_of(action, obj)
     count = len(rig.bones)
     rotations = np.empty((len(frames), count, 4))
     translations = np.empty((len(frames), count, 3))

@@ -81,7 +81,7 @@ class ANIM_OT_stepcli_step(bpy.types.Operator):
                 row.label(text=f"default {last if frame == 'frame_i' else first}")
         layout.prop(self, "target")
         if self.target == "EMPTY":
-            layout.prop_search(self, "target_object", context.blend_data, "objects")
+            layout.prop(self, "target_object")
         for name in ("duration", "stepping_foot", "joint_map", "units"):
             layout.prop(self, name)
 

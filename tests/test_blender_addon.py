@@ -128,6 +128,7 @@ def test_summary_and_warnings_go_to_blenders_report_area(case):
 def test_failure_is_one_line_and_undo_and_a_second_run_leave_what_they_should(case):
     result, _ = case
     got = result["blender"]
+    assert len(got["failures"]) == 6
     for failure in got["failures"]:
         message = failure["message"]
         assert message is not None, failure

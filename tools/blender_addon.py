@@ -33,7 +33,8 @@ from stepcli.cli import main as cli_main  # noqa: E402
 from stepcli.step import database  # noqa: E402
 from tools import blender_extension  # noqa: E402
 
-BLENDER_PYTHON = ROOT / ".venv-blender" / "bin" / "python"
+# Blender's python: make blender's bpy 5.0.1, or another (a venv with bpy==4.2.0) named by STEPCLI_BLENDER_PYTHON.
+BLENDER_PYTHON = Path(os.environ.get("STEPCLI_BLENDER_PYTHON", ROOT / ".venv-blender" / "bin" / "python"))
 SESSION = ROOT / "tools" / "blender" / "addon_session.py"
 MOCAP = Path(os.environ.get("STEPCLI_MOCAP", ROOT.parent / "shared" / "mocap"))
 DURATION = 0.8

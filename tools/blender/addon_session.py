@@ -81,15 +81,22 @@ def _cut(action, obj, frames):
 
 
 def _fcurves(action, obj):
-    slot = action.slots[0]
-    return anim_utils.action_get_channelbag_for_slot(action, slot).fcurves
+    """The action's F-curves for the armature: its first slot's (Blender 4.4+), or its own list."""
+    if not hasattr(action, "slots"):
+        return action.fcurves
+    return anim_utils.action_get_channelbag_for_slot(action, action.slots[0]).fcurves
+
+
+def _new_fcurve(action, obj, path, index, group):
+    curves = _fcurves(action, obj)
+    return curves.new(path, index=index, **{"group_name" if hasattr(action, "slots") else "action_group": group})
 
 
 def _play(obj, action):
     """Make ``action`` the armature's active action (or none, so its NLA plays)."""
     adt = obj.animation_data_create()
     adt.action = action
-    if action is not None:
+    if action is not None and hasattr(action, "slots"):
         adt.action_slot = action.slots[0]
 
 
@@ -122,9 +129,15 @@ def run(blend, extension, request_path, out_path):
                                           "rotations": motion.rotations.tolist(),
                                           "translations": motion.translations.tolist(),
                                           "frame_time": motion.frame_time}
+    bpy.data.actions.new("no bones").use_fake_user = True  # requests that must fail: an action of no bone ...
+    scaled = bpy.data.actions["B"].copy()  # ... and one with a scaled bone
+    scaled.name = "scaled"
+    bone = obj.pose.bones[1]
+    curve = _new_fcurve(scaled, obj, f'pose.bones["{bone.name}"].scale', 0, bone.name)
+    curve.keyframe_points.insert(int(scaled.frame_range[0]) + 1, 1.1)
     before = digest(obj)
     for change in ({"frame_i": 100000}, {"target": "EMPTY"}, {"joint_map": "/nonexistent/map.json"},
-                   {"action_b": "no such action"}):
+                   {"action_b": "no such action"}, {"action_b": "no bones"}, {"action_b": "scaled"}):
         message = _fails(dict(asked, **change))
         out["failures"].append({"change": change, "message": message, "unchanged": digest(obj) == before})
 
@@ -266,7 +279,11 @@ def _fails(ask) -> str | None:
 
 
 def _keys(action, obj) -> list:
-    return [(fc.data_path, fc.array_index, [tuple(p.co) for p in fc.keyframe_points]) for fc in _fcurves(action, obj)]
+    """Every key of the action (of each of its slots, since Blender 4.4)."""
+    bags = [action] if not hasattr(action, "slots") else \
+        [b for b in (anim_utils.action_get_channelbag_for_slot(action, s) for s in action.slots) if b]
+    return [(fc.data_path, fc.array_index, [tuple(p.co) for p in fc.keyframe_points])
+            for bag in bags for fc in bag.fcurves]
 
 
 def _heads(obj, frames) -> list:
@@ -284,10 +301,7 @@ def digest(obj) -> str:
     and strips, its active action, the objects."""
     parts = []
     for action in bpy.data.actions:
-        parts.append((action.name, sorted(action.keys()),
-                      [(s.identifier, [(fc.data_path, fc.array_index, [tuple(p.co) for p in fc.keyframe_points])
-                                       for fc in anim_utils.action_get_channelbag_for_slot(action, s).fcurves])
-                       for s in action.slots if anim_utils.action_get_channelbag_for_slot(action, s)]))
+        parts.append((action.name, sorted(action.keys()), _keys(action, obj)))
     adt = obj.animation_data
     parts.append(None if adt is None or adt.action is None else adt.action.name)
     if adt is not None:
