@@ -21,6 +21,7 @@ import subprocess
 import tomllib
 import zipfile
 
+import numpy as np
 import pytest
 
 import stepcli
@@ -123,6 +124,13 @@ def test_summary_and_warnings_go_to_blenders_report_area(case):
     ours, theirs = got["report"]["summary_mm"], result["cli"]["report"]["summary_mm"]
     assert ours.keys() == theirs.keys()
     assert all(abs(ours[k] - theirs[k]) < 0.1 for k in ours if ours[k] is not None), (ours, theirs)
+
+
+def test_target_where_b_puts_the_foot_in_the_scenes_units_is_the_command_lines(case):
+    result, _ = case
+    rep = result["blender"]["where_b_puts_it"]
+    assert rep["units"]["metres_per_unit"] == 1.0  # the captures were imported in metres
+    assert np.allclose(rep["chosen"]["target"], result["b_target"], atol=1e-5)
 
 
 def test_failure_is_one_line_and_undo_and_a_second_run_leave_what_they_should(case):

@@ -76,14 +76,15 @@ def blender(*args, env=None) -> str:
 
 def session(case: Case, work: Path, extension: Path | None = None) -> dict:
     """Everything a case gives: {"cuts", "cli" (the --concat clip's Motion, report and body),
-    "target", "blender" (addon_session.py run's dump), "stdout" (what Blender printed)}."""
+    "target", "b_target" (where B puts the stepping foot), "blender" (addon_session.py run's dump),
+    "stdout" (what Blender printed)}."""
     work.mkdir(parents=True, exist_ok=True)
     extension = Path(extension or blender_extension.build(work)).resolve()
     setup = {"a": str(case.a), "a_frames": case.a_frames, "b": str(case.b), "b_frames": case.b_frames,
              "scale": case.scale}
     (work / "setup.json").write_text(json.dumps(setup))
     cuts = json.loads(blender("prepare", work / "setup.json", work).strip().splitlines()[-1])
-    target, foot = sideways_target(work / "a.bvh", work / "b.bvh", case.sideways_m)
+    target, foot, b_target = sideways_target(work / "a.bvh", work / "b.bvh", case.sideways_m)
     code = cli_main(["transition", str(work / "a.bvh"), str(work / "b.bvh"), "--foot", f"{target[0]!r},{target[1]!r}",
                      "--duration", str(DURATION), "--stepping-foot", foot, "--concat", "-o", str(work / "cli.bvh"),
                      "--report", str(work / "cli.json"), "--quiet"])
@@ -99,15 +100,16 @@ def session(case: Case, work: Path, extension: Path | None = None) -> dict:
     user.mkdir(exist_ok=True)
     out = blender("run", work / "scene.blend", extension, work / "request.json", work / "blender.json",
                   env=dict(os.environ, BLENDER_USER_RESOURCES=str(user)))
-    return {"cuts": cuts, "target": target, "request": request, "stdout": out,
+    return {"cuts": cuts, "target": target, "b_target": b_target, "request": request, "stdout": out,
             "cli": {"clip": clip, "report": json.loads((work / "cli.json").read_text()), "body": body,
                     "b": io.load(work / "b.bvh")},
             "blender": json.loads((work / "blender.json").read_text())}
 
 
 def sideways_target(a_path, b_path, sideways_m: float) -> tuple:
-    """(floor target, stepping foot): where B puts the stepping foot (the command line's choice, no
-    target given), moved ``sideways_m`` metres along the support foot's left at A's last frame."""
+    """(floor target, stepping foot, where B puts it): where B puts the stepping foot (the command
+    line's choice, no target given; (3,) in A's world), moved ``sideways_m`` metres along the support
+    foot's left at A's last frame."""
     a, b = io.load(a_path), io.load(b_path)
     body = api.body_of(a)
     _, rep = api.transition(a, b, body=body, duration=DURATION, db=None)
@@ -116,7 +118,7 @@ def sideways_target(a_path, b_path, sideways_m: float) -> tuple:
     wrot, wpos = kinematics.forward(a.skeleton.parents, a.rotations[-1], a.translations[-1])
     _, _, left = database.support_frame(body, wrot, wpos, support, a.skeleton)
     moved = np.asarray(rep["chosen"]["target"], float) + sideways_m / body.metres_per_unit * left
-    return tuple(float(v) for v in body.ground(moved)), foot
+    return tuple(float(v) for v in body.ground(moved)), foot, rep["chosen"]["target"]
 
 
 def measure(result: dict) -> dict:
