@@ -74,23 +74,17 @@ def rig_of(obj) -> Rig:
     bones = obj.data.bones
     if not len(bones):
         raise StepcliError(f"armature {quoted(obj.name)} has no bones")
-    order = []
-
-    def visit(bone):
+    order, stack = [], [b for b in reversed(bones) if b.parent is None]
+    while stack:  # depth first, children in Blender's order, without recursion (chains can be long)
+        bone = stack.pop()
         order.append(bone)
-        for child in bones:
-            if child.parent is not None and child.parent.name == bone.name:
-                visit(child)
-
-    for bone in bones:
-        if bone.parent is None:
-            visit(bone)
+        stack.extend(reversed(bone.children))
     index = {bone.name: k for k, bone in enumerate(order)}
     for bone in order:
         if bone.parent is not None and not bone.use_inherit_rotation:
             raise StepcliError(f"bone {quoted(bone.name)} does not inherit its parent's rotation: a BVH-style "
                                f"skeleton cannot hold it")
-        if not bone.use_local_location:
+        if not bone.use_local_location and not bone.use_connect:
             raise StepcliError(f"bone {quoted(bone.name)} has its location in the parent's frame "
                                f"(Local Location off)")
     heads = np.array([tuple(bone.head_local) for bone in order])
