@@ -63,9 +63,7 @@ class ANIM_OT_stepcli_step(bpy.types.Operator):
         return obj is not None and obj.type == "ARMATURE" and obj.mode != "EDIT"
 
     def invoke(self, context, event):
-        adt = context.active_object.animation_data
-        if not self.action_a and adt is not None and adt.action is not None:
-            self.action_a = adt.action.name
+        self.action_a = self.action_a or _active_action(context.active_object)
         return context.window_manager.invoke_props_dialog(self, width=360)
 
     def draw(self, context):
@@ -85,9 +83,9 @@ class ANIM_OT_stepcli_step(bpy.types.Operator):
         for name in ("duration", "stepping_foot", "joint_map", "units"):
             layout.prop(self, name)
 
-    def request(self) -> Request:
+    def request(self, context) -> Request:
         given = self.properties.is_property_set
-        return Request(action_a=self.action_a, action_b=self.action_b,
+        return Request(action_a=self.action_a or _active_action(context.active_object), action_b=self.action_b,
                        frame_i=self.frame_i if given("frame_i") else None,
                        frame_j=self.frame_j if given("frame_j") else None,
                        target=self.target, target_object=self.target_object, duration=self.duration,
@@ -98,7 +96,7 @@ class ANIM_OT_stepcli_step(bpy.types.Operator):
     def execute(self, context):
         obj = context.active_object
         try:
-            made = plan(context, obj, self.request())
+            made = plan(context, obj, self.request(context))
             nla.lay_out(context.blend_data, obj, made)
         except StepcliError as e:
             self.report({"ERROR"}, str(e))
@@ -110,6 +108,12 @@ class ANIM_OT_stepcli_step(bpy.types.Operator):
         for warning in made.warnings:
             self.report({"WARNING"}, warning)
         return {"FINISHED"}
+
+
+def _active_action(obj) -> str:
+    """The name of the armature's active action, or ""."""
+    adt = obj.animation_data if obj is not None else None
+    return adt.action.name if adt is not None and adt.action is not None else ""
 
 
 def menu(self, context):

@@ -129,6 +129,8 @@ def test_summary_and_warnings_go_to_blenders_report_area(case):
 def test_target_where_b_puts_the_foot_in_the_scenes_units_is_the_command_lines(case):
     result, _ = case
     rep = result["blender"]["where_b_puts_it"]
+    # Not given: A is the armature's active action, I its last frame.
+    assert (rep["inputs"]["a"], rep["inputs"]["frame_i"]) == ("A", result["cuts"]["a"][1])
     assert rep["units"]["metres_per_unit"] == 1.0  # the captures were imported in metres
     assert np.allclose(rep["chosen"]["target"], result["b_target"], atol=1e-5)
 

@@ -16,7 +16,8 @@ A the armature's active action). It prints {"a": [first, last], "b": [first, las
 a fresh one), opens the scene and runs the operator (REQUEST: {"frame_i", "frame_j", "cursor":
 [x, y, z] or null, "duration", "stepping_foot"}): first the requests that must fail (each must
 leave the scene as it was), then once with undo (one undo must restore the scene), once with the
-target where B puts the foot and the scene's units, then twice (the second run must give the first's
+target where B puts the foot, the scene's units and A's defaults (the active action, its last
+frame), then twice (the second run must give the first's
 action), then with the target on a selected empty at the cursor.
 OUT.json: the step action's and the NLA track's bone heads per frame (Blender's world; the
 armature object stands at the origin unscaled), B's own, the track's strips, the report, and
@@ -149,7 +150,8 @@ def run(blend, extension, request_path, out_path):
     obj, scene = bpy.data.objects[name], bpy.context.scene  # undo reloads the data: old references are gone
     out["undo"] = {"changed": changed, "restored": digest(obj) == before}
 
-    getattr(bpy.ops.anim, OPERATOR)("EXEC_DEFAULT", **dict(asked, target="B", units="SCENE"))
+    defaults = {k: v for k, v in asked.items() if k not in ("action_a", "frame_i")}  # A: the active action, its last
+    getattr(bpy.ops.anim, OPERATOR)("EXEC_DEFAULT", **dict(defaults, target="B", units="SCENE"))
     out["where_b_puts_it"] = json.loads([a for a in bpy.data.actions if a.get("stepcli_role") == "step"][0]
                                         ["stepcli_report"])
     runs = []
