@@ -39,7 +39,8 @@ class ANIM_OT_stepcli_step(bpy.types.Operator):
     target: EnumProperty(name="Target", description="Where the stepping foot lands", items=(
         ("B", "Where B Puts It", "The stepping foot lands where B has it"),
         ("CURSOR", "3D Cursor", "The stepping foot lands on the floor under the 3D cursor"),
-        ("EMPTY", "Empty", "The stepping foot lands on the floor under an empty (the one named, else the selected one)"),
+        ("EMPTY", "Empty", "The stepping foot lands on the floor under an empty (the one named, else the selected "
+                           "one)"),
     ))
     target_object: StringProperty(name="Empty", description="The target empty (blank: the selected one)",
                                   search=_empties)

@@ -236,7 +236,8 @@ def conversion(extension, out_path):
                 pb.rotation_axis_angle = (rng.uniform(-3, 3), *rng.normal(size=3))
             else:
                 pb.rotation_euler = tuple(rng.uniform(-2, 2, 3))
-            prop = {"QUATERNION": "rotation_quaternion", "AXIS_ANGLE": "rotation_axis_angle"}.get(mode, "rotation_euler")
+            prop = {"QUATERNION": "rotation_quaternion",
+                    "AXIS_ANGLE": "rotation_axis_angle"}.get(mode, "rotation_euler")
             pb.keyframe_insert(prop, frame=frame)
             if name in ("hips", "arm"):
                 pb.location = tuple(rng.uniform(-0.3, 0.3, 3))
