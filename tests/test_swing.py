@@ -9,7 +9,7 @@ from stepcli import api
 from stepcli.body import quat
 from stepcli.research import cases as case_set
 from stepcli.research import fit, metrics
-from stepcli.step import params, swing
+from stepcli.step import foot, params, swing
 from tests.conftest import mocap_file
 
 TIMINGS = (0.0, 0.3, 0.6, 1.0)
@@ -50,7 +50,7 @@ def _fitted():
 
 def _heights(ends, rises, floor, forward=1.0, duration=1.0, timings=TIMINGS):
     model = _fitted()
-    t = np.linspace(0.0, duration, 1001)
+    t = np.unique(np.concatenate([np.linspace(0.0, duration, 1001), [1e-6, duration - 1e-6]]))
     x = swing.features(0.3, timings[2] - timings[1], forward)
     lift = swing.model_lift(t, duration, timings, model.swing_ankle, x, forward)
     z = swing.heights(times=t, duration=duration, timings=timings, seams=swing.PointSeams(ends, rises, floor),
@@ -60,9 +60,10 @@ def _heights(ends, rises, floor, forward=1.0, duration=1.0, timings=TIMINGS):
 
 def test_heights_leave_a_and_reach_b_at_their_speeds():
     t, z = _heights(ends=(8.0, 7.5), rises=(3.0, -2.0), floor=7.0)
-    v = np.gradient(z, t)
     assert z[0] == pytest.approx(8.0) and z[-1] == pytest.approx(7.5)
-    assert v[0] == pytest.approx(3.0, abs=0.05) and v[-1] == pytest.approx(-2.0, abs=0.05)
+    # One-sided differences over a microsecond at each seam.
+    assert (z[1] - z[0]) / (t[1] - t[0]) == pytest.approx(3.0, abs=0.01)
+    assert (z[-1] - z[-2]) / (t[-1] - t[-2]) == pytest.approx(-2.0, abs=0.01)
 
 
 def test_heights_never_dip_below_their_ends_and_clear_the_floor_mid_swing():
@@ -135,3 +136,15 @@ def test_a_captured_forward_step_peels_lifts_and_clears_the_floor():
     # Heel-off: the foot pitches toe-down before the toe leaves (it has not risen 5 mm yet) ...
     toe_off = int(np.argmax(toe > toe[0] + 0.5))
     assert pitch[:toe_off].min() < rest - 5.0
+
+
+def test_a_dip_below_the_floor_is_raised_smoothly_not_clamped():
+    # A foot arriving fast at a floor it would undershoot: the clamp alone stops it dead in a frame.
+    t = np.linspace(0.0, 1.0, 121)
+    height = foot.hermite(8.0, 6.0, -40.0, 0.0, t, 1.0)
+    floor = np.full_like(t, 6.0)
+    assert height.min() < 5.5
+    out = swing.raised(height, floor, t, 1.0)
+    assert out.min() >= 6.0 - 1e-9 and out[0] == pytest.approx(8.0) and out[-1] == pytest.approx(6.0)
+    jolt = lambda z: np.abs(np.diff(z, 2)).max()  # noqa: E731  (largest change of speed between frames)
+    assert jolt(out) < 0.5 * jolt(np.maximum(height, floor))

@@ -35,6 +35,10 @@ MAX_STEP_LEGS = 1.0    # longer ones are strides, not steps between stances
 MAX_SWING_S = 1.0
 MIN_SWING_FRAMES = 3
 SUPPORT_STILL_LEGS = 0.03  # the support ankle may wander this far over the protocol (b) window
+# ... in the steps the shipped parameters are fitted on: CMU 131's steps between stances slide their
+# support foot (its stylised walk) by more than SUPPORT_STILL_LEGS, and a pinned support foot matters
+# to scoring a transition against a step, not to what its stepping foot shows.
+SHIPPED_SUPPORT_STILL_LEGS = 0.1
 PROTOCOLS = ("a", "b")
 _SUBJECT = re.compile(r"subject(\d+)")
 
@@ -99,8 +103,9 @@ def window(case: Case, protocol: str) -> tuple:
             min(case.stance_after[1] - 1, case.landing + pad))
 
 
-def cases_of(clip: Clip) -> list:
-    """The usable steps of one clip (see the module notes), in time order."""
+def cases_of(clip: Clip, support_still_legs: float = SUPPORT_STILL_LEGS) -> list:
+    """The usable steps of one clip (see the module notes), in time order; the support ankle within
+    ``support_still_legs`` leg lengths of where it starts over the protocol (b) window."""
     motion, body = clip.motion, clip.body
     ft = motion.frame_time
     points = contacts.foot_points(motion, body)
@@ -119,19 +124,19 @@ def cases_of(clip: Clip) -> list:
         if not (upright[i] and upright[j]):
             continue
         support = body.ground(points[case.support][i:j + 1, 0])
-        if np.linalg.norm(support - support[0], axis=-1).max() > SUPPORT_STILL_LEGS * body.leg_length:
+        if np.linalg.norm(support - support[0], axis=-1).max() > support_still_legs * body.leg_length:
             continue
         out.append(case)
     return out
 
 
-def all_cases(clips) -> list:
-    """The cases of every clip, without repeats: a LAFAN1 excerpt file (``..._walk``,
+def all_cases(clips, support_still_legs: float = SUPPORT_STILL_LEGS) -> list:
+    """The cases of every clip (:func:`cases_of`), without repeats: a LAFAN1 excerpt file (``..._walk``,
     ``..._stand``) holds frames of its subject's longer take, and a step seen twice
     (the same stepping-ankle path to 1e-6 leg lengths) is kept once, from the first clip."""
     seen, out = set(), []
     for clip in clips:
-        for case in cases_of(clip):
+        for case in cases_of(clip, support_still_legs):
             i, j = window(case, "a")
             _, pos = kinematics.forward(clip.motion.skeleton.parents, clip.motion.rotations[i:j + 1],
                                         clip.motion.translations[i:j + 1])

@@ -324,7 +324,7 @@ def run(paths, work_dir, methods=METHODS, protocols=case_set.PROTOCOLS, say=None
                                  progress=False)
     fit_all = fit.fit(all_cases)
     model_all = replace(fit.model_of(fit_all), name="fitted")
-    shippable = [c for c in all_cases if c.clip.source.split("/")[0] in SHIPPABLE]
+    shippable = fit.shipped_cases([c for c in clips if c.source.split("/")[0] in SHIPPABLE])
     model_shipped = replace(fit.model_of(fit.fit(shippable)), name="fitted")
     same, across, fold_info = [], [], []
     for fold in folds(all_cases, full_db, model_all, model_shipped):
@@ -586,7 +586,8 @@ def _knee_ends(rows, protocol: str, label: str = DEFAULT) -> str:
     peak, captured_peak = ends + mean(rows, "swing_knee_flex_deg"), captured + mean(rows, "capture_swing_knee_flex_deg")
     return (f"The swing knee's extra flexion counts from the larger of its two ends: across takes A's stance at I "
             f"or B's at J, {ends:.3g} deg on average for `{label}`, against {captured:.3g} deg at the ends of the "
-            f"captured step B comes from; its peak flexion is {peak:.3g} deg against the capture's {captured_peak:.3g}.")
+            f"captured step B comes from; its peak flexion is {peak:.3g} deg against the capture's "
+            f"{captured_peak:.3g}.")
 
 
 def _penetration(rows, protocol: str, label: str = DEFAULT) -> str:

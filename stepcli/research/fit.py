@@ -349,8 +349,15 @@ def fit(cases) -> dict:
 
 
 def fit_files(paths) -> dict:
-    """:func:`fit` on the captured steps of the clips at ``paths``."""
-    return fit(case_set.all_cases(case_set.load(paths)))
+    """:func:`fit` on the captured steps of the clips at ``paths`` (``stepcli fit``, ``make fit``:
+    the shipped parameters), their support foot still within SHIPPED_SUPPORT_STILL_LEGS."""
+    return fit(shipped_cases(case_set.load(paths)))
+
+
+def shipped_cases(clips) -> list:
+    """The steps of ``clips`` the shipped parameters are fitted on (their support foot still within
+    :data:`stepcli.research.cases.SHIPPED_SUPPORT_STILL_LEGS`)."""
+    return case_set.all_cases(clips, support_still_legs=case_set.SHIPPED_SUPPORT_STILL_LEGS)
 
 
 def model_of(result: dict) -> params.Model:

@@ -136,18 +136,48 @@ def heights(*, times, duration, timings, seams: PointSeams, lift, leg_length) ->
     """(F,) the height of one foot point, file units along up: the seams' cubic plus ``lift``
     (F,) leg lengths (:func:`model_lift` or :func:`example_lift`, zero with zero slope at the seams)."""
     z0, z1 = (float(v) for v in seams.ends)
-    base = hermite(z0, z1, float(seams.rises[0]), float(seams.rises[1]), times, duration)
-    # Neither the cubic (a foot coming down fast) nor a cut pulse takes a point below the lower
+    height = hermite(z0, z1, float(seams.rises[0]), float(seams.rises[1]), times, duration)
+    height = height + np.asarray(lift) * leg_length
+    # Neither the cubic (a foot coming down fast) nor a cut pulse may take a point below the lower
     # of its ends, and mid-swing it clears the floor by MIN_CLEARANCE_LEGS.
     low = min(z0, z1)
-    clear = low + (max(float(seams.floor) - low, 0.0) + MIN_CLEARANCE_LEGS * leg_length) * swing_window(times,
+    floor = low + (max(float(seams.floor) - low, 0.0) + MIN_CLEARANCE_LEGS * leg_length) * swing_window(times,
                                                                                                        timings)
-    return np.maximum(np.maximum(base + np.asarray(lift) * leg_length, low), clear)
+    return raised(height, np.maximum(floor, low), times, duration)
+
+
+RAISE_PASSES = 4  # smooth raises tried before the last, hard, clamp
+
+
+def raised(height, floor, times, duration: float) -> np.ndarray:
+    """``height`` (F,) at or above ``floor`` (F,), raised smoothly where it dips below: by a bump
+    that is flat at both ends of the transition (so A's and B's heights and speeds are kept) and
+    peaks where the dip is deepest, repeated while a dip is left, then clamped. A clamp alone
+    would stop a foot coming down fast dead on the floor in one frame."""
+    t = np.asarray(times, float)
+    out = np.asarray(height, float).copy()
+    for _ in range(RAISE_PASSES):
+        dip = floor - out
+        k = int(np.argmax(dip))
+        if dip[k] <= 0.0 or not 0 < k < len(t) - 1:
+            break
+        out = out + dip[k] * _bump(t / duration, float(t[k] / duration))
+    return np.maximum(out, floor)
+
+
+def _bump(u, peak: float) -> np.ndarray:
+    """(F,) u^a (1 - u)^b scaled to 1 at ``peak`` (0 < peak < 1), a and b at least 2 (flat at u = 0 and 1)."""
+    a, b = (2.0, 2.0 * (1.0 - peak) / peak) if peak <= 0.5 else (2.0 * peak / (1.0 - peak), 2.0)
+    u = np.clip(u, 0.0, 1.0)
+    return (u**a * (1.0 - u) ** b) / (peak**a * (1.0 - peak) ** b)
+
+
+MAX_LIFT_LEGS = 0.25  # no pulse lifts a point more than this (a design bound a little above the shared captures' highest)
 
 
 def amplitude_of(params, x) -> float:
-    """A pulse's amplitude (leg lengths) for a step of :func:`features` ``x``: never negative."""
-    return max(float(np.dot(params[len(DIRECTIONS)], x)), 0.0)
+    """A pulse's amplitude (leg lengths) for a step of :func:`features` ``x``: never negative, at most MAX_LIFT_LEGS."""
+    return float(np.clip(np.dot(params[len(DIRECTIONS)], x), 0.0, MAX_LIFT_LEGS))
 
 
 def model_lift(times, duration, timings, params, x, forward: float) -> np.ndarray:
@@ -178,7 +208,9 @@ def plan(*, times, duration, timings, model, distance_legs, forward, leg_length,
     ``example`` = (its :class:`Observed`, our frames' index into it), scaled to the requested
     step as the model scales them (section 7: the example's swing, not an idealised one); file
     units, seconds."""
-    x = features(model.within_fit(distance_legs), model.within_swings(timings[2] - timings[1]), forward)
+    # The amplitudes grow with the step's length (non-negative coefficients), so a step longer than
+    # the fitted ones is read as it is, where a line that could fall below zero was clipped.
+    x = features(distance_legs, model.within_swings(timings[2] - timings[1]), forward)
     out = []
     for seams, params, scale, name in ((ankle, model.swing_ankle, scales[0], "ankle"),
                                        (toe, model.swing_toe, scales[1], "toe")):
