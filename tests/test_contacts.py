@@ -105,6 +105,26 @@ def test_running_median_is_scipys_median_filter():
             assert np.array_equal(contacts.running_median(values, width), expected)
 
 
+def test_a_wide_running_median_takes_evenly_spaced_frames_and_drops_short_spikes():
+    """At 10 kHz the 0.1 s window is 1,001 frames: a median of all of them on every frame made contact
+    detection quadratic in the frame rate (issue 22: seconds and gigabytes on a long clip)."""
+    width = 1001
+    values = np.zeros((5000, 2))
+    values[2000:2040] = 1e6  # a 4 ms spike
+    values[3000:] = 1.0
+    out = contacts.running_median(values, width)
+    assert np.all(out[:2900] == 0.0) and np.all(out[3600:] == 1.0)
+    # Each frame's value is the median of at most MEDIAN_SAMPLES evenly spaced frames centred on it.
+    noise = np.random.default_rng(6).normal(size=(4000, 1))
+    got = contacts.running_median(noise, width)
+    stride = -(-width // contacts.MEDIAN_SAMPLES)
+    reach = width // 2 // stride * stride
+    offsets = np.arange(-reach, reach + 1, stride)
+    for frame in (600, 1234, 3399):
+        taken = noise[frame + offsets, 0]
+        assert len(taken) <= contacts.MEDIAN_SAMPLES and got[frame, 0] == np.median(taken)
+
+
 def test_percentile_is_numpys_to_the_bit():
     rng = np.random.default_rng(5)
     for n in [1, 2, 3, 7, 40, 181, 721]:

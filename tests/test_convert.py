@@ -170,6 +170,21 @@ def test_continuous_euler_matches_frame_by_frame_choice():
     assert np.abs(rotation_gap(quat.from_euler("ZXY", got), q)).max() < 1e-9
 
 
+def test_continuous_euler_of_many_joints_matches_frame_by_frame_choice():
+    """Joints side by side (F, J, 3), random walks from slow to tumbling: the prefix-sum walk (no loop over
+    frames, issue 22) chooses exactly the triples a frame-by-frame choice does."""
+    rng = np.random.default_rng(7)
+    for scale in (0.02, 0.4, 2.5):
+        rotvec = np.cumsum(rng.normal(0.0, scale, (500, 6, 3)), axis=0)
+        q = Rotation.from_rotvec(rotvec.reshape(-1, 3)).as_quat().reshape(500, 6, 4)
+        cands = quat.euler_candidates("YXZ", q)
+        expected = np.empty(cands.shape[1:])
+        expected[0] = cands[0, 0]
+        for f in range(1, len(expected)):
+            expected[f] = quat.nearest_euler(cands[:, f], expected[f - 1])
+        assert np.abs(bvh.continuous_euler(cands) - expected).max() < 1e-9
+
+
 def test_cli_convert_without_options_copies_the_values(tmp_path):
     src = mocap_file(BANDAI)
     out = tmp_path / "copy.bvh"

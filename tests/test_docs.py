@@ -159,6 +159,8 @@ def _quoted():
         ("com.md", f"on {t['foot']['mass']:.1f} % of the mass"),
         ("contacts.md", f"the {contacts.FLOOR_PERCENTILE:g}th percentile"),
         ("contacts.md", f"running median over {contacts.SMOOTH_S:g} s"),
+        ("contacts.md", f"Above {contacts.MEDIAN_SAMPLES / contacts.SMOOTH_S:g} fps "
+                        f"the median is of at most\n  {contacts.MEDIAN_SAMPLES} evenly spaced frames"),
         ("contacts.md", f"| height | < {contacts.HEIGHT_ON:.2f} L ({contacts.HEIGHT_ON * leg_m * 100:.0f} cm for a "
                         f"{leg_m} m leg) | < {contacts.HEIGHT_OFF:.2f} L |"),
         ("contacts.md", f"| speed | < {contacts.SPEED_ON:.2f} L/s ({contacts.SPEED_ON * leg_m * 100:.0f} cm/s) | "

@@ -31,7 +31,7 @@ import pytest
 from stepcli.cli import main
 
 from .conftest import ROOT
-from .test_output_faults import signal_when
+from .test_output_faults import HANG_GUARD_S, signal_when
 
 CLIPS = ROOT / "examples" / "clips"
 STEPCLI = Path(sys.executable).with_name("stepcli")
@@ -203,6 +203,55 @@ def test_signal_while_a_file_is_being_written_removes_the_temporary_file(tmp_pat
     assert err.strip().splitlines()[-1] == "stepcli: interrupted"
     assert list(out.iterdir()) == []
 
+
+
+# A stepcli whose signals are probed all through its run: a thread sends SIGUSR1 again as soon as the
+# last one was handled; the handler, like SIGINT's and SIGTERM's, is Python's, so it runs only between
+# two steps of Python code, and the CPU seconds from a sending to its handling are a stretch no signal
+# could interrupt. The longest is written down at the end.
+SIGNAL_PROBE = """
+import os, signal, sys, threading, time
+from stepcli.cli import main
+report, sent, longest = sys.argv.pop(1), [], [0.0]
+def handled(signum, frame):
+    if sent:
+        longest[0] = max(longest[0], time.process_time() - sent.pop())
+def probe():
+    while True:
+        if not sent:
+            sent.append(time.process_time())
+            os.kill(os.getpid(), signal.SIGUSR1)
+        time.sleep(0.005)
+signal.signal(signal.SIGUSR1, handled)
+threading.Thread(target=probe, daemon=True).start()
+code = main(sys.argv[1:])
+with open(report, "w") as f:
+    f.write(repr(longest[0]))
+sys.exit(code)
+"""
+
+
+def test_signals_are_handled_promptly_all_through_a_long_transition(tmp_path):
+    """Issue 22: at 1 kHz over 12 s (inside the limits) the COM plan was a dense least squares that ran
+    for minutes in one numpy call, and SIGTERM waited about 90 s for it. All through a 10,001-frame
+    transition (1 kHz, 10 s; reading, planning, solving, the report and writing), no stretch a signal
+    waits for is now longer than 2 s of CPU time (CPU, not wall time, so a busy machine does not change
+    it; the dense solve was one of 200 s)."""
+    from stepcli import io
+    from stepcli.convert import resample
+
+    clips = []
+    for name in ("cmu_131_01_start", "cmu_131_01_end"):
+        path = tmp_path / f"{name}_1khz.bvh"
+        io.save(resample(io.load(ROOT / "sample_bvh" / f"{name}.bvh"), 1000.0), path)
+        clips.append(str(path))
+    longest = tmp_path / "longest"
+    done = subprocess.run([sys.executable, "-c", SIGNAL_PROBE, str(longest), "transition", *clips, "--duration",
+                           "10", "-o", str(tmp_path / "t.bvh"), "--report", str(tmp_path / "t.json"), "--quiet"],
+                          capture_output=True, timeout=HANG_GUARD_S)
+    assert done.returncode == 0, done.stderr.decode()
+    assert json.loads((tmp_path / "t.json").read_text())["chosen"]["frames"]["count"] == 10_001
+    assert float(longest.read_text()) < 2.0, "CPU seconds a signal waited"
 
 # ---------------------------------------------------------------- never over an input
 

@@ -27,6 +27,7 @@ SPEED_OFF = 0.50     # ... and to leave it
 SPEED_STILL = 0.12   # both feet this still count as "at rest"
 FLOOR_PERCENTILE = 5.0
 SMOOTH_S = 0.10      # speeds are median-filtered over this window against capture noise
+MEDIAN_SAMPLES = 15  # ... of at most this many frames, evenly spaced (every frame up to 150 fps)
 MIN_CONTACT_S = 0.10
 MIN_GAP_S = 0.10
 REST_S = 0.20        # double stance this long around a step makes it "from rest"
@@ -128,13 +129,20 @@ def speeds(points: np.ndarray, frame_time: float) -> np.ndarray:
 
 def running_median(values: np.ndarray, width: int) -> np.ndarray:
     """Median over ``width`` (odd) consecutive frames centred on each frame of
-    ``values`` (F, ...), the ends repeated beyond the clip: scipy's
-    ``ndimage.median_filter(values, (width, 1, ...), mode="nearest")``, exactly,
-    since a median of an odd count is one of the values (the middle one, which
-    a partition finds; np.median would import numpy.ma on its first call)."""
+    ``values`` (F, ...), the ends repeated beyond the clip; of every frame of the
+    window up to MEDIAN_SAMPLES frames wide (scipy's ``ndimage.median_filter(values,
+    (width, 1, ...), mode="nearest")``, exactly: a median of an odd count is one of
+    the values, the middle one, which a partition finds), and of MEDIAN_SAMPLES or so
+    evenly spaced ones across a wider window (a high frame rate), so the cost per
+    frame stays bounded and a spike of a few frames still falls out.
+    """
     half = width // 2
+    stride = -(-width // MEDIAN_SAMPLES)
+    reach = half // stride * stride
     padded = np.concatenate([np.repeat(values[:1], half, axis=0), values, np.repeat(values[-1:], half, axis=0)])
-    return np.partition(sliding_window_view(padded, width, axis=0), half, axis=-1)[..., half]
+    window = sliding_window_view(padded, width, axis=0)[..., half - reach:half + reach + 1:stride]
+    middle = window.shape[-1] // 2
+    return np.partition(window, middle, axis=-1)[..., middle]
 
 
 def hysteresis(on: np.ndarray, stay: np.ndarray) -> np.ndarray:

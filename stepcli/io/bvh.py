@@ -381,15 +381,22 @@ def continuous_euler(cands: np.ndarray) -> np.ndarray:
 
     Whole-turn shifts do not change which triple is nearer, so the choice of
     triple only depends on the previous choice: a two-state walk, after which
-    ``np.unwrap`` applies the shifts.
+    ``np.unwrap`` applies the shifts. Each step of the walk either takes one
+    triple whatever came before (a reset) or keeps or swaps the previous choice,
+    so a frame's choice is the last reset's, swapped once per swap since: prefix
+    sums, with no loop over frames.
     """
-    num_frames = cands.shape[1]
     step = cands[None, :, 1:] - cands[:, None, :-1]  # [i, j, f]: triple j at f+1 minus triple i at f
     dist = np.sum((step - 360.0 * np.round(step / 360.0)) ** 2, axis=-1)
     after = np.where(dist[:, 0] <= dist[:, 1], 0, 1)  # [i, f]: the triple at f+1 after triple i at f
-    chosen = np.zeros(cands.shape[1:-1], dtype=int)
-    for f in range(num_frames - 1):
-        chosen[f + 1] = np.where(chosen[f] == 0, after[0, f], after[1, f])
+    reset = after[0] == after[1]
+    swaps = np.cumsum(~reset & (after[0] == 1), axis=0)
+    frames = np.arange(len(reset)).reshape((-1,) + (1,) * (reset.ndim - 1))
+    last = np.maximum.accumulate(np.where(reset, frames, -1), axis=0)  # the last reset at or before f
+    at_last = np.maximum(last, 0)
+    base = np.where(last >= 0, np.take_along_axis(after[0], at_last, axis=0), 0)
+    since = swaps - np.where(last >= 0, np.take_along_axis(swaps, at_last, axis=0), 0)
+    chosen = np.concatenate([np.zeros_like(base[:1]), base ^ (since & 1)])
     curve = np.take_along_axis(cands, chosen[None, ..., None], axis=0)[0]
     return np.unwrap(curve, period=360.0, axis=0)
 

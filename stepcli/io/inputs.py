@@ -32,10 +32,14 @@ def read_bytes(path, what: str = "file", exit_code: int = 1) -> bytes:
     except (OSError, ValueError) as e:  # ValueError: a path with a NUL byte
         raise InputError(path, f"cannot read {what}: {getattr(e, 'strerror', None) or e}", exit_code) from None
     with os.fdopen(fd, "rb") as f:
-        _check_kind(path, os.fstat(fd), what, exit_code)
+        st = os.fstat(fd)
+        _check_kind(path, st, what, exit_code)
         limit = int(limits.FILE_MB.value() * 2**20)
         try:
-            data = f.read(limit + 1)  # +1: a file that grew past the limit since fstat
+            # A read of n bytes takes an n-byte buffer first: the file's size, not the limit.
+            data = f.read(min(st.st_size, limit) + 1)
+            if len(data) > st.st_size:  # it grew since fstat: on to the limit, and one byte past it
+                data += f.read(limit + 1 - len(data))
         except OSError as e:
             raise InputError(path, f"cannot read {what}: {e.strerror}", exit_code) from None
         if len(data) > limit:

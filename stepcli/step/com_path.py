@@ -221,24 +221,67 @@ def pendulum(com_start, com_end, v_start, v_end, cop_start, cop_end, support, ti
         return _pendulum_out(position, plan_z, plan_z, times, omega, height)
     dt = float(times[1] - times[0])
     k = 1.0 / (omega * dt) ** 2
-    # Unknowns x_2 .. x_{F-3}; x_0, x_1 and x_{F-2}, x_{F-1} fix the end positions and velocities.
-    fixed = {0: com_start, 1: com_start + v_start * dt, frames - 2: com_end - v_end * dt, frames - 1: com_end}
-    inner = frames - 4
-    # z_k = x_k - k (x_{k+1} - 2 x_k + x_{k-1}) for k = 1 .. F-2, as rows over the unknowns.
-    rows = np.zeros((frames - 2, inner))
-    rhs = plan_z[1:-1].copy()
-    for r, f in enumerate(range(1, frames - 1)):
-        for g, coef in ((f - 1, -k), (f, 1.0 + 2.0 * k), (f + 1, -k)):
-            if g in fixed:
-                rhs[r] -= coef * fixed[g]
-            else:
-                rows[r, g - 2] = coef
-    solution, *_ = np.linalg.lstsq(rows, rhs, rcond=None)
-    position = np.concatenate([[fixed[0], fixed[1]], solution, [fixed[frames - 2], fixed[frames - 1]]])
+    # x_0, x_1 and x_{F-2}, x_{F-1} fix the end positions and velocities; the unknowns are x_2 .. x_{F-3}.
+    ends = (com_start, com_start + v_start * dt, com_end - v_end * dt, com_end)
+    inner = _least_cop_error(plan_z, ends, k)
+    position = np.concatenate([np.stack(ends[:2]), inner, np.stack(ends[2:])])
     cop = position.copy()
     cop[1:-1] = position[1:-1] - k * (position[2:] - 2.0 * position[1:-1] + position[:-2])
     cop[0], cop[-1] = plan_z[0], plan_z[-1]
     return _pendulum_out(position, cop, plan_z, times, omega, height)
+
+
+def _least_cop_error(plan_z, ends, k: float) -> np.ndarray:
+    """The inner positions x_2 .. x_{F-3} (F-4, 2) whose CoP is closest to ``plan_z`` (F, 2), least squares.
+
+    The CoP of frame f = 1 .. F-2 is z_f = x_f - k (x_{f+1} - 2 x_f + x_{f-1}); ``ends`` holds the fixed
+    x_0, x_1, x_{F-2}, x_{F-1}. Frames 2 .. F-3 give a square tridiagonal system T x = c, frames 1 and
+    F-2 two more rows touching only the first and the last unknown, U^T x = d. With y = T x and
+    V = T^-1 U the least-squares solution is y = (I + V V^T)^-1 (c + V d) (Woodbury: a 2x2 solve) and
+    x = T^-1 y: time and memory linear in frames (a dense least squares was cubic and quadratic), and
+    as accurate, both limited by T's conditioning.
+    """
+    first, second, penultimate, last = ends
+    inner = len(plan_z) - 4
+    c = plan_z[2:-2].copy()
+    c[0] += k * second
+    c[-1] += k * penultimate
+    d = np.stack([plan_z[1] + k * first - (1.0 + 2.0 * k) * second,
+                  plan_z[-2] + k * last - (1.0 + 2.0 * k) * penultimate])
+    u = np.zeros((inner, 2))
+    u[0, 0] = u[-1, 1] = -k
+    v = _tridiagonal_solve(k, u)
+    g = c + v @ d
+    y = g - v @ np.linalg.solve(np.eye(2) + v.T @ v, v.T @ g)
+    return _tridiagonal_solve(k, y)
+
+
+def _tridiagonal_solve(k: float, rhs: np.ndarray) -> np.ndarray:
+    """x (n, m) with (1 + 2k) x_i - k (x_{i-1} + x_{i+1}) = rhs_i (n, m), x_{-1} = x_n = 0.
+
+    Gaussian elimination down the band and substitution back up (the Thomas algorithm, what LAPACK's
+    gtsv does here: the matrix is diagonally dominant, 1 + 2k against 2k, so it needs no pivoting and
+    is stable). Each row depends on the one before, so it loops, on Python floats, a column at a time:
+    numpy calls on single rows cost more, and scipy's banded solvers would add scipy's import to every
+    transition.
+    """
+    diag = 1.0 + 2.0 * k
+    pivots, carries, pivot = [], [], diag  # row i eliminated: x_i = reduced_i + carry_i x_{i+1}
+    for _ in range(len(rhs)):
+        pivots.append(pivot)
+        carries.append(k / pivot)
+        pivot = diag - k * carries[-1]
+    out = np.empty_like(rhs, dtype=float)
+    for column in range(rhs.shape[1]):
+        reduced, previous = [], 0.0
+        for value, pivot in zip(rhs[:, column].tolist(), pivots):
+            previous = (value + k * previous) / pivot
+            reduced.append(previous)
+        after = 0.0
+        for i in range(len(reduced) - 1, -1, -1):
+            after = reduced[i] = reduced[i] + carries[i] * after
+        out[:, column] = reduced
+    return out
 
 
 def _pendulum_out(position, cop, plan_z, times, omega, height) -> PendulumPlan:
