@@ -22,10 +22,12 @@ try), not raised.
 only here, only when a scheduler is given.
 """
 
+import asyncio
 import dataclasses
 import logging
 import os
 import secrets
+import socket
 
 from . import __version__, api, batch
 from .errors import StepcliError, UsageError, quoted
@@ -80,6 +82,7 @@ class Cluster:
             logging.getLogger(name).setLevel(logging.CRITICAL)
         self.client = None
         try:
+            probe(self.address, distributed)
             self.client = distributed.Client(self.address, timeout=CONNECT_TIMEOUT_S, set_as_default=False)
             self._check_workers()
         except BaseException as e:
@@ -157,6 +160,51 @@ class Cluster:
         self.config.__exit__(None, None, None)
         for name, level in self.log_levels.items():
             logging.getLogger(name).setLevel(level)
+
+
+def probe(address: str, distributed) -> None:
+    """StepcliError (exit 1) unless a Dask scheduler answers at ``address`` within CONNECT_TIMEOUT_S.
+
+    Dask's Client trusts what it connects to: a listener that never answers (an HTTP server, a
+    silent port) held it for minutes, and a server sending other bytes made it fail deep inside
+    (its clean-up then printing a traceback of its own). So first one bounded exchange of Dask's
+    protocol, its handshake and ``identity`` request, with the TLS settings of Dask's
+    configuration; the answer must be a scheduler's.
+    """
+    from distributed.comm import connect
+    from distributed.comm.addressing import parse_address, parse_host_port
+
+    async def identity():
+        comm = await connect(address, timeout=CONNECT_TIMEOUT_S,
+                             **distributed.Security().get_connection_args("client"))
+        try:
+            await comm.write({"op": "identity", "reply": True})
+            return await comm.read()
+        finally:
+            comm.abort()
+
+    try:
+        reply = asyncio.run(asyncio.wait_for(identity(), CONNECT_TIMEOUT_S))
+    except TimeoutError:
+        try:  # something listens there, or nothing answers at all?
+            socket.create_connection(parse_host_port(parse_address(address)[1]), timeout=1.0).close()
+        except OSError:
+            raise StepcliError(f"{address}: cannot reach the Dask scheduler: no connection within "
+                               f"{CONNECT_TIMEOUT_S:g} s") from None
+        raise StepcliError(f"{address}: not a Dask scheduler: it takes connections but gave no Dask answer "
+                           f"within {CONNECT_TIMEOUT_S:g} s") from None
+    except TypeError as e:  # distributed's word for a tls:// address without TLS settings
+        raise StepcliError(f"{address}: cannot connect: {e} (Dask's distributed.comm.tls settings)") from None
+    except OSError as e:  # refused, no such host, closed: Dask words each
+        raise StepcliError(f"{address}: cannot reach the Dask scheduler: {e}") from None
+    except Exception as e:  # noqa: BLE001 -- whatever other bytes make Dask's decoding raise
+        raise StepcliError(f"{address}: not a Dask scheduler: its answer is not Dask's protocol "
+                           f"({type(e).__name__}: {quoted(e)})") from None
+    kind = reply.get("type") if isinstance(reply, dict) else None
+    if kind != "Scheduler":
+        raise StepcliError(f"{address}: not a Dask scheduler: it answers as {quoted(kind or type(reply).__name__)}"
+                           + (" (give the scheduler's address, not a worker's)" if kind in ("Worker", "Nanny")
+                              else ""))
 
 
 def _with_db(job, db):

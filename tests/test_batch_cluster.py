@@ -18,6 +18,7 @@ import signal
 import socket
 import subprocess
 import sys
+import threading
 from pathlib import Path
 
 import pytest
@@ -252,6 +253,72 @@ def test_a_scheduler_without_workers_is_one_line_exit_1_and_writes_nothing(tmp_p
         assert main(["batch", str(jobs_file), "-o", str(tmp_path / "out"), "--scheduler", empty.address]) == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "the Dask scheduler has no workers" in err[0], err
+    assert not (tmp_path / "out").exists()
+
+
+class _Listener:
+    """A server on 127.0.0.1 that is no Dask scheduler, in a thread: ``silent`` takes connections and never
+    answers, ``http`` is an HTTP server, ``garbage`` sends bytes that are not Dask's protocol."""
+
+    def __init__(self, kind: str):
+        self.kind, self.server, self.open = kind, socket.create_server(("127.0.0.1", 0)), []
+        self.port = self.server.getsockname()[1]
+        threading.Thread(target=self.serve, daemon=True).start()
+
+    def serve(self):
+        while True:
+            try:
+                conn, _ = self.server.accept()
+            except OSError:
+                return
+            self.open.append(conn)
+            try:
+                if self.kind == "garbage":
+                    conn.sendall(b"\xff" * 64 + b"HELLO\r\n" * 8)
+                elif self.kind == "http":
+                    conn.settimeout(5.0)
+                    if b"\r\n\r\n" in conn.recv(65536):
+                        conn.sendall(b"HTTP/1.1 400 Bad Request\r\nContent-Length: 0\r\n\r\n")
+            except OSError:
+                pass
+
+    def close(self):
+        for conn in [self.server, *self.open]:
+            conn.close()
+
+
+# The command line with a 1 s connection bound (10 s as shipped), so the tests are quick.
+QUICK_CONNECT = """
+import sys
+from stepcli import cluster
+cluster.CONNECT_TIMEOUT_S = 1.0
+from stepcli.cli import main
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+@needs_dask
+@pytest.mark.parametrize("kind, scheme, expected", [
+    ("silent", "tcp", "not a Dask scheduler: it takes connections but gave no Dask answer within 1 s"),
+    ("http", "tcp", "not a Dask scheduler"),
+    ("garbage", "tcp", "not a Dask scheduler: its answer is not Dask's protocol"),
+    ("garbage", "tls", "cannot connect: TLS expects"),
+])
+def test_an_address_that_is_no_dask_scheduler_is_one_line_and_exit_1(tmp_path, kind, scheme, expected):
+    """Issue 22: an HTTP server or a silent listener hung `batch --scheduler` for more than 240 s; a server
+    sending other bytes gave `internal error: ValueError` and a Client.__del__ traceback, tls:// a
+    traceback. Now one line, exit 1, within the connection bound, nothing written."""
+    jobs_file = write_jobs(tmp_path / "jobs.csv", SAMPLE_JOBS[:1])
+    server = _Listener(kind)
+    try:
+        done = subprocess.run([sys.executable, "-c", QUICK_CONNECT, "batch", str(jobs_file), "-o",
+                               str(tmp_path / "out"), "--scheduler", f"{scheme}://127.0.0.1:{server.port}"],
+                              capture_output=True, text=True, timeout=120)
+    finally:
+        server.close()
+    err = done.stderr.strip().splitlines()
+    assert done.returncode == 1 and len(err) == 1, done.stderr
+    assert err[0].startswith(f"stepcli: error: {scheme}://127.0.0.1:{server.port}: {expected}"), err
     assert not (tmp_path / "out").exists()
 
 
