@@ -198,6 +198,8 @@ def transition(a, b, options: TransitionOptions = TransitionOptions(), *, body=N
     rep = report.build(result, body, inputs or {}, warnings=warnings, timing_source=timing_source,
                        model_parameters=chosen_model.as_dict() if options.method == "step" else None,
                        include_timing=options.include_timing)
+    if options.method == "step":
+        check_landing([rep], body)
     describe_example(rep["chosen"], db)
     rep["warnings"] += [label + n.text for label, n in report.labelled_notes(rep, options.duration is not None)]
     if options.concat:
@@ -266,7 +268,21 @@ def steps(a, prints, *, durations=None, timings=None, from_frame=None, end=None,
                                             database=load_database(database))
     rep = report.build_steps(a, motion, body, prints, durations, results, seams, inputs or {}, source,
                              include_timing)
+    check_landing(rep["steps"], body)
     return motion, rep, results
+
+
+def check_landing(sections: list, body) -> None:
+    """StepcliError when a step's stepping foot ends farther than REACH_MISS_M from its target
+    (its report's final foot error): the pipeline checks what its IK reached, this what the clip
+    shows, so a body whose parts are wrong (given as ``body``, or by a joint map) cannot pass silently."""
+    for k, section in enumerate(sections):
+        miss = section["summary"]["final_foot_error"] * body.metres_per_unit
+        if miss > step_transition.REACH_MISS_M:
+            step = f"step {k + 1}: " if len(sections) > 1 else ""
+            raise StepcliError(f"{step}the {section['chosen']['stepping_foot']} foot ends {miss * 1000:.0f} mm from "
+                               f"its target, beyond {step_transition.REACH_MISS_M * 1000:g} mm: the legs found "
+                               "cannot put it there (are the pelvis and leg joints right? stepcli inspect CLIP)")
 
 
 def steps_files(a_path, output, report_path, footprints: str, *, durations=None, timings=None,
@@ -499,12 +515,13 @@ _LICENCES = {}
 
 
 def save_outputs(motion, rep: dict, body, output, report_path=None, *, plot_path=None, view=None,
-                 page: str | None = None) -> None:
+                 page: str | None = None, lock: bool = True) -> None:
     """Write a transition's or steps' clip (labelled with the body's unit) and, if asked,
     its report, its plot (drawn from ``rep``) and the viewer page ``page`` at ``view``,
     together: all renamed into place once all are written, none left behind on
-    failure (:class:`stepcli.io.atomic.Transaction`)."""
-    with atomic.Transaction() as t:
+    failure (:class:`stepcli.io.atomic.Transaction`; ``lock`` False for a batch's jobs,
+    whose batch holds the folder)."""
+    with atomic.Transaction(lock=lock) as t:
         t.write_bytes(output, io.encode(motion, output, metres_per_unit=body.metres_per_unit))
         if report_path is not None:
             t.write_text(report_path, report.dumps(rep))

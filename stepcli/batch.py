@@ -21,6 +21,7 @@ each job's line goes to the batch's manifest as it ends, and ``--resume``
 skips the jobs it lists as done (:mod:`stepcli.manifest`).
 """
 
+import contextlib
 import csv
 import ctypes
 import io as text_io
@@ -429,7 +430,7 @@ def run_job(job: Job) -> Outcome:
         options = dict(job.options)
         motion, rep = api.transition(_clip(job.a), _clip(job.b), body=body,
                                      inputs=api.recorded_inputs(job.a, job.b, options), **options)
-        api.save_outputs(motion, rep, body, job.output, job.report)
+        api.save_outputs(motion, rep, body, job.output, job.report, lock=False)  # the batch holds OUTDIR
     except StepcliError as e:
         error = str(e)
     except Exception as e:  # noqa: BLE001 -- one bad job must not stop the batch
@@ -531,41 +532,51 @@ def _run(jobs, engine, quiet, say, manifest_path, resume) -> Result:
     progress, failure lines, clean stops."""
     by_number = {job.number: job for job in jobs}
     _make_folders(jobs)
-    start = time.perf_counter()
-    book = None if manifest_path is None else manifest.Book(manifest_path, jobs, resume)
-    todo = jobs if book is None else book.todo
-    outcomes = {}
+    with _holding(manifest_path):  # one batch at a time into OUTDIR
+        start = time.perf_counter()
+        book = None if manifest_path is None else manifest.Book(manifest_path, jobs, resume)
+        todo = jobs if book is None else book.todo
+        outcomes = {}
 
-    def done(outcome: Outcome) -> None:
-        outcomes[outcome.number] = outcome
-        job = by_number[outcome.number]
-        if book is not None:
-            book.record(job, outcome.error, outcome.seconds)
-        if outcome.error is not None:
-            say(f"stepcli: job failed: {job.label} ({job.output}): {outcome.error}")
-        bar.update()
+        def done(outcome: Outcome) -> None:
+            outcomes[outcome.number] = outcome
+            job = by_number[outcome.number]
+            if book is not None:
+                book.record(job, outcome.error, outcome.seconds)
+            if outcome.error is not None:
+                say(f"stepcli: job failed: {job.label} ({job.output}): {outcome.error}")
+            bar.update()
 
-    previous_int = signal.getsignal(signal.SIGINT)
-    previous_term = signal.signal(signal.SIGTERM, _raise_interrupt)
-    bar = tqdm(total=len(jobs), initial=len(jobs) - len(todo), unit="job", file=sys.stderr,
-               disable=quiet or not sys.stderr.isatty())
-    try:
-        if todo:
-            engine.run(todo, done)
-    except BaseException:
-        signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C must not cut the clean-up short
-        engine.stop()
-        raise
-    finally:
-        bar.close()
-        # What a stopped or killed worker left; then the manifest, whole, in the jobs' order.
-        atomic.remove_temporaries([p for job in jobs for p in (job.output, job.report) if p is not None])
-        if book is not None:
-            book.close()
-        signal.signal(signal.SIGTERM, previous_term)
-        signal.signal(signal.SIGINT, previous_int)
-    skipped = tuple(job.number for job in book.skipped) if book is not None else ()
-    return Result(jobs, outcomes, time.perf_counter() - start, skipped)
+        previous_int = signal.getsignal(signal.SIGINT)
+        previous_term = signal.signal(signal.SIGTERM, _raise_interrupt)
+        bar = tqdm(total=len(jobs), initial=len(jobs) - len(todo), unit="job", file=sys.stderr,
+                   disable=quiet or not sys.stderr.isatty())
+        try:
+            if todo:
+                engine.run(todo, done)
+        except BaseException:
+            signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C must not cut the clean-up short
+            engine.stop()
+            raise
+        finally:
+            bar.close()
+            # What a stopped or killed worker left; then the manifest, whole, in the jobs' order.
+            atomic.remove_temporaries([p for job in jobs for p in (job.output, job.report) if p is not None])
+            if book is not None:
+                book.close()
+            signal.signal(signal.SIGTERM, previous_term)
+            signal.signal(signal.SIGINT, previous_int)
+        skipped = tuple(job.number for job in book.skipped) if book is not None else ()
+        return Result(jobs, outcomes, time.perf_counter() - start, skipped)
+
+
+def _holding(manifest_path):
+    """A hold on the batch's output folder, the manifest's (:func:`stepcli.io.atomic.hold_folder`)."""
+    if manifest_path is None:
+        return contextlib.nullcontext()
+    outdir = os.path.dirname(os.path.abspath(manifest_path))
+    _make_folder(outdir)
+    return atomic.hold_folder(outdir)
 
 
 def _raise_interrupt(signum, frame):
@@ -591,12 +602,16 @@ class _blocked_for_children:
 def _make_folders(jobs) -> None:
     """Create the jobs' output folders; UsageError if one cannot be made or written, before any work."""
     for folder in sorted({os.path.dirname(os.path.abspath(p)) for job in jobs for p in (job.output, job.report) if p}):
-        try:
-            os.makedirs(folder, exist_ok=True)
-        except OSError as e:
-            raise UsageError(f"{folder}: cannot make the output folder: {e.strerror}") from None
-        if not os.access(folder, os.W_OK | os.X_OK):
-            raise UsageError(f"{folder}: the output folder is not writable")
+        _make_folder(folder)
+
+
+def _make_folder(folder) -> None:
+    try:
+        os.makedirs(folder, exist_ok=True)
+    except OSError as e:
+        raise UsageError(f"{folder}: cannot make the output folder: {e.strerror}") from None
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise UsageError(f"{folder}: the output folder is not writable")
 
 
 def format_summary(result: Result) -> str:

@@ -67,6 +67,7 @@ MAX_FRAME_RATE_HZ = 10_000.0
 MIN_FRAME_TIME_S = 1.0 / MAX_FRAME_RATE_HZ
 MAX_FRAME_TIME_S = 60.0
 MAX_TARGET_M = 1e6  # a --foot target further than this from the origin
+UNIT_M = (1e-6, 1e3)  # metres per file unit (--units, a report's, a step database's): a micrometre to a kilometre
 
 # Work (stepcli/api.py): steps planned or given, one
 # step's duration, frames synthesised by one command.
@@ -81,6 +82,7 @@ FIXED = (
     ("frame rate read or written", f"{MAX_FRAME_RATE_HZ / 1000:g} kHz (a frame time of at least "
                                    f"{MIN_FRAME_TIME_S:g} s), and at most {MAX_FRAME_TIME_S:g} s per frame"),
     ("a --foot target's distance from the origin", f"{MAX_TARGET_M:g} m"),
+    ("metres per file unit (--units, a report's, a step database's)", f"{UNIT_M[0]:g} to {UNIT_M[1]:g}"),
     ("untrusted text quoted in a message (escaped), and a whole message", f"{QUOTE_LIMIT} and {MESSAGE_LIMIT} "
                                                                             "characters"),
 )
@@ -102,6 +104,16 @@ def check_frame_time(frame_time: float) -> str | None:
         return f"{frame_time:g} s is a frame rate above {MAX_FRAME_RATE_HZ / 1000:g} kHz"
     if frame_time > MAX_FRAME_TIME_S:
         return f"{frame_time:g} s is longer than {MAX_FRAME_TIME_S:g} s per frame"
+    return None
+
+
+def check_units(metres_per_unit) -> str | None:
+    """None if ``metres_per_unit`` is a unit a capture can have (:data:`UNIT_M`), else the problem."""
+    if isinstance(metres_per_unit, bool) or not isinstance(metres_per_unit, (int, float)):
+        return f"must be a number of metres, not {type(metres_per_unit).__name__}"
+    if not UNIT_M[0] <= metres_per_unit <= UNIT_M[1]:
+        return (f"{metres_per_unit:g} m per unit is outside the units captures have ({UNIT_M[0]:g} m, a "
+                f"micrometre, to {UNIT_M[1]:g} m, a kilometre)")
     return None
 
 

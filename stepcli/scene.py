@@ -25,7 +25,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from . import io
+from . import io, limits
 from . import report as report_file
 from .body import com as com_mod
 from .body import contacts, kinematics
@@ -180,7 +180,10 @@ def load_clips(paths, report_paths=(), *, joint_map=None, up=None, units=None) -
         motion = io.load(path)
         options = {"report": rep, "report_name": report_paths[k] if rep else None, "joint_map": mapping,
                    "up": up, "units": units, "source": path}
-        clip = scene_clip(motion, names[k], **options)
+        try:
+            clip = scene_clip(motion, names[k], **options)
+        except StepcliError as e:
+            raise e.naming(joint_map if isinstance(joint_map, str) and "joint map" in str(e) else None) from None
         # Clips of one up axis and unit are taken to share a world, and so a floor: the first one's.
         key = (clip.frame.up_axis, clip.frame.metres_per_unit)
         if key in floors and floors[key] != clip.frame.floor:
@@ -292,6 +295,9 @@ def _positive(units) -> float:
         scale = float("nan")
     if not (math.isfinite(scale) and scale > 0):
         raise StepcliError(f"--units must be one of {', '.join(UNITS)} or metres per unit, not '{units}'", 2)
+    problem = limits.check_units(scale)
+    if problem:
+        raise StepcliError(f"--units {problem}", 2)
     return scale
 
 
@@ -340,10 +346,13 @@ def _report_units(report: dict, where) -> tuple:
     units = report.get("units")
     try:
         up, scale, name = units["up_axis"], float(units["metres_per_unit"]), str(units.get("name", "custom"))
-    except (TypeError, KeyError, ValueError, AttributeError):
+    except (TypeError, KeyError, ValueError, AttributeError, OverflowError):
         raise StepcliError(f"{where}: the report's units are missing or malformed") from None
     if up not in ("x", "y", "z") or not (math.isfinite(scale) and scale > 0):
         raise StepcliError(f"{where}: the report's units are missing or malformed")
+    problem = limits.check_units(scale)
+    if problem:
+        raise StepcliError(f"{where}: the report's metres_per_unit {problem}")
     return up, scale, name
 
 
@@ -354,9 +363,9 @@ def report_parts(report: dict, frame: ViewFrame, clip_frames: int, where="report
     step k of a steps report at its seam frame. A report whose frames do not
     fit the clip is an error (it belongs to another clip).
     """
-    first = _integer(report.get("concat", {}).get("transition_first_frame", 0), where, "concat")
+    first = _integer(_object(report, "concat", where).get("transition_first_frame", 0), where, "concat")
     if report.get("kind") == "steps":
-        sections, seams = report.get("steps"), report.get("plan", {}).get("seam_frames")
+        sections, seams = report.get("steps"), _object(report, "plan", where).get("seam_frames")
         if not isinstance(sections, list) or not isinstance(seams, list) or len(seams) != len(sections) + 1:
             raise StepcliError(f"{where}: a steps report needs 'steps' and plan.seam_frames (one more than steps)")
         starts = [first + _integer(s, where, "plan.seam_frames") for s in seams[:-1]]
@@ -369,6 +378,14 @@ def report_parts(report: dict, frame: ViewFrame, clip_frames: int, where="report
             raise StepcliError(f"{where}: its {part.frames} frames from frame {part.first} do not fit a clip of "
                                f"{clip_frames} frames (each --report goes with its own clip, in order)")
     return parts
+
+
+def _object(report: dict, key, where) -> dict:
+    """The report's ``key`` (an object: {} when absent); StepcliError when it is something else."""
+    value = report.get(key, {})
+    if not isinstance(value, dict):
+        raise StepcliError(f"{where}: {key} must be an object, not {type(value).__name__}")
+    return value
 
 
 def _integer(value, where, key) -> int:
@@ -406,11 +423,13 @@ def _array(table: dict, key, shape, where, prefix="per_frame") -> np.ndarray:
         value = np.asarray(table[key], dtype=float)
     except KeyError:
         raise StepcliError(f"{where}: {prefix}.{key} is missing") from None
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):  # OverflowError: an integer beyond any float
         raise StepcliError(f"{where}: {prefix}.{key} is not numbers") from None
     if (value.ndim != 1 if shape is None else value.shape != shape) or not np.all(np.isfinite(value)):
         wanted = "a list of numbers" if shape is None else f"{'x'.join(map(str, shape))} finite numbers"
         raise StepcliError(f"{where}: {prefix}.{key} is not {wanted}")
+    if np.any(np.abs(value) > limits.MAX_VALUE):  # as a clip's positions: no capture has them
+        raise StepcliError(f"{where}: {prefix}.{key} holds a number beyond +-{limits.MAX_VALUE:g}")
     return value
 
 

@@ -39,6 +39,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .. import limits
 from ..errors import StepcliError, quoted
 from ..io import inputs
 from . import kinematics, quat
@@ -73,6 +74,7 @@ FOOT_SHARE = 0.45  # unnamed ankle: the chain below it is shorter than this shar
 JOINT_MAP_PARTS = ("hip", "knee", "ankle", "toe", "shoulder", "elbow", "wrist")
 JOINT_MAP_KEYS = ("pelvis",) + tuple(f"{s}_{p}" for s in SIDES for p in JOINT_MAP_PARTS) + ("head",)
 MAP_HINT = "give them with --joint-map FILE.json (stepcli inspect CLIP --joint-map-template writes one)"
+LEG_MAP_KEYS = ("pelvis",) + tuple(f"{s}_{p}" for s in SIDES for p in ("hip", "knee", "ankle", "toe"))
 
 
 @dataclass(frozen=True)
@@ -301,6 +303,11 @@ def survey(motion, joint_map: dict | None = None, up: str | None = None, units=N
             down = np.mean(pos[given], axis=0) - pos[pelvis]
             up_axis = int(np.argmax(np.abs(down)))
     legs, sides_from, problems = _legs(sk, pos, world_rot, tips, up_axis, pelvis, ends, joint_map)
+    if any(k in joint_map for k in LEG_MAP_KEYS):
+        # The map was given to fix the legs: legs it cannot make are the map's error, not a finding.
+        if problems:
+            raise StepcliError(f"joint map: {problems[0].replace('; ' + MAP_HINT, '')}")
+        _check_roles(sk, pelvis, legs)
     if not legs and not problems:
         problems.append(f"cannot find the legs: no two joint chains hang down from one joint to the lowest "
                         f"joints, up along X, Y or Z; {MAP_HINT}")
@@ -451,6 +458,21 @@ def _legs(sk, pos, world_rot, tips, up_axis, pelvis, ends, joint_map) -> tuple:
     if len(legs) == 1 and not problems:
         problems.append(f"cannot find the {[s for s in SIDES if s not in legs][0]} leg; {MAP_HINT}")
     return legs, sides_from, problems
+
+
+def _check_roles(sk, pelvis, legs) -> None:
+    """StepcliError when a joint has two roles among the pelvis and the legs' parts, the map's
+    and those found around them (a hip mapped to the pelvis: each leg's IK would turn the body)."""
+    roles = {pelvis: "the pelvis"}
+    for side, leg in legs.items():
+        for part in ("hip", "knee", "ankle", "toe"):
+            joint = getattr(leg, part)
+            if joint is None:
+                continue
+            if joint in roles:
+                raise StepcliError(f"joint map: {quoted(sk.names[joint])} would be both {roles[joint]} and the "
+                                   f"{side} {part}")
+            roles[joint] = f"the {side} {part}"
 
 
 def _chain_to(sk, pos, tips, up_axis, pelvis, joint):
@@ -639,6 +661,9 @@ def parse_units(units) -> tuple | None:
                            2) from None
     if not 0 < scale < float("inf"):
         raise StepcliError("--units must be a positive number of metres per unit", 2)
+    problem = limits.check_units(scale)
+    if problem:
+        raise StepcliError(f"--units {problem}", 2)
     return "custom", scale
 
 
@@ -686,6 +711,11 @@ def check_joint_map(joint_map: dict, skeleton=None) -> dict:
         raise StepcliError(f"unknown joint-map key(s) {', '.join(repr(k) for k in unknown)} "
                            f"(keys: {', '.join(JOINT_MAP_KEYS)})")
     out = {k: v for k, v in joint_map.items() if v is not None}
+    roles = {}
+    for key, joint in out.items():
+        if joint in roles:
+            raise StepcliError(f"joint map gives one joint two roles: {quoted(joint)} is both {roles[joint]} and {key}")
+        roles[joint] = key
     if skeleton is not None:
         missing = sorted(v for v in out.values() if v not in skeleton.names)
         if missing:

@@ -21,11 +21,11 @@ from importlib import resources
 
 import numpy as np
 
-from .. import io
+from .. import io, limits
 from ..body import contacts
 from ..body.mirror import mirror as mirror_motion
-from ..body.skeleton import find_body
-from ..errors import StepcliError
+from ..body.skeleton import check_joint_map, find_body
+from ..errors import StepcliError, quoted
 from ..io import inputs
 from ..io.atomic import atomic_write_text
 from ..step.database import DEFAULT_MIN_DISTANCE, MARGIN_S, Database, Example, cut_window, describe, upright
@@ -263,9 +263,23 @@ def load(path) -> Database:
     if not isinstance(raw, list):
         raise StepcliError(f"{index_path}: 'examples' must be a list")
     examples = tuple(_example(e, i, index_path, folder) for i, e in enumerate(raw))
-    joint_map = dict(data.get("joint_map") or {})
-    return Database(folder, examples, float(data.get("min_distance", 0.0)), bool(data.get("mirror", False)),
-                    tuple(data.get("licences", ())), read=functools.partial(read_example, folder, joint_map=joint_map),
+    joint_map = data.get("joint_map") or {}
+    if not isinstance(joint_map, dict) or not all(isinstance(v, str) or v is None for v in joint_map.values()):
+        raise StepcliError(f"{index_path}: 'joint_map' must be an object of part -> joint name (or null)")
+    try:
+        joint_map = check_joint_map(joint_map)
+    except StepcliError as e:
+        raise StepcliError(f"{index_path}: 'joint_map': {e}") from None
+    licences = data.get("licences", [])
+    if not isinstance(licences, list) or not all(isinstance(n, str) for n in licences):
+        raise StepcliError(f"{index_path}: 'licences' must be a list of file names")
+    for name in licences:
+        _check_inside(folder, name, f"{index_path}: licence file")
+    min_distance = data.get("min_distance", 0.0)
+    if isinstance(min_distance, bool) or not isinstance(min_distance, (int, float)) or not min_distance >= 0:
+        raise StepcliError(f"{index_path}: 'min_distance' must be a number >= 0, not {quoted(min_distance)}")
+    return Database(folder, examples, float(min_distance), bool(data.get("mirror", False)),
+                    tuple(licences), read=functools.partial(read_example, folder, joint_map=joint_map),
                     joint_map=joint_map)
 
 
@@ -300,9 +314,49 @@ def _example(entry, i, index_path, folder) -> Example:
     for name, n in (("relative_target", 2), ("timings", 4)):
         if len(getattr(ex, name)) != n:
             raise StepcliError(f"{where} ({ex.name}): {name} must have {n} numbers")
-    if not os.path.isfile(os.path.join(folder, ex.file)):
-        raise StepcliError(f"{where} ({ex.name}): its clip {os.path.join(folder, ex.file)} is missing")
+    _check_example_numbers(ex, f"{where} ({ex.name})")
+    clip = os.path.join(folder, ex.file)
+    if not os.path.lexists(clip):
+        raise StepcliError(f"{where} ({ex.name}): its clip {clip} is missing")
+    if not os.path.isfile(clip):
+        raise StepcliError(f"{where} ({ex.name}): its clip {clip} is not a regular file "
+                           "(a folder, device, FIFO or socket is never read)")
+    _check_inside(folder, ex.file, f"{where} ({ex.name}): its clip")
     return ex
+
+
+def _check_example_numbers(ex: Example, where: str) -> None:
+    """StepcliError unless the example's times and scales are ones a captured step has: timings
+    t0 <= t1 <= t2 <= t3 spanning its duration, both within the duration limit a --duration has
+    (an example's duration becomes the transition's), a frame time and a unit stepcli reads."""
+    t0, t1, t2, t3 = ex.timings
+    if not (t0 <= t1 <= t2 <= t3 and t3 > t0):
+        raise StepcliError(f"{where}: timings {list(ex.timings)} are not increasing seconds t0 <= t1 <= t2 <= t3")
+    for what, seconds in (("timings span", t3 - t0), ("duration is", ex.duration)):
+        if not seconds > 0:
+            raise StepcliError(f"{where}: its {what} {seconds:g} s, not a positive time")
+        if seconds > limits.DURATION_S.value():
+            raise StepcliError(f"{where}: " + limits.DURATION_S.exceeded(f"its {what} {seconds:g} s"))
+    problem = limits.check_frame_time(ex.frame_time)
+    if problem:
+        raise StepcliError(f"{where}: frame_time {problem}")
+    problem = limits.check_units(ex.metres_per_unit)
+    if problem:
+        raise StepcliError(f"{where}: metres_per_unit {problem}")
+    if not 0 < ex.leg_length < limits.MAX_VALUE:
+        raise StepcliError(f"{where}: leg_length {ex.leg_length:g} is not a length")
+
+
+def _check_inside(folder: str, name: str, what: str) -> str:
+    """The path of the file ``name`` in the database ``folder``; StepcliError unless it is a plain
+    file name there (not absolute, no folders, no ``..``) that no symlink leads out of the folder."""
+    path = os.path.join(folder, name)
+    plain = name and name not in (".", "..") and not os.path.isabs(name) and "\0" not in name \
+        and os.path.basename(name) == name and "/" not in name and "\\" not in name
+    real = os.path.realpath(folder)
+    if not plain or not os.path.realpath(path).startswith(real + os.sep):
+        raise StepcliError(f"{what} {quoted(name)} is not a file inside the database folder {folder} (refused)")
+    return path
 
 
 def _numbers(v, name):

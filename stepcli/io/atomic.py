@@ -9,24 +9,37 @@ missing folder, a plot that cannot be drawn) leaves all of the old files or
 all of the new ones, never a clip without its report. On failure the
 temporary files are removed.
 
+Two commands writing the same files at once (``transition -o same.bvh
+--report same.json`` twice) must not leave one's clip beside the other's
+report, so the renames run with each destination folder locked (``flock``,
+released the moment they are done): the second command's renames wait for the
+first's, and its files replace all of the first's. A batch holds its output
+folder for its whole run (:func:`hold_folder`), so a second batch into it is
+refused, and a command writing there meanwhile waits at most LOCK_WAIT_S.
+
 New files get the mode the umask gives (0666 minus the umask, as any program
 creating a file); a replaced file keeps its mode. ``-`` as a path means
 standard output, written at commit, before the renames; a short write there
 is an error and a closed pipe is :class:`BrokenPipeError`.
 """
 
+import contextlib
 import errno
+import fcntl
 import os
 import secrets
 import signal
 import stat
 import sys
 import threading
+import time
 
 from ..errors import StepcliError
 
 TEMP_SUFFIX = ".tmp"
 TEMP_NAME_CHARS = 200  # of the destination's name kept in a temporary file's (a name has at most 255 bytes)
+LOCK_WAIT_S = 10.0  # the longest a command's renames wait for another's hold on their folder
+_HELD = {}  # real path of a folder -> descriptor: folders this process holds (a batch's output folder)
 
 
 class Transaction:
@@ -37,9 +50,10 @@ class Transaction:
     re-raises. Write errors are StepcliError (exit 1) naming the file.
     """
 
-    def __init__(self):
+    def __init__(self, lock: bool = True):
         self._files = []  # (temporary path, destination path)
         self._stdout = []  # bytes for standard output, written at commit
+        self.lock = lock  # lock the destination folders for the renames (a batch's jobs: their batch holds it)
 
     def __enter__(self):
         return self
@@ -81,7 +95,8 @@ class Transaction:
         try:
             for data in self._stdout:
                 write_stdout(data)
-            with signals_held():
+            folders = [os.path.dirname(os.path.abspath(path)) for _, path in self._files] if self.lock else []
+            with folders_locked(folders), signals_held():
                 for tmp, path in self._files:
                     try:
                         os.replace(tmp, path)
@@ -139,6 +154,63 @@ def atomic_write_bytes(path, data: bytes) -> None:
     """Write ``data`` to ``path`` atomically (a one-file :class:`Transaction`); ``-`` writes to standard output."""
     with Transaction() as t:
         t.write_bytes(path, data)
+
+
+@contextlib.contextmanager
+def folders_locked(folders, wait_s: float = LOCK_WAIT_S):
+    """Hold an exclusive lock on each of ``folders`` for the block (in one order, so two commands
+    cannot wait for each other; those this process holds already are left out). StepcliError when
+    one stays held by another process for ``wait_s``; a filesystem without locks locks nothing."""
+    fds = []
+    try:
+        for folder in sorted({os.path.realpath(f) for f in folders} - set(_HELD)):
+            fd = _locked(folder, wait_s)
+            if fd is not None:
+                fds.append(fd)
+        yield
+    finally:
+        for fd in fds:
+            os.close(fd)
+
+
+@contextlib.contextmanager
+def hold_folder(folder):
+    """Hold ``folder`` (a batch's output folder) for the block: StepcliError at once when another
+    process holds it; meanwhile this process's own renames there need no lock (its forked
+    workers' neither)."""
+    real = os.path.realpath(folder)
+    fd = _locked(real, 0.0, f"{folder}: another stepcli batch is writing into this folder; wait for it to end "
+                            "or give another -o (two batches into one folder would mix their files)")
+    _HELD[real] = fd
+    try:
+        yield
+    finally:
+        del _HELD[real]
+        if fd is not None:
+            os.close(fd)
+
+
+def _locked(folder: str, wait_s: float, busy: str | None = None) -> int | None:
+    """A descriptor of ``folder`` holding its exclusive flock, waiting up to ``wait_s`` for it (then
+    StepcliError ``busy``); None where it cannot be opened or locked (the rename says what is wrong)."""
+    try:
+        fd = os.open(folder, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0) | getattr(os, "O_CLOEXEC", 0))
+    except OSError:
+        return None
+    deadline = time.monotonic() + wait_s
+    while True:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            return fd
+        except BlockingIOError:
+            if time.monotonic() >= deadline:
+                os.close(fd)
+                raise StepcliError(busy or f"{folder}: another stepcli command has held this folder for "
+                                           f"{wait_s:g} s (a batch writing into it?): try again when it has ended")
+            time.sleep(0.005)
+        except OSError:  # no locks on this filesystem
+            os.close(fd)
+            return None
 
 
 def write_stdout(data: bytes) -> None:

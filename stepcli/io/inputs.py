@@ -13,7 +13,7 @@ import os
 import stat
 
 from .. import limits
-from ..errors import StepcliError
+from ..errors import StepcliError, quoted
 
 
 class InputError(StepcliError):
@@ -31,9 +31,13 @@ def read_bytes(path, what: str = "file", exit_code: int = 1) -> bytes:
         fd = os.open(os.fspath(path), os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
     except (OSError, ValueError) as e:  # ValueError: a path with a NUL byte
         raise InputError(path, f"cannot read {what}: {getattr(e, 'strerror', None) or e}", exit_code) from None
+    st = os.fstat(fd)
+    try:
+        _check_kind(path, st, what, exit_code)  # before fdopen, which refuses a folder's fd itself, wordlessly
+    except InputError:
+        os.close(fd)
+        raise
     with os.fdopen(fd, "rb") as f:
-        st = os.fstat(fd)
-        _check_kind(path, st, what, exit_code)
         limit = int(limits.FILE_MB.value() * 2**20)
         try:
             # A read of n bytes takes an n-byte buffer first: the file's size, not the limit.
@@ -58,12 +62,22 @@ def read_text(path, what: str = "file", exit_code: int = 1) -> str:
 
 
 def json_value(text: str):
-    """``json.loads(text)``, with JSON nested deeper than Python's recursion limit a
-    ValueError too ("nested too deeply"), so a caller words one kind of error."""
+    """``json.loads(text)``, with JSON nested deeper than Python's recursion limit and an
+    object with a key twice (which json.loads would read as its last value, silently)
+    ValueErrors too, so a caller words one kind of error."""
     try:
-        return json.loads(text)
+        return json.loads(text, object_pairs_hook=_unique_keys)
     except RecursionError:
         raise ValueError("JSON nested too deeply") from None
+
+
+def _unique_keys(pairs: list) -> dict:
+    out = dict(pairs)
+    if len(out) != len(pairs):
+        seen = set()
+        twice = next(k for k, _ in pairs if k in seen or seen.add(k))
+        raise ValueError(f"the key {quoted(twice)} appears twice in one object")
+    return out
 
 
 def read_json(path, what: str = "file", exit_code: int = 1):

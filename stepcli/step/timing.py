@@ -8,6 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .. import limits
 from ..errors import UsageError
 from . import params
 from . import example as example_step
@@ -72,6 +73,7 @@ def plan_timing(a, body, request, model, placement: Placement, goal: Goal) -> Ti
         duration = float(request.duration)
     elif example is not None:
         duration = float(example.timings[3] - example.timings[0])
+        limits.check_duration(duration, a.frame_time, f"the step example {example.info.get('name')}'s duration")
     else:
         duration = DEFAULT_DURATION
     if not duration > 0.0:
