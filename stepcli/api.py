@@ -3,16 +3,17 @@ tests can call directly on in-memory Motions or on files (docs/api.md)."""
 
 import os
 import re
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
 from . import io, limits, report
 from .body import contacts, kinematics
-from .body.skeleton import find_body, load_joint_map
+from .body.motion import Motion
+from .body.skeleton import Body, find_body, load_joint_map
 from .concat import concatenate
 from .db import store
-from .errors import StepcliError, UsageError
+from .errors import StepcliError, UsageError, quoted
 from .io import atomic
 from .step import database, params, plan, sequence
 from .step import stages, timing
@@ -66,10 +67,111 @@ class TransitionOptions:
     concat: bool = False
     include_timing: bool = False
 
+    def __post_init__(self):
+        """UsageError naming the field whose value is of the wrong type or makes no sense: the
+        library's edge, so that no wrong value reaches the pipeline (the command line has
+        checked its options already)."""
+        for name in ("from_frame", "to_frame"):
+            _whole(name, getattr(self, name), optional=True)
+        for name in ("target", "step"):
+            _numbers(name, getattr(self, name), 2)
+        _timings(self.timings)
+        for name in ("duration", "foot_width"):
+            _number(name, getattr(self, name), optional=True, positive=True)
+        _number("facing", self.facing, optional=True)
+        _whole("max_steps", self.max_steps, minimum=1)
+        _choice("stepping_foot", self.stepping_foot, ("auto", "left", "right"))
+        _choice("method", self.method, ("step", "blend"))
+        _model(self.model)
+        _database("db", self.db)
+        for name in ("concat", "include_timing"):
+            if not isinstance(getattr(self, name), (bool, np.bool_)):
+                raise UsageError(f"{name} must be True or False, not {_kind(getattr(self, name))}")
+
+
+def _kind(value) -> str:
+    """A value for an error message: short and escaped, with its type unless it is text."""
+    return quoted(value, 60) if isinstance(value, str) else f"{quoted(repr(value), 60)} ({type(value).__name__})"
+
+
+def _is_number(value) -> bool:
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
+
+
+def _number(name: str, value, *, optional: bool = False, positive: bool = False) -> None:
+    if value is None and optional:
+        return
+    if not _is_number(value) or not np.isfinite(value):
+        raise UsageError(f"{name} must be a finite number, not {_kind(value)}")
+    if positive and not value > 0:
+        raise UsageError(f"{name} must be positive, not {value:g}")
+
+
+def _whole(name: str, value, *, optional: bool = False, minimum: int | None = None) -> None:
+    if value is None and optional:
+        return
+    if not isinstance(value, (int, np.integer)) or isinstance(value, (bool, np.bool_)):
+        raise UsageError(f"{name} must be a whole number, not {_kind(value)}")
+    if minimum is not None and value < minimum:
+        raise UsageError(f"{name} must be at least {minimum}, not {value}")
+
+
+def _numbers(name: str, value, count: int) -> None:
+    """None, or ``count`` finite numbers (a tuple, list or array)."""
+    if value is None:
+        return
+    if isinstance(value, (str, bytes)) or not hasattr(value, "__len__") or len(value) != count \
+            or not all(_is_number(v) and np.isfinite(v) for v in value):
+        raise UsageError(f"{name} must be {count} finite numbers, not {_kind(value)}")
+
+
+def _timings(value) -> None:
+    """None, or lift-off and landing seconds (t1, t2) from the first frame, 0 <= t1 < t2."""
+    _numbers("timings", value, 2)
+    if value is not None and not 0 <= value[0] < value[1]:
+        raise UsageError(f"timings must be lift-off and landing seconds (t1, t2) with 0 <= t1 < t2, not {_kind(value)}")
+
+
+def _paths(name: str, value, optional: bool = False) -> None:
+    """A list (or tuple) of file paths."""
+    if value is None and optional:
+        return
+    if not isinstance(value, (list, tuple)) or not all(isinstance(v, (str, os.PathLike)) for v in value):
+        raise UsageError(f"{name} must be a list of file paths, not {_kind(value)}")
+
+
+def _choice(name: str, value, allowed) -> None:
+    if not isinstance(value, str) or value not in allowed:
+        raise UsageError(f"{name} must be one of {', '.join(allowed)}, not {_kind(value)}")
+
+
+def _model(value) -> None:
+    if not isinstance(value, params.Model):
+        _choice("model", value, ("fitted", "paper"))
+
+
+def _database(name: str, value) -> None:
+    if not (value is None or isinstance(value, (str, os.PathLike, database.Database))):
+        raise UsageError(f"{name} must be a step database's folder (a path), 'bundled' or a loaded Database, "
+                         f"not {_kind(value)}")
+
+
+def _motion(name: str, value) -> None:
+    if not isinstance(value, Motion):
+        raise UsageError(f"{name} must be a Motion (stepcli.io.load reads one), not {_kind(value)}")
+
+
+def _body(value) -> None:
+    if value is not None and not isinstance(value, Body):
+        raise UsageError(f"body must be a Body (api.body_of finds one) or None, not {_kind(value)}")
+
 
 def body_of(motion, joint_map=None, up=None, units=None, source=None):
     """The :class:`~stepcli.body.skeleton.Body` of a motion (``joint_map`` a dict or a JSON path);
     errors name ``source`` (the clip's path) when given."""
+    _motion("motion", motion)
+    if not (joint_map is None or isinstance(joint_map, (dict, str, os.PathLike))):
+        raise UsageError(f"joint_map must be a dict or a JSON file's path, not {_kind(joint_map)}")
     map_path = joint_map if isinstance(joint_map, (str, os.PathLike)) else None
     if map_path is not None:
         joint_map = load_joint_map(map_path)
@@ -83,6 +185,7 @@ def load_database(db):
     """A loaded step Database from a folder path (cached per path), a Database as is, or None."""
     if db is None or isinstance(db, database.Database):
         return db
+    _database("db", db)
     key = os.path.abspath(str(db))
     if key not in _DATABASES:
         _DATABASES[key] = store.load(db)
@@ -109,6 +212,8 @@ def build_database(sources, out_dir, *, min_distance: float = database.DEFAULT_M
     joint_map: a dict or a JSON path, for every source (kept in the database);
     skip: callable(path, message) that is told of each source left out because
     it cannot be read or mapped (without it such a source stops the build)."""
+    _paths("sources", sources)
+    _number("min_distance", min_distance)
     if isinstance(joint_map, (str, os.PathLike)):
         joint_map = load_joint_map(joint_map)
     return store.build(sources, out_dir, min_distance=min_distance, mirror=mirror, exclude=exclude,
@@ -135,6 +240,9 @@ STANCE_WINDOW_S = 3.0  # seconds either side of a frame looked at to judge its s
 
 def stance_warnings(motion, body, frame: int, label: str) -> list:
     """Warnings when ``frame`` of ``motion`` is not a double stance (a foot off the floor)."""
+    _whole("frame", frame)
+    if not 0 <= frame < motion.num_frames:
+        raise UsageError(f"frame must be one of the clip's frames, 0 to {motion.num_frames - 1}, not {frame}")
     # Contacts need only the frames around this one (and a floor estimate from them).
     span = int(round(STANCE_WINDOW_S / motion.frame_time))
     first = max(0, frame - span)
@@ -156,9 +264,15 @@ def transition(a, b, options: TransitionOptions = TransitionOptions(), *, body=N
     None). inputs: what the report records as its inputs.
     Returns (Motion, report dict); see docs/report.md for the report.
     """
+    if not isinstance(options, TransitionOptions):
+        raise UsageError(f"options must be a TransitionOptions, not {_kind(options)}")
+    unknown = sorted(set(changes) - {f.name for f in fields(TransitionOptions)})
+    if unknown:
+        raise UsageError(f"transition() has no option {', '.join(map(quoted, unknown))} (TransitionOptions' fields)")
     options = replace(options, **changes)
-    if options.stepping_foot not in ("auto", "left", "right"):
-        raise UsageError(f"--stepping-foot must be left, right or auto, not '{options.stepping_foot}'")
+    _motion("a", a)
+    _motion("b", b)
+    _body(body)
     body = body_of(a) if body is None else body
     if options.step is not None and options.target is not None:
         raise UsageError("give the stepping foot's target as --foot or as --step, not both")
@@ -252,10 +366,24 @@ def steps(a, prints, *, durations=None, timings=None, from_frame=None, end=None,
     params.Model. database: a step database (path or Database) or None.
     Returns (Motion, report, [transition result per step]).
     """
+    _motion("a", a)
+    if end is not None:
+        _motion("end", end)
+    _body(body)
     if isinstance(prints, str):
         prints = plan.parse_footprints(prints)
+    if not isinstance(prints, (list, tuple)) or not prints or not all(isinstance(p, plan.Footprint) for p in prints):
+        raise UsageError(f"prints must be the --footprints text or a non-empty list of Footprints, not {_kind(prints)}")
+    for name, value in (("from_frame", from_frame), ("end_frame", end_frame)):
+        _whole(name, value, optional=True)
+    _model(model)
+    _database("database", database)
     body = find_body(a) if body is None else body
     durations = [timing.DEFAULT_DURATION] * len(prints) if durations is None else list(durations)
+    for d in durations:
+        _number("durations", d, positive=True)
+    for pair in timings or ():
+        _timings(pair)
     if len(durations) != len(prints) or (timings is not None and len(timings) != len(prints)):
         raise UsageError(f"give one duration (and timing) per footprint ({len(prints)})")
     limits.check_steps(len(prints), "--footprints")
@@ -293,6 +421,8 @@ def steps_files(a_path, output, report_path, footprints: str, *, durations=None,
     the naive blend); returns the report. The outputs are checked before any work
     and written together (:func:`save_outputs`): nothing is written unless every
     step succeeds and every output is written."""
+    if not isinstance(footprints, str):
+        raise UsageError(f"footprints must be the --footprints text (L:X,Z;R:X,Z...), not {_kind(footprints)}")
     prints = plan.parse_footprints(footprints)
     check_writes({"A": a_path, "--end": end_path, "--joint-map": joint_map},
                  {"-o": output, "--report": report_path, "--plot": plot_path, "--view": view})
@@ -375,7 +505,9 @@ def view_files(clips, output, reports=(), *, joint_map=None, up=None, units=None
     """`stepcli view`: one self-contained HTML page that plays the clip files ``clips``
     on one timeline, the k-th of ``reports`` (transition or steps reports) drawn over
     the k-th clip (docs/viewing.md). layout: "overlay", "side" or None (by distance).
-    Returns {"clips", "frames", "bytes"}."""
+    Returns {"clips", "frames", "bytes", "decimated"}."""
+    _paths("clips", clips)
+    _paths("reports", reports, optional=True)
     _check_picture_writes(clips, reports, joint_map, output)
     return _view().view_files(clips, output, reports, joint_map=joint_map, up=up, units=units, layout=layout,
                                title=title, autoplay=autoplay)
@@ -387,6 +519,9 @@ def sheet_files(clips, output, reports=(), *, frames: int | None = None, joint_m
     views of ``frames`` evenly spaced frames, a row pair per clip, the k-th of
     ``reports`` over the k-th clip (the plot extra; docs/viewing.md); ``view`` "legs":
     the side view of the feet and shins only, magnified. Returns {"clips", "frames", "bytes"}."""
+    _paths("clips", clips)
+    _paths("reports", reports, optional=True)
+    _whole("frames", frames, optional=True, minimum=1)
     _check_picture_writes(clips, reports, joint_map, output)
     from . import sheet
 
@@ -434,6 +569,9 @@ def target_of_step(a, body, step, stepping_foot: str, from_frame=None) -> tuple:
     floor, left = up x forward). With ``stepping_foot`` "auto" the sign of
     ``left`` picks the foot: a target to the left of the support foot is the left foot's.
     """
+    _numbers("step", step, 2)
+    _choice("stepping_foot", stepping_foot, ("auto", "left", "right"))
+    _whole("from_frame", from_frame, optional=True)
     forward_m, left_m = (float(v) for v in step)
     if stepping_foot == "auto":
         if left_m == 0.0:
@@ -568,6 +706,14 @@ def check_folder(option, path) -> None:
 def one_line_summary(rep: dict) -> str:
     """A human summary of a transition report: frames, the step, the headline errors in mm,
     then what they do not show (a lowered pelvis, no step, the example's origin: :func:`stepcli.report.notes`)."""
+    try:
+        return _summary_line(rep)
+    except (KeyError, TypeError, ValueError, AttributeError, IndexError):
+        raise UsageError("one_line_summary needs a report as transition() or steps() returns it "
+                         "(docs/report.md)") from None
+
+
+def _summary_line(rep: dict) -> str:
     chosen, mm = rep["chosen"], rep["summary_mm"]
     frames = rep["concat"]["total_frames"] if "concat" in rep else chosen["frames"]["count"]
     metres = np.linalg.norm(np.subtract(chosen["target"], chosen["start_foot"])) * rep["units"]["metres_per_unit"]

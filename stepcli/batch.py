@@ -38,7 +38,7 @@ from dataclasses import dataclass, fields
 
 from tqdm import tqdm
 
-from . import api, io, manifest
+from . import api, io, limits, manifest
 from .body.skeleton import UNITS, parse_units
 from .errors import QUOTE_LIMIT, StepcliError, UsageError, quoted, shorten
 from .io import atomic, inputs
@@ -79,7 +79,7 @@ def _number(value, name):
     if isinstance(value, bool) or not isinstance(value, (int, float, str)):
         raise ValueError(f"{name} must be a number, not {_shown(value)}")
     try:
-        number = float(value)
+        number = limits.plain_float(value) if isinstance(value, str) else float(value)
     except (ValueError, OverflowError):  # OverflowError: a JSON integer of hundreds of digits
         raise ValueError(f"{name} must be a number, not {_shown(value)}") from None
     if not math.isfinite(number):

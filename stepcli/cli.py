@@ -15,7 +15,7 @@ import threading
 import click
 import numpy as np
 
-from . import __version__, api, report
+from . import __version__, api, limits, report
 from .errors import StepcliError, one_line
 from .step import database
 
@@ -50,6 +50,8 @@ class Finite(click.FloatRange):
         number = super().convert(value, param, ctx)
         if not math.isfinite(number):
             self.fail(f"{value!r} is not a finite number", param, ctx)
+        if isinstance(value, str) and not limits.PLAIN_NUMBER.fullmatch(value):
+            self.fail(f"{value!r} is not a plain decimal number (ASCII digits)", param, ctx)
         return number
 
     def _describe_range(self) -> str:
@@ -132,7 +134,7 @@ class FloorPoint(click.ParamType):
         if isinstance(value, tuple):
             return value
         try:
-            x, z = (float(v) for v in str(value).split(","))
+            x, z = (limits.plain_float(v) for v in str(value).split(","))
         except ValueError:
             self.fail(f"expected two numbers {self.name} ({self.meaning}), got '{value}'", param, ctx)
         if not all(np.isfinite([x, z])):
@@ -508,6 +510,8 @@ def _view_command():
         """Write one self-contained HTML page that plays CLIP... in 3-D on one timeline (docs/viewing.md)."""
         result = api.view_files(clips, output, reports, joint_map=joint_map, up=up, units=units, layout=layout,
                                 title=title, autoplay=not paused)
+        for line in result["decimated"]:
+            _say(quiet, f"stepcli: warning: {one_line(line)}")
         if output != "-":
             _say(quiet, f"{output}: {result['clips']} clip{'s' if result['clips'] > 1 else ''}, {result['frames']} "
                         f"frames, {result['bytes'] / 1024:.0f} KB; open it in a web browser")

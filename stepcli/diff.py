@@ -22,7 +22,7 @@ import numpy as np
 
 from . import io
 from .body import kinematics
-from .errors import StepcliError
+from .errors import StepcliError, printable
 
 # Defaults sit well above the noise of a BVH write-read cycle (values are
 # written to 1e-6: about 1e-5 file units at the end of a 2 m chain in cm, and
@@ -272,7 +272,8 @@ def format_text(result: dict, top: int = 5) -> str:
                 for j in worst
             ]
     lines.append("result: " + ("same within tolerance" if result["ok"] else "DIFFERENT"))
-    return "\n".join(lines) + "\n"
+    # Joint names and paths come from the files: their control characters (terminal escapes) as escapes.
+    return "\n".join(printable(line) for line in lines) + "\n"
 
 
 def _stat_line(label: str, s: dict, tol: float) -> str:

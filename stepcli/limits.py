@@ -11,6 +11,7 @@ beyond 1e9, frame rates above 10 kHz) are refused outright.
 
 import math
 import os
+import re
 from dataclasses import dataclass
 
 from .errors import MESSAGE_LIMIT, QUOTE_LIMIT, UsageError
@@ -75,7 +76,11 @@ STEPS = Limit("STEPCLI_MAX_STEPS", 100, " steps", "steps one command plans or ta
 DURATION_S = Limit("STEPCLI_MAX_DURATION_S", 60.0, " s", "one transition's or step's --duration / --durations")
 SYNTH_FRAMES = Limit("STEPCLI_MAX_SYNTH_FRAMES", 100_000, " frames",
                      "frames one transition or steps command synthesises (duration / frame time + 1)")
-LIMITS = (FILE_MB, FRAMES, JOINTS, FBX_INFLATE, STEPS, DURATION_S, SYNTH_FRAMES)
+# Pictures (stepcli/view.py): the motion a viewer page holds (browsers cannot parse a page of 750 MB).
+PAGE_MB = Limit("STEPCLI_MAX_PAGE_MB", 100.0, " MB",
+                "motion in one viewer page (view, --view), shared by its clips; beyond it a clip keeps every "
+                "k-th frame, and says so")
+LIMITS = (FILE_MB, FRAMES, JOINTS, FBX_INFLATE, STEPS, DURATION_S, SYNTH_FRAMES, PAGE_MB)
 FIXED = (
     ("FBX node blocks nested inside each other", f"{FBX_NESTING}"),
     ("positions and angles read or written (file units, degrees)", f"+-{MAX_VALUE:g} (1e6 m in mm)"),
@@ -105,6 +110,18 @@ def check_frame_time(frame_time: float) -> str | None:
     if frame_time > MAX_FRAME_TIME_S:
         return f"{frame_time:g} s is longer than {MAX_FRAME_TIME_S:g} s per frame"
     return None
+
+
+# A number as people and files write one: ASCII digits with an optional sign, point and exponent.
+# (float() also takes Arabic-Indic and full-width digits, "1_0", "infinity" and "nan".)
+PLAIN_NUMBER = re.compile(r"\s*[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?\s*", re.ASCII)
+
+
+def plain_float(text: str) -> float:
+    """``float(text)`` of a plain decimal number (:data:`PLAIN_NUMBER`); ValueError for anything else."""
+    if not isinstance(text, str) or not PLAIN_NUMBER.fullmatch(text):
+        raise ValueError(f"not a plain decimal number: {text!r}")
+    return float(text)
 
 
 def check_units(metres_per_unit) -> str | None:

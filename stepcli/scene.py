@@ -152,6 +152,7 @@ class SceneClip:
     parts: tuple
     facing: np.ndarray | None
     note: str
+    frame_step: int = 1  # a clip shown every k-th frame (:func:`within`) has k here
 
     @property
     def num_frames(self) -> int:
@@ -162,8 +163,10 @@ class SceneClip:
         return int(min(max(math.floor(time / self.frame_time + 1e-3), 0), self.num_frames - 1))
 
 
-def load_clips(paths, report_paths=(), *, joint_map=None, up=None, units=None) -> list:
-    """SceneClips of the clip files ``paths``, the k-th report (if any) going with the k-th clip."""
+def load_clips(paths, report_paths=(), *, joint_map=None, up=None, units=None, max_values=None) -> list:
+    """SceneClips of the clip files ``paths``, the k-th report (if any) going with the k-th clip;
+    with ``max_values``, each clip keeps every k-th frame, as it is made, where its share of them
+    (:func:`within`) would be exceeded."""
     paths, report_paths = list(paths), list(report_paths or ())
     if not paths:
         raise StepcliError("give at least one clip", 2)
@@ -189,8 +192,40 @@ def load_clips(paths, report_paths=(), *, joint_map=None, up=None, units=None) -
         if key in floors and floors[key] != clip.frame.floor:
             clip = scene_clip(motion, names[k], floor=floors[key], **options)
         floors.setdefault(key, clip.frame.floor)
-        out.append(clip)
+        out.append(clip if max_values is None else within(clip, max_values / len(paths)))
     return out
+
+
+def values_of(clip: SceneClip) -> int:
+    """How many numbers of ``clip`` go into a page per frame shown: points, COM and report paths."""
+    arrays = [clip.points, clip.com] + [a for p in clip.parts
+                                        for a in (p.desired_foot, p.achieved_foot, p.desired_com, p.achieved_com)]
+    return sum(a.size for a in arrays if a is not None)
+
+
+def within(clip: SceneClip, values: float) -> SceneClip:
+    """``clip`` with every k-th frame (k the least that brings its numbers, :func:`values_of`, to
+    ``values`` or fewer), its frame time k times as long, footprints and report paths on the
+    frames kept, and a note saying so; ``clip`` itself when it fits."""
+    stride = max(1, math.ceil(values_of(clip) / max(values, 1.0)))
+    if stride == 1:
+        return clip
+
+    def kept(part: ReportPart) -> ReportPart:  # the report's frames that fall on kept clip frames
+        skip = min((-part.first) % stride, part.frames - 1)
+        every = {k: None if getattr(part, k) is None else getattr(part, k)[skip::stride]
+                 for k in ("desired_foot", "achieved_foot", "desired_com", "achieved_com")}
+        return replace(part, first=(part.first + skip) // stride, **every)
+
+    nth = f"{stride}{'th' if stride % 100 in (11, 12, 13) else {1: 'st', 2: 'nd', 3: 'rd'}.get(stride % 10, 'th')}"
+    note = (f"every {nth} frame shown ({clip.frame_time * stride:.4g} s apart): the clip's "
+            f"{clip.num_frames:,} frames would take the page past its bound (STEPCLI_MAX_PAGE_MB)")
+    return replace(clip, frame_step=clip.frame_step * stride, frame_time=clip.frame_time * stride,
+                   points=clip.points[::stride],
+                   com=None if clip.com is None else clip.com[::stride],
+                   footprints=tuple(replace(f, first=f.first // stride, last=max(f.last, f.first) // stride)
+                                    for f in clip.footprints),
+                   parts=tuple(kept(p) for p in clip.parts), note="; ".join(n for n in (clip.note, note) if n))
 
 
 def clip_names(paths) -> list:

@@ -20,7 +20,7 @@ from importlib import resources
 
 import numpy as np
 
-from . import __version__, scene
+from . import __version__, limits, scene
 from .errors import StepcliError
 from .io.atomic import atomic_write_text
 
@@ -86,10 +86,17 @@ def clip_data(clip: scene.SceneClip, colour: str, side_offset) -> dict:
     }
 
 
+def max_values() -> float:
+    """The numbers one page may hold: the page bound (limits.PAGE_MB) in base64 float32 (4 bytes, 4/3)."""
+    return limits.PAGE_MB.value() * 1e6 * 3 / 16
+
+
 def page(clips: list, *, title: str | None = None, layout: str | None = None, autoplay: bool = True) -> str:
-    """The HTML page of SceneClips (one shared timeline; ``layout`` overlay or side, default by distance)."""
+    """The HTML page of SceneClips (one shared timeline; ``layout`` overlay or side, default by distance);
+    a clip beyond its share of the page bound shows every k-th frame (:func:`stepcli.scene.within`)."""
     if not clips:
         raise StepcliError("give at least one clip", 2)
+    clips = [scene.within(c, max_values() / len(clips)) for c in clips]
     layout = layout or scene.default_layout(clips)
     if layout not in LAYOUTS:
         raise StepcliError(f"--layout must be one of {', '.join(LAYOUTS)}, not '{layout}'", 2)
@@ -129,13 +136,15 @@ def view_files(paths, output, report_paths=(), *, joint_map=None, up=None, units
                title=None, autoplay=True) -> dict:
     """`stepcli view`: read the clips (and their reports, the k-th with the k-th clip), write the page.
 
-    Returns {"clips", "frames", "bytes"} for the command's summary line.
+    Returns {"clips", "frames", "bytes", "decimated"} for the command's summary line ("decimated": a
+    line for each clip shown every k-th frame to keep the page within its bound).
     """
     if str(output) != "-" and not str(output).lower().endswith((".html", ".htm")):
         raise StepcliError(f"{output}: the page is written as .html", 2)
-    clips = scene.load_clips(paths, report_paths, joint_map=joint_map, up=up, units=units)
+    clips = scene.load_clips(paths, report_paths, joint_map=joint_map, up=up, units=units, max_values=max_values())
     size = write_page(output, clips, title=title, layout=layout, autoplay=autoplay)
-    return {"clips": len(clips), "frames": max(c.num_frames for c in clips), "bytes": size}
+    return {"clips": len(clips), "frames": max(c.num_frames for c in clips), "bytes": size,
+            "decimated": [f"{c.name}: {c.note}" for c in clips if c.frame_step > 1]}
 
 
 def comparison_page(motion, rep: dict, body, name: str, blend=None, blend_report=None) -> str:

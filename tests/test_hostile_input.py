@@ -493,3 +493,150 @@ def wait_for_file_count(folder: Path, count: int, proc) -> None:
     while len(list(folder.iterdir())) < count and proc.poll() is None:
         assert time.monotonic() < deadline, "hung: the second command wrote no files"
         time.sleep(0.005)
+
+
+# ---------------------------------------------------------------- 7: a viewer page's size
+
+def test_a_view_page_is_bounded_every_kth_frame_and_says_so(tmp_path, capsys, monkeypatch):
+    """Issue 22 item 7: `view` with 12 clips of 100k frames wrote a 750 MB page (3.4 GB to write it) and
+    reported success; Chromium failed on it (`Unexpected end of JSON input`). The page's motion is
+    bounded (STEPCLI_MAX_PAGE_MB, shared by the clips): beyond it a clip shows every k-th frame, the
+    page and the command say so. Here at 0.5 MB, three 2 kHz clips."""
+    from stepcli.convert import resample
+
+    from .test_view import page_data
+
+    clip = tmp_path / "b_2khz.bvh"
+    io.save(resample(io.load(B), 2000.0), clip)
+    frames = io.load(clip).num_frames
+    monkeypatch.setenv("STEPCLI_MAX_PAGE_MB", "0.5")
+    page = tmp_path / "p.html"
+    code, err = run(capsys, "view", clip, clip, clip, "-o", page)
+    assert code == 0 and len(err) == 4 and all(line.startswith("stepcli: warning: ") for line in err[:3]), err
+    assert "frame shown" in err[0] and "STEPCLI_MAX_PAGE_MB" in err[0]
+    data = page_data(page.read_text())
+    motion = sum(len(c[k]["b64"]) for c in data["clips"] for k in ("points", "com") if c[k])
+    assert motion <= 0.5e6, motion
+    for shown in data["clips"]:
+        step = round(shown["frameTime"] * 2000.0)
+        assert step > 1 and shown["frames"] == -(-frames // step) and "frame shown" in shown["note"]
+    monkeypatch.delenv("STEPCLI_MAX_PAGE_MB")
+    assert main(["view", str(clip), "-o", str(tmp_path / "whole.html"), "-q"]) == 0  # within the bound: whole
+    assert page_data((tmp_path / "whole.html").read_text())["clips"][0]["frames"] == frames
+
+
+def test_a_clip_shown_every_kth_frame_keeps_its_report_on_the_frames_shown(tmp_path):
+    """The report's paths of a clip shown every k-th frame are those of the frames kept."""
+    from stepcli import scene
+
+    clip, rep = report_with(tmp_path, lambda r: None, concat=True)
+    full = scene.load_clips([clip], [rep])[0]
+    for stride in (2, 3, 7):
+        part, shown = full.parts[0], scene.within(full, scene.values_of(full) / stride)
+        assert shown.frame_step == stride and shown.num_frames == -(-full.num_frames // stride)
+        np.testing.assert_array_equal(shown.points, full.points[::stride])
+        kept = shown.parts[0]
+        for k in range(kept.frames):
+            frame = (kept.first + k) * stride  # the clip frame shown
+            np.testing.assert_array_equal(kept.achieved_foot[k], part.achieved_foot[frame - part.first])
+
+
+# ---------------------------------------------------------------- 15: terminal escapes on stdout
+
+def test_diff_and_db_listings_escape_names_from_files(tmp_path, capsys):
+    """`diff` printed a joint name's raw OSC and BEL to stdout (inspect escaped it); so did `db list` and
+    `db show` with names from an index."""
+    evil = "Left\x1b]0;owned\x07Hip"
+    clip = tmp_path / "evil.bvh"
+    clip.write_text(Path(A).read_text().replace("JOINT LeftHip", f"JOINT {evil}", 1))
+    assert main(["diff", str(clip), A]) == 1
+    out = capsys.readouterr().out
+    assert "\x1b" not in out and "\x07" not in out and "Left\\x1b]0;owned\\x07Hip" in out
+
+    def rename(example):
+        example["name"] = f"step-{evil}"
+    folder = database(tmp_path, rename)
+    for argv in (["db", "list", folder], ["db", "show", folder, f"step-{evil}"]):
+        assert main([str(a) for a in argv]) == 0
+        out = capsys.readouterr().out
+        assert "\x1b" not in out and "\x07" not in out and "\\x1b" in out, argv
+
+
+# ---------------------------------------------------------------- 16: stricter numbers
+
+@pytest.mark.parametrize("argv", [
+    ["steps", A, "--footprints", "L:١,2", "-o", "{out}/s.bvh"],
+    ["steps", A, "--footprints", "L:8,-31@٩٠", "-o", "{out}/s.bvh"],
+    ["steps", A, "--footprints", "L:８,-31", "-o", "{out}/s.bvh"],
+    ["steps", A, "--footprints", "L:8,-31", "--durations", "١", "-o", "{out}/s.bvh"],
+    ["transition", A, B, "--foot", "١,2", "-o", "{out}/t.bvh"],
+    ["transition", A, B, "--duration", "٠.٨", "-o", "{out}/t.bvh"],
+    ["transition", A, B, "--facing", "1_0", "-o", "{out}/t.bvh"],
+])
+def test_numbers_are_plain_ascii_decimals(tmp_path, capsys, argv):
+    """Issue 22 item 16: `--footprints "L:١,2"` (Arabic-Indic digits) was read as 1,2: Python's float()
+    takes any Unicode digit and `1_0`. Numbers given to the commands are plain ASCII decimals, as the
+    BVH reader's already were: anything else is bad usage."""
+    (tmp_path / "out").mkdir()
+    one_line(capsys, [a.replace("{out}", str(tmp_path / "out")) for a in argv], 2)
+    assert list((tmp_path / "out").iterdir()) == []
+
+
+def test_a_jobs_file_number_is_a_plain_ascii_decimal(tmp_path, capsys):
+    jobs = tmp_path / "jobs.csv"
+    jobs.write_text(f"a,b,output,duration\n{A},{B},t.bvh,١\n")
+    one_line(capsys, ["batch", jobs, "-o", tmp_path / "out"], 2, "duration must be a number")
+
+
+# ---------------------------------------------------------------- 14: the API's edge
+
+@pytest.fixture(scope="module")
+def clips():
+    a, b = io.load(A), io.load(B)
+    return a, b, api.body_of(a)
+
+
+API_CALLS = [
+    ("steps(a, [])", lambda a, b, body: api.steps(a, []), "prints must be"),
+    ("steps(a, 5)", lambda a, b, body: api.steps(a, 5), "prints must be"),
+    ("steps durations", lambda a, b, body: api.steps(a, "L:8,-31", durations=["x"]), "durations must be"),
+    ("steps from_frame", lambda a, b, body: api.steps(a, "L:8,-31", from_frame=1.5), "from_frame must be"),
+    ("steps end", lambda a, b, body: api.steps(a, "L:8,-31", end="x"), "end must be a Motion"),
+    ("steps timings", lambda a, b, body: api.steps(a, "L:8,-31", timings=[(0.5, 0.2)]), "timings must be"),
+    ("facing='x'", lambda a, b, body: api.transition(a, b, facing="x"), "facing must be"),
+    ("from_frame=1.5", lambda a, b, body: api.transition(a, b, from_frame=1.5), "from_frame must be"),
+    ("step=[1,2,3]", lambda a, b, body: api.transition(a, b, step=[1, 2, 3]), "step must be 2"),
+    ("db=5", lambda a, b, body: api.transition(a, b, db=5), "db must be"),
+    ("body='x'", lambda a, b, body: api.transition(a, b, body="x"), "body must be a Body"),
+    ("a='x'", lambda a, b, body: api.transition("x", b), "a must be a Motion"),
+    ("one_line_summary({})", lambda a, b, body: api.one_line_summary({}), "one_line_summary needs a report"),
+    ("target=(1,)", lambda a, b, body: api.transition(a, b, target=(1,)), "target must be 2"),
+    ("max_steps=0", lambda a, b, body: api.transition(a, b, max_steps=0), "max_steps must be at least 1"),
+    ("duration=True", lambda a, b, body: api.transition(a, b, duration=True), "duration must be a finite number"),
+    ("TransitionOptions(duration='x')", lambda a, b, body: api.TransitionOptions(duration="x"), "duration must be"),
+    ("timings=(0.5, 0.2)", lambda a, b, body: api.transition(a, b, timings=(0.5, 0.2)), "0 <= t1 < t2"),
+    ("stepping_foot='x'", lambda a, b, body: api.transition(a, b, stepping_foot="x"), "stepping_foot must be"),
+    ("an unknown option", lambda a, b, body: api.transition(a, b, durration=1.0), "no option 'durration'"),
+    ("concat='yes'", lambda a, b, body: api.transition(a, b, concat="yes"), "concat must be True or False"),
+    ("body_of('x')", lambda a, b, body: api.body_of("x"), "motion must be a Motion"),
+    ("body_of joint_map=5", lambda a, b, body: api.body_of(a, joint_map=5), "joint_map must be"),
+    ("target_of_step 'x'", lambda a, b, body: api.target_of_step(a, body, "x", "auto"), "step must be 2"),
+    ("view_files(5)", lambda a, b, body: api.view_files(5, "p.html"), "clips must be a list"),
+    ("sheet_files frames='x'", lambda a, b, body: api.sheet_files([A], "s.png", frames="x"), "frames must be"),
+    ("load_database(5)", lambda a, b, body: api.load_database(5), "db must be"),
+    ("build_database(5)", lambda a, b, body: api.build_database(5, "db"), "sources must be a list"),
+    ("stance_warnings frame", lambda a, b, body: api.stance_warnings(a, body, 10 ** 6, "A"), "frame must be"),
+]
+
+
+@pytest.mark.parametrize("call, expected", [pytest.param(c, e, id=name) for name, c, e in API_CALLS])
+def test_the_api_refuses_wrong_types_and_values_naming_the_parameter(clips, tmp_path, monkeypatch, call, expected):
+    """Issue 22 item 14: 26 of 42 calls with wrong types raised raw TypeError, ValueError, IndexError or
+    AttributeError from deep inside (`steps(a, [])`: "need at least one array to concatenate"), and
+    `target=(1,)` became [1, 1], `max_steps=0`, `duration=True` and `TransitionOptions(duration='x')`
+    were taken. docs/api.md promises StepcliError: each is one, a usage error naming the parameter."""
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(StepcliError) as caught:
+        call(*clips)
+    assert caught.value.exit_code == 2 and expected in str(caught.value) and "\n" not in str(caught.value)
+    assert list(tmp_path.iterdir()) == []

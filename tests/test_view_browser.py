@@ -258,6 +258,15 @@ def test_frame_fragment_opens_paused_at_that_frame(browser, pages):
     assert page.console_errors() == []
 
 
+@pytest.mark.parametrize("fragment", ["#frame=1e5", "#frame=5.7", "#frame=-3", "#frame=0x10", "#frame=٣"])
+def test_a_fragment_that_is_not_a_whole_frame_number_is_ignored(browser, pages, fragment):
+    """Issue 22 item 16: `#frame=1e5` opened frame 1 and `#frame=5.7` frame 5 (the digits before the
+    first other character). Only a whole frame number opens the page paused; anything else is no frame."""
+    browser.get("about:blank")  # a new load, not a fragment change on the page before
+    page = Page(browser, pages / "transition.html", fragment)
+    assert page.hook("playing") and page.console_errors() == []
+
+
 def test_speed_and_loop(browser, pages):
     from selenium.webdriver.support.ui import Select
     from selenium.webdriver.common.by import By

@@ -91,7 +91,6 @@ FOOT_SHARE = 0.45  # unnamed ankle: the chain below it is shorter than this shar
 JOINT_MAP_PARTS = ("hip", "knee", "ankle", "toe", "shoulder", "elbow", "wrist")
 JOINT_MAP_KEYS = ("pelvis",) + tuple(f"{s}_{p}" for s in SIDES for p in JOINT_MAP_PARTS) + ("head",)
 MAP_HINT = "give them with --joint-map FILE.json (stepcli inspect CLIP --joint-map-template writes one)"
-LEG_MAP_KEYS = ("pelvis",) + tuple(f"{s}_{p}" for s in SIDES for p in ("hip", "knee", "ankle", "toe"))
 
 
 @dataclass(frozen=True)
@@ -329,7 +328,7 @@ def survey(motion, joint_map: dict | None = None, up: str | None = None, units=N
             down = np.mean(pos[given], axis=0) - pos[pelvis]
             up_axis = int(np.argmax(np.abs(down)))
     legs, sides_from, problems = _legs(sk, pos, world_rot, tips, up_axis, pelvis, ends, joint_map)
-    if any(k in joint_map for k in LEG_MAP_KEYS):
+    if set(joint_map) & _LEG_KEYS:
         # The map was given to fix the legs: legs it cannot make are the map's error, not a finding.
         if problems:
             raise StepcliError(f"joint map: {problems[0].replace('; ' + MAP_HINT, '')}")

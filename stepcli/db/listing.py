@@ -10,6 +10,7 @@ from collections import Counter
 
 import numpy as np
 
+from ..errors import printable
 from ..step import database
 
 SECTORS = ("forward", "back", "left", "right", "diagonal")
@@ -74,7 +75,7 @@ def format_statistics(db, stats: dict) -> str:
             continue
         lines.append(f"{label}: median {v['median']:.3g} (IQR {v['q1']:.3g}-{v['q3']:.3g}, "
                      f"range {v['min']:.3g}-{v['max']:.3g}) {unit}".rstrip())
-    return "\n".join(lines) + "\n"
+    return "\n".join(map(printable, lines)) + "\n"  # names and paths from the index: escapes shown as such
 
 
 def format_list(db) -> str:
@@ -89,7 +90,7 @@ def format_list(db) -> str:
                      f"{direction(e.step_vector):<8} {e.timings[2] - e.timings[1]:>5.2f} {e.duration:>5.2f} "
                      f"{e.foot_width:>5.3f} {e.lean_deg:>5.1f}")
     lines.append(f"{len(db.examples)} examples in {db.path} (lengths in leg lengths, times in seconds, lean in degrees)")
-    return "\n".join(lines) + "\n"
+    return "\n".join(map(printable, lines)) + "\n"  # names and paths from the index: escapes shown as such
 
 
 def format_example(e) -> str:
@@ -110,4 +111,4 @@ def format_example(e) -> str:
         ("leg length", f"{e.leg_length:.6g} file units, {e.metres_per_unit:.6g} m per unit"),
         ("frame time", f"{e.frame_time:.6g} s"),
     ]
-    return "".join(f"{k:<17} {v}\n" for k, v in rows)
+    return "".join(printable(f"{k:<17} {v}") + "\n" for k, v in rows)

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .. import limits
 from ..errors import StepcliError, UsageError
 from ..body import contacts, kinematics
 from ..body.skeleton import foot_heading
@@ -74,8 +75,8 @@ def parse_footprints(text: str) -> list:
         try:
             foot, rest = item.split(":")
             point, _, facing = rest.partition("@")
-            x, z = (float(v) for v in point.split(","))
-            angle = float(facing) if facing else None
+            x, z = (limits.plain_float(v) for v in point.split(","))
+            angle = limits.plain_float(facing) if facing else None
         except ValueError:
             raise UsageError(f"--footprints item {k + 1} '{item}': expected L:X,Z or R:X,Z, optionally @DEGREES") from None
         side = {"l": "left", "left": "left", "r": "right", "right": "right"}.get(foot.strip().lower())
@@ -93,7 +94,7 @@ def parse_numbers(text: str | None, count: int, name: str, default: float) -> li
     if text is None:
         return [default] * count
     try:
-        values = [float(v) for v in text.split(",")]
+        values = [limits.plain_float(v) for v in text.split(",")]
     except ValueError:
         raise UsageError(f"{name} '{text}': expected comma-separated seconds") from None
     if len(values) == 1:
@@ -108,7 +109,7 @@ def parse_timings(text: str | None, count: int) -> list | None:
     if text is None:
         return None
     try:
-        pairs = [tuple(float(v) for v in item.split(":")) for item in text.split(",")]
+        pairs = [tuple(limits.plain_float(v) for v in item.split(":")) for item in text.split(",")]
     except ValueError:
         raise UsageError(f"--timings '{text}': expected T1:T2 per footprint, comma-separated") from None
     if len(pairs) != count or not all(len(p) == 2 and 0 <= p[0] < p[1] for p in pairs):

@@ -362,7 +362,7 @@ function fromHash() {
     $('layout').value = state.layout;
     applyLayout();
   }
-  const match = /(?:^#|&)frame=(\d+)/.exec(location.hash);
+  const match = /(?:^#|&)frame=(\d+)(?=&|$)/.exec(location.hash);  // a whole frame number only
   if (match) setFrame(Number(match[1]));
 }
 
