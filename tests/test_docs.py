@@ -16,7 +16,7 @@ import pytest
 from stepcli import cluster, convert, diff, limits, manifest, report, sheet
 from stepcli.body import com, contacts, skeleton
 from stepcli.cli import cli
-from stepcli.io import bvh, fbx_writer
+from stepcli.io import atomic, bvh, fbx_writer
 from stepcli.step import plan, timing, transition
 from tests.conftest import ROOT
 from tools import corpus, docblocks, docfigures, fuzz_runs, skeletons as conventions
@@ -162,6 +162,9 @@ def _quoted():
         ("com.md", f"on {t['foot']['mass']:.1f} % of the mass"),
         ("contacts.md", f"the {contacts.FLOOR_PERCENTILE:g}th percentile"),
         ("contacts.md", f"running median over {contacts.SMOOTH_S:g} s"),
+        ("pipelines.md", f"folder meanwhile waits up to {atomic.LOCK_WAIT_S:g} s for it"),
+        ("viewing.md", f"A page's motion is bounded, {limits.PAGE_MB.default:g} MB by default"),
+        ("joint-map.md", f"a step whose foot ends more than {transition.REACH_MISS_M * 1000:g} mm from its target"),
         ("contacts.md", f"Above {contacts.MEDIAN_SAMPLES / contacts.SMOOTH_S:g} fps "
                         f"the median is of at most\n  {contacts.MEDIAN_SAMPLES} evenly spaced frames"),
         ("contacts.md", f"| height | < {contacts.HEIGHT_ON:.2f} L ({contacts.HEIGHT_ON * leg_m * 100:.0f} cm for a "
