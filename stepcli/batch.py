@@ -105,6 +105,14 @@ def _floor_point(value, name):
     return tuple(_number(p, name) for p in parts)
 
 
+def _timings(value, name):
+    """``"t1:t2"`` (as ``--timings``) or a JSON pair [t1, t2]: lift-off and landing, seconds."""
+    parts = value.split(":") if isinstance(value, str) else value
+    if not isinstance(parts, list | tuple) or len(parts) != 2:
+        raise ValueError(f"{name} must be two numbers 'T1:T2', not {_shown(value)}")
+    return tuple(_number(p, name) for p in parts)
+
+
 def _flag(value, name):
     words = {"true": True, "yes": True, "1": True, "false": False, "no": False, "0": False}
     if isinstance(value, bool):
@@ -130,6 +138,7 @@ FIELDS = {
     "joint_map": (_text, None), "up": (_choice("x", "y", "z"), None), "units": (_units, None),
     "from_frame": (_integer, "from_frame"), "to_frame": (_integer, "to_frame"),
     "foot": (_floor_point, "target"), "step": (_floor_point, "step"), "duration": (_number, "duration"),
+    "timings": (_timings, "timings"),
     "stepping_foot": (_choice("auto", "left", "right"), "stepping_foot"),
     "method": (_choice("step", "blend"), "method"), "model": (_choice("fitted", "paper"), "model"),
     "foot_width": (_number, "foot_width"), "concat": (_flag, "concat"),
@@ -138,7 +147,7 @@ FIELDS = {
 }
 # The api.transition keywords `stepcli transition` passes, in its order, with
 # the api's defaults (which are the command line's).
-OPTION_ORDER = ("from_frame", "to_frame", "target", "step", "duration", "stepping_foot", "method", "model",
+OPTION_ORDER = ("from_frame", "to_frame", "target", "step", "duration", "timings", "stepping_foot", "method", "model",
                 "foot_width", "concat", "db", "facing", "max_steps")
 OPTION_DEFAULTS = {f.name: f.default for f in fields(api.TransitionOptions) if f.name in OPTION_ORDER}
 OPTION_DEFAULTS = {name: OPTION_DEFAULTS[name] for name in OPTION_ORDER}
@@ -147,8 +156,11 @@ OPTION_DEFAULTS = {name: OPTION_DEFAULTS[name] for name in OPTION_ORDER}
 @dataclass(frozen=True)
 class Job:
     """One transition. Paths resolved (inputs against the jobs file's folder,
-    outputs against the output folder); ``options`` are api.transition
-    keywords as (name, value) pairs in the command line's order."""
+    outputs against the output folder) and normalised, as the reports and the
+    manifest record them; ``options`` are api.transition keywords as (name,
+    value) pairs in the command line's order. ``folder``: the folder relative
+    paths are relative to, for a process elsewhere (a Dask worker); None: this
+    process's working folder."""
 
     number: int
     label: str
@@ -160,6 +172,11 @@ class Job:
     up: str | None
     units: str | None
     options: tuple
+    folder: str | None = None
+
+    def at(self, path):
+        """Where this process finds ``path`` (None stays None)."""
+        return path if path is None or self.folder is None else os.path.join(self.folder, path)
 
 
 @dataclass
@@ -256,7 +273,8 @@ def _job(number, label, row, base, outdir) -> Job:
     for name in ("output", "report"):
         if values.get(name) == "-":
             raise UsageError(f"{label}: {name} '-' (standard output) makes no sense for a batch")
-    inside = lambda folder, name: None if values.get(name) is None else os.path.join(folder, values[name])
+    inside = lambda folder, name: None if values.get(name) is None else os.path.normpath(
+        os.path.join(folder, values[name]))
     options = dict(OPTION_DEFAULTS)
     options.update({FIELDS[k][1]: v for k, v in values.items() if FIELDS[k][1] is not None})
     # As `stepcli transition`: no database unless --db DIR (or "bundled").
@@ -426,11 +444,13 @@ def run_job(job: Job) -> Outcome:
     start = time.perf_counter()
     error = None
     try:
-        body = _body(job.a, job.joint_map, job.up, job.units)
+        body = _body(job.at(job.a), job.at(job.joint_map), job.up, job.units)
         options = dict(job.options)
-        motion, rep = api.transition(_clip(job.a), _clip(job.b), body=body,
-                                     inputs=api.recorded_inputs(job.a, job.b, options), **options)
-        api.save_outputs(motion, rep, body, job.output, job.report, lock=False)  # the batch holds OUTDIR
+        found = {**options, "db": job.at(options["db"]) if options.get("db") not in (None, api.BUNDLED) else
+                 options.get("db")}
+        motion, rep = api.transition(_clip(job.at(job.a)), _clip(job.at(job.b)), body=body,
+                                     inputs=api.recorded_inputs(job.a, job.b, options), **found)
+        api.save_outputs(motion, rep, body, job.at(job.output), job.at(job.report), lock=False)  # the batch holds OUTDIR
     except StepcliError as e:
         error = str(e)
     except Exception as e:  # noqa: BLE001 -- one bad job must not stop the batch

@@ -79,7 +79,8 @@ def summary(result, body) -> dict:
         "final_foot_error": float(final),
         "max_com_error": None if com is None else _max_norm(result.achieved_com, com.position),
         "support_foot_slide": float(slide.max()),
-        "max_pelvis_lowering": None if solved is None else float(solved["lowering"].max()),
+        # The end pose's own lowering (B's pose adjusted for the target) is the transition's too.
+        "max_pelvis_lowering": max(result.goal.lowering, 0.0 if solved is None else float(solved["lowering"].max())),
         "max_leg_reach_error": None if solved is None else float(solved["reach_error"].max()),
         "com_clamped": getattr(com, "clamped", None),
         "solver_evaluations": None if solved is None else solved["evaluations"],
@@ -131,12 +132,11 @@ def _placement(result, body) -> dict:
                            for c in p.candidates]}
 
 
-def build(result, body, inputs: dict, *, warnings=(), model_parameters=None, timing_source=None,
-          example=None, include_timing: bool = False) -> dict:
+def build(result, body, inputs: dict, *, warnings=(), model_parameters=None, example=None,
+          include_timing: bool = False) -> dict:
     """The report dict of one transition (:class:`stepcli.step.transition.Result`; docs/report.md).
 
     warnings: lines for the report; model_parameters: the calibration's fields;
-    timing_source: how the timings were obtained (default the pipeline's word);
     example: what to say of the example used (default the pipeline's record).
     """
     timing, goal, paths, syn = result.timing, result.goal, result.paths, result.synthesis
@@ -156,18 +156,20 @@ def build(result, body, inputs: dict, *, warnings=(), model_parameters=None, tim
         "duration": timing.duration,
         "frames": {"a": result.frame_i, "b": result.frame_j, "count": result.frames},
         "timings": {"t0": t[0], "t1": t[1], "t2": t[2], "t3": t[3],
-                    "source": timing.source if timing_source is None else timing_source},
+                    "source": timing.source},
         "placement": _placement(result, body),
         "end_pose_adjustment": {"pelvis_shift": goal.shift, "lowering": goal.lowering},
         "example": example if example is not None else (None if goal.example is None else {
-            **goal.example.info, "joints_from_example": 0 if paths is None else paths.joints_from_example,
-            "profiles_from_example": result.model.name != "paper"}),
+            **goal.example.info, "profiles_from_example": result.model.name != "paper"}),
     }
     if paths is not None:
         f = paths.foot
         chosen["foot_model"] = {"amplitude": f.amplitude, "window": f.window, "clearance": f.clearance,
                                 "distance": f.distance, "end_speeds": f.end_speeds, "detour": f.detour,
-                                "toe_pitch_deg": f.toe_pitch_deg, "source": f.source}
+                                "toe_pitch_deg": f.toe_pitch_deg, "source": f.source,
+                                "swing": None if paths.heights is None else {
+                                    "scales": {"ankle": paths.heights.scales[0], "toe": paths.heights.scales[1]},
+                                    "steps_seen": paths.heights.steps_seen, "source": paths.heights.source}}
         chosen["com_model"] = _com_model(paths.com)
         support_plan = paths.support
         rolls = len(support_plan.phases) > 1
@@ -254,6 +256,19 @@ def build_steps(a, motion, body, prints, durations, results, seams, inputs: dict
     return _clean(out)
 
 
+def concat_section(frame_i: int, transition_frames: int, total_frames: int, carry, seams: dict) -> dict:
+    """A report's ``concat`` (docs/report.md): where A, the transition and B lie in the joined
+    clip, how B was carried (:class:`stepcli.concat.Carry`) and the seam checks ``seams``
+    ({"b_start", "b_end"}: :func:`stepcli.concat.seam_check`)."""
+    return _clean({
+        "transition_first_frame": frame_i, "transition_frames": transition_frames, "total_frames": total_frames,
+        "b_first_frame": frame_i + transition_frames, "b_frames": carry.motion.num_frames,
+        "carry": {"foot_offsets": {side: float(np.linalg.norm(v)) for side, v in carry.offsets.items()},
+                  "stepping_foot_held_frames": carry.held, "b_own_frames": carry.own},
+        "seams": seams,
+    })
+
+
 def _start_foot(a, body, first, side):
     """The ``side`` ankle's floor point at A's frame I."""
     return body.ground(first.start.world_pos[body.legs[side].ankle])
@@ -299,12 +314,10 @@ def notes(rep: dict, duration_given: bool) -> list:
     example = chosen.get("example") or {}
     name = example.get("name")
     if name and example.get("same_skeleton") is False:
-        used = (f"{example['joints_from_example']} joints' angles" if example.get("joints_from_example")
-                else "none of its joint angles")
         source = f" ({example['source']})" if example.get("source") else ""
         out.append(Note("example from another skeleton",
-                        f"the step example {name}{source} is from another skeleton: its timing and foot and COM "
-                        f"profiles are used, {used}"))
+                        f"the step example {name}{source} is from another skeleton: its timing and its foot, swing "
+                        f"and COM profiles are used, in leg lengths"))
     licence = example.get("licence") or {}
     if licence.get("restricted"):
         out.append(Note(f"example under {licence['name']}",
@@ -329,13 +342,32 @@ def notes(rep: dict, duration_given: bool) -> list:
     return out
 
 
+SEAMS = {"b_start": "where B starts", "b_end": "at B's end"}
+
+
+def concat_notes(rep: dict) -> list:
+    """What a ``--concat`` report's seam checks (``concat.seams``, :func:`stepcli.concat.seam_check`)
+    must say: a seam where a joint moves more per frame than B's own motion allows."""
+    scale = rep["units"]["metres_per_unit"] * 1000.0
+    out = []
+    for key, where in SEAMS.items():
+        check = (rep.get("concat") or {}).get("seams", {}).get(key)
+        if check and not check["within"]:
+            out.append(Note(f"--concat jumps {where}",
+                            f"the joined clip jumps {where}: {check['joint']} moves {check['largest_move'] * scale:.0f} "
+                            f"mm in a frame, where B's own motion moves it at most "
+                            f"{check['own_largest_move'] * scale:.0f} mm (the check allows {check['allowed'] * scale:.0f})"))
+    return out
+
+
 def labelled_notes(rep: dict, duration_given: bool) -> list:
     """[(label, Note)] of a transition report, or of each step of a ``steps``
-    report (label "step k: "; each step's duration is always given)."""
+    report (label "step k: "; each step's duration is always given), then those of
+    its ``--concat`` seams (:func:`concat_notes`)."""
     if rep.get("kind") == "steps":
         return [(f"step {k}: ", n) for k, section in enumerate(rep["steps"], 1)
-                for n in notes(section, duration_given=True)]
-    return [("", n) for n in notes(rep, duration_given)]
+                for n in notes(section, duration_given=True)] + [("", n) for n in concat_notes(rep)]
+    return [("", n) for n in notes(rep, duration_given)] + [("", n) for n in concat_notes(rep)]
 
 
 def dumps(report: dict) -> str:

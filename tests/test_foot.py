@@ -78,7 +78,6 @@ def test_clearance_peaks_mid_path_and_grows_with_distance():
 
 def test_toes_above_lifts_only_dipping_toes_to_the_floor():
     from stepcli.body import quat
-    from stepcli.step import foot as foot_model
 
     ankle = np.array([[0.0, 10.0, 0.0]] * 3)
     toe = np.array([0.0, 0.0, 15.0])  # toe 15 ahead of the ankle

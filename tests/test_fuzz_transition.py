@@ -13,8 +13,8 @@ and ReActIdle steps, or none; with and without --concat.
 A success must be finite everywhere (the clip, the BVH text written and read
 back, the JSON report); no joint's local rotation may turn by more than 90
 degrees from one frame to the next inside the transition or across its
-junctions with A and B (B's only without --foot: concat documents that the
-foot moves back to B's own spot there), unless the transition has too few
+junctions with A and B (with --concat B is carried on from the transition,
+stepcli/concat.py, so with a --foot target too), unless the transition has too few
 frames to go from its first pose to its last at all (then the limit is what
 that pose change needs); with method=step the support ankle (each step's, for
 a multi-step plan) stays within 1 mm of where it started in the floor plane,
@@ -186,11 +186,9 @@ def check_success(motion, rep, a, b, body, options):
 
     first = rep["concat"]["transition_first_frame"] if "concat" in rep else 0
     count = rep["chosen"]["frames"]["count"]
-    # The transition plus one frame either side where the clip goes on into A
-    # or B; not B's side with a --foot target, where concat documents that the
-    # foot moves back to where B has it (stepcli/concat.py).
+    # The transition plus one frame either side where the clip goes on into A or B.
     lo = max(first - 1, 0)
-    hi = min(first + count + (1 if options["target"] is None else 0), written.num_frames)
+    hi = min(first + count + 1, written.num_frames)
     q = written.rotations[lo:hi]
     turns = turn_deg(q)
     # A transition of n frames must still turn each joint from its first pose
@@ -357,8 +355,8 @@ def test_mirrored_bandai_example_keeps_the_body_upright():
     guide_giant_001-00126-right, and the output's pelvis sinks from 93 cm to
     -66 cm (below the floor) while the right hip turns 151 degrees in one frame.
     Every Bandai left step with the bundled database picks a mirrored Bandai
-    example and did this. Fixed: example.matched_joints copies a joint's
-    rotation only where its local frame agrees with ours."""
+    example and did this. Fixed then by lending a joint's rotation only where its local frame
+    agreed with ours; examples now lend no joint angles at all (docs/database.md)."""
     a, body, _ = clip("bandai", "dataset-1_guide_active_001.bvh")
     motion, rep = api.transition(a, a, body=body, from_frame=0, to_frame=0, stepping_foot="left",
                                  db=api.default_database())

@@ -27,7 +27,7 @@ def test_a_borrowed_example_and_an_inferred_unit_are_said(cmu):
     warnings = rep["warnings"]
     example = rep["chosen"]["example"]
     assert example["same_skeleton"] is False and not example.get("joints_from_example")
-    assert any("is from another skeleton" in w and "none of its joint angles" in w for w in warnings)
+    assert any("is from another skeleton" in w and "in leg lengths" in w for w in warnings)
     assert example["licence"]["restricted"] is False  # the bundled database is ReActIdle's, MIT
     assert not any("under " in w and "--no-db" in w for w in warnings)
     assert rep["inputs"]["duration"] is None
@@ -45,10 +45,13 @@ def test_a_lowered_pelvis_is_said(tmp_path):
     assert main(["transition", str(SAMPLES / "reactidle_000_a.bvh"), str(SAMPLES / "reactidle_000_b.bvh"),
                  "--foot", "0.1,0.45", "-o", str(out), "--report", str(rep_path)]) == 0
     rep = json.loads(rep_path.read_text())
-    lowered = max(rep["summary_mm"]["max_pelvis_lowering"], rep["chosen"]["end_pose_adjustment"]["lowering"] * 1000)
+    lowered = rep["summary_mm"]["max_pelvis_lowering"]
     assert lowered > 10  # a far foot: the pelvis comes down for the leg to reach it
-    assert any(w.startswith("the pelvis was lowered by up to") for w in rep["warnings"])
-    assert "pelvis lowered" in api.one_line_summary(rep)
+    # The report agrees with itself: the summary, the warning and the one-line summary say one figure
+    # (issue 21: the summary said 0 while the warning said the end pose's 27 mm).
+    assert lowered >= rep["chosen"]["end_pose_adjustment"]["lowering"] * 1000 - 1e-3  # 6-decimal report
+    assert any(w.startswith(f"the pelvis was lowered by up to {lowered:.0f} mm") for w in rep["warnings"]), rep["warnings"]
+    assert f"pelvis lowered {lowered:.0f} mm" in api.one_line_summary(rep)
 
 
 def test_an_example_under_a_restricted_licence_is_said(tmp_path):

@@ -52,8 +52,9 @@ def _heights(ends, rises, floor, forward=1.0, duration=1.0, timings=TIMINGS):
     model = _fitted()
     t = np.linspace(0.0, duration, 1001)
     x = swing.features(0.3, timings[2] - timings[1], forward)
-    z = swing.heights(times=t, duration=duration, timings=timings, ends=ends, rises=rises,
-                      params=model.swing_ankle, x=x, forward=forward, leg_length=90.0, floor=floor)
+    lift = swing.model_lift(t, duration, timings, model.swing_ankle, x, forward)
+    z = swing.heights(times=t, duration=duration, timings=timings, seams=swing.PointSeams(ends, rises, floor),
+                      lift=lift, leg_length=90.0)
     return t, z
 
 
@@ -125,7 +126,7 @@ def test_a_captured_forward_step_peels_lifts_and_clears_the_floor():
     motion, rep = api.transition(a, b, duration=(j - i) * clip.motion.frame_time, body=body, model=model)
     tr = metrics.trajectories(motion, body)
     side, up = case.side, body.up_axis
-    ankle, toe = tr.points[f"{side}_ankle"][:, up], tr.points[f"{side}_toe"][:, up]
+    toe = tr.points[f"{side}_toe"][:, up]
     measures = metrics.swing(tr, (0, motion.num_frames - 1), body, side, min(toe[0], toe[-1]))
     assert measures["ankle_lift_cm"] > 2.0 and measures["toe_lift_cm"] > 1.0 and measures["knee_flex_deg"] > 5.0
     assert measures["toe_clearance_cm"] > 0.0
