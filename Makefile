@@ -78,6 +78,12 @@ $(BLENDER_STAMP):
 
 blender: $(BLENDER_STAMP)
 
+# The Blender extension (docs/blender.md): blender_addon/ and the stepcli wheel, one zip in out/.
+.PHONY: blender-extension
+blender-extension: $(STAMP)
+	@mkdir -p $(OUT)
+	$(BIN)/python tools/blender_extension.py $(OUT)
+
 # The shipped parameters: fitted on the captures whose licences allow it (CMU, ReActIdle) only.
 fit: $(STAMP)
 	$(BIN)/stepcli fit $${STEPCLI_MOCAP:-../shared/mocap}/cmu/*.bvh $${STEPCLI_MOCAP:-../shared/mocap}/reactidle/*.bvh -o stepcli/data/fitted_params.json
@@ -92,11 +98,12 @@ check-results: $(STAMP)
 	$(BIN)/stepcli evaluate $(RESULTS_SOURCES) -o docs/results.md --database-doc docs/database.md --work $(OUT)/evaluate --check
 
 # docs/*.md: every quick generated block run again and rewritten (tools/docblocks.py; tests/test_docs.py
-# checks them), and docs/multistep.md's plots. Hash-checked blocks (stored runs of slow commands):
+# checks them), docs/multistep.md's plots and docs/results.md's contact sheets of held-out steps. Hash-checked blocks (stored runs of slow commands):
 # $(BIN)/python tools/docblocks.py write NAME.
 docs: $(STAMP)
 	$(BIN)/python tools/docblocks.py write
 	$(BIN)/python tools/multistep_figures.py png || test $$? = 75
+	$(BIN)/python tools/swing_sheets.py || test $$? = 75
 
 # The bundled step database: only captures whose licences allow shipping (CMU, ReActIdle).
 db: $(STAMP)
