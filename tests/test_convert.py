@@ -174,9 +174,9 @@ def test_continuous_euler_of_many_joints_matches_frame_by_frame_choice():
     """Joints side by side (F, J, 3), random walks from slow to tumbling: the prefix-sum walk (no loop over
     frames, issue 22) chooses exactly the triples a frame-by-frame choice does."""
     rng = np.random.default_rng(7)
-    for scale in (0.02, 0.4, 2.5):
-        rotvec = np.cumsum(rng.normal(0.0, scale, (500, 6, 3)), axis=0)
-        q = Rotation.from_rotvec(rotvec.reshape(-1, 3)).as_quat().reshape(500, 6, 4)
+    for scale, frames in ((0.02, 500), (0.4, 500), (2.5, 500), (1.0, 1), (1.0, 2)):
+        rotvec = np.cumsum(rng.normal(0.0, scale, (frames, 6, 3)), axis=0)
+        q = Rotation.from_rotvec(rotvec.reshape(-1, 3)).as_quat().reshape(frames, 6, 4)
         cands = quat.euler_candidates("YXZ", q)
         expected = np.empty(cands.shape[1:])
         expected[0] = cands[0, 0]

@@ -435,7 +435,7 @@ def continuous_euler(cands: np.ndarray) -> np.ndarray:
     at_last = np.maximum(last, 0)
     base = np.where(last >= 0, np.take_along_axis(after[0], at_last, axis=0), 0)
     since = swaps - np.where(last >= 0, np.take_along_axis(swaps, at_last, axis=0), 0)
-    chosen = np.concatenate([np.zeros_like(base[:1]), base ^ (since & 1)])
+    chosen = np.concatenate([np.zeros((1,) + base.shape[1:], dtype=base.dtype), base ^ (since & 1)])  # frame 0: 0
     curve = np.take_along_axis(cands, chosen[None, ..., None], axis=0)[0]
     return np.unwrap(curve, period=360.0, axis=0)
 
