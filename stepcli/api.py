@@ -4,7 +4,7 @@ tests can call directly on in-memory Motions or on files (docs/api.md)."""
 import contextlib
 import os
 import re
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
@@ -12,9 +12,9 @@ from . import concat, io, limits, report
 from .body import com as com_model
 from .body import contacts, kinematics, quat
 from .body.motion import Motion
-from .body.skeleton import find_body, load_joint_map
+from .body.skeleton import Body, find_body, load_joint_map
 from .db import store
-from .errors import StepcliError, UsageError
+from .errors import StepcliError, UsageError, quoted
 from .io import atomic
 from .step import database, params, plan, sequence, solve
 from .step import stages, timing
@@ -70,10 +70,100 @@ class TransitionOptions:
     concat: bool = False
     include_timing: bool = False
 
+    def __post_init__(self):
+        """UsageError naming the field whose value is of the wrong type: the library's edge, so
+        that no wrong value reaches the pipeline (the command line has checked its options
+        already; what a value must be beyond its type the pipeline says, in these names)."""
+        for name in ("from_frame", "to_frame"):
+            _whole(name, getattr(self, name), optional=True)
+        for name in ("target", "step", "timings"):
+            _numbers(name, getattr(self, name), 2)
+        for name in ("duration", "foot_width", "facing"):
+            _number(name, getattr(self, name), optional=True)
+        _whole("max_steps", self.max_steps, minimum=1)
+        _choice("stepping_foot", self.stepping_foot, ("auto", "left", "right"))
+        _choice("method", self.method, ("step", "blend"))
+        _model(self.model)
+        _database("db", self.db)
+        for name in ("concat", "include_timing"):
+            if not isinstance(getattr(self, name), (bool, np.bool_)):
+                raise UsageError(f"{name} must be True or False, not {_kind(getattr(self, name))}")
+
+
+def _kind(value) -> str:
+    """A value for an error message: short and escaped, with its type unless it is text."""
+    return quoted(value, 60) if isinstance(value, str) else f"{quoted(repr(value), 60)} ({type(value).__name__})"
+
+
+def _is_number(value) -> bool:
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
+
+
+def _number(name: str, value, *, optional: bool = False) -> None:
+    if value is None and optional:
+        return
+    if not _is_number(value) or not np.isfinite(value):
+        raise UsageError(f"{name} must be a finite number, not {_kind(value)}")
+
+
+def _whole(name: str, value, *, optional: bool = False, minimum: int | None = None) -> None:
+    if value is None and optional:
+        return
+    if not isinstance(value, (int, np.integer)) or isinstance(value, (bool, np.bool_)):
+        raise UsageError(f"{name} must be a whole number, not {_kind(value)}")
+    if minimum is not None and value < minimum:
+        raise UsageError(f"{name} must be at least {minimum}, not {value}")
+
+
+def _numbers(name: str, value, count: int) -> None:
+    """None, or ``count`` finite numbers (a tuple, list or array)."""
+    if value is None:
+        return
+    if isinstance(value, (str, bytes)) or not hasattr(value, "__len__") or len(value) != count \
+            or not all(_is_number(v) and np.isfinite(v) for v in value):
+        raise UsageError(f"{name} must be {count} finite numbers, not {_kind(value)}")
+
+
+def _paths(name: str, value, optional: bool = False) -> None:
+    """A list (or tuple) of file paths."""
+    if value is None and optional:
+        return
+    if not isinstance(value, (list, tuple)) or not all(isinstance(v, (str, os.PathLike)) for v in value):
+        raise UsageError(f"{name} must be a list of file paths, not {_kind(value)}")
+
+
+def _choice(name: str, value, allowed) -> None:
+    if not isinstance(value, str) or value not in allowed:
+        raise UsageError(f"{name} must be one of {', '.join(allowed)}, not {_kind(value)}")
+
+
+def _model(value) -> None:
+    if not isinstance(value, params.Model):
+        _choice("model", value, ("fitted", "paper"))
+
+
+def _database(name: str, value) -> None:
+    if not (value is None or isinstance(value, (str, os.PathLike, database.Database))):
+        raise UsageError(f"{name} must be a step database's folder (a path), 'bundled' or a loaded Database, "
+                         f"not {_kind(value)}")
+
+
+def _motion(name: str, value) -> None:
+    if not isinstance(value, Motion):
+        raise UsageError(f"{name} must be a Motion (stepcli.io.load reads one), not {_kind(value)}")
+
+
+def _body(value) -> None:
+    if value is not None and not isinstance(value, Body):
+        raise UsageError(f"body must be a Body (api.body_of finds one) or None, not {_kind(value)}")
+
 
 def body_of(motion, joint_map=None, up=None, units=None, source=None):
     """The :class:`~stepcli.body.skeleton.Body` of a motion (``joint_map`` a dict or a JSON path);
     errors name ``source`` (the clip's path) when given."""
+    _motion("motion", motion)
+    if not (joint_map is None or isinstance(joint_map, (dict, str, os.PathLike))):
+        raise UsageError(f"joint_map must be a dict or a JSON file's path, not {_kind(joint_map)}")
     map_path = joint_map if isinstance(joint_map, (str, os.PathLike)) else None
     if map_path is not None:
         joint_map = load_joint_map(map_path)
@@ -87,6 +177,7 @@ def load_database(db):
     """A loaded step Database from a folder path (cached per path), a Database as is, or None."""
     if db is None or isinstance(db, database.Database):
         return db
+    _database("db", db)
     key = os.path.abspath(str(db))
     if key not in _DATABASES:
         _DATABASES[key] = store.load(db)
@@ -113,6 +204,8 @@ def build_database(sources, out_dir, *, min_distance: float = database.DEFAULT_M
     joint_map: a dict or a JSON path, for every source (kept in the database);
     skip: callable(path, message) that is told of each source left out because
     it cannot be read or mapped (without it such a source stops the build)."""
+    _paths("sources", sources)
+    _number("min_distance", min_distance)
     if isinstance(joint_map, (str, os.PathLike)):
         joint_map = load_joint_map(joint_map)
     return store.build(sources, out_dir, min_distance=min_distance, mirror=mirror, exclude=exclude,
@@ -139,6 +232,9 @@ STANCE_WINDOW_S = 3.0  # seconds either side of a frame looked at to judge its s
 
 def stance_warnings(motion, body, frame: int, label: str) -> list:
     """Warnings when ``frame`` of ``motion`` is not a double stance (a foot off the floor)."""
+    _whole("frame", frame)
+    if not 0 <= frame < motion.num_frames:
+        raise UsageError(f"frame must be one of the clip's frames, 0 to {motion.num_frames - 1}, not {frame}")
     # Contacts need only the frames around this one (and a floor estimate from them).
     span = int(round(STANCE_WINDOW_S / motion.frame_time))
     first = max(0, frame - span)
@@ -161,15 +257,22 @@ def transition(a, b, options: TransitionOptions = TransitionOptions(), *, body=N
     Returns (Motion, report dict); see docs/report.md for the report. Errors name
     these parameters (``from_frame``, not the command line's ``--from-frame``).
     """
+    if not isinstance(options, TransitionOptions):
+        raise UsageError(f"options must be a TransitionOptions, not {_kind(options)}")
+    unknown = sorted(set(changes) - {f.name for f in fields(TransitionOptions)})
+    if unknown:
+        raise UsageError(f"transition() has no option {', '.join(map(quoted, unknown))} (TransitionOptions' fields)")
+    options = replace(options, **changes)
+    _motion("a", a)
+    _motion("b", b)
+    _body(body)
     with in_parameters():
-        return _transition(a, b, replace(options, **changes), body, inputs)[:2]
+        return _transition(a, b, options, body, inputs)[:2]
 
 
 def _transition(a, b, options: TransitionOptions, body, inputs) -> tuple:
     """:func:`transition`, returning also the pipeline's :class:`stepcli.step.transition.Result`
     (None for several steps)."""
-    if options.stepping_foot not in ("auto", "left", "right"):
-        raise UsageError(f"--stepping-foot must be left, right or auto, not '{options.stepping_foot}'")
     body = body_of(a) if body is None else body
     if options.step is not None and options.target is not None:
         raise UsageError("give the stepping foot's target as --foot or as --step, not both")
@@ -202,6 +305,8 @@ def _transition(a, b, options: TransitionOptions, body, inputs) -> tuple:
     rep = report.build(result, body, inputs or {}, warnings=warnings,
                        model_parameters=chosen_model.as_dict() if options.method == "step" else None,
                        include_timing=options.include_timing)
+    if options.method == "step":
+        check_landing([rep], body)
     describe_example(rep["chosen"], db)
     if options.concat:
         motion = joined(a, b, motion, rep, body)
@@ -344,6 +449,21 @@ def steps(a, prints, **options) -> tuple:
     database (path or Database) or None.
     Returns (Motion, report, [transition result per step]). Errors name these parameters.
     """
+    _motion("a", a)
+    if options.get("end") is not None:
+        _motion("end", options["end"])
+    _body(options.get("body"))
+    if not isinstance(prints, str) and (not isinstance(prints, (list, tuple)) or not prints
+                                        or not all(isinstance(p, plan.Footprint) for p in prints)):
+        raise UsageError(f"prints must be the --footprints text or a non-empty list of Footprints, not {_kind(prints)}")
+    for name in ("from_frame", "end_frame"):
+        _whole(name, options.get(name), optional=True)
+    _model(options.get("model", "fitted"))
+    _database("database", options.get("database"))
+    for d in options.get("durations") or ():
+        _number("durations", d)
+    for pair in options.get("timings") or ():
+        _numbers("timings", pair, 2)
     with in_parameters():
         return _steps(a, prints, **options)
 
@@ -369,7 +489,21 @@ def _steps(a, prints, *, durations=None, timings=None, from_frame=None, end=None
                                             database=load_database(database))
     rep = report.build_steps(a, motion, body, prints, durations, results, seams, inputs or {}, source,
                              include_timing)
+    check_landing(rep["steps"], body)
     return motion, rep, results
+
+
+def check_landing(sections: list, body) -> None:
+    """StepcliError when a step's stepping foot ends farther than REACH_MISS_M from its target
+    (its report's final foot error): the pipeline checks what its IK reached, this what the clip
+    shows, so a body whose parts are wrong (given as ``body``, or by a joint map) cannot pass silently."""
+    for k, section in enumerate(sections):
+        miss = section["summary"]["final_foot_error"] * body.metres_per_unit
+        if miss > step_transition.REACH_MISS_M:
+            step = f"step {k + 1}: " if len(sections) > 1 else ""
+            raise StepcliError(f"{step}the {section['chosen']['stepping_foot']} foot ends {miss * 1000:.0f} mm from "
+                               f"its target, beyond {step_transition.REACH_MISS_M * 1000:g} mm: the legs found "
+                               "cannot put it there (are the pelvis and leg joints right? stepcli inspect CLIP)")
 
 
 def steps_files(a_path, output, report_path, footprints: str, *, durations=None, timings=None,
@@ -380,6 +514,8 @@ def steps_files(a_path, output, report_path, footprints: str, *, durations=None,
     the naive blend); returns the report. The outputs are checked before any work
     and written together (:func:`save_outputs`): nothing is written unless every
     step succeeds and every output is written."""
+    if not isinstance(footprints, str):
+        raise UsageError(f"footprints must be the --footprints text (L:X,Z;R:X,Z...), not {_kind(footprints)}")
     prints = plan.parse_footprints(footprints)
     check_writes({"A": a_path, "--end": end_path, "--joint-map": joint_map},
                  {"-o": output, "--report": report_path, "--plot": plot_path, "--view": view})
@@ -483,7 +619,9 @@ def view_files(clips, output, reports=(), *, joint_map=None, up=None, units=None
     the k-th clip (docs/viewing.md). layout: "overlay", "side" or None (by distance).
     frames: (start, stop) of every clip to show, Python slice style (None: all, but of a
     ``--concat`` report's clip its transition and a second either side).
-    Returns {"clips", "frames", "bytes"}."""
+    Returns {"clips", "frames", "bytes", "decimated"}."""
+    _paths("clips", clips)
+    _paths("reports", reports, optional=True)
     _check_picture_writes(clips, reports, joint_map, output)
     return _view().view_files(clips, output, reports, joint_map=joint_map, up=up, units=units, layout=layout,
                                title=title, autoplay=autoplay, frames=frames)
@@ -495,6 +633,9 @@ def sheet_files(clips, output, reports=(), *, frames: int | None = None, joint_m
     views of ``frames`` evenly spaced frames, a row pair per clip, the k-th of
     ``reports`` over the k-th clip (the plot extra; docs/viewing.md); ``view`` "legs":
     the side view of the feet and shins only, magnified. Returns {"clips", "frames", "bytes"}."""
+    _paths("clips", clips)
+    _paths("reports", reports, optional=True)
+    _whole("frames", frames, optional=True, minimum=1)
     _check_picture_writes(clips, reports, joint_map, output)
     from . import sheet
 
@@ -542,6 +683,9 @@ def target_of_step(a, body, step, stepping_foot: str, from_frame=None) -> tuple:
     floor, left = up x forward). With ``stepping_foot`` "auto" the sign of
     ``left`` picks the foot: a target to the left of the support foot is the left foot's.
     """
+    _numbers("step", step, 2)
+    _choice("stepping_foot", stepping_foot, ("auto", "left", "right"))
+    _whole("from_frame", from_frame, optional=True)
     forward_m, left_m = (float(v) for v in step)
     if stepping_foot == "auto":
         if left_m == 0.0:
@@ -623,12 +767,13 @@ _LICENCES = {}
 
 
 def save_outputs(motion, rep: dict, body, output, report_path=None, *, plot_path=None, view=None,
-                 page: str | None = None) -> None:
+                 page: str | None = None, lock: bool = True) -> None:
     """Write a transition's or steps' clip (labelled with the body's unit) and, if asked,
     its report, its plot (drawn from ``rep``) and the viewer page ``page`` at ``view``,
     together: all renamed into place once all are written, none left behind on
-    failure (:class:`stepcli.io.atomic.Transaction`)."""
-    with atomic.Transaction() as t:
+    failure (:class:`stepcli.io.atomic.Transaction`; ``lock`` False for a batch's jobs,
+    whose batch holds the folder)."""
+    with atomic.Transaction(lock=lock) as t:
         t.write_bytes(output, io.encode(motion, output, metres_per_unit=body.metres_per_unit))
         if report_path is not None:
             t.write_text(report_path, report.dumps(rep))
@@ -675,6 +820,14 @@ def check_folder(option, path) -> None:
 def one_line_summary(rep: dict) -> str:
     """A human summary of a transition report: frames, the step, the headline errors in mm,
     then what they do not show (a lowered pelvis, no step, the example's origin: :func:`stepcli.report.notes`)."""
+    try:
+        return _summary_line(rep)
+    except (KeyError, TypeError, ValueError, AttributeError, IndexError):
+        raise UsageError("one_line_summary needs a report as transition() or steps() returns it "
+                         "(docs/report.md)") from None
+
+
+def _summary_line(rep: dict) -> str:
     chosen, mm = rep["chosen"], rep["summary_mm"]
     frames = rep["concat"]["total_frames"] if "concat" in rep else chosen["frames"]["count"]
     metres = np.linalg.norm(np.subtract(chosen["target"], chosen["start_foot"])) * rep["units"]["metres_per_unit"]

@@ -25,7 +25,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from . import io
+from . import io, limits
 from . import report as report_file
 from .body import com as com_mod
 from .body import contacts, kinematics
@@ -162,6 +162,7 @@ class SceneClip:
     facing: np.ndarray | None
     note: str
     first_frame: int = 0
+    frame_step: int = 1  # a clip shown every k-th frame (:func:`within`) has k here
 
     @property
     def num_frames(self) -> int:
@@ -172,9 +173,11 @@ class SceneClip:
         return int(min(max(math.floor(time / self.frame_time + 1e-3), 0), self.num_frames - 1))
 
 
-def load_clips(paths, report_paths=(), *, joint_map=None, up=None, units=None, frames=None) -> list:
+def load_clips(paths, report_paths=(), *, joint_map=None, up=None, units=None, frames=None, max_values=None) -> list:
     """SceneClips of the clip files ``paths``, the k-th report (if any) going with the k-th clip;
-    ``frames``: (start, stop) of every clip, Python slice style, or None for :func:`frame_window`'s."""
+    ``frames``: (start, stop) of every clip, Python slice style, or None for :func:`frame_window`'s;
+    with ``max_values``, each clip keeps every k-th frame, as it is made, where its share of them
+    (:func:`within`) would be exceeded."""
     paths, report_paths = list(paths), list(report_paths or ())
     if not paths:
         raise StepcliError("give at least one clip", 2)
@@ -193,13 +196,16 @@ def load_clips(paths, report_paths=(), *, joint_map=None, up=None, units=None, f
             frames = frame_window(rep, motion.frame_time, motion.num_frames)
         options = {"report": rep, "report_name": report_paths[k] if rep else None, "joint_map": mapping,
                    "up": up, "units": units, "source": path, "frames": frames}
-        clip = scene_clip(motion, names[k], **options)
+        try:
+            clip = scene_clip(motion, names[k], **options)
+        except StepcliError as e:
+            raise e.naming(joint_map if isinstance(joint_map, str) and "joint map" in str(e) else None) from None
         # Clips of one up axis and unit are taken to share a world, and so a floor: the first one's.
         key = (clip.frame.up_axis, clip.frame.metres_per_unit)
         if key in floors and floors[key] != clip.frame.floor:
             clip = scene_clip(motion, names[k], floor=floors[key], **options)
         floors.setdefault(key, clip.frame.floor)
-        out.append(clip)
+        out.append(clip if max_values is None else within(clip, max_values / len(paths)))
     return out
 
 
@@ -224,6 +230,38 @@ def cut_range(frames, count: int, where) -> tuple:
         raise StepcliError(f"{where}: --frames {frames[0] if frames[0] is not None else ''}:"
                            f"{frames[1] if frames[1] is not None else ''} holds none of its {count} frames", 2)
     return start, stop
+
+
+def values_of(clip: SceneClip) -> int:
+    """How many numbers of ``clip`` go into a page per frame shown: points, COM and report paths."""
+    arrays = [clip.points, clip.com] + [a for p in clip.parts
+                                        for a in (p.desired_foot, p.achieved_foot, p.desired_com, p.achieved_com)]
+    return sum(a.size for a in arrays if a is not None)
+
+
+def within(clip: SceneClip, values: float) -> SceneClip:
+    """``clip`` with every k-th frame (k the least that brings its numbers, :func:`values_of`, to
+    ``values`` or fewer), its frame time k times as long, footprints and report paths on the
+    frames kept, and a note saying so; ``clip`` itself when it fits."""
+    stride = max(1, math.ceil(values_of(clip) / max(values, 1.0)))
+    if stride == 1:
+        return clip
+
+    def kept(part: ReportPart) -> ReportPart:  # the report's frames that fall on kept clip frames
+        skip = min((-part.first) % stride, part.frames - 1)
+        every = {k: None if getattr(part, k) is None else getattr(part, k)[skip::stride]
+                 for k in ("desired_foot", "achieved_foot", "desired_com", "achieved_com")}
+        return replace(part, first=(part.first + skip) // stride, **every)
+
+    nth = f"{stride}{'th' if stride % 100 in (11, 12, 13) else {1: 'st', 2: 'nd', 3: 'rd'}.get(stride % 10, 'th')}"
+    note = (f"every {nth} frame shown ({clip.frame_time * stride:.4g} s apart): the clip's "
+            f"{clip.num_frames:,} frames would take the page past its bound (STEPCLI_MAX_PAGE_MB)")
+    return replace(clip, frame_step=clip.frame_step * stride, frame_time=clip.frame_time * stride,
+                   points=clip.points[::stride],
+                   com=None if clip.com is None else clip.com[::stride],
+                   footprints=tuple(replace(f, first=f.first // stride, last=max(f.last, f.first) // stride)
+                                    for f in clip.footprints),
+                   parts=tuple(kept(p) for p in clip.parts), note="; ".join(n for n in (clip.note, note) if n))
 
 
 def clip_names(paths) -> list:
@@ -337,6 +375,9 @@ def _positive(units) -> float:
         scale = float("nan")
     if not (math.isfinite(scale) and scale > 0):
         raise StepcliError(f"--units must be one of {', '.join(UNITS)} or metres per unit, not '{units}'", 2)
+    problem = limits.check_units(scale)
+    if problem:
+        raise StepcliError(f"--units {problem}", 2)
     return scale
 
 
@@ -385,10 +426,13 @@ def _report_units(report: dict, where) -> tuple:
     units = report.get("units")
     try:
         up, scale, name = units["up_axis"], float(units["metres_per_unit"]), str(units.get("name", "custom"))
-    except (TypeError, KeyError, ValueError, AttributeError):
+    except (TypeError, KeyError, ValueError, AttributeError, OverflowError):
         raise StepcliError(f"{where}: the report's units are missing or malformed") from None
     if up not in ("x", "y", "z") or not (math.isfinite(scale) and scale > 0):
         raise StepcliError(f"{where}: the report's units are missing or malformed")
+    problem = limits.check_units(scale)
+    if problem:
+        raise StepcliError(f"{where}: the report's metres_per_unit {problem}")
     return up, scale, name
 
 
@@ -399,9 +443,9 @@ def report_parts(report: dict, frame: ViewFrame, clip_frames: int, where="report
     step k of a steps report at its seam frame. A report whose frames do not
     fit the clip is an error (it belongs to another clip).
     """
-    first = _integer(report.get("concat", {}).get("transition_first_frame", 0), where, "concat")
+    first = _integer(_object(report, "concat", where).get("transition_first_frame", 0), where, "concat")
     if report.get("kind") == "steps":
-        sections, seams = report.get("steps"), report.get("plan", {}).get("seam_frames")
+        sections, seams = report.get("steps"), _object(report, "plan", where).get("seam_frames")
         if not isinstance(sections, list) or not isinstance(seams, list) or len(seams) != len(sections) + 1:
             raise StepcliError(f"{where}: a steps report needs 'steps' and plan.seam_frames (one more than steps)")
         starts = [first + _integer(s, where, "plan.seam_frames") for s in seams[:-1]]
@@ -414,6 +458,14 @@ def report_parts(report: dict, frame: ViewFrame, clip_frames: int, where="report
             raise StepcliError(f"{where}: its {part.frames} frames from frame {part.first} do not fit a clip of "
                                f"{clip_frames} frames (each --report goes with its own clip, in order)")
     return parts
+
+
+def _object(report: dict, key, where) -> dict:
+    """The report's ``key`` (an object: {} when absent); StepcliError when it is something else."""
+    value = report.get(key, {})
+    if not isinstance(value, dict):
+        raise StepcliError(f"{where}: {key} must be an object, not {type(value).__name__}")
+    return value
 
 
 def _integer(value, where, key) -> int:
@@ -451,11 +503,13 @@ def _array(table: dict, key, shape, where, prefix="per_frame") -> np.ndarray:
         value = np.asarray(table[key], dtype=float)
     except KeyError:
         raise StepcliError(f"{where}: {prefix}.{key} is missing") from None
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):  # OverflowError: an integer beyond any float
         raise StepcliError(f"{where}: {prefix}.{key} is not numbers") from None
     if (value.ndim != 1 if shape is None else value.shape != shape) or not np.all(np.isfinite(value)):
         wanted = "a list of numbers" if shape is None else f"{'x'.join(map(str, shape))} finite numbers"
         raise StepcliError(f"{where}: {prefix}.{key} is not {wanted}")
+    if np.any(np.abs(value) > limits.MAX_VALUE):  # as a clip's positions: no capture has them
+        raise StepcliError(f"{where}: {prefix}.{key} holds a number beyond +-{limits.MAX_VALUE:g}")
     return value
 
 

@@ -42,8 +42,11 @@ const endTime = Math.max(...clipsData.map((c) => (c.frames - 1) * c.frameTime));
 const lastFrame = Math.round(endTime / dt);
 const state = { time: 0, frame: 0, playing: true, speed: 1, loop: true, layout: DATA.layout };
 // Frame numbers shown (and in #frame=N) are the first clip's file's: a page of part of a clip
-// (a --concat clip's transition) starts at its frame firstFrame.
+// (a --concat clip's transition) starts at its frame firstFrame; a clip the page's bound cut to
+// every k-th frame has frameStep k.
 const offset = clipsData[0].firstFrame;
+const step = clipsData[0].frameStep;
+const fileFrame = (clip, f) => clip.firstFrame + f * clip.frameStep;
 
 function clipFrame(clip, time) {
   return Math.min(Math.max(Math.floor(time / clip.frameTime + 1e-3), 0), clip.frames - 1);
@@ -311,10 +314,9 @@ function showFrame() {
   state.frame = Math.min(Math.floor(state.time / dt + 1e-3), lastFrame);
   clips.forEach((clip) => {
     const f = poseClip(clip, state.time);
-    const first = clip.data.firstFrame;
-    clip.counter.textContent = `frame ${f + first} / ${clip.data.frames - 1 + first}`;
+    clip.counter.textContent = `frame ${fileFrame(clip.data, f)} / ${fileFrame(clip.data, clip.data.frames - 1)}`;
   });
-  $('frame-counter').textContent = `frame ${state.frame + offset} / ${lastFrame + offset}`;
+  $('frame-counter').textContent = `frame ${state.frame * step + offset} / ${lastFrame * step + offset}`;
   $('time').textContent = `${state.time.toFixed(3)} s`;
   scrubber.value = String(state.frame);
   $('play').textContent = state.playing ? 'pause' : 'play';
@@ -332,7 +334,7 @@ function rememberFrame() {
   // The URL of a paused page names its frame, so a review comment can link to it.
   try {
     const layout = clips.length > 1 && state.layout !== DATA.layout ? `&layout=${state.layout}` : '';
-    history.replaceState(null, '', `#frame=${state.frame + offset}${layout}`);
+    history.replaceState(null, '', `#frame=${state.frame * step + offset}${layout}`);
   } catch (error) { /* some browsers refuse history edits on file:// pages; the page works without */ }
 }
 
@@ -370,8 +372,8 @@ function fromHash() {
     $('layout').value = state.layout;
     applyLayout();
   }
-  const match = /(?:^#|&)frame=(\d+)/.exec(location.hash);
-  if (match) setFrame(Number(match[1]) - offset);
+  const match = /(?:^#|&)frame=(\d+)(?=&|$)/.exec(location.hash);  // a whole frame number only
+  if (match) setFrame((Number(match[1]) - offset) / step);
 }
 
 function buildHud() {
