@@ -91,11 +91,11 @@ fit: $(STAMP)
 # docs/results.md: every subject or source held out in turn (a minute or two on 2 cores).
 RESULTS_SOURCES = $${STEPCLI_MOCAP:-../shared/mocap}/*/*.bvh
 results: $(STAMP)
-	$(BIN)/stepcli evaluate $(RESULTS_SOURCES) -o docs/results.md --database-doc docs/database.md --work $(OUT)/evaluate
+	$(BIN)/stepcli evaluate $(RESULTS_SOURCES) -o docs/results.md --database-doc docs/database.md --multistep-doc docs/multistep.md --work $(OUT)/evaluate
 
 # CI: docs/results.md must be what make results prints now.
 check-results: $(STAMP)
-	$(BIN)/stepcli evaluate $(RESULTS_SOURCES) -o docs/results.md --database-doc docs/database.md --work $(OUT)/evaluate --check
+	$(BIN)/stepcli evaluate $(RESULTS_SOURCES) -o docs/results.md --database-doc docs/database.md --multistep-doc docs/multistep.md --work $(OUT)/evaluate --check
 
 # docs/*.md: every quick generated block run again and rewritten (tools/docblocks.py; tests/test_docs.py
 # checks them), docs/multistep.md's plots and docs/results.md's contact sheets of held-out steps. Hash-checked blocks (stored runs of slow commands):

@@ -362,9 +362,9 @@ def _transition_far(a, b, body, request, options, inputs) -> tuple:
     """A transition beyond one step or with a turn: planned footprints, each step
     ``request.duration`` (default 0.8 s), the last into B's stance."""
     prints, source = sequence.plan_far(a, body, request, facing=options.facing, max_steps=options.max_steps)
-    duration = timing.DEFAULT_DURATION if request.duration is None else request.duration
+    durations = None if request.duration is None else [request.duration] * len(prints)
     motion, rep, results = _steps(
-        a, prints, durations=[duration] * len(prints), from_frame=request.from_frame, end=b,
+        a, prints, durations=durations, from_frame=request.from_frame, end=b,
         end_frame=request.to_frame, model=request.model, body=body, inputs=inputs,
         include_timing=options.include_timing, database=request.database, source=source)
     if options.concat:
@@ -441,8 +441,9 @@ def steps(a, prints, **options) -> tuple:
     """A series of steps from Motion ``a`` onto footprints (``stepcli steps``, docs/multistep.md).
 
     prints: [:class:`stepcli.step.plan.Footprint`] or the ``--footprints`` text
-    ("L:X,Z;R:X,Z@DEG;..."). Keywords: durations: seconds per step (default 0.8
-    each); timings: optional [(t1, t2)] per step; from_frame: A's frame I; end: a
+    ("L:X,Z;R:X,Z@DEG;..."). Keywords: durations: seconds per step (default: the
+    fitted model's gait windows, the steps flowing one into the next, step/gait.py;
+    a model without a gait, as the paper's, 0.8 s each from rest to rest); timings: optional [(t1, t2)] per step; from_frame: A's frame I; end: a
     Motion whose frame ``end_frame`` the last step goes into; model: "fitted",
     "paper" or a params.Model; body: A's Body; inputs: what the report records;
     include_timing; source: how the footprints were chosen; database: a step
@@ -476,19 +477,27 @@ def _steps(a, prints, *, durations=None, timings=None, from_frame=None, end=None
     if not prints:
         raise UsageError("--footprints is empty")
     body = find_body(a) if body is None else body
-    durations = [timing.DEFAULT_DURATION] * len(prints) if durations is None else list(durations)
-    if len(durations) != len(prints) or (timings is not None and len(timings) != len(prints)):
+    if (durations is not None and len(durations) != len(prints)) or (timings is not None and len(timings) != len(prints)):
         raise UsageError(f"give one duration (and timing) per footprint ({len(prints)})")
     limits.check_steps(len(prints), "--footprints")
-    for d in durations:
+    for d in durations or ():
         limits.check_duration(d, a.frame_time, "--durations")
-    limits.check_frames(sum(durations) / a.frame_time + 1, "the steps together", a.frame_time)
     chosen_model = model if isinstance(model, params.Model) else params.model(model)
+    # Steps that flow (step/gait.py): the windows and timings a person's steps have, unless given;
+    # without a gait (the paper's model) each step runs from rest to rest, 0.8 s unless given.
+    flowing = bool(chosen_model.gait_swing)
+    durations_from = "given" if durations is not None else "gait" if flowing else "default"
+    if flowing:
+        laid_out = sequence.gait_of(a, body, prints, chosen_model, from_frame, durations)
+        durations, timings = list(laid_out.durations), list(laid_out.timings) if timings is None else timings
+    elif durations is None:
+        durations = [timing.DEFAULT_DURATION] * len(prints)
+    limits.check_frames(sum(durations) / a.frame_time + 1, "the steps together", a.frame_time)
     motion, results, seams = sequence.chain(a, body, prints, durations, timings, from_frame=from_frame, end=end,
                                             end_frame=end_frame, model=chosen_model,
-                                            database=load_database(database))
+                                            database=load_database(database), flowing=flowing)
     rep = report.build_steps(a, motion, body, prints, durations, results, seams, inputs or {}, source,
-                             include_timing)
+                             include_timing, flowing=flowing, durations_from=durations_from)
     check_landing(rep["steps"], body)
     return motion, rep, results
 
@@ -527,8 +536,7 @@ def steps_files(a_path, output, report_path, footprints: str, *, durations=None,
               "durations": durations, "timings": timings, **options}
     try:
         motion, rep, _ = _steps(
-            a, prints, durations=plan.parse_numbers(durations, len(prints), "--durations",
-                                                    timing.DEFAULT_DURATION),
+            a, prints, durations=plan.parse_numbers(durations, len(prints), "--durations"),
             timings=plan.parse_timings(timings, len(prints)), end=end, end_frame=end_frame, body=body,
             inputs=inputs, **options)
     except StepcliError as e:

@@ -425,18 +425,21 @@ def fit_command(sources, output, quiet):
               help="Folder for the step database built from SRC (derived from them: keep it out of the package).")
 @click.option("--database-doc", type=click.Path(dir_okay=False),
               help="Also the Markdown file whose database region (with and without each database) is replaced.")
+@click.option("--multistep-doc", type=click.Path(dir_okay=False),
+              help="Also the Markdown file whose multistep region (captured sequences of steps) is replaced.")
 @click.option("--check", is_flag=True,
               help="Write nothing: exit 1, listing the lines that differ, if OUTPUT's generated region is not what "
                    "this evaluation gives (for CI).")
 @quiet_option
-def evaluate_command(sources, output, work, database_doc, check, quiet):
+def evaluate_command(sources, output, work, database_doc, multistep_doc, check, quiet):
     """Score the transition on the captured steps in SRC..., each subject or source held out in turn
     (docs/results.md), against the naive blend and the industry method; write or check the tables."""
     from .research import evaluate
 
-    documents = [(output, "results")] + ([(database_doc, "database")] if database_doc else [])
+    documents = [(path, name) for path, name in ((output, "results"), (database_doc, "database"),
+                                                  (multistep_doc, "multistep")) if path]
     if not check:
-        api.check_writes({}, {"-o": output, "--database-doc": database_doc})
+        api.check_writes({}, {"-o": output, "--database-doc": database_doc, "--multistep-doc": multistep_doc})
     result = api.evaluate(sources, work, say=None if quiet else lambda text: click.echo(text, err=True))
     for path, name in documents:
         if not check:
@@ -456,7 +459,8 @@ def evaluate_command(sources, output, work, database_doc, check, quiet):
 @click.argument("a", type=CLIP)
 @click.option("--footprints", required=True,
               help="Steps in order: 'L:X,Z;R:X,Z@DEG;...' (stepping ankle floor point, optional body facing in degrees).")
-@click.option("--durations", help="Seconds per step, comma-separated, or one for all [default: 0.8].")
+@click.option("--durations", help="Seconds per step, comma-separated, or one for all [default: as a person's steps "
+              "flowing one into the next (the fitted gait); with --model paper 0.8 each].")
 @click.option("--timings", "step_timings", help="Lift-off:landing seconds from each step's start, e.g. 0.2:0.5,0.1:0.4.")
 @click.option("--from-frame", type=int, help="A's frame I where the first step starts [default: last].")
 @click.option("--end", "end_path", type=CLIP, help="The last step goes into this clip's stance.")

@@ -210,9 +210,11 @@ def build(result, body, inputs: dict, *, warnings=(), model_parameters=None, exa
 
 
 def build_steps(a, motion, body, prints, durations, results, seams, inputs: dict, source: str,
-                include_timing: bool = False) -> dict:
+                include_timing: bool = False, *, flowing: bool = False, durations_from: str = "given") -> dict:
     """The report of a footprint sequence (``stepcli steps``): the plan, one
-    transition report per step, seam checks and a summary (docs/report.md)."""
+    transition report per step, seam checks and a summary (docs/report.md).
+    flowing: the COM moves on through the inner double stances (step/gait.py) rather than
+    stopping; durations_from: "given", "gait" (the fitted gait's windows) or "default"."""
     sections = [build(r, body, {}, include_timing=include_timing) for r in results]
     checks = sequence.measure(motion, body, seams, [fp.side for fp in prints])
     mm = 1000.0 * body.metres_per_unit
@@ -234,7 +236,7 @@ def build_steps(a, motion, body, prints, durations, results, seams, inputs: dict
         "inputs": inputs,
         "units": sections[0]["units"],
         "plan": {"source": source, "footprints": [fp.as_dict() for fp in prints], "durations": durations,
-                 "seam_frames": seams},
+                 "durations_from": durations_from, "flowing": flowing, "seam_frames": seams},
         # "chosen" and the one-step summary keys keep one-step readers (the CLI's line) working:
         # they describe the sequence as one move of the last stepping foot.
         "chosen": {"method": "step", "model": sections[0]["chosen"]["model"], "stepping_foot": prints[-1].side,

@@ -180,7 +180,7 @@ def _quoted():
         ("multistep.md", f"lands within {transition.REACH_LEGS:g} leg lengths of the support ankle"),
         ("multistep.md", f"support foot at most {plan.TURN_DEG:g} degrees"),
         ("multistep.md", f"`--max-steps N` (default {_default('transition', 'max_steps')})"),
-        ("multistep.md", f"Each step lasts `--duration` (default {timing.DEFAULT_DURATION:g} s)"),
+        ("multistep.md", f"without a gait, default {timing.DEFAULT_DURATION:g} s"),
         ("report.md", f"the {transition.COM_TOLERANCE_M * 1000:g} mm COM tolerance"),
         ("report.md", f"complete steps of the actor in A's last and B's first {swing.STYLE_SPAN_S:g} s"),
         ("results.md", f"second (\"{evaluate.SHORT_CLIPS_S:g} s clips\")"),

@@ -294,7 +294,7 @@ def ahead_of_a(legs: float) -> tuple:
     """(A's stance feet, the floor vector ``legs`` leg lengths ahead of A's facing at its last frame)."""
     a = io.load(A)
     body = api.body_of(a)
-    feet, facing = sequence._stance(a, body, None)
+    feet, facing = sequence.stance_at(a, body, None)
     return feet, plan.rotate(np.array([1.0, 0.0]), facing) * legs * body.leg_length
 
 

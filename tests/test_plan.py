@@ -37,10 +37,10 @@ def test_parse_footprints_rejects_bad_items(text):
 
 
 def test_parse_durations_and_timings():
-    assert plan.parse_numbers("0.5", 3, "--durations", 0.8) == [0.5] * 3
-    assert plan.parse_numbers(None, 2, "--durations", 0.8) == [0.8, 0.8]
+    assert plan.parse_numbers("0.5", 3, "--durations") == [0.5] * 3
+    assert plan.parse_numbers(None, 2, "--durations") is None
     with pytest.raises(UsageError):
-        plan.parse_numbers("0.5,0", 2, "--durations", 0.8)
+        plan.parse_numbers("0.5,0", 2, "--durations")
     assert plan.parse_timings("0.1:0.4,0.2:0.5", 2) == [(0.1, 0.4), (0.2, 0.5)]
     with pytest.raises(UsageError):
         plan.parse_timings("0.4:0.1", 1)

@@ -1,11 +1,13 @@
-"""The numbers and plots of docs/multistep.md's Results. Reads LAFAN1 from ../shared/mocap
-(or $STEPCLI_MOCAP); writes nothing but the two PNG plots (no clip derived from LAFAN1 is kept).
+"""The numbers and plots of docs/multistep.md's Results. Reads the shared captures from
+../shared/mocap (or $STEPCLI_MOCAP); writes nothing but the PNGs (no clip derived from LAFAN1
+is kept; the contact sheet draws ReActIdle, MIT, only).
 
     .venv/bin/python tools/multistep_figures.py fig5    # print the Figure 5 block (docs/multistep.md)
     .venv/bin/python tools/multistep_figures.py far     # print the far-target and turn block
-    .venv/bin/python tools/multistep_figures.py png     # write docs/multistep_fig5.png and multistep_far.png
+    .venv/bin/python tools/multistep_figures.py flow    # print the walking-to-a-spot block
+    .venv/bin/python tools/multistep_figures.py png     # write docs/multistep_fig5.png, _far.png and _sheet.png
 
-``make docs`` runs all three: the blocks are checked against a fresh run by tests/test_docs.py.
+``make docs`` runs them all: the blocks are checked against a fresh run by tests/test_docs.py.
 """
 
 import os
@@ -30,6 +32,8 @@ ROOT = Path(__file__).resolve().parent.parent
 MOCAP = Path(os.environ.get("STEPCLI_MOCAP", ROOT.parent / "shared" / "mocap"))
 CAPTURE = ("lafan1/obstacles4_subject2_turning.bvh", 30, 4)  # clip, first step, step count
 STANDING = ("lafan1/pushAndFall1_subject4_stand.bvh", 10)
+STRIDE_CM = 35.0  # the walking-to-a-spot plan: each foot's places STRIDE_CM apart ahead of the stance
+SHEET_GROUP = "reactidle"  # the contact sheet's held-out group (its licence lets the picture sit in docs/)
 
 
 def paths(motion, body):
@@ -211,6 +215,110 @@ def figure_far(png: bool = False) -> str:
     return "\n".join(lines)
 
 
+def held_out_model(group: str, every: bool = False):
+    """(the model the evaluation scores ``group`` with: fitted on every other group's steps and
+    sequences of the shared captures (docs/results.md's folds), the group's captured sequences
+    (``every``: all the captures')."""
+    from dataclasses import replace
+
+    from stepcli.research import cases as case_set
+    from stepcli.research import fit
+
+    capture(STANDING[0])
+    clips = case_set.load(sorted(MOCAP.glob("*/*.bvh")))
+    cases = [c for c in case_set.all_cases(clips) if c.clip.group != group]
+    sequences = case_set.all_sequences(clips)
+    model = replace(fit.model_of(fit.fit(cases, [q for q in sequences if q.clip.group != group])), name="fitted")
+    return model, [q for q in sequences if every or q.clip.group == group]
+
+
+def figure_flow() -> str:
+    """The walking-to-a-spot block: four footprints ahead of a standing take, no durations given,
+    made by the model fitted without the take's subject, the shipped model and the stop-and-go chain."""
+    from dataclasses import replace
+
+    from stepcli.research import metrics, multistep
+    from stepcli.step import params
+
+    clip = bvh.read(capture(STANDING[0]))
+    body = api.body_of(clip)
+    frame = STANDING[1]
+    world_rot, world_pos = kinematics.forward(clip.skeleton.parents, clip.rotations[frame], clip.translations[frame])
+    feet, facing = plan.stance_of(body, clip.skeleton, world_rot, world_pos)
+    ahead = plan.rotate(np.array([1.0, 0.0]), facing) * STRIDE_CM / (100.0 * body.metres_per_unit)
+    prints = [plan.Footprint("right", feet["right"] + ahead), plan.Footprint("left", feet["left"] + 2 * ahead),
+              plan.Footprint("right", feet["right"] + 3 * ahead), plan.Footprint("left", feet["left"] + 3 * ahead)]
+    group = "lafan1/" + Path(STANDING[0]).stem.split("_")[1]
+    held_out, sequences = held_out_model(group, every=True)
+    shipped = params.fitted()
+    models = ((f"fitted without {group} (held out)", held_out), ("shipped (CMU 131 and ReActIdle)", shipped),
+              ("stop-and-go (shipped, no gait)", replace(shipped, gait_swing=(), gait_stances=())))
+    a = clip.frames(slice(0, frame + 1))
+    rows = []
+    for label, model in models:
+        motion, rep, _ = api.steps(a, prints, body=body, model=model)
+        seams = rep["plan"]["seam_frames"]
+        tracks = metrics.trajectories(motion, body)
+        speed = metrics.speed(tracks.com, motion.frame_time) * body.metres_per_unit
+        shares = [speed[f] / speed.max() for f in seams[1:-1]]
+        lifts = [metrics.swing(tracks, (lo, hi), body, fp.side, 0.0)["ankle_lift_cm"]
+                 for fp, lo, hi in zip(prints, seams[:-1], seams[1:])]
+        span = (motion.num_frames - 1) * motion.frame_time
+        met = min(shares) >= 0.5 and 1.6 <= span <= 2.8 and min(lifts) >= 2.0
+        rows.append(f"| {label} | {span:.2f} | {' / '.join(f'{v:.2f}' for v in rep['plan']['durations'])} | "
+                    f"{speed.max():.2f} | {' / '.join(f'{v:.2f}' for v in shares)} | "
+                    f"{' / '.join(f'{v:.1f}' for v in lifts)} | {'yes' if met else 'no'} |")
+    footprints = ";".join(f"{fp.side[0].upper()}:{fp.position[0]:.2f},{fp.position[1]:.2f}" for fp in prints)
+    # What people do: the slowest inner seam over the peak in the captured sequences of 3 or more steps.
+    captured = []
+    for seq in sequences:
+        if len(seq.steps) >= 3:
+            _, _, _, bounds = multistep.inputs(seq)
+            speed = metrics.speed(metrics.trajectories(seq.clip.motion.frames(slice(bounds[0], bounds[-1] + 1)),
+                                                       seq.clip.body).com, seq.clip.motion.frame_time)
+            captured.append(min(speed[bounds[1:-1] - bounds[0]]) / speed.max())
+    quartiles = np.percentile(captured, [25, 50, 75])
+    return "\n".join([
+        f"From LAFAN1 `{Path(STANDING[0]).stem}` frame {frame}, four footprints ahead: each foot's places "
+        f"{STRIDE_CM:g} cm apart (the right foot {STRIDE_CM:g} and {3 * STRIDE_CM:g} cm ahead, the left "
+        f"{2 * STRIDE_CM:g} cm, then closing beside it), no durations given:", "",
+        "```",
+        f'stepcli steps STAND.bvh --from-frame {frame} --footprints "{footprints}" -o /tmp/walk.bvh',
+        "```", "",
+        "| model | seconds | windows, s | peak COM speed, m/s | COM speed at the inner seams / peak | "
+        "ankle lift per step, cm | issue 24's floors met |",
+        "|---|---|---|---|---|---|---|", *rows, "",
+        "The floors: the COM's floor speed at every inner seam at least 0.5 x the sequence's peak, 1.6-2.8 s "
+        "in all, every step lifting its ankle at least 2 cm. In the shared captures' "
+        f"{len(captured)} sequences of 3 or more steps, the slowest inner seam is {quartiles[1]:.2f} x the peak "
+        f"(median; quartiles {quartiles[0]:.2f}-{quartiles[2]:.2f}).",
+    ])
+
+
+def flow_sheet() -> None:
+    """docs/multistep_sheet.png: the first captured sequence of SHEET_GROUP (in time order), the
+    capture above stepcli's flowing steps and the stop-and-go chain, by the model fitted without
+    the group, legs view."""
+    import tempfile
+
+    from stepcli import io
+    from stepcli.research import multistep
+
+    model, held = held_out_model(SHEET_GROUP)
+    seq = held[0]
+    _, _, _, bounds = multistep.inputs(seq)
+    with tempfile.TemporaryDirectory() as work:
+        files = [str(Path(work) / "capture.bvh")]
+        io.save(seq.clip.motion.frames(slice(bounds[0], bounds[-1] + 1)), files[0])
+        for method in ("stepcli", "stop-and-go"):
+            motion, _, _ = multistep.make(seq, method, model)
+            files.append(str(Path(work) / f"{method}.bvh"))
+            io.save(motion, files[-1])
+        api.sheet_files(files, ROOT / "docs" / "multistep_sheet.png", frames=12, view="legs",
+                        title=f"held-out {seq.name} ({len(seq.steps)} steps; model fitted without {SHEET_GROUP}): "
+                              "the capture, stepcli's flowing steps, the stop-and-go chain")
+
+
 def tiny_mm(x: float) -> str:
     """A length in mm for the tables: "< 0.001 mm" below that, else 3 significant digits."""
     return "< 0.001 mm" if abs(x) < 0.001 else f"{x:.3g} mm"
@@ -232,9 +340,12 @@ if __name__ == "__main__":
         print(figure5())
     elif what == ["far"]:
         print(figure_far())
+    elif what == ["flow"]:
+        print(figure_flow())
     elif what == ["png"]:
         figure5(png=True)
         figure_far(png=True)
+        flow_sheet()
     else:
         print(__doc__.split("\n\n")[1], file=sys.stderr)
         sys.exit(2)

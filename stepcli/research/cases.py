@@ -187,3 +187,53 @@ def same_skeleton(a, b) -> bool:
         return False
     bones_a, bones_b = (np.linalg.norm(s.offsets[s.parents >= 0], axis=-1) for s in (a, b))
     return bool(np.allclose(bones_a, bones_b, rtol=0.01, atol=1e-6))
+
+
+SEQUENCE_STEPS = (2, 4)  # steps in a captured sequence between two stances (issue 24: 2-4-step sequences)
+SEQUENCE_GAP_S = 0.25  # ... each landing followed by the next lift-off within this (a double stance, not a stance)
+SEQUENCE_LEGS = (0.05, 1.2)  # ... each step this long (leg lengths)
+
+
+@dataclass(frozen=True)
+class Sequence:
+    """Several steps in a row (:func:`sequences_of`): ``steps`` (body.contacts.Step, in order), standing
+    at least MIN_STANCE_S before the first lift-off and after the last landing, each next foot lifting
+    off within SEQUENCE_GAP_S of the last landing."""
+
+    clip: Clip
+    steps: tuple
+
+    @property
+    def name(self) -> str:
+        return f"{self.clip.source}@{self.steps[0].lift_off}+{len(self.steps)}"
+
+
+def sequences_of(clip: Clip) -> list:
+    """The captured step sequences of one clip (see :class:`Sequence`), in time order."""
+    motion, body = clip.motion, clip.body
+    ft, L = motion.frame_time, body.leg_length
+    steps = contacts.find_steps(motion, body)
+    out, k = [], 0
+    while k < len(steps):
+        run = [steps[k]]
+        while (k + len(run) < len(steps) and steps[k + len(run)].lift_off - run[-1].landing <= SEQUENCE_GAP_S / ft
+               and steps[k + len(run)].stance_before[0] == run[-1].stance_after[0]):
+            run.append(steps[k + len(run)])
+        stances = [(s[1] - s[0]) * ft for s in (run[0].stance_before, run[-1].stance_after)]
+        if (SEQUENCE_STEPS[0] <= len(run) <= SEQUENCE_STEPS[1] and min(stances) >= MIN_STANCE_S
+                and all(SEQUENCE_LEGS[0] <= s.distance / L <= SEQUENCE_LEGS[1] for s in run)):
+            out.append(Sequence(clip, tuple(run)))
+        k += len(run)
+    return out
+
+
+def all_sequences(clips) -> list:
+    """The sequences of every clip, without repeats (a LAFAN1 excerpt's, already seen in its longer take)."""
+    seen, out = set(), []
+    for clip in clips:
+        for seq in sequences_of(clip):
+            key = (clip.group, tuple((s.side, round(s.distance / clip.body.leg_length, 6)) for s in seq.steps))
+            if key not in seen:
+                seen.add(key)
+                out.append(seq)
+    return out

@@ -34,7 +34,7 @@ from ..errors import StepcliError
 from ..io.atomic import atomic_write_text
 from ..step import stages
 from ..step.placement import place_b
-from . import baselines, cases as case_set, fit, metrics
+from . import baselines, cases as case_set, fit, metrics, multistep
 
 SHIPPABLE = ("cmu", "reactidle")  # sources whose licences allow shipping derived data
 PEAK_WINDOW_S = 0.5  # A's seconds before I and B's after J whose peak joint speed is a reference
@@ -93,12 +93,13 @@ def _subset(db, keep):
     return replace(db, examples=tuple(e for e in db.examples if keep(e)))
 
 
-def folds(all_cases, full_db, model_all, model_shipped) -> list:
+def folds(all_cases, all_sequences, full_db, model_all, model_shipped) -> list:
     """One :class:`Fold` per group with cases."""
     out = []
     for group in case_set.groups(all_cases):
         train = [c for c in all_cases if c.clip.group != group]
-        model = replace(fit.model_of(fit.fit(train)), name="fitted")
+        sequences = [q for q in all_sequences if q.clip.group != group]
+        model = replace(fit.model_of(fit.fit(train, sequences)), name="fitted")
         outside = lambda e, g=group: case_set.group_of(e.source) != g  # noqa: E731
         dbs = {"all": _subset(full_db, outside),
                "shippable": _subset(full_db, lambda e, o=outside: o(e) and e.source.split("/")[-2] in SHIPPABLE)}
@@ -308,8 +309,9 @@ def across_row(pair, protocol, method, fold) -> dict:
     return row
 
 
-def run(paths, work_dir, methods=METHODS, protocols=case_set.PROTOCOLS, say=None) -> dict:
-    """Every method on every held-out case and pair, both protocols.
+def run(paths, work_dir, methods=METHODS, protocols=case_set.PROTOCOLS, say=None, sequences=True) -> dict:
+    """Every method on every held-out case and pair, both protocols, and (``sequences``) on every
+    held-out captured sequence of steps (:mod:`stepcli.research.multistep`).
 
     Builds one step database from all ``paths`` (mirrored) into ``work_dir``; each
     fold takes the examples outside its group from it. Returns {"cases": per group
@@ -322,15 +324,20 @@ def run(paths, work_dir, methods=METHODS, protocols=case_set.PROTOCOLS, say=None
         raise StepcliError(f"no usable captured steps in {len(clips)} clip(s): nothing to evaluate")
     full_db = api.build_database(sorted(str(p) for p in paths), os.path.join(work_dir, "all"), mirror=True,
                                  progress=False)
-    fit_all = fit.fit(all_cases)
+    all_sequences = case_set.all_sequences(clips)
+    fit_all = fit.fit(all_cases, all_sequences)
     model_all = replace(fit.model_of(fit_all), name="fitted")
-    shippable = fit.shipped_cases([c for c in clips if c.source.split("/")[0] in SHIPPABLE])
-    model_shipped = replace(fit.model_of(fit.fit(shippable)), name="fitted")
-    same, across, fold_info = [], [], []
-    for fold in folds(all_cases, full_db, model_all, model_shipped):
+    shippable_clips = [c for c in clips if c.source.split("/")[0] in SHIPPABLE]
+    model_shipped = replace(fit.model_of(fit.fit(fit.shipped_cases(shippable_clips),
+                                                 case_set.all_sequences(shippable_clips))), name="fitted")
+    same, across, runs, fold_info = [], [], [], []
+    for fold in folds(all_cases, all_sequences, full_db, model_all, model_shipped):
         held = [c for c in all_cases if c.clip.group == fold.group]
         pairs = [p for p in case_set.across_pairs(all_cases) if p.a.clip.group == fold.group]
-        say(f"{fold.group}: {len(held)} steps, {len(pairs)} pairs")
+        in_group = [q for q in all_sequences if q.clip.group == fold.group]
+        say(f"{fold.group}: {len(held)} steps, {len(pairs)} pairs, {len(in_group)} sequences")
+        if sequences:
+            runs += [r for q in in_group for r in multistep.rows(q, fold.model)]
         fold_info.append({"group": fold.group, "steps": len(held), "pairs": len(pairs),
                           "examples": {k: len(v.examples) for k, v in fold.databases.items()},
                           "model": {k: v for k, v in fold.model.as_dict().items() if k != "provenance"}})
@@ -341,7 +348,7 @@ def run(paths, work_dir, methods=METHODS, protocols=case_set.PROTOCOLS, say=None
                 same += [same_take_row(c, protocol, method, fold) for c in held]
                 across += [across_row(p, protocol, method, fold) for p in pairs]
     return {"cases": {g: sum(c.clip.group == g for c in all_cases) for g in case_set.groups(all_cases)},
-            "clips": len(clips), "same_take": same, "across": across, "folds": fold_info,
+            "clips": len(clips), "same_take": same, "across": across, "sequences": runs, "folds": fold_info,
             "measured": fit_all["measured"],
             "methods": [m.label for m in methods], "protocols": list(protocols)}
 
@@ -700,7 +707,8 @@ def database_markdown(result: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-REGIONS = {"results": (MARK_BEGIN, MARK_END, markdown), "database": (DB_BEGIN, DB_END, database_markdown)}
+REGIONS = {"results": (MARK_BEGIN, MARK_END, markdown), "database": (DB_BEGIN, DB_END, database_markdown),
+           "multistep": (multistep.BEGIN, multistep.END, lambda result: multistep.markdown(result["sequences"]))}
 
 
 def region(text: str, name: str = "results") -> str | None:

@@ -45,7 +45,7 @@ from ..body import com as com_model
 from ..body import kinematics, quat
 from ..errors import StepcliError
 from ..io.atomic import atomic_write_text
-from ..step import foot, params, seam, swing, timing
+from ..step import foot, gait, params, plan, seam, sequence, swing, timing
 from . import cases as case_set
 
 BELL_GRID = 101        # normalised-time samples per cut for the bell fit
@@ -236,6 +236,84 @@ def fit_swing(cases) -> tuple:
     return out[0], out[1], tuple(rms)
 
 
+GAIT_STILL_LEGS_S = 0.1  # a COM slower than this (leg lengths/s) is at rest: where a weight shift starts, a settling ends
+
+
+def gait_samples(seq) -> dict:
+    """What one captured sequence (:class:`stepcli.research.cases.Sequence`) says of its gait:
+    {"swings": [(role, length legs, seconds)], "start": s of the weight shift before the first
+    lift-off (the COM moving faster than GAIT_STILL_LEGS_S), "doubles": [s of each double stance],
+    "settle": s from the last landing until the COM is at rest, what the tool would be given (the
+    floor COM at the weight shift's start, the feet there and each step's landing point, leg lengths;
+    the feet where they stand at the seams: the weight shift's start, the mid double stances, the
+    settling's end) and "velocities": the COM's floor velocity at each mid double stance, leg lengths/s}."""
+    motion, body = seq.clip.motion, seq.clip.body
+    ft, L, steps = motion.frame_time, body.leg_length, seq.steps
+    world_rot, world_pos = kinematics.motion_forward(motion)
+    com = body.ground(com_model.from_world(com_model.segment_model(motion.skeleton, body), world_pos, world_rot))
+    moving = np.linalg.norm(np.gradient(com, ft, axis=0), axis=-1) > GAIT_STILL_LEGS_S * L
+    first, last = steps[0].lift_off, steps[-1].landing
+    before = first
+    while before > steps[0].stance_before[0] and moving[before - 1]:
+        before -= 1
+    after = last
+    while after < steps[-1].stance_after[1] - 1 and moving[after]:
+        after += 1
+    seams = [before] + [(a.landing + b.lift_off) // 2 for a, b in zip(steps[:-1], steps[1:])] + [after]
+    feet = [plan.stance_of(body, motion.skeleton, world_rot[f], world_pos[f])[0] for f in seams]
+    return {"swings": [(gait.role(k, len(steps)), s.distance / L, (s.landing - s.lift_off) * ft)
+                       for k, s in enumerate(steps)],
+            "start": (first - before) * ft, "settle": (after - last) * ft,
+            "doubles": [(b.lift_off - a.landing) * ft for a, b in zip(steps[:-1], steps[1:])],
+            "com": com[before] / L, "feet": {side: p / L for side, p in feet[0].items()},
+            "landings": [(s.side, feet[k + 1][s.side] / L) for k, s in enumerate(steps)],
+            "velocities": [(com[f + 1] - com[f - 1]) / (2.0 * ft) / L for f in seams[1:-1]], "frame_time": ft}
+
+
+def fit_gait(sequences) -> tuple:
+    """(gait_swing, gait_stances, gait_seam_gains) of :class:`stepcli.step.params.Model` from captured
+    sequences: per role, the least-squares swing line on the step's length (its slope at least 0);
+    the medians of the weight shifts, double stances and settlings; the seam gains in the proportions
+    least squares finds over both floor components of every inner seam's velocity, scaled to the
+    seams' mean speed, on :func:`stepcli.step.sequence.seam_terms`
+    at the seams' times the gait just fitted lays out for the sequence's steps (the times the tool
+    will use, not the capture's: the gains map what the tool plans to what the capture does).
+    Empty (and gains (1, 0)) without a sequence."""
+    samples = [gait_samples(q) for q in sequences]
+    if not samples:
+        return (), (), (1.0, 0.0)
+    swings = [row for s in samples for row in s["swings"]]
+    lines = []
+    for which in gait.ROLES:
+        rows = [(d, t) for r, d, t in swings if r == which] or [(d, t) for _, d, t in swings]
+        x, y = np.array(rows).T
+        slope = max(float(np.polyfit(x, y, 1)[0]), 0.0) if len(rows) > 1 and np.ptp(x) > 0 else 0.0
+        lines.append((round(float(np.mean(y - slope * x)), 4), round(slope, 4)))
+    doubles = [d for s in samples for d in s["doubles"]]
+    stances = tuple(round(float(v), 4) for v in (np.median([s["start"] for s in samples]), np.median(doubles),
+                                                np.median([s["settle"] for s in samples])))
+    laid_out = replace(params.PAPER, gait_swing=tuple(lines), gait_stances=stances)
+    terms, velocities = [], []
+    for s in samples:
+        lengths = [length for _, length, _ in s["swings"]]
+        seams = gait.plan(laid_out, lengths, s["frame_time"]).seams
+        along, onto = sequence.seam_terms(s["com"], s["feet"], s["landings"], np.array(seams))
+        terms += [np.stack([c, d], axis=-1) for c, d in zip(along, onto)]
+        velocities += s["velocities"]
+    gains = (1.0, 0.0)
+    if terms:
+        terms, velocities = np.concatenate(terms), np.concatenate(velocities)
+        coef, *_ = np.linalg.lstsq(terms, velocities, rcond=None)
+        # Least squares on terms this noisy (where a person's weight is at a double stance varies
+        # by ~10 cm at the same footprints) shrinks the gains towards zero, and a COM slowed at
+        # every seam surges between them; so the gains keep least squares' proportions, scaled
+        # so the seams' mean speed is the captures'.
+        planned = np.linalg.norm((terms @ coef).reshape(-1, 2), axis=-1).mean()
+        scale = np.linalg.norm(velocities.reshape(-1, 2), axis=-1).mean() / planned if planned > 0 else 1.0
+        gains = tuple(round(float(g * scale), 4) for g in coef)
+    return tuple(lines), stances, gains
+
+
 def timing_rows(case) -> list:
     """(features before, stance before, features after, stance after) of the case's :func:`swing_windows`."""
     motion, body = case.clip.motion, case.clip.body
@@ -289,9 +367,11 @@ def _quartiles(values) -> list:
     return [round(float(q), 4) for q in np.percentile(values, [25, 50, 75])]
 
 
-def fit(cases) -> dict:
+def fit(cases, sequences=()) -> dict:
     """Fitted parameters (the fields of :class:`stepcli.step.params.Model`) and their
-    provenance and measurements, from the captured steps ``cases``."""
+    provenance and measurements, from the captured steps ``cases`` and the captured step
+    sequences ``sequences`` (:func:`stepcli.research.cases.all_sequences`; none: steps in a row
+    stop between steps)."""
     recs = [step_record(c) for c in cases]
     if not recs:
         raise StepcliError("no usable captured steps (standing stances either side): nothing to fit")
@@ -305,12 +385,14 @@ def fit(cases) -> dict:
     errors = np.mean([r["seam_errors"] for r in recs], axis=0)
     decay = float(DECAYS[int(np.argmin(errors))])
     before, after, timing_rms = fit_timing(cases)
+    gait_swing, gait_stances, gait_seam_gains = fit_gait(sequences)
     fitted = replace(
         bell["model"], swing_ankle=swing_ankle, swing_toe=swing_toe,
         fitted_swings=(round(float(swings.min()), 4), round(float(swings.max()), 4)),
         swing_time=(round(float(s0), 4), round(float(s1), 4)),
         push_share=round(float(np.median([r["push_share"] for r in recs])), 4), seam_decay_s=decay,
-        timing_before=before, timing_after=after,
+        timing_before=before, timing_after=after, gait_swing=gait_swing, gait_stances=gait_stances,
+        gait_seam_gains=gait_seam_gains,
         fitted_lengths=(round(float(dist.min()), 4), round(float(dist.max()), 4)),
         foot_centre=round(bell["values"][0], 4), foot_width_early=round(bell["values"][1], 4),
         foot_width_late=round(bell["values"][2], 4), foot_floor=0.0,
@@ -321,12 +403,14 @@ def fit(cases) -> dict:
     out["provenance"] = (
         f"stepcli fit: {len(recs)} captured steps ({case_set.MIN_STEP_LEGS}-{case_set.MAX_STEP_LEGS} leg lengths, "
         f"swing <= {case_set.MAX_SWING_S} s, stances >= {case_set.MIN_STANCE_S} s) in {len(sources)} clips "
-        f"of {', '.join(groups)}, cut {case_set.PAD_S} s into the stances"
+        f"of {', '.join(groups)}, cut {case_set.PAD_S} s into the stances; {len(sequences)} captured sequences "
+        f"of steps"
     )
     com = [r["com"] for r in recs]
     out["measured"] = {
         "sources": {s: sum(r["case"].clip.source == s for r in recs) for s in sources},
         "steps": len(recs),
+        "sequences": len(sequences),
         "step_length_m_quartiles": _quartiles(dist * np.array([r["metres_per_leg"] for r in recs])),
         "swing_s_quartiles": _quartiles(swings),
         "push_share_quartiles": _quartiles([r["push_share"] for r in recs]),
@@ -351,7 +435,8 @@ def fit(cases) -> dict:
 def fit_files(paths) -> dict:
     """:func:`fit` on the captured steps of the clips at ``paths`` (``stepcli fit``, ``make fit``:
     the shipped parameters), their support foot still within SHIPPED_SUPPORT_STILL_LEGS."""
-    return fit(shipped_cases(case_set.load(paths)))
+    clips = case_set.load(paths)
+    return fit(shipped_cases(clips), case_set.all_sequences(clips))
 
 
 def shipped_cases(clips) -> list:

@@ -219,16 +219,23 @@ def pendulum(com_start, com_end, v_start, v_end, cop_start, cop_end, support, ti
         u = (times - times[0]) / max(times[-1] - times[0], 1e-12)
         position = com_start + (u * u * (3.0 - 2.0 * u))[:, None] * (com_end - com_start)
         return _pendulum_out(position, plan_z, plan_z, times, omega, height)
-    dt = float(times[1] - times[0])
-    k = 1.0 / (omega * dt) ** 2
-    # x_0, x_1 and x_{F-2}, x_{F-1} fix the end positions and velocities; the unknowns are x_2 .. x_{F-3}.
-    ends = (com_start, com_start + v_start * dt, com_end - v_end * dt, com_end)
-    inner = _least_cop_error(plan_z, ends, k)
-    position = np.concatenate([np.stack(ends[:2]), inner, np.stack(ends[2:])])
+    position = pendulum_through(plan_z, com_start, v_start, com_end, v_end, times, omega)
+    k = 1.0 / (omega * float(times[1] - times[0])) ** 2
     cop = position.copy()
     cop[1:-1] = position[1:-1] - k * (position[2:] - 2.0 * position[1:-1] + position[:-2])
     cop[0], cop[-1] = plan_z[0], plan_z[-1]
     return _pendulum_out(position, cop, plan_z, times, omega, height)
+
+
+def pendulum_through(plan_z, com_start, v_start, com_end, v_end, times, omega: float) -> np.ndarray:
+    """(F, 2) the linear inverted pendulum's COM (x'' = omega^2 (x - z), omega in 1/s) from ``com_start``
+    moving at ``v_start`` to ``com_end`` moving at ``v_end`` at ``times`` (F >= 5, one frame time apart,
+    seconds), its centre of pressure z closest in least squares to ``plan_z`` (F, 2) frame by frame."""
+    dt = float(times[1] - times[0])
+    k = 1.0 / (omega * dt) ** 2
+    # x_0, x_1 and x_{F-2}, x_{F-1} fix the end positions and velocities; the unknowns are x_2 .. x_{F-3}.
+    ends = (com_start, com_start + v_start * dt, com_end - v_end * dt, com_end)
+    return np.concatenate([np.stack(ends[:2]), _least_cop_error(plan_z, ends, k), np.stack(ends[2:])])
 
 
 def _least_cop_error(plan_z, ends, k: float) -> np.ndarray:

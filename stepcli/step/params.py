@@ -54,6 +54,14 @@ class Model:
     fitted_lengths: (shortest, longest) step, leg lengths, the fitted lines (swing,
                   timing) saw; longer or shorter steps are read as these (no extrapolation).
     fitted_swings: (shortest, longest) swing, seconds, the swing templates saw.
+    gait_swing / gait_stances: empty: several steps in a row stop between steps (each
+                  from rest to rest); else they flow (step/gait.py): the swing's (s0, s1)
+                  lines for a first, a middle and a last step of a sequence, and the
+                  seconds of the weight shift before the first lift-off, of each double
+                  stance between steps and of the settling after the last landing.
+    gait_seam_gains: (along, onto): the COM's velocity at an inner seam of a flowing sequence
+                  on the two terms of step.sequence.seam_terms (the COM moving on with the
+                  feet, the weight passing onto the foot just landed).
     timing_before / timing_after: coefficients on step.timing.features (1, ln(v +
                   TIMING_SPEED_FLOOR) at this seam and at the other, duration s, step
                   length): the stance before lift-off from the stepping foot's speeds v
@@ -86,6 +94,9 @@ class Model:
     swing_toe: tuple = ()
     fitted_lengths: tuple = ()
     fitted_swings: tuple = ()
+    gait_swing: tuple = ()
+    gait_stances: tuple = ()
+    gait_seam_gains: tuple = (1.0, 0.0)
 
     def with_foot_width(self, width: float | None) -> "Model":
         """The same model with both bell widths set to ``width`` (``--foot-width``)."""
@@ -132,10 +143,15 @@ def from_dict(data: dict) -> Model:
     """A Model from its fields (as :meth:`Model.as_dict` or ``stepcli fit`` write them; other keys ignored)."""
     fields = {k: data[k] for k in Model.__dataclass_fields__ if k in data}
     for name in ("clearance", "swing_time", "timing_before", "timing_after", "fitted_lengths", "fitted_swings",
-                 "swing_ankle", "swing_toe"):
+                 "swing_ankle", "swing_toe", "gait_swing", "gait_stances", "gait_seam_gains"):
         if name in fields:
-            fields[name] = tuple(fields[name])
+            fields[name] = _tuples(fields[name])
     return Model(**fields)
+
+
+def _tuples(value):
+    """Lists (the JSON's) as tuples, nested ones too: a Model is frozen and hashable."""
+    return tuple(_tuples(v) for v in value) if isinstance(value, (list, tuple)) else value
 
 
 def fitted() -> Model:

@@ -89,10 +89,10 @@ def parse_footprints(text: str) -> list:
     return prints
 
 
-def parse_numbers(text: str | None, count: int, name: str, default: float) -> list:
-    """A comma list of ``count`` positive seconds (one value repeats; None gives ``default``)."""
+def parse_numbers(text: str | None, count: int, name: str) -> list | None:
+    """A comma list of ``count`` positive seconds (one value repeats) or None (none given)."""
     if text is None:
-        return [default] * count
+        return None
     try:
         values = [limits.plain_float(v) for v in text.split(",")]
     except ValueError:

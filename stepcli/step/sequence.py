@@ -24,7 +24,7 @@ import numpy as np
 from ..body import com as com_model
 from ..body import kinematics, quat
 from ..errors import StepcliError
-from . import blend, params, plan, stages
+from . import blend, gait, params, plan, seam, stages
 from . import transition as step_transition
 
 
@@ -38,7 +38,7 @@ def turned_end(pose, body, stepping: str, turn: float, foot_turn: float):
     ``turn`` radians about the support ankle (the support foot pivots), and the
     stepping foot turned by ``foot_turn`` from its own orientation (so it lands
     facing the turned body)."""
-    support = "left" if stepping == "right" else "right"
+    support = stages.other(stepping)
     parents = pose.skeleton.parents
     _, world_pos = kinematics.motion_forward(pose)
     pivot = world_pos[0, body.legs[support].ankle]
@@ -51,14 +51,27 @@ def turned_end(pose, body, stepping: str, turn: float, foot_turn: float):
     return turned.edited(rotations=rot)
 
 
+def gait_of(a, body, prints: list, model, from_frame=None, durations=None) -> gait.GaitPlan:
+    """The :class:`~stepcli.step.gait.GaitPlan` of the footprints ``prints`` from A's stance at
+    ``from_frame``: each step's window and its lift-off and landing (``durations``: the windows given)."""
+    feet, _ = stance_at(a, body, from_frame)
+    lengths = []
+    for fp in prints:
+        lengths.append(float(np.linalg.norm(fp.position - feet[fp.side])) / body.leg_length)
+        feet[fp.side] = fp.position
+    return gait.plan(model, lengths, a.frame_time, durations)
+
+
 def chain(a, body, prints: list, durations: list, timings: list | None = None, *, from_frame=None,
-          end=None, end_frame=None, model=params.PAPER, database=None) -> tuple:
+          end=None, end_frame=None, model=params.PAPER, database=None, flowing: bool = False) -> tuple:
     """Synthesise one step per footprint from A's frame ``from_frame`` (default last).
 
     prints: [plan.Footprint]; durations: seconds per step; timings: optional
     [(t1, t2)] lift-off and landing seconds from each step's start. end: a
     Motion whose frame ``end_frame`` (default first) the last step goes into.
     database: a step Database each step takes its nearest example from, or None.
+    flowing: each inner step ends with the COM moving on (:func:`seam_com_velocities`)
+    instead of at rest, the next step leaving from that motion.
     Returns (Motion, [transition result per step], seam frame indices (N+1,)
     of each step's first frame and the last frame, in the output).
     """
@@ -66,6 +79,7 @@ def chain(a, body, prints: list, durations: list, timings: list | None = None, *
     wrot, wpos = kinematics.forward(a.skeleton.parents, a.rotations[frame_i], a.translations[frame_i])
     _, facing = plan.stance_of(body, a.skeleton, wrot, wpos)
     foot_facing = {side: facing for side in plan.SIDES}
+    velocities = seam_com_velocities(a, body, frame_i, prints, durations, model.gait_seam_gains) if flowing else None
     start, start_frame = a, frame_i
     pieces, results, seams = [], [], [0]
     for k, fp in enumerate(prints):
@@ -77,11 +91,13 @@ def chain(a, body, prints: list, durations: list, timings: list | None = None, *
         else:
             b, b_frame = turned_end(current, body, fp.side, plan.wrap(new - facing),
                                     plan.wrap(new - foot_facing[fp.side])), 0
+            if velocities is not None:
+                b = moving(b, body, velocities[k + 1])
         request = stages.Request(
             from_frame=start_frame, to_frame=b_frame, target=tuple(float(v) for v in fp.position),
             duration=durations[k], stepping_foot=fp.side, method="step", model=model,
             timings=None if timings is None else tuple(timings[k]), database=database,
-            pivot=not (last and end is not None),
+            pivot=not (last and end is not None), peel_inside=flowing and k > 0,
         )
         try:
             motion, result = step_transition.transition(start, b, body, request)
@@ -97,6 +113,51 @@ def chain(a, body, prints: list, durations: list, timings: list | None = None, *
     rot = np.concatenate([p.rotations for p in pieces])
     trans = np.concatenate([p.translations for p in pieces])
     return a.edited(rotations=rot, translations=trans), results, np.array(seams)
+
+
+def seam_com_velocities(a, body, frame_i: int, prints: list, durations: list, gains: tuple) -> list:
+    """(N + 1,) the COM's floor velocity (file units/s) at each seam of a flowing sequence: A's own
+    at its frame I, at rest at the end, and at each inner seam ``gains`` (g_along, g_onto) on
+    :func:`seam_terms` (:data:`stepcli.step.params.Model.gait_seam_gains`, fitted on the captures'
+    COM at mid double stance)."""
+    cmodel = com_model.segment_model(a.skeleton, body)
+    com_fn = lambda wr, wp: body.ground(com_model.from_world(cmodel, wp, wr))  # noqa: E731
+    wrot, wpos = kinematics.forward(a.skeleton.parents, a.rotations[frame_i], a.translations[frame_i])
+    feet, _ = plan.stance_of(body, a.skeleton, wrot, wpos)
+    along, onto = seam_terms(com_fn(wrot, wpos), feet, [(fp.side, fp.position) for fp in prints],
+                             np.concatenate([[0.0], np.cumsum(durations)]))
+    inner = list(gains[0] * along + gains[1] * onto)
+    return [seam.velocity(a, frame_i, "before").of(com_fn)] + inner + [np.zeros(2)]
+
+
+def seam_terms(com, feet: dict, landings: list, times) -> tuple:
+    """The two things the COM's velocity at each inner seam is made of, ((N - 1, 2), (N - 1, 2)),
+    floor units/s, from where it stands at the first seam (``com``, floor), the feet there
+    (``feet``: side -> floor point), each step's (side, landing point) and the seams' times
+    (``times``, (N + 1,) s). Along: the central difference of where the COM stands at the seams
+    before and after over the time between them, where it stands at a seam being the middle of
+    the feet then, offset from it as at the first seam (the COM moving on with the feet). Onto:
+    from the foot about to lift to the foot just landed, over the same time (the weight passing
+    onto the new support foot, which a step in place has too)."""
+    feet = dict(feet)
+    offset = np.asarray(com, float) - 0.5 * (feet["left"] + feet["right"])
+    coms, spans = [np.asarray(com, float)], []
+    for side, point in landings:
+        feet[side] = np.asarray(point, float)
+        coms.append(0.5 * (feet["left"] + feet["right"]) + offset)
+        spans.append(feet[side] - feet[stages.other(side)])
+    dt = np.maximum(np.asarray(times[2:], float) - np.asarray(times[:-2], float), 1e-9)[:, None]
+    coms = np.array(coms)
+    return (coms[2:] - coms[:-2]) / dt, np.array(spans[:-1]).reshape(-1, 2) / dt
+
+
+def moving(pose, body, velocity) -> object:
+    """A one-frame ``pose`` as a two-frame clip whose second frame is the whole body moved on by
+    ``velocity`` (floor, file units/s) for a frame: a B that a step reaches with the COM moving."""
+    root = np.flatnonzero(pose.skeleton.parents < 0)
+    trans = np.concatenate([pose.translations, pose.translations])
+    trans[1, root] += body.from_ground(np.asarray(velocity, float) * pose.frame_time, 0.0)
+    return pose.edited(rotations=np.concatenate([pose.rotations, pose.rotations]), translations=trans)
 
 
 def naive_between(motion, seams):
@@ -126,7 +187,7 @@ def measure(motion, body, seams, sides: list) -> dict:
     inner = seams[1:-1]
     slides = []
     for k, side in enumerate(sides):
-        support = body.legs["left" if side == "right" else "right"].ankle
+        support = body.legs[stages.other(side)].ankle
         ankle = body.ground(world_pos[seams[k]:seams[k + 1] + 1, support])
         slides.append(float(np.linalg.norm(ankle - ankle[0], axis=-1).max()))
     inside = np.setdiff1d(np.arange(1, len(com) - 1), inner) - 1
@@ -145,7 +206,7 @@ def needs_plan(a, body, request, facing) -> bool:
         return False
     if facing is not None:
         return True
-    feet, _ = _stance(a, body, request.from_frame)
+    feet, _ = stance_at(a, body, request.from_frame)
     return plan.beyond_reach(feet, request.target, request.stepping_foot, body.leg_length)
 
 
@@ -158,7 +219,7 @@ def plan_far(a, body, request, *, facing=None, max_steps=plan.MAX_STEPS) -> tupl
     (without one, ``plan.TRAVEL_LEGS`` leg lengths). Returns ([Footprint],
     a sentence saying how they were planned).
     """
-    feet, facing_now = _stance(a, body, request.from_frame)
+    feet, facing_now = stance_at(a, body, request.from_frame)
     final = facing_now if facing is None else float(np.radians(facing))
     db = request.database
     travel_legs = plan.TRAVEL_LEGS if db is None or not db.examples else min(
@@ -181,7 +242,8 @@ def plan_far(a, body, request, *, facing=None, max_steps=plan.MAX_STEPS) -> tupl
         f"--max-steps {max_steps}")
 
 
-def _stance(a, body, from_frame):
+def stance_at(a, body, from_frame):
+    """(feet, facing) of A's frame ``from_frame`` (default its last): :func:`stepcli.step.plan.stance_of`."""
     frame = stages.check_frame(a, from_frame, a.num_frames - 1, "--from-frame", "A")
     wrot, wpos = kinematics.forward(a.skeleton.parents, a.rotations[frame], a.translations[frame])
     return plan.stance_of(body, a.skeleton, wrot, wpos)

@@ -32,6 +32,9 @@ class Request:
     pivot: B is already turned as wanted in A's world: place it by translation
     only, so the support foot pivots from A's heading to B's during the step
     (the paper's Figure 4) instead of B being turned onto A's support foot.
+    peel_inside: the stepping foot stands flat at A's frame I, its heel not yet peeling (an
+    inner step of a flowing sequence, whose stepping foot was the last step's pinned support
+    foot): its heel-off starts within the transition, however soon the foot lifts off.
     """
 
     from_frame: int | None = None
@@ -45,6 +48,7 @@ class Request:
     example: example_step.ExampleUse | None = None
     database: object = None
     pivot: bool = False
+    peel_inside: bool = False
 
 
 @dataclass(frozen=True)

@@ -199,7 +199,8 @@ def example_lift(times, duration, index, lift) -> np.ndarray:
 
 
 def plan(*, times, duration, timings, model, distance_legs, forward, leg_length, ankle: PointSeams,
-         toe: PointSeams | None = None, scales=(1.0, 1.0), steps_seen=0, example=None) -> SwingPlan:
+         toe: PointSeams | None = None, scales=(1.0, 1.0), steps_seen=0, example=None,
+         peel_inside: bool = False) -> SwingPlan:
     """The stepping foot's :class:`SwingPlan` at ``times`` (F,) seconds for a step of
     ``distance_legs`` whose chord has cosine ``forward`` with the stepping foot's heading,
     with the swing ``timings`` (t0..t3): the ankle's and the toe's heights from their seams
@@ -207,7 +208,8 @@ def plan(*, times, duration, timings, model, distance_legs, forward, leg_length,
     (ankle, toe: :func:`style`, from ``steps_seen`` steps), or by a recorded step's lifts:
     ``example`` = (its :class:`Observed`, our frames' index into it), scaled to the requested
     step as the model scales them (section 7: the example's swing, not an idealised one); file
-    units, seconds."""
+    units, seconds. ``peel_inside``: the foot stands flat at the first frame, so no pulse starts
+    before it (a lead longer than the time to lift-off is shortened to it)."""
     # The amplitudes grow with the step's length (non-negative coefficients), so a step longer than
     # the fitted ones is read as it is, where a line that could fall below zero was clipped.
     x = features(distance_legs, model.within_swings(timings[2] - timings[1]), forward)
@@ -219,6 +221,10 @@ def plan(*, times, duration, timings, model, distance_legs, forward, leg_length,
             continue
         seen, index = example if example is not None else (None, None)
         if seen is None or getattr(seen, name) is None:  # an example without toes lends the ankle's only
+            if peel_inside:
+                shapes = np.array(params[:len(DIRECTIONS)], float)
+                shapes[:, 0] = np.minimum(shapes[:, 0], float(timings[1]))
+                params = (*shapes, params[len(DIRECTIONS)])
             lift = scale * model_lift(times, duration, timings, params, x, forward)
         else:
             recorded = amplitude_of(params, seen.x)

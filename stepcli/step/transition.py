@@ -131,7 +131,7 @@ class Paths:
 
 
 def plan_paths(a, body, model, frame_i, frame_j, start: Pose, placement: Placement, goal: Goal,
-               timing: Timing) -> Paths:
+               timing: Timing, peel_inside: bool = False) -> Paths:
     """Stage 4: the stepping foot's path and speed, the support foot's pivot, the starting
     blend rooted at the support foot, and the projected COM's path and speed."""
     skeleton = a.skeleton
@@ -141,8 +141,8 @@ def plan_paths(a, body, model, frame_i, frame_j, start: Pose, placement: Placeme
     frames = len(times)
     vel_a, vel_b = placement.seams
 
-    swing_plan = (plan_swing(a, body, model, frame_i, frame_j, start, placement, goal, timing) if model.swing_ankle
-                  else None)
+    swing_plan = (plan_swing(a, body, model, frame_i, frame_j, start, placement, goal, timing, peel_inside)
+                  if model.swing_ankle else None)
     foot_plan = foot.plan(goal.start, goal.target, times, model, duration, timing.timings, body.up_axis,
                           body.leg_length, end_speeds=timing.foot_speeds, end_drifts=timing.foot_drifts,
                           height=None if swing_plan is None else swing_plan.ankle)
@@ -193,7 +193,7 @@ def plan_paths(a, body, model, frame_i, frame_j, start: Pose, placement: Placeme
 
 
 def plan_swing(a, body, model, frame_i, frame_j, start: Pose, placement: Placement, goal: Goal,
-               timing: Timing) -> swing.SwingPlan:
+               timing: Timing, peel_inside: bool = False) -> swing.SwingPlan:
     """The stepping foot's ankle and toe heights (:mod:`stepcli.step.swing`) from A's pose to
     B's end pose, leaving and reaching their vertical speeds at the seams, clear of A's floor:
     the database example's own lifts where there is one, else the model's, lifted as much as
@@ -217,7 +217,7 @@ def plan_swing(a, body, model, frame_i, frame_j, start: Pose, placement: Placeme
     scales, seen = swing.style(model, [(a, max(frame_i - span_a, 0), frame_i),
                                        (placement.b, frame_j, min(frame_j + span_b, placement.b.num_frames - 1))],
                                body)
-    return swing.plan(scales=scales, steps_seen=seen, **common)
+    return swing.plan(scales=scales, steps_seen=seen, peel_inside=peel_inside, **common)
 
 
 def hand_over(skeleton, body, placement, rot, trans, foot_plan, com_plan, heights, times, duration):
@@ -440,7 +440,8 @@ def transition(a: Motion, b: Motion, body, request: Request) -> tuple:
     if request.method == "blend":
         paths, synthesis = None, naive(a, body, start, goal, timing)
     else:
-        paths = plan_paths(a, body, model, frame_i, frame_j, start, placement, goal, timing)
+        paths = plan_paths(a, body, model, frame_i, frame_j, start, placement, goal, timing,
+                           peel_inside=request.peel_inside)
         synthesis = synthesise(a, body, model, frame_i, frame_j, start, placement, goal, timing, paths)
         paths = replace(paths, foot=replace(paths.foot, toe_pitch_deg={
             side: float(np.degrees(angle)) for side, angle in synthesis.toe_pitch.items()}))
