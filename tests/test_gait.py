@@ -48,6 +48,10 @@ def test_seam_terms_by_hand():
     assert np.allclose(along, [[0.3, 0.0], [0.3, 0.0]])
     # From the foot about to lift to the foot just landed, over the same 2 s.
     assert np.allclose(onto, [[0.2, -0.2], [0.2, 0.2]])
+    # The same foot stepping again: the weight stays on the other, nothing passes onto it.
+    again = [("right", (0.4, -0.2)), ("right", (0.8, -0.2)), ("left", (0.8, 0.2))]
+    _, onto = sequence.seam_terms(np.array([0.0, 0.05]), feet, again, np.array([0.0, 1.0, 2.0, 3.0]))
+    assert np.allclose(onto, [[0.0, 0.0], [0.4, -0.2]])
 
 
 def _sample_prints(count: int = 3):

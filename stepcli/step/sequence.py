@@ -138,14 +138,15 @@ def seam_terms(com, feet: dict, landings: list, times) -> tuple:
     before and after over the time between them, where it stands at a seam being the middle of
     the feet then, offset from it as at the first seam (the COM moving on with the feet). Onto:
     from the foot about to lift to the foot just landed, over the same time (the weight passing
-    onto the new support foot, which a step in place has too)."""
+    onto the new support foot, which a step in place has too), zero where the same foot steps
+    again (the weight stays on the other)."""
     feet = dict(feet)
     offset = np.asarray(com, float) - 0.5 * (feet["left"] + feet["right"])
     coms, spans = [np.asarray(com, float)], []
-    for side, point in landings:
+    for (side, point), (after, _) in zip(landings, [*landings[1:], (None, None)]):
         feet[side] = np.asarray(point, float)
         coms.append(0.5 * (feet["left"] + feet["right"]) + offset)
-        spans.append(feet[side] - feet[stages.other(side)])
+        spans.append(feet[side] - feet[stages.other(side)] if after != side else np.zeros(2))
     dt = np.maximum(np.asarray(times[2:], float) - np.asarray(times[:-2], float), 1e-9)[:, None]
     coms = np.array(coms)
     return (coms[2:] - coms[:-2]) / dt, np.array(spans[:-1]).reshape(-1, 2) / dt
