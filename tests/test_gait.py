@@ -122,6 +122,7 @@ def test_gait_fitted_without_the_subject_walks_to_a_spot():
     seams = rep["plan"]["seam_frames"]
     for fp, lo, hi in zip(prints, seams[:-1], seams[1:]):
         assert metrics.swing(tracks, (lo, hi), body, fp.side, 0.0)["ankle_lift_cm"] >= 2.0
-    # The issue asks 0.5 x the peak at every inner seam; the first and last come out ~0.4 (the
-    # middle one is the peak), as the captures' own sequences often do (docs/multistep.md).
+    # The issue asks 0.5 x the peak at every inner seam; with this fit (LAFAN1 subjects 2 and 5) the
+    # first and last come out 0.35 and 0.41, the middle one being the peak: one hump of speed from
+    # standing to standing, as many captured sequences have (docs/multistep.md); not 0.5.
     assert _seam_shares(motion, body, rep).min() > 0.3
