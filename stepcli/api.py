@@ -359,8 +359,8 @@ def check_request(a, body, options: TransitionOptions) -> None:
 
 
 def _transition_far(a, b, body, request, options, inputs) -> tuple:
-    """A transition beyond one step or with a turn: planned footprints, each step
-    ``request.duration`` (default 0.8 s), the last into B's stance."""
+    """A transition beyond one step or with a turn: planned footprints made as :func:`steps`
+    makes them (each step ``request.duration`` when given), the last into B's stance."""
     prints, source = sequence.plan_far(a, body, request, facing=options.facing, max_steps=options.max_steps)
     durations = None if request.duration is None else [request.duration] * len(prints)
     motion, rep, results = _steps(

@@ -14,7 +14,6 @@ api.carried_b being the --concat clip's own frames (convert --frames cuts it out
 """
 
 import json
-from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -80,8 +79,7 @@ def held_out():
     # The shipped parameters never saw LAFAN1 (`make fit`: CMU and ReActIdle only).
     fitted_on = json.loads((ROOT / "stepcli/data/fitted_params.json").read_text())["measured"]["sources"]
     assert not [s for s in fitted_on if s.startswith("lafan1")]
-    without = replace(fit.model_of(fit.fit([c for c in steps if not c.clip.source.startswith("reactidle")])),
-                      name="fitted")
+    without = fit.held_out("reactidle", steps)
     return {"lafan1": ([c for c in clips if c.source.startswith("lafan1")], "fitted"),
             "reactidle": ([c for c in clips if c.source.startswith("reactidle")], without)}
 

@@ -266,8 +266,6 @@ def _joined_seam(a, b, body, side, target, model) -> tuple:
 
 @figure("concat-carry")
 def concat_carry() -> str:
-    from dataclasses import replace
-
     from stepcli.errors import StepcliError
     from stepcli.research import cases as case_set
     from stepcli.research import fit
@@ -276,8 +274,7 @@ def concat_carry() -> str:
     clips = case_set.load(p for p in captures() if p.parent.name in ("lafan1", "reactidle", "cmu"))
     steps = case_set.all_cases(clips)
     models = {"lafan1": "fitted",  # the shipped parameters: fitted on CMU and ReActIdle
-              "reactidle": replace(fit.model_of(fit.fit([c for c in steps if c.clip.group != "reactidle"])),
-                                   name="fitted")}  # fitted on every other source
+              "reactidle": fit.held_out("reactidle", steps)}  # fitted on every other source
     rows = []
     groups = [("lafan1", [c for c in clips if c.source.startswith("lafan1/")])] + [
         (c.source, [c]) for c in clips if c.source.startswith("reactidle/") and case_set.cases_of(c)]

@@ -219,16 +219,13 @@ def held_out_model(group: str, every: bool = False):
     """(the model the evaluation scores ``group`` with: fitted on every other group's steps and
     sequences of the shared captures (docs/results.md's folds), the group's captured sequences
     (``every``: all the captures')."""
-    from dataclasses import replace
-
     from stepcli.research import cases as case_set
     from stepcli.research import fit
 
     capture(STANDING[0])
     clips = case_set.load(sorted(MOCAP.glob("*/*.bvh")))
-    cases = [c for c in case_set.all_cases(clips) if c.clip.group != group]
     sequences = case_set.all_sequences(clips)
-    model = replace(fit.model_of(fit.fit(cases, [q for q in sequences if q.clip.group != group])), name="fitted")
+    model = fit.held_out(group, case_set.all_cases(clips), sequences)
     return model, [q for q in sequences if every or q.clip.group == group]
 
 
@@ -273,7 +270,7 @@ def figure_flow() -> str:
     captured = []
     for seq in sequences:
         if len(seq.steps) >= 3:
-            _, _, _, bounds = multistep.inputs(seq)
+            bounds = multistep.inputs(seq).bounds
             speed = metrics.speed(metrics.trajectories(seq.clip.motion.frames(slice(bounds[0], bounds[-1] + 1)),
                                                        seq.clip.body).com, seq.clip.motion.frame_time)
             captured.append(min(speed[bounds[1:-1] - bounds[0]]) / speed.max())
@@ -306,12 +303,12 @@ def flow_sheet() -> None:
 
     model, held = held_out_model(SHEET_GROUP)
     seq = held[0]
-    _, _, _, bounds = multistep.inputs(seq)
+    cut = multistep.inputs(seq)
     with tempfile.TemporaryDirectory() as work:
         files = [str(Path(work) / "capture.bvh")]
-        io.save(seq.clip.motion.frames(slice(bounds[0], bounds[-1] + 1)), files[0])
+        io.save(seq.clip.motion.frames(slice(cut.bounds[0], cut.bounds[-1] + 1)), files[0])
         for method in ("stepcli", "stop-and-go"):
-            motion, _, _ = multistep.make(seq, method, model)
+            motion, _, _ = multistep.make(seq, cut, method, model)
             files.append(str(Path(work) / f"{method}.bvh"))
             io.save(motion, files[-1])
         api.sheet_files(files, ROOT / "docs" / "multistep_sheet.png", frames=12, view="legs",

@@ -16,7 +16,6 @@ import argparse
 import os
 import sys
 import tempfile
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -49,7 +48,7 @@ def main(argv=None) -> int:
     if not held:
         print(f"swing_sheets: no captured steps in group {args.group!r}", file=sys.stderr)
         return 2
-    model = replace(fit.model_of(fit.fit([c for c in cases if c.clip.group != args.group])), name="fitted")
+    model = fit.held_out(args.group, cases)
     chosen = [held[k] for k in np.unique(np.linspace(0, len(held) - 1, args.steps).round().astype(int))]
     stem, ext = os.path.splitext(args.output)
     with tempfile.TemporaryDirectory() as work:

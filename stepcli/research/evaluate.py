@@ -97,9 +97,7 @@ def folds(all_cases, all_sequences, full_db, model_all, model_shipped) -> list:
     """One :class:`Fold` per group with cases."""
     out = []
     for group in case_set.groups(all_cases):
-        train = [c for c in all_cases if c.clip.group != group]
-        sequences = [q for q in all_sequences if q.clip.group != group]
-        model = replace(fit.model_of(fit.fit(train, sequences)), name="fitted")
+        model = fit.held_out(group, all_cases, all_sequences)
         outside = lambda e, g=group: case_set.group_of(e.source) != g  # noqa: E731
         dbs = {"all": _subset(full_db, outside),
                "shippable": _subset(full_db, lambda e, o=outside: o(e) and e.source.split("/")[-2] in SHIPPABLE)}
@@ -326,10 +324,9 @@ def run(paths, work_dir, methods=METHODS, protocols=case_set.PROTOCOLS, say=None
                                  progress=False)
     all_sequences = case_set.all_sequences(clips)
     fit_all = fit.fit(all_cases, all_sequences)
-    model_all = replace(fit.model_of(fit_all), name="fitted")
+    model_all = fit.model_of(fit_all)
     shippable_clips = [c for c in clips if c.source.split("/")[0] in SHIPPABLE]
-    model_shipped = replace(fit.model_of(fit.fit(fit.shipped_cases(shippable_clips),
-                                                 case_set.all_sequences(shippable_clips))), name="fitted")
+    model_shipped = fit.model_of(fit.fit(fit.shipped_cases(shippable_clips), case_set.all_sequences(shippable_clips)))
     same, across, runs, fold_info = [], [], [], []
     for fold in folds(all_cases, all_sequences, full_db, model_all, model_shipped):
         held = [c for c in all_cases if c.clip.group == fold.group]

@@ -450,6 +450,12 @@ def model_of(result: dict) -> params.Model:
     return params.from_dict(result)
 
 
+def held_out(group: str, cases, sequences=()) -> params.Model:
+    """The model fitted on the captured steps ``cases`` and sequences ``sequences`` of every group
+    but ``group`` (a leave-one-group-out fold's model)."""
+    return model_of(fit([c for c in cases if c.clip.group != group], [q for q in sequences if q.clip.group != group]))
+
+
 def write(result: dict, path) -> None:
     """Write fitted parameters as sorted, indented JSON (byte-identical on reruns)."""
     atomic_write_text(path, json.dumps(result, indent=2, sort_keys=True) + "\n")

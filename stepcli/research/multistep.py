@@ -18,7 +18,7 @@ COM's place at the inner double stances as its distance from the capture's.
 Lengths in cm, speeds in m/s, times in s.
 """
 
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -33,29 +33,42 @@ METHODS = ("stepcli", "stop-and-go", "naive blend")
 SAMPLES = 101  # normalised-time samples a path or speed is compared on
 
 
-def inputs(seq) -> tuple:
-    """(A, B, footprints, seam frames of the capture (N + 1,)) of a captured sequence: A up to its
-    frame I, B from its frame J, the footprints as :func:`stepcli.step.plan.captured` makes them."""
+@dataclass(frozen=True)
+class Cut:
+    """What the tool is given of a captured sequence: ``a`` (the clip up to its frame I), ``b``
+    (from its frame J), ``prints`` (the footprints as :func:`stepcli.step.plan.captured` makes
+    them), and where the capture's seams are (``bounds``, (N + 1,) frames of the clip: I, each
+    mid double stance, J)."""
+
+    a: object
+    b: object
+    prints: list
+    bounds: np.ndarray
+
+
+def inputs(seq) -> Cut:
+    """The :class:`Cut` of a captured sequence."""
     motion, body, steps = seq.clip.motion, seq.clip.body, seq.steps
     pad = int(round(case_set.PAD_S / motion.frame_time))
     bounds = [max(steps[0].stance_before[0], steps[0].lift_off - 1 - pad)]
     bounds += [(a.landing + b.lift_off) // 2 for a, b in zip(steps[:-1], steps[1:])]
     bounds.append(min(steps[-1].stance_after[1] - 1, steps[-1].landing + pad))
-    world_rot, world_pos = kinematics.motion_forward(motion)
+    after = bounds[1:]  # each step's footprint: where its ankle and the body's facing are at the seam after it
+    world_rot, world_pos = kinematics.forward(motion.skeleton.parents, motion.rotations[after],
+                                              motion.translations[after])
     prints = []
-    for k, s in enumerate(steps):
-        feet, facing = plan.stance_of(body, motion.skeleton, world_rot[bounds[k + 1]], world_pos[bounds[k + 1]])
+    for s, wrot, wpos in zip(steps, world_rot, world_pos):
+        feet, facing = plan.stance_of(body, motion.skeleton, wrot, wpos)
         prints.append(plan.Footprint(s.side, feet[s.side], facing))
-    a, b = motion.frames(slice(0, bounds[0] + 1)), motion.frames(slice(bounds[-1], None))
-    return a, b, prints, np.array(bounds)
+    return Cut(motion.frames(slice(0, bounds[0] + 1)), motion.frames(slice(bounds[-1], None)), prints,
+               np.array(bounds))
 
 
-def make(seq, method: str, model) -> tuple:
+def make(seq, cut: Cut, method: str, model) -> tuple:
     """(the method's clip from A's frame I to B's frame J, its seam frames (N + 1,), its
     (first lift-off, last landing) seconds from its first frame)."""
-    a, b, prints, _ = inputs(seq)
     chosen = model if method != "stop-and-go" else replace(model, gait_swing=(), gait_stances=())
-    motion, rep, results = api.steps(a, prints, end=b, model=chosen, body=seq.clip.body)
+    motion, rep, results = api.steps(cut.a, cut.prints, end=cut.b, model=chosen, body=seq.clip.body)
     seams = np.asarray(rep["plan"]["seam_frames"])
     times = seams * motion.frame_time
     span = (times[0] + results[0].timing.timings[1], times[-2] + results[-1].timing.timings[2])
@@ -76,11 +89,11 @@ def _held(values, frames: int) -> np.ndarray:
     return np.concatenate([values, np.repeat(values[-1:], max(frames - len(values), 0), axis=0)])
 
 
-def row(seq, method: str, model) -> dict:
-    """One captured sequence made by ``method`` with ``model``, scored against the capture."""
+def row(seq, cut: Cut, method: str, model) -> dict:
+    """One captured sequence (its :class:`Cut`) made by ``method`` with ``model``, scored against the capture."""
     body, motion = seq.clip.body, seq.clip.motion
-    _, _, prints, bounds = inputs(seq)
-    ours, seams, span = make(seq, method, model)
+    prints, bounds = cut.prints, cut.bounds
+    ours, seams, span = make(seq, cut, method, model)
     truth = motion.frames(slice(bounds[0], bounds[-1] + 1))
     tr, tc = metrics.trajectories(ours, body), metrics.trajectories(truth, body)
     ft = motion.frame_time
@@ -112,7 +125,8 @@ def rows(seq, model) -> list:
     """:func:`row` for every method, or one row saying the sequence was refused (``refused``: the
     message) where a method cannot make it: the methods are compared on the same sequences."""
     try:
-        return [row(seq, method, model) for method in METHODS]
+        cut = inputs(seq)
+        return [row(seq, cut, method, model) for method in METHODS]
     except StepcliError as e:
         return [{"case": seq.name, "group": seq.clip.group, "method": None, "refused": str(e)}]
 
